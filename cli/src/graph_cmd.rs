@@ -1,0 +1,71 @@
+//! `scenerisk graph FILE --clip ID`: print a clip's scene graphs.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use scenerisk_core::{GraphConfig, SceneGraph};
+
+use crate::clips::{CliError, find};
+
+/// Output format of `scenerisk graph`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Format {
+    /// One JSON object per frame and line: nodes and edges.
+    Json,
+    /// One Graphviz digraph per frame.
+    Dot,
+}
+
+/// Arguments of `scenerisk graph`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Clip file in JSON Lines format.
+    file: PathBuf,
+    /// Id of the clip to draw.
+    #[arg(long)]
+    clip: String,
+    /// Only this frame (0-based); all frames when absent.
+    #[arg(long)]
+    frame: Option<usize>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "json")]
+    format: Format,
+    /// Distance-threshold preset: `paper` (metres) or `paper-ft` (feet).
+    #[arg(long, default_value = "paper", conflicts_with = "config")]
+    preset: String,
+    /// A TOML graph configuration (thresholds and pair mode) instead of a preset.
+    #[arg(long)]
+    config: Option<PathBuf>,
+}
+
+/// Prints the requested graphs to stdout.
+pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+    let config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+            GraphConfig::from_toml_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
+        }
+        None => GraphConfig::preset(&args.preset).map_err(|e| e.to_string())?,
+    };
+    let clip = find(&args.file, &args.clip)?;
+    let frames = match args.frame {
+        Some(f) => f..f + 1,
+        None => 0..clip.frames.len(),
+    };
+    for frame in frames {
+        let graph = SceneGraph::of_frame(&clip, frame, &config).map_err(|e| e.to_string())?;
+        match args.format {
+            Format::Json => {
+                let json = serde_json::to_string(&graph.view(&clip.clip_id, frame))
+                    .map_err(|e| e.to_string())?;
+                println!("{json}");
+            }
+            Format::Dot => print!(
+                "{}",
+                graph.to_dot(&format!("{} frame {frame}", clip.clip_id))
+            ),
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,40 @@
+//! `scenerisk`: the SceneRisk command line.
+
+mod clips;
+mod graph_cmd;
+mod validate_cmd;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Scene-graph risk assessment of lane changes.
+#[derive(Parser)]
+#[command(name = "scenerisk", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check clip files (JSON Lines) and report every bad clip.
+    Validate(validate_cmd::Args),
+    /// Print the scene graphs of one clip as JSON Lines or Graphviz DOT.
+    Graph(graph_cmd::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Validate(args) => validate_cmd::run(&args),
+        Command::Graph(args) => graph_cmd::run(&args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err}");
+            ExitCode::FAILURE
+        }
+    }
+}

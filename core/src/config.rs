@@ -1,0 +1,171 @@
+//! Scene-graph extraction settings: distance thresholds and which pairs get relations.
+
+use serde::{Deserialize, Serialize};
+
+/// Metres per foot, for the `paper-ft` preset.
+const METRES_PER_FOOT: f64 = 0.3048;
+
+/// Centre-to-centre distance thresholds in metres; the first that holds (`<=`) names the relation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DistanceThresholds {
+    /// Upper bound of `near_collision`.
+    pub near_collision: f64,
+    /// Upper bound of `super_near`.
+    pub super_near: f64,
+    /// Upper bound of `very_near`.
+    pub very_near: f64,
+    /// Upper bound of `near`; directional relations exist only within it.
+    pub near: f64,
+    /// Upper bound of `visible`; objects further from the ego are not in the graph.
+    pub visible: f64,
+}
+
+impl DistanceThresholds {
+    /// The thresholds in relation order (nearest first).
+    pub fn as_array(&self) -> [f64; 5] {
+        [
+            self.near_collision,
+            self.super_near,
+            self.very_near,
+            self.near,
+            self.visible,
+        ]
+    }
+}
+
+/// Which object pairs get distance and directional relations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PairMode {
+    /// Only ego <-> other pairs, as in the paper.
+    #[default]
+    Ego,
+    /// Also every pair of non-ego objects within `visible` of each other.
+    All,
+}
+
+/// All settings of scene-graph extraction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GraphConfig {
+    /// Distance thresholds in metres.
+    pub thresholds: DistanceThresholds,
+    /// Which pairs are related.
+    #[serde(default)]
+    pub pairs: PairMode,
+}
+
+/// A graph configuration that cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// The TOML text did not parse into a configuration.
+    #[error("graph config: {0}")]
+    Toml(String),
+    /// The thresholds are not finite, positive and strictly increasing.
+    #[error("graph config: thresholds must be finite, > 0 and strictly increasing, got {0:?}")]
+    Thresholds([f64; 5]),
+    /// No preset of that name.
+    #[error("unknown graph preset {0:?}; expected `paper` or `paper-ft`")]
+    UnknownPreset(String),
+}
+
+impl Default for GraphConfig {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl GraphConfig {
+    /// The paper's thresholds 4/7/10/16/25 read as metres, as its released code applied them.
+    pub fn paper() -> Self {
+        let thresholds = DistanceThresholds {
+            near_collision: 4.0,
+            super_near: 7.0,
+            very_near: 10.0,
+            near: 16.0,
+            visible: 25.0,
+        };
+        Self {
+            thresholds,
+            pairs: PairMode::Ego,
+        }
+    }
+
+    /// The paper's thresholds read as feet, as its text states, converted to metres.
+    pub fn paper_ft() -> Self {
+        let [a, b, c, d, e] = Self::paper()
+            .thresholds
+            .as_array()
+            .map(|t| t * METRES_PER_FOOT);
+        let thresholds = DistanceThresholds {
+            near_collision: a,
+            super_near: b,
+            very_near: c,
+            near: d,
+            visible: e,
+        };
+        Self {
+            thresholds,
+            pairs: PairMode::Ego,
+        }
+    }
+
+    /// A preset by name: `paper` or `paper-ft`.
+    pub fn preset(name: &str) -> Result<Self, ConfigError> {
+        match name {
+            "paper" => Ok(Self::paper()),
+            "paper-ft" => Ok(Self::paper_ft()),
+            other => Err(ConfigError::UnknownPreset(other.to_owned())),
+        }
+    }
+
+    /// Parses and checks a TOML configuration (`pairs = "all"`, `[thresholds]` table).
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let config: Self = toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?;
+        config.checked()
+    }
+
+    /// Returns the configuration if its thresholds are usable.
+    pub fn checked(self) -> Result<Self, ConfigError> {
+        let t = self.thresholds.as_array();
+        let increasing = t.windows(2).all(|w| w[0] < w[1]);
+        if t.iter().all(|v| v.is_finite() && *v > 0.0) && increasing {
+            Ok(self)
+        } else {
+            Err(ConfigError::Thresholds(t))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_round_trip_and_checks() {
+        let text = "pairs = \"all\"\n[thresholds]\nnear_collision = 1.0\nsuper_near = 2.0\nvery_near = 3.0\nnear = 4.0\nvisible = 5.0\n";
+        let config = GraphConfig::from_toml_str(text).unwrap();
+        assert_eq!(config.pairs, PairMode::All);
+        assert_eq!(config.thresholds.visible, 5.0);
+        let bad = text.replace("near = 4.0", "near = 2.5");
+        assert!(matches!(
+            GraphConfig::from_toml_str(&bad),
+            Err(ConfigError::Thresholds(_))
+        ));
+        let unknown = format!("{text}extra = 1\n");
+        let err = GraphConfig::from_toml_str(&unknown)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("unknown field `extra`"), "{err}");
+    }
+
+    #[test]
+    fn feet_preset_converts() {
+        let ft = GraphConfig::paper_ft();
+        assert!((ft.thresholds.visible - 7.62).abs() < 1e-12);
+        assert!((ft.thresholds.near_collision - 1.2192).abs() < 1e-12);
+        assert_eq!(GraphConfig::preset("paper").unwrap(), GraphConfig::paper());
+        assert!(GraphConfig::preset("metric").is_err());
+    }
+}

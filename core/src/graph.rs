@@ -1,0 +1,362 @@
+//! Scene-graph extraction: one directed multi-relational graph per frame, as in the paper.
+//!
+//! Node order is fixed: the ego, the other objects within `visible` in frame order, then
+//! `Left Lane`, `Middle Lane`, `Right Lane` and `Road`. Edges are "subject REL object".
+
+use petgraph::graph::{DiGraph, NodeIndex};
+use serde::Serialize;
+
+use crate::clip::{Clip, Frame, Object};
+use crate::config::{GraphConfig, PairMode};
+use crate::vocab::{NodeType, Relation};
+
+/// Names of the three lane nodes, left to right, relative to the ego's lane.
+pub const LANE_NODE_NAMES: [&str; 3] = ["Left Lane", "Middle Lane", "Right Lane"];
+/// Name of the road node.
+pub const ROAD_NODE_NAME: &str = "Road";
+
+/// Angles this close (degrees) to a multiple of 45° are snapped onto it, so that objects placed
+/// exactly on a sector boundary fall deterministically into the sector that starts there.
+const SECTOR_SNAP_DEG: f64 = 1e-9;
+
+/// A scene-graph node: its type and the object id (or lane/road name) it stands for.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Node {
+    /// The node type.
+    #[serde(rename = "type")]
+    pub kind: NodeType,
+    /// Object id for vehicles, `Left Lane` ... for lanes, `Road` for the road.
+    pub id: String,
+}
+
+/// Why a frame has no scene graph.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum GraphError {
+    /// The ego is not among the frame's objects.
+    #[error("clip {clip}: frame {frame}: ego {ego:?} is missing")]
+    EgoMissing {
+        /// Clip id.
+        clip: String,
+        /// Frame index.
+        frame: usize,
+        /// Ego id.
+        ego: String,
+    },
+    /// No frame with that index.
+    #[error("clip {clip}: no frame {frame} (it has {count})")]
+    NoSuchFrame {
+        /// Clip id.
+        clip: String,
+        /// Requested frame index.
+        frame: usize,
+        /// Number of frames.
+        count: usize,
+    },
+    /// The clip has no lanes, so the ego's lane is undefined.
+    #[error("clip {0}: has no lanes")]
+    NoLanes(String),
+}
+
+/// The scene graph of one frame.
+#[derive(Debug, Clone)]
+pub struct SceneGraph {
+    /// The petgraph graph; node weights are [`Node`], edge weights [`Relation`].
+    pub graph: DiGraph<Node, Relation>,
+}
+
+/// A tensor-ready view of a scene graph: node type ids and one edge list per relation.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct GraphTensors {
+    /// `NodeType::id()` of every node, in node order.
+    pub node_types: Vec<u32>,
+    /// `edges[r]` lists the (subject, object) node indices of relation id `r`.
+    pub edges: Vec<Vec<(u32, u32)>>,
+}
+
+/// One edge as written by `scenerisk graph --format json`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct EdgeView {
+    /// Subject node index.
+    pub src: usize,
+    /// Object node index.
+    pub dst: usize,
+    /// Relation name.
+    pub relation: &'static str,
+    /// Relation id.
+    pub relation_id: usize,
+}
+
+/// One node as written by `scenerisk graph --format json`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct NodeView {
+    /// Node index.
+    pub index: usize,
+    /// Object id or lane/road name.
+    pub id: String,
+    /// Node type name.
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+}
+
+/// A frame's graph in the JSON shape of `scenerisk graph`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct GraphView {
+    /// Clip id.
+    pub clip_id: String,
+    /// Frame index within the clip.
+    pub frame: usize,
+    /// Nodes in index order.
+    pub nodes: Vec<NodeView>,
+    /// Edges in insertion order.
+    pub edges: Vec<EdgeView>,
+}
+
+impl SceneGraph {
+    /// Builds the graph of frame `frame` of `clip`.
+    pub fn of_frame(clip: &Clip, frame: usize, config: &GraphConfig) -> Result<Self, GraphError> {
+        let count = clip.frames.len();
+        let data = clip
+            .frames
+            .get(frame)
+            .ok_or_else(|| GraphError::NoSuchFrame {
+                clip: clip.clip_id.clone(),
+                frame,
+                count,
+            })?;
+        build(clip, data, config).ok_or_else(|| {
+            if clip.lanes.is_empty() {
+                GraphError::NoLanes(clip.clip_id.clone())
+            } else {
+                GraphError::EgoMissing {
+                    clip: clip.clip_id.clone(),
+                    frame,
+                    ego: clip.ego_id.clone(),
+                }
+            }
+        })
+    }
+
+    /// Builds the graphs of every frame of `clip`.
+    pub fn of_clip(clip: &Clip, config: &GraphConfig) -> Result<Vec<Self>, GraphError> {
+        (0..clip.frames.len())
+            .map(|f| Self::of_frame(clip, f, config))
+            .collect()
+    }
+
+    /// Every edge as (subject index, object index, relation), in insertion order.
+    pub fn edges(&self) -> impl Iterator<Item = (usize, usize, Relation)> + '_ {
+        self.graph
+            .raw_edges()
+            .iter()
+            .map(|e| (e.source().index(), e.target().index(), e.weight))
+    }
+
+    /// The edges as (subject id, relation name, object id) triples, for tests and reports.
+    pub fn triples(&self) -> Vec<(String, &'static str, String)> {
+        let name = |i: usize| self.graph[NodeIndex::new(i)].id.clone();
+        self.edges()
+            .map(|(s, d, r)| (name(s), r.name(), name(d)))
+            .collect()
+    }
+
+    /// The tensor-ready view for the model.
+    pub fn tensors(&self) -> GraphTensors {
+        let node_types = self
+            .graph
+            .node_weights()
+            .map(|n| n.kind.id() as u32)
+            .collect();
+        let mut edges = vec![Vec::new(); Relation::COUNT];
+        for (s, d, r) in self.edges() {
+            edges[r.id()].push((s as u32, d as u32));
+        }
+        GraphTensors { node_types, edges }
+    }
+
+    /// The JSON shape written by `scenerisk graph`.
+    pub fn view(&self, clip_id: &str, frame: usize) -> GraphView {
+        let nodes = self
+            .graph
+            .node_weights()
+            .enumerate()
+            .map(|(index, n)| NodeView {
+                index,
+                id: n.id.clone(),
+                kind: n.kind.name(),
+            })
+            .collect();
+        let edges = self
+            .edges()
+            .map(|(src, dst, r)| EdgeView {
+                src,
+                dst,
+                relation: r.name(),
+                relation_id: r.id(),
+            })
+            .collect();
+        GraphView {
+            clip_id: clip_id.to_owned(),
+            frame,
+            nodes,
+            edges,
+        }
+    }
+
+    /// Graphviz DOT text, with `name` as the graph's name.
+    pub fn to_dot(&self, name: &str) -> String {
+        let mut out = format!("digraph {} {{\n", dot_quote(name));
+        for (i, n) in self.graph.node_weights().enumerate() {
+            out.push_str(&format!(
+                "  n{i} [label={} type={}];\n",
+                dot_quote(&n.id),
+                n.kind.name()
+            ));
+        }
+        for (s, d, r) in self.edges() {
+            out.push_str(&format!("  n{s} -> n{d} [label={}];\n", r.name()));
+        }
+        out.push_str("}\n");
+        out
+    }
+}
+
+/// A DOT string literal.
+fn dot_quote(text: &str) -> String {
+    format!("\"{}\"", text.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
+/// The first distance relation whose threshold holds, if any.
+pub fn distance_relation(distance: f64, config: &GraphConfig) -> Option<Relation> {
+    let thresholds = config.thresholds.as_array();
+    Relation::DISTANCE
+        .into_iter()
+        .zip(thresholds)
+        .find(|&(_, t)| distance <= t)
+        .map(|(r, _)| r)
+}
+
+/// The directional relation of a point at offset (`dx`, `dy`) from a reference with `heading`.
+pub fn direction_relation(heading: f64, dx: f64, dy: f64) -> Relation {
+    let mut degrees = (dy.atan2(dx) - heading).to_degrees().rem_euclid(360.0);
+    let boundary = (degrees / 45.0).round() * 45.0;
+    if (degrees - boundary).abs() < SECTOR_SNAP_DEG {
+        degrees = boundary % 360.0;
+    }
+    Relation::DIRECTION[((degrees / 45.0) as usize).min(7)]
+}
+
+/// Incrementally fills a frame's graph.
+struct Builder<'a> {
+    graph: DiGraph<Node, Relation>,
+    config: &'a GraphConfig,
+}
+
+impl Builder<'_> {
+    /// Adds distance and (within `near`) directional relations in both directions.
+    fn relate_pair(
+        &mut self,
+        (ai, a): (NodeIndex, &Object),
+        (bi, b): (NodeIndex, &Object),
+        distance: f64,
+    ) {
+        let Some(near_rel) = distance_relation(distance, self.config) else {
+            return;
+        };
+        let within_near = distance <= self.config.thresholds.near;
+        for (si, s, oi, o) in [(bi, b, ai, a), (ai, a, bi, b)] {
+            self.graph.add_edge(si, oi, near_rel);
+            if within_near {
+                self.graph
+                    .add_edge(si, oi, direction_relation(o.heading, s.x - o.x, s.y - o.y));
+            }
+        }
+    }
+}
+
+/// Builds the graph; `None` if the ego is missing or the clip has no lanes.
+fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph> {
+    let ego = frame.object(&clip.ego_id)?;
+    let ego_lane_y = clip
+        .lanes
+        .iter()
+        .map(|l| l.y_center_m)
+        .min_by(|a, b| (a - ego.y).abs().total_cmp(&(b - ego.y).abs()))?;
+    let visible = config.thresholds.visible;
+    let others: Vec<(&Object, f64)> = frame
+        .objects
+        .iter()
+        .filter(|o| o.id != ego.id)
+        .map(|o| (o, (o.x - ego.x).hypot(o.y - ego.y)))
+        .filter(|&(_, d)| d <= visible)
+        .collect();
+
+    let mut graph = DiGraph::with_capacity(others.len() + 5, others.len() * 8 + 8);
+    let ego_index = graph.add_node(Node {
+        kind: NodeType::Ego,
+        id: ego.id.clone(),
+    });
+    let other_indices: Vec<NodeIndex> = others
+        .iter()
+        .map(|(o, _)| {
+            graph.add_node(Node {
+                kind: NodeType::of_class(o.class),
+                id: o.id.clone(),
+            })
+        })
+        .collect();
+    let lane_nodes = LANE_NODE_NAMES.map(|name| {
+        graph.add_node(Node {
+            kind: NodeType::Lane,
+            id: name.to_owned(),
+        })
+    });
+    let road = graph.add_node(Node {
+        kind: NodeType::Road,
+        id: ROAD_NODE_NAME.to_owned(),
+    });
+
+    let mut b = Builder { graph, config };
+    for (&(other, distance), &index) in others.iter().zip(&other_indices) {
+        b.relate_pair((ego_index, ego), (index, other), distance);
+    }
+    if config.pairs == PairMode::All {
+        for (i, &(a, _)) in others.iter().enumerate() {
+            for (j, &(o, _)) in others.iter().enumerate().skip(i + 1) {
+                b.relate_pair(
+                    (other_indices[i], a),
+                    (other_indices[j], o),
+                    (o.x - a.x).hypot(o.y - a.y),
+                );
+            }
+        }
+    }
+    let half_lane = clip.lane_width_m / 2.0;
+    let vehicles =
+        std::iter::once((ego, ego_index)).chain(others.iter().map(|(o, _)| *o).zip(other_indices));
+    for (object, index) in vehicles {
+        let mut in_lane = [false; 3];
+        for lane in &clip.lanes {
+            let overlaps = object.y - object.width / 2.0 < lane.y_center_m + half_lane
+                && object.y + object.width / 2.0 > lane.y_center_m - half_lane;
+            if overlaps {
+                in_lane[relative_lane(lane.y_center_m, ego_lane_y)] = true;
+            }
+        }
+        for (slot, _) in in_lane.iter().enumerate().filter(|(_, inside)| **inside) {
+            b.graph.add_edge(index, lane_nodes[slot], Relation::IsIn);
+        }
+    }
+    for lane in lane_nodes {
+        b.graph.add_edge(lane, road, Relation::IsIn);
+    }
+    Some(SceneGraph { graph: b.graph })
+}
+
+/// 0 (left), 1 (middle) or 2 (right): where a lane centred at `y` lies relative to the ego's lane.
+fn relative_lane(y: f64, ego_lane_y: f64) -> usize {
+    match y.total_cmp(&ego_lane_y) {
+        std::cmp::Ordering::Greater => 0,
+        std::cmp::Ordering::Equal => 1,
+        std::cmp::Ordering::Less => 2,
+    }
+}

@@ -1,0 +1,16 @@
+//! SceneRisk core: the clip format, scene-graph extraction and (in later modules) the lane-change
+//! simulator, the risk model and label statistics. No I/O beyond parsing: compiles natively and to
+//! `wasm32-unknown-unknown`.
+
+pub mod clip;
+pub mod config;
+pub mod graph;
+pub mod parse;
+pub mod validate;
+pub mod vocab;
+
+pub use clip::{Clip, Frame, Lane, Object, ObjectClass};
+pub use config::{DistanceThresholds, GraphConfig, PairMode};
+pub use graph::{GraphTensors, SceneGraph};
+pub use parse::{ClipError, ClipReader, ReadError, parse_clip_line, parse_clips};
+pub use vocab::{NodeType, Relation};
