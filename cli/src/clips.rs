@@ -12,10 +12,7 @@ pub type CliError = String;
 /// Streams the clips of `path`.
 pub fn open(path: &Path) -> Result<ClipReader<BufReader<File>>, CliError> {
     let file = File::open(path).map_err(|e| format!("{}: cannot open: {e}", path.display()))?;
-    Ok(ClipReader::new(
-        path.display().to_string(),
-        BufReader::new(file),
-    ))
+    Ok(ClipReader::new(path.display().to_string(), BufReader::new(file)))
 }
 
 /// Finds clip `id` in `path`; bad lines of other clips are reported as warnings and skipped.

@@ -42,8 +42,7 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let config = match &args.config {
         Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+            let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
             GraphConfig::from_toml_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
         }
         None => GraphConfig::preset(&args.preset).map_err(|e| e.to_string())?,
@@ -57,14 +56,10 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         let graph = SceneGraph::of_frame(&clip, frame, &config).map_err(|e| e.to_string())?;
         match args.format {
             Format::Json => {
-                let json = serde_json::to_string(&graph.view(&clip.clip_id, frame))
-                    .map_err(|e| e.to_string())?;
+                let json = serde_json::to_string(&graph.view(&clip.clip_id, frame)).map_err(|e| e.to_string())?;
                 println!("{json}");
             }
-            Format::Dot => print!(
-                "{}",
-                graph.to_dot(&format!("{} frame {frame}", clip.clip_id))
-            ),
+            Format::Dot => print!("{}", graph.to_dot(&format!("{} frame {frame}", clip.clip_id))),
         }
     }
     Ok(ExitCode::SUCCESS)

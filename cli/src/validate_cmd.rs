@@ -48,9 +48,5 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         }
     }
     println!("{} clips checked: {good} valid, {bad} invalid", good + bad);
-    Ok(if bad == 0 {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    Ok(if bad == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }

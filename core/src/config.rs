@@ -94,10 +94,7 @@ impl GraphConfig {
 
     /// The paper's thresholds read as feet, as its text states, converted to metres.
     pub fn paper_ft() -> Self {
-        let [a, b, c, d, e] = Self::paper()
-            .thresholds
-            .as_array()
-            .map(|t| t * METRES_PER_FOOT);
+        let [a, b, c, d, e] = Self::paper().thresholds.as_array().map(|t| t * METRES_PER_FOOT);
         let thresholds = DistanceThresholds {
             near_collision: a,
             super_near: b,
@@ -154,9 +151,7 @@ mod tests {
             Err(ConfigError::Thresholds(_))
         ));
         let unknown = format!("{text}extra = 1\n");
-        let err = GraphConfig::from_toml_str(&unknown)
-            .unwrap_err()
-            .to_string();
+        let err = GraphConfig::from_toml_str(&unknown).unwrap_err().to_string();
         assert!(err.contains("unknown field `extra`"), "{err}");
     }
 

@@ -115,14 +115,11 @@ impl SceneGraph {
     /// Builds the graph of frame `frame` of `clip`.
     pub fn of_frame(clip: &Clip, frame: usize, config: &GraphConfig) -> Result<Self, GraphError> {
         let count = clip.frames.len();
-        let data = clip
-            .frames
-            .get(frame)
-            .ok_or_else(|| GraphError::NoSuchFrame {
-                clip: clip.clip_id.clone(),
-                frame,
-                count,
-            })?;
+        let data = clip.frames.get(frame).ok_or_else(|| GraphError::NoSuchFrame {
+            clip: clip.clip_id.clone(),
+            frame,
+            count,
+        })?;
         build(clip, data, config).ok_or_else(|| {
             if clip.lanes.is_empty() {
                 GraphError::NoLanes(clip.clip_id.clone())
@@ -154,18 +151,12 @@ impl SceneGraph {
     /// The edges as (subject id, relation name, object id) triples, for tests and reports.
     pub fn triples(&self) -> Vec<(String, &'static str, String)> {
         let name = |i: usize| self.graph[NodeIndex::new(i)].id.clone();
-        self.edges()
-            .map(|(s, d, r)| (name(s), r.name(), name(d)))
-            .collect()
+        self.edges().map(|(s, d, r)| (name(s), r.name(), name(d))).collect()
     }
 
     /// The tensor-ready view for the model.
     pub fn tensors(&self) -> GraphTensors {
-        let node_types = self
-            .graph
-            .node_weights()
-            .map(|n| n.kind.id() as u32)
-            .collect();
+        let node_types = self.graph.node_weights().map(|n| n.kind.id() as u32).collect();
         let mut edges = vec![Vec::new(); Relation::COUNT];
         for (s, d, r) in self.edges() {
             edges[r.id()].push((s as u32, d as u32));
@@ -253,12 +244,7 @@ struct Builder<'a> {
 
 impl Builder<'_> {
     /// Adds distance and (within `near`) directional relations in both directions.
-    fn relate_pair(
-        &mut self,
-        (ai, a): (NodeIndex, &Object),
-        (bi, b): (NodeIndex, &Object),
-        distance: f64,
-    ) {
+    fn relate_pair(&mut self, (ai, a): (NodeIndex, &Object), (bi, b): (NodeIndex, &Object), distance: f64) {
         let Some(near_rel) = distance_relation(distance, self.config) else {
             return;
         };
@@ -331,8 +317,7 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
         }
     }
     let half_lane = clip.lane_width_m / 2.0;
-    let vehicles =
-        std::iter::once((ego, ego_index)).chain(others.iter().map(|(o, _)| *o).zip(other_indices));
+    let vehicles = std::iter::once((ego, ego_index)).chain(others.iter().map(|(o, _)| *o).zip(other_indices));
     for (object, index) in vehicles {
         let mut in_lane = [false; 3];
         for lane in &clip.lanes {

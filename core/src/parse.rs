@@ -76,10 +76,7 @@ pub fn parse_clip_line(file: &str, line_number: usize, line: &str) -> Result<Cli
     if let Err(err) = decoder.end() {
         return fail(
             location,
-            vec![Problem::new(
-                "",
-                format!("trailing characters after the clip: {err}"),
-            )],
+            vec![Problem::new("", format!("trailing characters after the clip: {err}"))],
         );
     }
     location.clip_id = Some(clip.clip_id.clone());
@@ -94,7 +91,11 @@ pub fn parse_clip_line(file: &str, line_number: usize, line: &str) -> Result<Cli
 /// Turns a decoding error into a problem at its field path, hiding the internal marker.
 fn decode_problem(err: serde_path_to_error::Error<serde_json::Error>) -> Problem {
     let path = err.path().to_string();
-    let path = if path == "." { String::new() } else { path };
+    let path = if path == "." || path == "?" {
+        String::new()
+    } else {
+        path
+    };
     let inner = err.into_inner();
     let message = inner.to_string();
     let message = if message.contains(NON_FINITE_MARKER) {
@@ -103,11 +104,7 @@ fn decode_problem(err: serde_path_to_error::Error<serde_json::Error>) -> Problem
         format!("invalid JSON: {message}")
     } else {
         // serde_json appends " at line 1 column N"; the path already says where.
-        message
-            .split(" at line ")
-            .next()
-            .unwrap_or(&message)
-            .to_owned()
+        message.split(" at line ").next().unwrap_or(&message).to_owned()
     };
     Problem::new(path, message)
 }
@@ -175,9 +172,7 @@ fn skip_string(bytes: &[u8], start: usize) -> usize {
 /// Index just past a bare token (number or identifier) starting at `start`.
 fn token_end(bytes: &[u8], start: usize) -> usize {
     let mut i = start;
-    while i < bytes.len()
-        && matches!(bytes[i], b'-' | b'+' | b'.' | b'0'..=b'9' | b'a'..=b'z' | b'A'..=b'Z')
-    {
+    while i < bytes.len() && matches!(bytes[i], b'-' | b'+' | b'.' | b'0'..=b'9' | b'a'..=b'z' | b'A'..=b'Z') {
         i += 1;
     }
     i
@@ -244,9 +239,7 @@ impl<R: BufRead> Iterator for ClipReader<R> {
             if line.trim().is_empty() {
                 continue;
             }
-            return Some(
-                parse_clip_line(&self.file, self.line_number, &line).map_err(ReadError::from),
-            );
+            return Some(parse_clip_line(&self.file, self.line_number, &line).map_err(ReadError::from));
         }
     }
 }

@@ -88,10 +88,7 @@ pub fn validate_clip(clip: &Clip) -> Vec<Problem> {
         p.push("fps", format!("must be > 0, got {}", clip.fps));
     }
     if p.finite(|| "lane_width_m".into(), clip.lane_width_m) && clip.lane_width_m <= 0.0 {
-        p.push(
-            "lane_width_m",
-            format!("must be > 0, got {}", clip.lane_width_m),
-        );
+        p.push("lane_width_m", format!("must be > 0, got {}", clip.lane_width_m));
     }
     let mut lane_ids = HashSet::new();
     if clip.lanes.is_empty() {
@@ -100,10 +97,7 @@ pub fn validate_clip(clip: &Clip) -> Vec<Problem> {
     for (i, lane) in clip.lanes.iter().enumerate() {
         p.finite(|| format!("lanes[{i}].y_center_m"), lane.y_center_m);
         if !lane_ids.insert(lane.id) {
-            p.push(
-                format!("lanes[{i}].id"),
-                format!("duplicate lane id {}", lane.id),
-            );
+            p.push(format!("lanes[{i}].id"), format!("duplicate lane id {}", lane.id));
         }
     }
     if clip.frames.is_empty() {
@@ -115,10 +109,7 @@ pub fn validate_clip(clip: &Clip) -> Vec<Problem> {
             if let Some(prev) = previous_t.filter(|&prev| frame.t <= prev) {
                 p.push(
                     format!("frames[{f}].t"),
-                    format!(
-                        "must be greater than the previous frame's t ({prev}), got {}",
-                        frame.t
-                    ),
+                    format!("must be greater than the previous frame's t ({prev}), got {}", frame.t),
                 );
             }
             previous_t = Some(frame.t);
@@ -127,10 +118,7 @@ pub fn validate_clip(clip: &Clip) -> Vec<Problem> {
         for (o, object) in frame.objects.iter().enumerate() {
             let at = |field: &str| format!("frames[{f}].objects[{o}].{field}");
             if !seen.insert(object.id.as_str()) {
-                p.push(
-                    at("id"),
-                    format!("duplicate object id {:?} in this frame", object.id),
-                );
+                p.push(at("id"), format!("duplicate object id {:?} in this frame", object.id));
             }
             validate_object(&mut p, object, &lane_ids, at);
         }
@@ -142,10 +130,7 @@ pub fn validate_clip(clip: &Clip) -> Vec<Problem> {
         }
     }
     if let Some(label) = clip.label.filter(|&l| l > 1) {
-        p.push(
-            "label",
-            format!("must be 0 (safe) or 1 (risky), got {label}"),
-        );
+        p.push("label", format!("must be 0 (safe) or 1 (risky), got {label}"));
     }
     if let Some(score) = clip.risk_score {
         p.finite(|| "risk_score".into(), score);
@@ -162,18 +147,9 @@ pub fn validate_clip(clip: &Clip) -> Vec<Problem> {
 }
 
 /// Checks one object's numbers, sizes and lane reference.
-fn validate_object(
-    p: &mut Problems,
-    object: &Object,
-    lane_ids: &HashSet<i64>,
-    at: impl Fn(&str) -> String,
-) {
+fn validate_object(p: &mut Problems, object: &Object, lane_ids: &HashSet<i64>, at: impl Fn(&str) -> String) {
     p.text(&at("id"), &object.id);
-    for (field, value) in [
-        ("x", object.x),
-        ("y", object.y),
-        ("heading", object.heading),
-    ] {
+    for (field, value) in [("x", object.x), ("y", object.y), ("heading", object.heading)] {
         p.finite(|| at(field), value);
     }
     if p.finite(|| at("speed"), object.speed) && object.speed < 0.0 {

@@ -1,0 +1,264 @@
+//! Scene-graph extraction: exact edge sets for directions, distance boundaries and lanes.
+
+mod common;
+
+use std::collections::BTreeSet;
+use std::f64::consts::FRAC_PI_2;
+
+use common::{car, one_frame};
+use scenerisk_core::{Clip, GraphConfig, PairMode, SceneGraph};
+
+const THREE_LANES: [f64; 3] = [3.5, 0.0, -3.5];
+
+type Triple = (String, &'static str, String);
+
+/// The edge set of frame 0 under the paper preset.
+fn edges(clip: &Clip) -> BTreeSet<Triple> {
+    edges_with(clip, &GraphConfig::paper())
+}
+
+fn edges_with(clip: &Clip, config: &GraphConfig) -> BTreeSet<Triple> {
+    SceneGraph::of_frame(clip, 0, config)
+        .unwrap()
+        .triples()
+        .into_iter()
+        .collect()
+}
+
+fn set(triples: &[(&str, &'static str, &str)]) -> BTreeSet<Triple> {
+    triples
+        .iter()
+        .map(|&(s, r, o)| (s.to_owned(), r, o.to_owned()))
+        .collect()
+}
+
+/// The lane-to-road edges every graph has.
+const LANES_IN_ROAD: [(&str, &str, &str); 3] = [
+    ("Left Lane", "is_in", "Road"),
+    ("Middle Lane", "is_in", "Road"),
+    ("Right Lane", "is_in", "Road"),
+];
+
+#[test]
+fn eight_compass_positions_get_their_sector_both_ways() {
+    // (other's sector relative to the ego, ego's sector relative to the other, other's lane)
+    let table = [
+        ("front_left", "rear_right", Some("Middle Lane")),
+        ("left_front", "right_rear", Some("Left Lane")),
+        ("left_rear", "right_front", None),
+        ("rear_left", "front_right", Some("Left Lane")),
+        ("rear_right", "front_left", Some("Middle Lane")),
+        ("right_rear", "left_front", Some("Right Lane")),
+        ("right_front", "left_rear", None),
+        ("front_right", "rear_left", Some("Right Lane")),
+    ];
+    for (k, (seen_from_ego, seen_from_other, lane)) in table.into_iter().enumerate() {
+        let angle = (k as f64 * 45.0).to_radians();
+        let (x, y) = (8.0 * angle.cos(), 8.0 * angle.sin());
+        let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 0.0), car("c", x, y)]);
+        let mut expected = vec![
+            ("c", "very_near", "ego"),
+            ("c", seen_from_ego, "ego"),
+            ("ego", "very_near", "c"),
+            ("ego", seen_from_other, "c"),
+            ("ego", "is_in", "Middle Lane"),
+        ];
+        expected.extend(lane.map(|l| ("c", "is_in", l)));
+        expected.extend(LANES_IN_ROAD);
+        assert_eq!(edges(&clip), set(&expected), "compass position {k} ({x:.3}, {y:.3})");
+    }
+}
+
+#[test]
+fn sectors_follow_the_reference_heading() {
+    // The ego faces +y, so a car at +x is on its right; the ego is straight behind the car (heading 0).
+    let mut ego = car("ego", 0.0, 0.0);
+    ego.heading = FRAC_PI_2;
+    let clip = one_frame(&[0.0], vec![ego, car("c", 5.0, 0.0)]);
+    let got = edges(&clip);
+    assert!(got.contains(&("c".into(), "right_front", "ego".into())), "{got:?}");
+    assert!(got.contains(&("ego".into(), "rear_right", "c".into())), "{got:?}");
+}
+
+#[test]
+fn each_distance_boundary_is_inclusive() {
+    let cases = [
+        (4.0, Some("near_collision"), true),
+        (4.0001, Some("super_near"), true),
+        (7.0, Some("super_near"), true),
+        (7.0001, Some("very_near"), true),
+        (10.0, Some("very_near"), true),
+        (10.0001, Some("near"), true),
+        (16.0, Some("near"), true),
+        (16.0001, Some("visible"), false),
+        (25.0, Some("visible"), false),
+        (25.0001, None, false),
+    ];
+    for (distance, relation, directional) in cases {
+        let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 0.0), car("c", distance, 0.0)]);
+        let mut expected = vec![("ego", "is_in", "Middle Lane")];
+        if let Some(r) = relation {
+            expected.extend([("c", r, "ego"), ("ego", r, "c"), ("c", "is_in", "Middle Lane")]);
+        }
+        if directional {
+            expected.extend([("c", "front_left", "ego"), ("ego", "rear_right", "c")]);
+        }
+        expected.extend(LANES_IN_ROAD);
+        assert_eq!(edges(&clip), set(&expected), "distance {distance}");
+        let nodes = SceneGraph::of_frame(&clip, 0, &GraphConfig::paper())
+            .unwrap()
+            .graph
+            .node_count();
+        assert_eq!(nodes, if relation.is_some() { 6 } else { 5 }, "distance {distance}");
+    }
+}
+
+#[test]
+fn distance_is_two_dimensional() {
+    // (3, 4) is exactly 5 m away: super_near, not near_collision by |dx| = 3 alone.
+    let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 0.0), car("c", 3.0, 4.0)]);
+    assert!(edges(&clip).contains(&("c".into(), "super_near", "ego".into())));
+}
+
+/// The lane nodes a car at lateral `y` (width 1.8 m) is in, ego in the middle lane at y = 0.
+fn lanes_of(lane_ys: &[f64], y: f64) -> BTreeSet<String> {
+    let clip = one_frame(lane_ys, vec![car("ego", 0.0, 0.0), car("c", -20.0, y)]);
+    edges(&clip)
+        .into_iter()
+        .filter(|(s, r, _)| s == "c" && *r == "is_in")
+        .map(|(_, _, o)| o)
+        .collect()
+}
+
+fn names(list: &[&str]) -> BTreeSet<String> {
+    list.iter().map(|s| s.to_string()).collect()
+}
+
+#[test]
+fn straddling_vehicles_are_in_both_lanes() {
+    assert_eq!(lanes_of(&THREE_LANES, 1.75), names(&["Left Lane", "Middle Lane"]));
+    assert_eq!(lanes_of(&THREE_LANES, -1.0), names(&["Middle Lane", "Right Lane"]));
+    // Footprint [1.75, 3.55] only touches the middle lane's edge at 1.75: not in it.
+    assert_eq!(lanes_of(&THREE_LANES, 2.65), names(&["Left Lane"]));
+    // Off the carriageway entirely.
+    assert_eq!(lanes_of(&THREE_LANES, 8.0), names(&[]));
+}
+
+#[test]
+fn lanes_beyond_the_adjacent_ones_map_to_left_and_right() {
+    let five = [7.0, 3.5, 0.0, -3.5, -7.0];
+    assert_eq!(lanes_of(&five, 7.0), names(&["Left Lane"]));
+    assert_eq!(lanes_of(&five, -7.0), names(&["Right Lane"]));
+    assert_eq!(lanes_of(&five, 5.25), names(&["Left Lane"]));
+}
+
+#[test]
+fn ego_lane_is_the_nearest_centre_and_the_ego_can_straddle() {
+    // Ego at y = 1.5 is nearest the centre 0.0 but its footprint [0.55, 2.45] reaches the left lane.
+    let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 1.5), car("c", -20.0, 0.0)]);
+    let got = edges(&clip);
+    assert!(got.contains(&("ego".into(), "is_in", "Middle Lane".into())));
+    assert!(got.contains(&("ego".into(), "is_in", "Left Lane".into())));
+    assert!(got.contains(&("c".into(), "is_in", "Middle Lane".into())));
+    // Ego in the leftmost lane: the car one lane right of it is in `Right Lane`; `Left Lane` is empty.
+    let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 3.5), car("c", -20.0, 0.0)]);
+    let got = edges(&clip);
+    assert!(got.contains(&("c".into(), "is_in", "Right Lane".into())));
+    assert!(!got.iter().any(|(_, r, o)| *r == "is_in" && o == "Left Lane"));
+}
+
+#[test]
+fn ego_pairs_only_by_default_all_pairs_on_request() {
+    let objects = vec![car("ego", 0.0, 0.0), car("a", 10.0, 0.0), car("b", 14.0, 0.0)];
+    let clip = one_frame(&THREE_LANES, objects);
+    let between = |e: &BTreeSet<Triple>| -> BTreeSet<Triple> {
+        e.iter()
+            .filter(|(s, r, o)| s != "ego" && o != "ego" && *r != "is_in")
+            .cloned()
+            .collect()
+    };
+    assert_eq!(between(&edges(&clip)), BTreeSet::new());
+    let all = GraphConfig {
+        pairs: PairMode::All,
+        ..GraphConfig::paper()
+    };
+    let got = edges_with(&clip, &all);
+    let expected = set(&[
+        ("b", "near_collision", "a"),
+        ("b", "front_left", "a"),
+        ("a", "near_collision", "b"),
+        ("a", "rear_right", "b"),
+    ]);
+    assert_eq!(between(&got), expected);
+}
+
+#[test]
+fn feet_preset_shrinks_the_visible_range() {
+    // 8 m is `very_near` in the metre preset but beyond `visible` (7.62 m) in the feet preset.
+    let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 0.0), car("c", 8.0, 0.0)]);
+    let graph = SceneGraph::of_frame(&clip, 0, &GraphConfig::paper_ft()).unwrap();
+    assert_eq!(graph.graph.node_count(), 5);
+    let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 0.0), car("c", 1.0, 0.0)]);
+    assert!(edges_with(&clip, &GraphConfig::paper_ft()).contains(&("c".into(), "near_collision", "ego".into())));
+}
+
+#[test]
+fn node_order_and_tensor_view_are_fixed() {
+    let objects = vec![
+        car("x", 30.0, 0.0),
+        car("ego", 0.0, 0.0),
+        car("b", 5.0, 3.5),
+        car("a", -5.0, -3.5),
+    ];
+    let mut clip = one_frame(&THREE_LANES, objects);
+    clip.ego_id = "ego".into();
+    let graph = SceneGraph::of_frame(&clip, 0, &GraphConfig::paper()).unwrap();
+    let ids: Vec<_> = graph.graph.node_weights().map(|n| n.id.as_str()).collect();
+    assert_eq!(ids, ["ego", "b", "a", "Left Lane", "Middle Lane", "Right Lane", "Road"]);
+    let tensors = graph.tensors();
+    assert_eq!(tensors.node_types, [0, 1, 1, 6, 6, 6, 7]);
+    assert_eq!(tensors.edges.len(), 14);
+    assert_eq!(
+        tensors.edges[13].len(),
+        3 + 3,
+        "is_in: ego, b, a, and three lanes in the road"
+    );
+    assert_eq!(
+        tensors.edges.iter().map(Vec::len).sum::<usize>(),
+        graph.graph.edge_count()
+    );
+}
+
+#[test]
+fn missing_frame_and_missing_ego_are_errors() {
+    let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 0.0)]);
+    let err = SceneGraph::of_frame(&clip, 3, &GraphConfig::paper()).unwrap_err();
+    assert_eq!(err.to_string(), "clip test: no frame 3 (it has 1)");
+    let mut clip = clip;
+    clip.ego_id = "nobody".into();
+    let err = SceneGraph::of_frame(&clip, 0, &GraphConfig::paper()).unwrap_err();
+    assert_eq!(err.to_string(), "clip test: frame 0: ego \"nobody\" is missing");
+}
+
+#[test]
+fn sample_graphs_match_the_golden_file() {
+    let native = common::sample_graph_lines();
+    if std::env::var_os("UPDATE_GOLDEN").is_some() {
+        std::fs::write(
+            concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/sample.graphs.jsonl"),
+            &native,
+        )
+        .unwrap();
+    }
+    assert_eq!(
+        native.lines().count(),
+        common::SAMPLE_GRAPHS.lines().count(),
+        "frame count"
+    );
+    for (frame, (got, want)) in native.lines().zip(common::SAMPLE_GRAPHS.lines()).enumerate() {
+        assert_eq!(
+            got, want,
+            "frame {frame} differs; rerun with UPDATE_GOLDEN=1 if the change is intended"
+        );
+    }
+}

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Runs every SceneRisk check on a fresh machine: installs the tools it needs (wasm target, Debian
+# chromium + chromium-driver, wasm-bindgen-cli pinned to Cargo.lock), then formatting, clippy, the
+# native tests and the WebAssembly tests in headless Chromium.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+# One warm target dir per toolchain, outside the clone (cargo's fingerprints keep it correct when
+# Cargo.lock changes, and dependency builds stay cached across lockfile updates).
+toolchain=$(rustc -V | tr -c 'a-zA-Z0-9.\n' '-')
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/scenerisk/target-$toolchain}"
+export PATH="$HOME/.cargo/bin:$PATH"
+
+step() { printf '\n== %s\n' "$*"; }
+
+as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
+
+install_tools() {
+  if ! rustup target list --installed | grep -qx wasm32-unknown-unknown; then
+    step "rustup target add wasm32-unknown-unknown"
+    rustup target add wasm32-unknown-unknown
+  fi
+  if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
+    step "apt-get install chromium chromium-driver"
+    as_root apt-get update -qq
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver
+  fi
+  local want
+  want=$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/"/, "", $3); print $3 }' Cargo.lock)
+  if [ "$(wasm-bindgen-test-runner --version 2>/dev/null | awk '{print $2}')" != "$want" ]; then
+    step "cargo install wasm-bindgen-cli $want"
+    cargo install wasm-bindgen-cli --version "$want"
+  fi
+}
+
+install_tools
+
+step "cargo fmt --check"
+cargo fmt --all -- --check
+
+step "cargo clippy"
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "native tests"
+cargo test --workspace
+
+step "WebAssembly tests in headless Chromium"
+CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \
+  CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
+  cargo test -p scenerisk-core --target wasm32-unknown-unknown --test wasm
+
+step "all checks passed"
