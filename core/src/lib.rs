@@ -2,6 +2,7 @@
 //! simulator, the risk model and label statistics. No I/O beyond parsing: compiles natively and to
 //! `wasm32-unknown-unknown`.
 
+pub mod agreement;
 pub mod clip;
 pub mod config;
 pub mod graph;
