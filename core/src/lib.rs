@@ -6,6 +6,7 @@ pub mod agreement;
 pub mod clip;
 pub mod config;
 pub mod graph;
+pub mod labels;
 pub mod parse;
 pub mod validate;
 pub mod vocab;
