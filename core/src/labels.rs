@@ -39,7 +39,9 @@ impl FromStr for LabelRule {
                 let q = text.strip_prefix("top:").and_then(|q| q.parse::<f64>().ok());
                 match q {
                     Some(q) if q > 0.0 && q < 100.0 => Ok(Self::TopPercent(q)),
-                    _ => Err(format!("unknown label rule {text:?}; expected gt0, ge0 or top:Q with 0 < Q < 100")),
+                    _ => Err(format!(
+                        "unknown label rule {text:?}; expected gt0, ge0 or top:Q with 0 < Q < 100"
+                    )),
                 }
             }
         }
@@ -113,7 +115,11 @@ impl RatingSummary {
         let mean = values.iter().sum::<f64>() / n as f64;
         let mut sorted = values.clone();
         sorted.sort_by(f64::total_cmp);
-        let median = if n % 2 == 1 { sorted[n / 2] } else { (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0 };
+        let median = if n % 2 == 1 {
+            sorted[n / 2]
+        } else {
+            (sorted[n / 2 - 1] + sorted[n / 2]) / 2.0
+        };
         let sd = (n > 1).then(|| (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n as f64 - 1.0)).sqrt());
         Some(Self { n, mean, median, sd })
     }
@@ -143,7 +149,10 @@ mod tests {
         assert_eq!((s.n, s.mean, s.median), (5, 0.6, 1.0));
         assert!((s.sd.unwrap() - 1.140175425).abs() < 1e-9);
         let even = RatingSummary::of(&[-2, 1]).unwrap();
-        assert_eq!((even.median, even.sd.map(|v| (v * 1e6).round())), (-0.5, Some(2121320.0)));
+        assert_eq!(
+            (even.median, even.sd.map(|v| (v * 1e6).round())),
+            (-0.5, Some(2121320.0))
+        );
         assert_eq!(RatingSummary::of(&[2]).unwrap().sd, None);
         assert_eq!(RatingSummary::of(&[]), None);
     }

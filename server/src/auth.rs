@@ -1,0 +1,148 @@
+//! Bearer tokens (random, stored as SHA-256), the caller extractor, and the join rate limiter.
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use axum::extract::FromRequestParts;
+use axum::http::request::Parts;
+use axum::http::{StatusCode, header};
+use sha2::{Digest, Sha256};
+use sqlx::Row;
+
+use crate::AppState;
+use crate::db::{Db, now_ms};
+use crate::error::{ApiError, ApiResult};
+
+/// A new random token: 32 bytes from the OS, hex-encoded.
+pub fn new_token() -> String {
+    let mut bytes = [0u8; 32];
+    getrandom::fill(&mut bytes).expect("the OS random source is available");
+    hex::encode(bytes)
+}
+
+/// The stored form of a token.
+pub fn hash_token(token: &str) -> String {
+    hex::encode(Sha256::digest(token.as_bytes()))
+}
+
+/// Who is calling.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Caller {
+    /// The campaign owner.
+    Admin,
+    /// An annotator of one campaign.
+    Annotator {
+        /// Annotator id.
+        id: i64,
+        /// The campaign the annotator joined.
+        campaign_id: i64,
+    },
+}
+
+impl Caller {
+    /// Fails with 403 unless the caller is the admin.
+    pub fn require_admin(self) -> ApiResult<()> {
+        match self {
+            Self::Admin => Ok(()),
+            Self::Annotator { .. } => Err(ApiError::forbidden("this route needs the admin token")),
+        }
+    }
+
+    /// The annotator's (id, campaign), or 403 for the admin.
+    pub fn annotator(self) -> ApiResult<(i64, i64)> {
+        match self {
+            Self::Annotator { id, campaign_id } => Ok((id, campaign_id)),
+            Self::Admin => Err(ApiError::forbidden("this route is for annotators; join with an invite")),
+        }
+    }
+}
+
+impl FromRequestParts<AppState> for Caller {
+    type Rejection = ApiError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, Self::Rejection> {
+        let unauthorized = |m: &str| ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", m);
+        let header = parts.headers.get(header::AUTHORIZATION).and_then(|v| v.to_str().ok());
+        let token = header
+            .and_then(|h| h.strip_prefix("Bearer "))
+            .ok_or_else(|| unauthorized("send `Authorization: Bearer <token>`"))?;
+        let row = sqlx::query("SELECT t.role, t.annotator_id, a.campaign_id FROM tokens t LEFT JOIN annotators a ON a.id = t.annotator_id WHERE t.hash = $1")
+            .bind(hash_token(token.trim()))
+            .fetch_optional(&state.db().pool)
+            .await?
+            .ok_or_else(|| unauthorized("unknown token"))?;
+        let role: String = row.try_get(0)?;
+        if role == "admin" {
+            return Ok(Self::Admin);
+        }
+        Ok(Self::Annotator {
+            id: row.try_get(1)?,
+            campaign_id: row.try_get(2)?,
+        })
+    }
+}
+
+/// Makes sure an admin token exists: stores `given` (from `SCENERISK_ADMIN_TOKEN`) if set, else
+/// creates one on first start. Returns the new token when one was created, to print once.
+pub async fn ensure_admin_token(db: &Db, given: Option<&str>) -> Result<Option<String>, sqlx::Error> {
+    if let Some(token) = given {
+        sqlx::query(
+            "INSERT INTO tokens (hash, role, created_at) VALUES ($1, 'admin', $2) ON CONFLICT (hash) DO NOTHING",
+        )
+        .bind(hash_token(token))
+        .bind(now_ms())
+        .execute(&db.pool)
+        .await?;
+        return Ok(None);
+    }
+    let existing: i64 = sqlx::query("SELECT COUNT(*) FROM tokens WHERE role = 'admin'")
+        .fetch_one(&db.pool)
+        .await?
+        .try_get(0)?;
+    if existing > 0 {
+        return Ok(None);
+    }
+    let token = new_token();
+    sqlx::query("INSERT INTO tokens (hash, role, created_at) VALUES ($1, 'admin', $2)")
+        .bind(hash_token(&token))
+        .bind(now_ms())
+        .execute(&db.pool)
+        .await?;
+    Ok(Some(token))
+}
+
+/// A fixed-window limiter: at most `limit` events per `window` per key.
+pub struct RateLimiter {
+    limit: u32,
+    window: Duration,
+    seen: Mutex<HashMap<String, (u32, Instant)>>,
+}
+
+impl RateLimiter {
+    /// A limiter allowing `limit` events per `window`.
+    pub fn new(limit: u32, window: Duration) -> Self {
+        Self {
+            limit,
+            window,
+            seen: Mutex::new(HashMap::new()),
+        }
+    }
+
+    /// Records an event for `key`; `Err` with 429 once the key is over its limit.
+    pub fn check(&self, key: &str) -> ApiResult<()> {
+        let mut seen = self.seen.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let now = Instant::now();
+        seen.retain(|_, (_, start)| now.duration_since(*start) < self.window);
+        let entry = seen.entry(key.to_owned()).or_insert((0, now));
+        entry.0 += 1;
+        if entry.0 > self.limit {
+            return Err(ApiError::new(
+                StatusCode::TOO_MANY_REQUESTS,
+                "rate_limited",
+                "too many joins; wait a minute",
+            ));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,300 @@
+//! Campaigns, invite links and joining.
+
+use axum::Json;
+use axum::extract::State;
+use axum::http::{HeaderMap, StatusCode};
+use scenerisk_core::labels::LabelRule;
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+use sqlx::Row;
+use sqlx::any::AnyRow;
+
+use crate::AppState;
+use crate::auth::{Caller, hash_token, new_token};
+use crate::db::now_ms;
+use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
+
+/// A new campaign as posted by the admin.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NewCampaign {
+    name: String,
+    #[serde(default)]
+    instructions: String,
+    #[serde(default = "default_overlap")]
+    overlap: i64,
+    #[serde(default = "default_gold_rate")]
+    gold_rate: f64,
+    #[serde(default)]
+    gold_pause_below: Option<f64>,
+    #[serde(default)]
+    label_rule: LabelRule,
+    #[serde(default = "default_lease_seconds")]
+    lease_seconds: i64,
+    #[serde(default)]
+    model_file: Option<String>,
+}
+
+fn default_overlap() -> i64 {
+    5
+}
+
+fn default_gold_rate() -> f64 {
+    0.1
+}
+
+fn default_lease_seconds() -> i64 {
+    600
+}
+
+/// A campaign as stored.
+#[derive(Debug, Clone, Serialize)]
+pub struct Campaign {
+    /// Campaign id.
+    pub id: i64,
+    /// Display name.
+    pub name: String,
+    /// Instructions shown to annotators.
+    pub instructions: String,
+    /// Completed blind ratings wanted per (non-gold) clip.
+    pub overlap: i64,
+    /// Fraction of assignments after the first three that are gold clips.
+    pub gold_rate: f64,
+    /// Pause annotators whose gold score falls below this (after 3 gold ratings).
+    pub gold_pause_below: Option<f64>,
+    /// The binarisation rule, e.g. `gt0`.
+    pub label_rule: String,
+    /// Lease length in seconds.
+    pub lease_seconds: i64,
+    /// Model file used for predictions, if any.
+    pub model_file: Option<String>,
+}
+
+impl Campaign {
+    /// The parsed label rule (validated on creation).
+    pub fn rule(&self) -> LabelRule {
+        self.label_rule.parse().unwrap_or_default()
+    }
+
+    fn from_row(row: &AnyRow) -> Result<Self, sqlx::Error> {
+        Ok(Self {
+            id: row.try_get("id")?,
+            name: row.try_get("name")?,
+            instructions: row.try_get("instructions")?,
+            overlap: row.try_get("overlap")?,
+            gold_rate: row.try_get("gold_rate")?,
+            gold_pause_below: row.try_get("gold_pause_below")?,
+            label_rule: row.try_get("label_rule")?,
+            lease_seconds: row.try_get("lease_seconds")?,
+            model_file: row.try_get("model_file")?,
+        })
+    }
+}
+
+const CAMPAIGN_COLUMNS: &str =
+    "id, name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file";
+
+/// Loads campaign `id`, or 404.
+pub async fn load(state: &AppState, id: i64) -> ApiResult<Campaign> {
+    let row = sqlx::query(&format!("SELECT {CAMPAIGN_COLUMNS} FROM campaigns WHERE id = $1"))
+        .bind(id)
+        .fetch_optional(&state.db().pool)
+        .await?
+        .ok_or_else(|| ApiError::not_found(format!("no campaign {id}")))?;
+    Ok(Campaign::from_row(&row)?)
+}
+
+/// Loads campaign `id` if the caller may see it (admin: any; annotator: its own).
+pub async fn load_for(state: &AppState, caller: Caller, id: i64) -> ApiResult<Campaign> {
+    if let Caller::Annotator { campaign_id, .. } = caller
+        && campaign_id != id
+    {
+        return Err(ApiError::forbidden("annotators can only see their own campaign"));
+    }
+    load(state, id).await
+}
+
+/// `POST /api/v1/campaigns` (admin).
+pub async fn create(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiJson(new): ApiJson<NewCampaign>,
+) -> ApiResult<(StatusCode, Json<Campaign>)> {
+    caller.require_admin()?;
+    if new.name.trim().is_empty() {
+        return Err(ApiError::invalid("name: must not be empty"));
+    }
+    if !(1..=50).contains(&new.overlap) {
+        return Err(ApiError::invalid(format!(
+            "overlap: must be in 1..=50, got {}",
+            new.overlap
+        )));
+    }
+    if !(0.0..=1.0).contains(&new.gold_rate) {
+        return Err(ApiError::invalid(format!(
+            "gold_rate: must be in 0..=1, got {}",
+            new.gold_rate
+        )));
+    }
+    if new.lease_seconds <= 0 {
+        return Err(ApiError::invalid("lease_seconds: must be > 0"));
+    }
+    let row = sqlx::query(&format!(
+        "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, created_at) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) RETURNING {CAMPAIGN_COLUMNS}"
+    ))
+    .bind(new.name.trim().to_owned())
+    .bind(new.instructions)
+    .bind(new.overlap)
+    .bind(new.gold_rate)
+    .bind(new.gold_pause_below)
+    .bind(new.label_rule.to_string())
+    .bind(new.lease_seconds)
+    .bind(new.model_file)
+    .bind(now_ms())
+    .fetch_one(&state.db().pool)
+    .await?;
+    Ok((StatusCode::CREATED, Json(Campaign::from_row(&row)?)))
+}
+
+/// `GET /api/v1/campaigns`: all campaigns for the admin, its own for an annotator.
+pub async fn list(State(state): State<AppState>, caller: Caller) -> ApiResult<Json<Vec<Campaign>>> {
+    let rows = match caller {
+        Caller::Admin => {
+            sqlx::query(&format!("SELECT {CAMPAIGN_COLUMNS} FROM campaigns ORDER BY id"))
+                .fetch_all(&state.db().pool)
+                .await?
+        }
+        Caller::Annotator { campaign_id, .. } => {
+            sqlx::query(&format!("SELECT {CAMPAIGN_COLUMNS} FROM campaigns WHERE id = $1"))
+                .bind(campaign_id)
+                .fetch_all(&state.db().pool)
+                .await?
+        }
+    };
+    Ok(Json(rows.iter().map(Campaign::from_row).collect::<Result<_, _>>()?))
+}
+
+/// `GET /api/v1/campaigns/{id}`.
+pub async fn get(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<Json<Campaign>> {
+    Ok(Json(load_for(&state, caller, id).await?))
+}
+
+/// Options of a new invite link (`?max_uses=N`).
+#[derive(Deserialize, Default)]
+pub struct NewInvite {
+    #[serde(default)]
+    max_uses: Option<i64>,
+}
+
+/// `POST /api/v1/campaigns/{id}/invites[?max_uses=N]` (admin): a new invite token and link.
+pub async fn create_invite(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(id): ApiPath<i64>,
+    ApiQuery(options): ApiQuery<NewInvite>,
+) -> ApiResult<(StatusCode, Json<Value>)> {
+    caller.require_admin()?;
+    load(&state, id).await?;
+    let max_uses = options.max_uses;
+    let token = new_token();
+    sqlx::query("INSERT INTO invites (hash, campaign_id, max_uses, created_at) VALUES ($1, $2, $3, $4)")
+        .bind(hash_token(&token))
+        .bind(id)
+        .bind(max_uses)
+        .bind(now_ms())
+        .execute(&state.db().pool)
+        .await?;
+    let url = format!("{}/join/{token}", state.public_url());
+    Ok((
+        StatusCode::CREATED,
+        Json(json!({"invite_token": token, "url": url, "max_uses": max_uses})),
+    ))
+}
+
+/// A join request: the invite token and an optional display name.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Join {
+    invite_token: String,
+    #[serde(default)]
+    name: Option<String>,
+}
+
+/// `POST /api/v1/join`: trade an invite token for an annotator token (rate-limited per client).
+pub async fn join(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    ApiJson(join): ApiJson<Join>,
+) -> ApiResult<(StatusCode, Json<Value>)> {
+    let client = headers
+        .get("x-forwarded-for")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("direct");
+    state.join_limiter().check(client)?;
+    let _write = state.write_lock().await;
+    let mut tx = state.db().pool.begin().await?;
+    let invite = sqlx::query("SELECT campaign_id, uses, max_uses FROM invites WHERE hash = $1")
+        .bind(hash_token(join.invite_token.trim()))
+        .fetch_optional(&mut *tx)
+        .await?
+        .ok_or_else(|| ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", "unknown invite token"))?;
+    let (campaign_id, uses, max_uses): (i64, i64, Option<i64>) =
+        (invite.try_get(0)?, invite.try_get(1)?, invite.try_get(2)?);
+    if max_uses.is_some_and(|max| uses >= max) {
+        return Err(ApiError::forbidden("this invite link has been used up"));
+    }
+    let token = new_token();
+    let seed = i64::from_str_radix(&token[..15], 16).unwrap_or(0);
+    let name = join
+        .name
+        .filter(|n| !n.trim().is_empty())
+        .unwrap_or_else(|| format!("annotator-{}", &token[..6]));
+    let now = now_ms();
+    let id: i64 = sqlx::query(
+        "INSERT INTO annotators (campaign_id, name, seed, created_at) VALUES ($1, $2, $3, $4) RETURNING id",
+    )
+    .bind(campaign_id)
+    .bind(&name)
+    .bind(seed)
+    .bind(now)
+    .fetch_one(&mut *tx)
+    .await?
+    .try_get(0)?;
+    sqlx::query("INSERT INTO tokens (hash, role, annotator_id, created_at) VALUES ($1, 'annotator', $2, $3)")
+        .bind(hash_token(&token))
+        .bind(id)
+        .bind(now)
+        .execute(&mut *tx)
+        .await?;
+    sqlx::query("UPDATE invites SET uses = uses + 1 WHERE hash = $1")
+        .bind(hash_token(join.invite_token.trim()))
+        .execute(&mut *tx)
+        .await?;
+    tx.commit().await?;
+    Ok((
+        StatusCode::CREATED,
+        Json(json!({"token": token, "annotator_id": id, "campaign_id": campaign_id, "name": name})),
+    ))
+}
+
+/// `GET /api/v1/me`: who the token belongs to.
+pub async fn me(State(state): State<AppState>, caller: Caller) -> ApiResult<Json<Value>> {
+    match caller {
+        Caller::Admin => Ok(Json(json!({"role": "admin"}))),
+        Caller::Annotator { id, campaign_id } => {
+            let row = sqlx::query("SELECT name, paused FROM annotators WHERE id = $1")
+                .bind(id)
+                .fetch_one(&state.db().pool)
+                .await?;
+            let (name, paused): (String, i64) = (row.try_get(0)?, row.try_get(1)?);
+            Ok(Json(
+                json!({"role": "annotator", "annotator_id": id, "campaign_id": campaign_id, "name": name, "paused": paused != 0}),
+            ))
+        }
+    }
+}

@@ -1,0 +1,241 @@
+//! Importing clips, marking gold clips and attaching model predictions (admin routes).
+
+use std::collections::HashSet;
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::State;
+use axum::http::StatusCode;
+use scenerisk_core::parse_clip_line;
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+use sqlx::Row;
+
+use crate::AppState;
+use crate::auth::Caller;
+use crate::campaigns::load;
+use crate::db::now_ms;
+use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
+
+/// What to do when some lines of an import are bad.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ImportMode {
+    /// Import nothing unless every line is good (default).
+    #[default]
+    Atomic,
+    /// Import the good lines, report the bad ones.
+    Skip,
+}
+
+/// Query of an import.
+#[derive(Deserialize)]
+pub struct ImportQuery {
+    #[serde(default)]
+    mode: ImportMode,
+}
+
+/// One rejected line.
+#[derive(Debug, Serialize)]
+pub struct LineError {
+    /// 1-based line number in the request body.
+    pub line: usize,
+    /// What is wrong, with the field path.
+    pub message: String,
+}
+
+/// UTF-8 text of a request body, or 400.
+fn body_text(body: &Bytes) -> ApiResult<&str> {
+    std::str::from_utf8(body).map_err(|e| ApiError::bad_request(format!("body is not UTF-8: {e}")))
+}
+
+/// `POST /api/v1/campaigns/{id}/clips?mode=atomic|skip` (admin): body is clip-format JSON Lines.
+pub async fn import(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(id): ApiPath<i64>,
+    ApiQuery(query): ApiQuery<ImportQuery>,
+    body: Bytes,
+) -> ApiResult<(StatusCode, Json<Value>)> {
+    caller.require_admin()?;
+    load(&state, id).await?;
+    let text = body_text(&body)?;
+    let _write = state.write_lock().await;
+    let existing: HashSet<String> = sqlx::query("SELECT clip_id FROM clips WHERE campaign_id = $1")
+        .bind(id)
+        .fetch_all(&state.db().pool)
+        .await?
+        .iter()
+        .map(|r| r.try_get(0))
+        .collect::<Result<_, _>>()?;
+    let mut seen = HashSet::new();
+    let (mut good, mut errors) = (Vec::new(), Vec::new());
+    for (index, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let number = index + 1;
+        match parse_clip_line("body", number, line) {
+            Err(err) => errors.push(LineError {
+                line: number,
+                message: err.to_string(),
+            }),
+            Ok(clip) if existing.contains(&clip.clip_id) || !seen.insert(clip.clip_id.clone()) => {
+                errors.push(LineError {
+                    line: number,
+                    message: format!("clip {}: clip_id already imported in this campaign", clip.clip_id),
+                })
+            }
+            Ok(clip) => {
+                let media_url = serde_json::from_str::<Value>(line)
+                    .ok()
+                    .and_then(|v| v.get("media_url").and_then(Value::as_str).map(str::to_owned));
+                good.push((clip, media_url));
+            }
+        }
+    }
+    if query.mode == ImportMode::Atomic && !errors.is_empty() {
+        let body = json!({"mode": query.mode, "imported": 0, "errors": errors,
+            "message": "nothing was imported because some lines are bad (use ?mode=skip to import the good ones)"});
+        return Ok((StatusCode::UNPROCESSABLE_ENTITY, Json(body)));
+    }
+    let mut tx = state.db().pool.begin().await?;
+    let now = now_ms();
+    for (clip, media_url) in &good {
+        sqlx::query(
+            "INSERT INTO clips (campaign_id, clip_id, clip_json, media_url, imported_at) VALUES ($1, $2, $3, $4, $5)",
+        )
+        .bind(id)
+        .bind(&clip.clip_id)
+        .bind(clip.to_json_line())
+        .bind(media_url.clone())
+        .bind(now)
+        .execute(&mut *tx)
+        .await?;
+    }
+    tx.commit().await?;
+    Ok((
+        StatusCode::OK,
+        Json(json!({"mode": query.mode, "imported": good.len(), "errors": errors})),
+    ))
+}
+
+/// A gold answer for one clip.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Gold {
+    clip_id: String,
+    value: i64,
+    #[serde(default = "default_tolerance")]
+    tolerance: i64,
+}
+
+fn default_tolerance() -> i64 {
+    1
+}
+
+/// `POST /api/v1/campaigns/{id}/gold` (admin): body is a list of `{clip_id, value, tolerance}`.
+pub async fn mark_gold(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(golds): ApiJson<Vec<Gold>>,
+) -> ApiResult<Json<Value>> {
+    caller.require_admin()?;
+    load(&state, id).await?;
+    for (i, gold) in golds.iter().enumerate() {
+        if !(-2..=2).contains(&gold.value) {
+            return Err(ApiError::invalid(format!(
+                "[{i}].value: must be in -2..=2, got {}",
+                gold.value
+            )));
+        }
+        if !(0..=4).contains(&gold.tolerance) {
+            return Err(ApiError::invalid(format!(
+                "[{i}].tolerance: must be in 0..=4, got {}",
+                gold.tolerance
+            )));
+        }
+    }
+    let _write = state.write_lock().await;
+    let mut tx = state.db().pool.begin().await?;
+    for (i, gold) in golds.iter().enumerate() {
+        let updated = sqlx::query(
+            "UPDATE clips SET gold_value = $1, gold_tolerance = $2 WHERE campaign_id = $3 AND clip_id = $4",
+        )
+        .bind(gold.value)
+        .bind(gold.tolerance)
+        .bind(id)
+        .bind(&gold.clip_id)
+        .execute(&mut *tx)
+        .await?;
+        if updated.rows_affected() == 0 {
+            return Err(ApiError::not_found(format!(
+                "[{i}].clip_id: no clip {:?} in campaign {id}",
+                gold.clip_id
+            )));
+        }
+    }
+    tx.commit().await?;
+    Ok(Json(json!({"marked": golds.len()})))
+}
+
+/// `POST /api/v1/campaigns/{id}/predictions` (admin): JSON Lines from `scenerisk predict`, each with
+/// at least `clip_id` and `risk` in [0, 1]; stored whole, shown to an annotator only after its blind rating.
+pub async fn import_predictions(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(id): ApiPath<i64>,
+    body: Bytes,
+) -> ApiResult<(StatusCode, Json<Value>)> {
+    caller.require_admin()?;
+    load(&state, id).await?;
+    let text = body_text(&body)?;
+    let mut parsed = Vec::new();
+    let mut errors = Vec::new();
+    for (index, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let value: Value = match serde_json::from_str(line) {
+            Ok(v) => v,
+            Err(e) => {
+                errors.push(LineError {
+                    line: index + 1,
+                    message: format!("invalid JSON: {e}"),
+                });
+                continue;
+            }
+        };
+        let clip_id = value.get("clip_id").and_then(Value::as_str).map(str::to_owned);
+        let risk = value
+            .get("risk")
+            .and_then(Value::as_f64)
+            .filter(|r| (0.0..=1.0).contains(r));
+        match (clip_id, risk) {
+            (Some(clip_id), Some(_)) => parsed.push((index + 1, clip_id, line.to_owned())),
+            _ => errors.push(LineError {
+                line: index + 1,
+                message: "expected `clip_id` (string) and `risk` in [0, 1]".into(),
+            }),
+        }
+    }
+    let _write = state.write_lock().await;
+    let mut tx = state.db().pool.begin().await?;
+    for (line, clip_id, json) in &parsed {
+        let updated = sqlx::query("UPDATE clips SET prediction_json = $1 WHERE campaign_id = $2 AND clip_id = $3")
+            .bind(json)
+            .bind(id)
+            .bind(clip_id)
+            .execute(&mut *tx)
+            .await?;
+        if updated.rows_affected() == 0 {
+            errors.push(LineError {
+                line: *line,
+                message: format!("no clip {clip_id:?} in campaign {id}"),
+            });
+        }
+    }
+    if !errors.is_empty() {
+        errors.sort_by_key(|e| e.line);
+        let body =
+            json!({"imported": 0, "errors": errors, "message": "nothing was imported because some lines are bad"});
+        return Ok((StatusCode::UNPROCESSABLE_ENTITY, Json(body)));
+    }
+    tx.commit().await?;
+    Ok((StatusCode::OK, Json(json!({"imported": parsed.len(), "errors": []}))))
+}

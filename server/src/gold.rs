@@ -1,0 +1,70 @@
+//! Gold clips: per-annotator gold scores and the optional auto-pause.
+
+use std::collections::BTreeMap;
+
+use sqlx::Row;
+
+use crate::AppState;
+use crate::campaigns::load;
+use crate::error::ApiResult;
+
+/// Gold ratings needed before an annotator can be paused.
+pub const MIN_GOLD_FOR_PAUSE: usize = 3;
+
+/// Gold results of one annotator: (gold clips rated, within tolerance).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct GoldScore {
+    /// Gold clips rated (current blind ratings).
+    pub rated: usize,
+    /// Of those, how many were within the tolerance of the gold value.
+    pub passed: usize,
+}
+
+impl GoldScore {
+    /// passed / rated, `None` before the first gold rating.
+    pub fn fraction(self) -> Option<f64> {
+        (self.rated > 0).then(|| self.passed as f64 / self.rated as f64)
+    }
+}
+
+/// Gold scores of every annotator of a campaign who rated a gold clip, by annotator id.
+pub async fn scores(state: &AppState, campaign_id: i64) -> ApiResult<BTreeMap<i64, GoldScore>> {
+    let rows = sqlx::query(
+        "SELECT r.annotator_id, r.value, c.gold_value, c.gold_tolerance FROM ratings r \
+         JOIN clips c ON c.campaign_id = r.campaign_id AND c.clip_id = r.clip_id \
+         WHERE r.campaign_id = $1 AND r.phase = 'blind' AND c.gold_value IS NOT NULL \
+         AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id)",
+    )
+    .bind(campaign_id)
+    .fetch_all(&state.db().pool)
+    .await?;
+    let mut scores: BTreeMap<i64, GoldScore> = BTreeMap::new();
+    for row in rows {
+        let (annotator, value, gold, tolerance): (i64, i64, i64, i64) =
+            (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?, row.try_get(3)?);
+        let score = scores.entry(annotator).or_default();
+        score.rated += 1;
+        score.passed += usize::from((value - gold).abs() <= tolerance);
+    }
+    Ok(scores)
+}
+
+/// Pauses the annotator if the campaign has a gold threshold and the annotator is below it.
+pub async fn update_pause(state: &AppState, annotator: i64, campaign_id: i64) -> ApiResult<()> {
+    let campaign = load(state, campaign_id).await?;
+    let Some(threshold) = campaign.gold_pause_below else {
+        return Ok(());
+    };
+    let score = scores(state, campaign_id)
+        .await?
+        .get(&annotator)
+        .copied()
+        .unwrap_or_default();
+    if score.rated >= MIN_GOLD_FOR_PAUSE && score.fraction().is_some_and(|f| f < threshold) {
+        sqlx::query("UPDATE annotators SET paused = 1 WHERE id = $1")
+            .bind(annotator)
+            .execute(&state.db().pool)
+            .await?;
+    }
+    Ok(())
+}

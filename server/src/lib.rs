@@ -1,0 +1,112 @@
+//! SceneRisk annotation server: campaigns, invite-only annotators, fair assignment with leases,
+//! durable idempotent ratings, gold clips, agreement and exports. The JSON API lives under
+//! `/api/v1/` (see `server/API.md`); the built web app is served from `dist/` with SPA fallback.
+
+pub mod assign;
+pub mod auth;
+pub mod campaigns;
+pub mod clips;
+pub mod db;
+pub mod error;
+pub mod gold;
+pub mod ratings;
+pub mod reports;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::DefaultBodyLimit;
+use axum::routing::{get, post};
+use tower_http::services::{ServeDir, ServeFile};
+
+use crate::auth::RateLimiter;
+use crate::db::Db;
+use crate::error::ApiError;
+
+/// Largest JSON body accepted by ordinary routes.
+pub const BODY_LIMIT: usize = 64 * 1024;
+/// Largest clip or prediction import.
+pub const IMPORT_LIMIT: usize = 256 * 1024 * 1024;
+/// Joins allowed per client per minute.
+pub const JOINS_PER_MINUTE: u32 = 20;
+
+/// Shared state of the handlers.
+#[derive(Clone)]
+pub struct AppState(Arc<Inner>);
+
+struct Inner {
+    db: Db,
+    write_lock: tokio::sync::Mutex<()>,
+    joins: RateLimiter,
+    public_url: String,
+}
+
+impl AppState {
+    /// State over `db`; `public_url` prefixes invite links (e.g. `http://127.0.0.1:8080`).
+    pub fn new(db: Db, public_url: impl Into<String>) -> Self {
+        Self(Arc::new(Inner {
+            db,
+            write_lock: tokio::sync::Mutex::new(()),
+            joins: RateLimiter::new(JOINS_PER_MINUTE, Duration::from_secs(60)),
+            public_url: public_url.into(),
+        }))
+    }
+
+    /// The database.
+    pub fn db(&self) -> &Db {
+        &self.0.db
+    }
+
+    /// Serialises writes that check-then-insert (assignment, ratings, imports).
+    pub async fn write_lock(&self) -> tokio::sync::MutexGuard<'_, ()> {
+        self.0.write_lock.lock().await
+    }
+
+    /// The join rate limiter.
+    pub fn join_limiter(&self) -> &RateLimiter {
+        &self.0.joins
+    }
+
+    /// Base URL for links.
+    pub fn public_url(&self) -> &str {
+        &self.0.public_url
+    }
+}
+
+/// The API router (and, when `dist` is given, the web app with SPA fallback).
+pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
+    let import_limit = DefaultBodyLimit::max(IMPORT_LIMIT);
+    let api = Router::new()
+        .route("/campaigns", get(campaigns::list).post(campaigns::create))
+        .route("/campaigns/{id}", get(campaigns::get))
+        .route("/campaigns/{id}/invites", post(campaigns::create_invite))
+        .route("/campaigns/{id}/clips", post(clips::import).layer(import_limit))
+        .route("/campaigns/{id}/gold", post(clips::mark_gold))
+        .route(
+            "/campaigns/{id}/predictions",
+            post(clips::import_predictions).layer(import_limit),
+        )
+        .route("/campaigns/{id}/aggregates", get(reports::get_aggregates))
+        .route("/campaigns/{id}/ratings", get(reports::get_ratings))
+        .route("/campaigns/{id}/agreement", get(reports::get_agreement))
+        .route("/campaigns/{id}/annotators", get(reports::get_annotators))
+        .route("/campaigns/{id}/export/clips.jsonl", get(reports::export_clips))
+        .route("/campaigns/{id}/export/labels.txt", get(reports::export_label_txt))
+        .route("/join", post(campaigns::join))
+        .route("/me", get(campaigns::me))
+        .route("/next", get(assign::next))
+        .route("/ratings", post(ratings::submit))
+        .route("/clips/{clip_id}/prediction", get(ratings::prediction))
+        .fallback(|| async { ApiError::not_found("no such API route") })
+        .layer(DefaultBodyLimit::max(BODY_LIMIT));
+    let app = Router::new().nest("/api/v1", api).with_state(state);
+    match dist {
+        Some(dir) => {
+            let index = dir.join("index.html");
+            app.fallback_service(ServeDir::new(dir).fallback(ServeFile::new(index)))
+        }
+        None => app,
+    }
+}

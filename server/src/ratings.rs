@@ -1,0 +1,259 @@
+//! Rating submissions (idempotent by client submission id) and the post-rating reveal.
+
+use axum::Json;
+use axum::extract::State;
+use axum::http::StatusCode;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use sqlx::Row;
+use sqlx::any::AnyRow;
+
+use crate::AppState;
+use crate::auth::Caller;
+use crate::campaigns::load;
+use crate::db::now_ms;
+use crate::error::{ApiError, ApiJson, ApiPath, ApiResult};
+
+/// The rating phase: before or after the model's prediction was shown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Phase {
+    /// Before seeing the model.
+    Blind,
+    /// After seeing the model.
+    Revealed,
+}
+
+impl Phase {
+    fn as_str(self) -> &'static str {
+        match self {
+            Self::Blind => "blind",
+            Self::Revealed => "revealed",
+        }
+    }
+}
+
+/// A rating as submitted by the client.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Submission {
+    submission_id: uuid::Uuid,
+    clip_id: String,
+    value: i64,
+    phase: Phase,
+    #[serde(default)]
+    prediction_visible: bool,
+    #[serde(default)]
+    explains_risk: Option<bool>,
+    #[serde(default)]
+    time_on_task_ms: Option<i64>,
+    #[serde(default)]
+    supersedes: Option<i64>,
+}
+
+/// A stored rating.
+#[derive(Debug, Clone, Serialize)]
+pub struct Rating {
+    /// Server id.
+    pub id: i64,
+    /// Client submission id (UUID).
+    pub submission_id: String,
+    /// Annotator id.
+    pub annotator_id: i64,
+    /// Clip id.
+    pub clip_id: String,
+    /// `blind` or `revealed`.
+    pub phase: String,
+    /// -2 ..= 2.
+    pub value: i64,
+    /// Whether the model's prediction was on screen.
+    pub prediction_visible: bool,
+    /// Answer to "does the highlighted vehicle explain the risk?".
+    pub explains_risk: Option<bool>,
+    /// Time on task in milliseconds, as measured by the client.
+    pub time_on_task_ms: Option<i64>,
+    /// The rating this one corrects.
+    pub supersedes: Option<i64>,
+    /// Server receive time (ms since the epoch).
+    pub received_at: i64,
+}
+
+/// Columns selected for [`Rating::from_row`].
+pub const RATING_COLUMNS: &str = "id, submission_id, annotator_id, clip_id, phase, value, prediction_visible, explains_risk, time_on_task_ms, supersedes, received_at";
+
+impl Rating {
+    /// Decodes a row selected with [`RATING_COLUMNS`].
+    pub fn from_row(row: &AnyRow) -> Result<Self, sqlx::Error> {
+        Ok(Self {
+            id: row.try_get(0)?,
+            submission_id: row.try_get(1)?,
+            annotator_id: row.try_get(2)?,
+            clip_id: row.try_get(3)?,
+            phase: row.try_get(4)?,
+            value: row.try_get(5)?,
+            prediction_visible: row.try_get::<i64, _>(6)? != 0,
+            explains_risk: row.try_get::<Option<i64>, _>(7)?.map(|v| v != 0),
+            time_on_task_ms: row.try_get(8)?,
+            supersedes: row.try_get(9)?,
+            received_at: row.try_get(10)?,
+        })
+    }
+}
+
+/// `POST /api/v1/ratings` (annotator): 201 with the new row, or 200 with the stored row when the
+/// submission id was seen before (safe to retry).
+pub async fn submit(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiJson(sub): ApiJson<Submission>,
+) -> ApiResult<(StatusCode, Json<Rating>)> {
+    let (annotator, campaign_id) = caller.annotator()?;
+    if !(-2..=2).contains(&sub.value) {
+        return Err(ApiError::invalid(format!(
+            "value: must be an integer in -2..=2, got {}",
+            sub.value
+        )));
+    }
+    if sub.time_on_task_ms.is_some_and(|t| t < 0) {
+        return Err(ApiError::invalid("time_on_task_ms: must be >= 0"));
+    }
+    let submission_id = sub.submission_id.hyphenated().to_string();
+    let _write = state.write_lock().await;
+    let pool = &state.db().pool;
+    let select = format!("SELECT {RATING_COLUMNS} FROM ratings WHERE submission_id = $1");
+    if let Some(row) = sqlx::query(&select).bind(&submission_id).fetch_optional(pool).await? {
+        let stored = Rating::from_row(&row)?;
+        if stored.annotator_id != annotator {
+            return Err(ApiError::conflict("submission_id: already used by another annotator"));
+        }
+        return Ok((StatusCode::OK, Json(stored)));
+    }
+    let assignment = sqlx::query("SELECT expires_at, completed_at FROM assignments WHERE annotator_id = $1 AND campaign_id = $2 AND clip_id = $3")
+        .bind(annotator)
+        .bind(campaign_id)
+        .bind(&sub.clip_id)
+        .fetch_optional(pool)
+        .await?
+        .ok_or_else(|| ApiError::forbidden(format!("clip_id: clip {:?} was not assigned to you", sub.clip_id)))?;
+    let (expires_at, completed_at): (i64, Option<i64>) = (assignment.try_get(0)?, assignment.try_get(1)?);
+    let current = current_rating(&state, annotator, campaign_id, &sub.clip_id, sub.phase).await?;
+    match (current, sub.supersedes) {
+        (Some(id), Some(s)) if s == id => {}
+        (Some(id), _) => {
+            return Err(ApiError::conflict(format!(
+                "already rated ({} rating {id}); to correct it send `supersedes: {id}`",
+                sub.phase.as_str()
+            )));
+        }
+        (None, Some(_)) => {
+            return Err(ApiError::invalid(
+                "supersedes: there is no earlier rating of this clip and phase to correct",
+            ));
+        }
+        (None, None) => {}
+    }
+    let now = now_ms();
+    if sub.phase == Phase::Revealed
+        && current_rating(&state, annotator, campaign_id, &sub.clip_id, Phase::Blind)
+            .await?
+            .is_none()
+    {
+        return Err(ApiError::conflict(
+            "rate the clip blind before rating it after the reveal",
+        ));
+    }
+    if sub.phase == Phase::Blind && completed_at.is_none() && expires_at <= now {
+        let campaign = load(&state, campaign_id).await?;
+        let done: i64 = sqlx::query(
+            "SELECT COUNT(*) FROM assignments WHERE campaign_id = $1 AND clip_id = $2 AND completed_at IS NOT NULL",
+        )
+        .bind(campaign_id)
+        .bind(&sub.clip_id)
+        .fetch_one(pool)
+        .await?
+        .try_get(0)?;
+        if done >= campaign.overlap {
+            return Err(ApiError::conflict(
+                "your lease on this clip expired and it already has enough ratings; please take the next clip",
+            ));
+        }
+    }
+    let mut tx = pool.begin().await?;
+    let row = sqlx::query(&format!(
+        "INSERT INTO ratings (submission_id, annotator_id, campaign_id, clip_id, phase, value, prediction_visible, explains_risk, time_on_task_ms, supersedes, received_at) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11) RETURNING {RATING_COLUMNS}"
+    ))
+    .bind(&submission_id)
+    .bind(annotator)
+    .bind(campaign_id)
+    .bind(&sub.clip_id)
+    .bind(sub.phase.as_str())
+    .bind(sub.value)
+    .bind(i64::from(sub.prediction_visible))
+    .bind(sub.explains_risk.map(i64::from))
+    .bind(sub.time_on_task_ms)
+    .bind(sub.supersedes)
+    .bind(now)
+    .fetch_one(&mut *tx)
+    .await?;
+    if sub.phase == Phase::Blind {
+        sqlx::query("UPDATE assignments SET completed_at = $1 WHERE annotator_id = $2 AND campaign_id = $3 AND clip_id = $4 AND completed_at IS NULL")
+            .bind(now)
+            .bind(annotator)
+            .bind(campaign_id)
+            .bind(&sub.clip_id)
+            .execute(&mut *tx)
+            .await?;
+    }
+    tx.commit().await?;
+    crate::gold::update_pause(&state, annotator, campaign_id).await?;
+    Ok((StatusCode::CREATED, Json(Rating::from_row(&row)?)))
+}
+
+/// The id of the annotator's current (not superseded) rating of a clip in a phase.
+async fn current_rating(
+    state: &AppState,
+    annotator: i64,
+    campaign_id: i64,
+    clip_id: &str,
+    phase: Phase,
+) -> ApiResult<Option<i64>> {
+    let row = sqlx::query(
+        "SELECT r.id FROM ratings r WHERE r.annotator_id = $1 AND r.campaign_id = $2 AND r.clip_id = $3 AND r.phase = $4 \
+         AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id)",
+    )
+    .bind(annotator)
+    .bind(campaign_id)
+    .bind(clip_id)
+    .bind(phase.as_str())
+    .fetch_optional(&state.db().pool)
+    .await?;
+    Ok(row.map(|r| r.try_get(0)).transpose()?)
+}
+
+/// `GET /api/v1/clips/{clip_id}/prediction`: the model's prediction and attention; for an
+/// annotator only once its blind rating of the clip is stored.
+pub async fn prediction(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(clip_id): ApiPath<String>,
+) -> ApiResult<Json<Value>> {
+    let (annotator, campaign_id) = caller.annotator()?;
+    if current_rating(&state, annotator, campaign_id, &clip_id, Phase::Blind)
+        .await?
+        .is_none()
+    {
+        return Err(ApiError::forbidden(
+            "rate the clip first: the prediction is revealed after your blind rating",
+        ));
+    }
+    let row = sqlx::query("SELECT prediction_json FROM clips WHERE campaign_id = $1 AND clip_id = $2")
+        .bind(campaign_id)
+        .bind(&clip_id)
+        .fetch_optional(&state.db().pool)
+        .await?
+        .ok_or_else(|| ApiError::not_found(format!("no clip {clip_id:?}")))?;
+    let json: Option<String> = row.try_get(0)?;
+    let json = json.ok_or_else(|| ApiError::not_found("no model prediction for this clip yet"))?;
+    Ok(Json(serde_json::from_str(&json).unwrap_or(Value::Null)))
+}
