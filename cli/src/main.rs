@@ -1,7 +1,9 @@
 //! `scenerisk`: the SceneRisk command line.
 
+mod campaign_cmd;
 mod clips;
 mod graph_cmd;
+mod serve_cmd;
 mod validate_cmd;
 
 use std::process::ExitCode;
@@ -22,6 +24,10 @@ enum Command {
     Validate(validate_cmd::Args),
     /// Print the scene graphs of one clip as JSON Lines or Graphviz DOT.
     Graph(graph_cmd::Args),
+    /// Run the annotation server (SQLite in the data dir, or PostgreSQL).
+    Serve(serve_cmd::Args),
+    /// Create campaigns, import clips and make invite links on a running server.
+    Campaign(campaign_cmd::Args),
 }
 
 fn main() -> ExitCode {
@@ -29,6 +35,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Validate(args) => validate_cmd::run(&args),
         Command::Graph(args) => graph_cmd::run(&args),
+        Command::Serve(args) => serve_cmd::run(&args),
+        Command::Campaign(args) => campaign_cmd::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -11,6 +11,7 @@ pub mod error;
 pub mod gold;
 pub mod ratings;
 pub mod reports;
+pub mod serve;
 
 use std::path::PathBuf;
 use std::sync::Arc;
