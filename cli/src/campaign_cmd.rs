@@ -59,7 +59,10 @@ enum Action {
 
 /// Runs the action against the server.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
-    let token = args.token.clone().ok_or("no admin token: pass --token or set SCENERISK_ADMIN_TOKEN")?;
+    let token = args
+        .token
+        .clone()
+        .ok_or("no admin token: pass --token or set SCENERISK_ADMIN_TOKEN")?;
     let base = format!("{}/api/v1", args.server.trim_end_matches('/'));
     let client = reqwest::Client::new();
     let request = match &args.action {
@@ -75,11 +78,19 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     };
     let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
     let (status, body) = runtime.block_on(async {
-        let response = request.bearer_auth(token).send().await.map_err(|e| format!("{}: {e}", args.server))?;
+        let response = request
+            .bearer_auth(token)
+            .send()
+            .await
+            .map_err(|e| format!("{}: {e}", args.server))?;
         let status = response.status();
         let body: Value = response.json().await.map_err(|e| format!("unreadable answer: {e}"))?;
         Ok::<_, CliError>((status, body))
     })?;
     println!("{}", serde_json::to_string_pretty(&body).unwrap_or_default());
-    Ok(if status.is_success() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if status.is_success() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
 }

@@ -27,13 +27,17 @@ pub struct Args {
 
 /// Starts the server and serves until Ctrl-C.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
-    let dist = args.dist.clone().or_else(|| Some(PathBuf::from("dist")).filter(|d| d.join("index.html").exists()));
+    let dist = args
+        .dist
+        .clone()
+        .or_else(|| Some(PathBuf::from("dist")).filter(|d| d.join("index.html").exists()));
     let config = ServeConfig {
         data_dir: args.data_dir.clone(),
         database_url: args.database_url.clone(),
         addr: args.addr,
         dist,
         admin_token: std::env::var("SCENERISK_ADMIN_TOKEN").ok().filter(|t| !t.is_empty()),
+        joins_per_minute: scenerisk_server::JOINS_PER_MINUTE,
     };
     let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
     runtime.block_on(async {

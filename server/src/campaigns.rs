@@ -2,7 +2,10 @@
 
 use axum::Json;
 use axum::extract::State;
-use axum::http::{HeaderMap, StatusCode};
+use std::net::SocketAddr;
+
+use axum::extract::ConnectInfo;
+use axum::http::{Extensions, StatusCode};
 use scenerisk_core::labels::LabelRule;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -228,14 +231,13 @@ pub struct Join {
 /// `POST /api/v1/join`: trade an invite token for an annotator token (rate-limited per client).
 pub async fn join(
     State(state): State<AppState>,
-    headers: HeaderMap,
+    extensions: Extensions,
     ApiJson(join): ApiJson<Join>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
-    let client = headers
-        .get("x-forwarded-for")
-        .and_then(|v| v.to_str().ok())
-        .unwrap_or("direct");
-    state.join_limiter().check(client)?;
+    let peer = extensions
+        .get::<ConnectInfo<SocketAddr>>()
+        .map(|c| c.0.ip().to_string());
+    state.join_limiter().check(peer.as_deref().unwrap_or("unknown peer"))?;
     let _write = state.write_lock().await;
     let mut tx = state.db().pool.begin().await?;
     let invite = sqlx::query("SELECT campaign_id, uses, max_uses FROM invites WHERE hash = $1")

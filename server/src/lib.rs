@@ -30,7 +30,7 @@ use crate::error::ApiError;
 pub const BODY_LIMIT: usize = 64 * 1024;
 /// Largest clip or prediction import.
 pub const IMPORT_LIMIT: usize = 256 * 1024 * 1024;
-/// Joins allowed per client per minute.
+/// Default number of joins allowed per client IP per minute.
 pub const JOINS_PER_MINUTE: u32 = 20;
 
 /// Shared state of the handlers.
@@ -45,12 +45,13 @@ struct Inner {
 }
 
 impl AppState {
-    /// State over `db`; `public_url` prefixes invite links (e.g. `http://127.0.0.1:8080`).
-    pub fn new(db: Db, public_url: impl Into<String>) -> Self {
+    /// State over `db`; `public_url` prefixes invite links (e.g. `http://127.0.0.1:8080`); at most
+    /// `joins_per_minute` joins per client IP.
+    pub fn new(db: Db, public_url: impl Into<String>, joins_per_minute: u32) -> Self {
         Self(Arc::new(Inner {
             db,
             write_lock: tokio::sync::Mutex::new(()),
-            joins: RateLimiter::new(JOINS_PER_MINUTE, Duration::from_secs(60)),
+            joins: RateLimiter::new(joins_per_minute, Duration::from_secs(60)),
             public_url: public_url.into(),
         }))
     }

@@ -20,6 +20,8 @@ pub struct ServeConfig {
     pub dist: Option<PathBuf>,
     /// Admin token to install (from `SCENERISK_ADMIN_TOKEN`).
     pub admin_token: Option<String>,
+    /// Joins allowed per client IP per minute.
+    pub joins_per_minute: u32,
 }
 
 /// A bound, ready server.
@@ -54,22 +56,33 @@ impl Server {
         let url = match config.database_url {
             Some(url) => url,
             None => {
-                std::fs::create_dir_all(&config.data_dir).map_err(|e| StartError::DataDir(config.data_dir.clone(), e))?;
+                std::fs::create_dir_all(&config.data_dir)
+                    .map_err(|e| StartError::DataDir(config.data_dir.clone(), e))?;
                 db::sqlite_url(&config.data_dir)
             }
         };
         let db = db::connect(&url).await?;
         let new_admin_token = auth::ensure_admin_token(&db, config.admin_token.as_deref()).await?;
-        let listener = TcpListener::bind(config.addr).await.map_err(|e| StartError::Bind(config.addr, e))?;
+        let listener = TcpListener::bind(config.addr)
+            .await
+            .map_err(|e| StartError::Bind(config.addr, e))?;
         let addr = listener.local_addr().map_err(|e| StartError::Bind(config.addr, e))?;
-        let state = AppState::new(db, format!("http://{addr}"));
-        Ok(Self { state, addr, new_admin_token, listener, dist: config.dist })
+        let state = AppState::new(db, format!("http://{addr}"), config.joins_per_minute);
+        Ok(Self {
+            state,
+            addr,
+            new_admin_token,
+            listener,
+            dist: config.dist,
+        })
     }
 
     /// Serves until Ctrl-C (or SIGTERM).
     pub async fn run(self) -> std::io::Result<()> {
-        let app = router(self.state, self.dist);
-        axum::serve(self.listener, app).with_graceful_shutdown(shutdown_signal()).await
+        let app = router(self.state, self.dist).into_make_service_with_connect_info::<SocketAddr>();
+        axum::serve(self.listener, app)
+            .with_graceful_shutdown(shutdown_signal())
+            .await
     }
 }
 

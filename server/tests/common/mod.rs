@@ -48,7 +48,7 @@ impl TestApp {
         let url = fresh_database(dir.path()).await;
         let db = db::connect(&url).await.expect("database opens");
         auth::ensure_admin_token(&db, Some(ADMIN)).await.unwrap();
-        let state = AppState::new(db, "http://scenerisk.test");
+        let state = AppState::new(db, "http://scenerisk.test", scenerisk_server::JOINS_PER_MINUTE);
         Self {
             router: router(state.clone(), None),
             state,

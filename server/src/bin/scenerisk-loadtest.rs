@@ -1,0 +1,303 @@
+//! Load test of the annotation server on loopback: many concurrent annotators submit ratings with
+//! random duplicate sends and lost acknowledgements, then the database is checked to hold exactly
+//! the unique set, every acknowledged rating included.
+//!
+//! `scenerisk-loadtest [--annotators 50] [--submissions 10000] [--overlap 5] [--database-url URL]
+//! [--max-seconds 300]`; the default is SQLite (WAL, synchronous=FULL) in a temporary directory.
+
+use std::collections::HashSet;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use scenerisk_server::serve::{ServeConfig, Server};
+use serde_json::{Value, json};
+use sqlx::Row;
+
+/// Command-line settings.
+struct Settings {
+    annotators: usize,
+    submissions: usize,
+    overlap: usize,
+    database_url: Option<String>,
+    max_seconds: u64,
+}
+
+/// What one annotator task did.
+#[derive(Default)]
+struct TaskReport {
+    acknowledged: Vec<String>,
+    latencies_us: Vec<u64>,
+    requests: usize,
+    duplicates: usize,
+    lost_acks: usize,
+}
+
+fn parse_settings() -> Result<Settings, String> {
+    let mut s = Settings {
+        annotators: 50,
+        submissions: 10_000,
+        overlap: 5,
+        database_url: None,
+        max_seconds: 300,
+    };
+    let mut args = std::env::args().skip(1);
+    while let Some(flag) = args.next() {
+        let value = args.next().ok_or_else(|| format!("{flag}: missing value"))?;
+        let number = || value.parse::<usize>().map_err(|e| format!("{flag}: {e}"));
+        match flag.as_str() {
+            "--annotators" => s.annotators = number()?.clamp(1, 500),
+            "--submissions" => s.submissions = number()?.clamp(1, 1_000_000),
+            "--overlap" => s.overlap = number()?.clamp(1, 50),
+            "--max-seconds" => s.max_seconds = number()? as u64,
+            "--database-url" => s.database_url = Some(value),
+            other => return Err(format!("unknown flag {other}")),
+        }
+    }
+    Ok(s)
+}
+
+/// A tiny deterministic generator for the retry decisions (xorshift64*).
+struct Dice(u64);
+
+impl Dice {
+    fn chance(&mut self, p: f64) -> bool {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64 <= p
+    }
+}
+
+/// The p-th percentile of sorted values.
+fn percentile(sorted: &[u64], p: f64) -> u64 {
+    sorted
+        .get(((sorted.len() as f64 - 1.0) * p).round() as usize)
+        .copied()
+        .unwrap_or(0)
+}
+
+/// One annotator: next → rate, with duplicate sends and simulated lost acknowledgements.
+async fn annotate(
+    client: reqwest::Client,
+    base: String,
+    token: String,
+    seed: u64,
+    budget: Arc<AtomicUsize>,
+) -> Result<TaskReport, String> {
+    let mut report = TaskReport::default();
+    let mut dice = Dice(seed | 1);
+    while budget
+        .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |left| left.checked_sub(1))
+        .is_ok()
+    {
+        let next: Value = client
+            .get(format!("{base}/next"))
+            .bearer_auth(&token)
+            .send()
+            .await
+            .map_err(|e| e.to_string())?
+            .json()
+            .await
+            .map_err(|e| e.to_string())?;
+        let Some(clip) = next["clip_id"].as_str() else { break };
+        let body = json!({"submission_id": uuid::Uuid::new_v4(), "clip_id": clip, "value": (seed % 5) as i64 - 2,
+            "phase": "blind", "time_on_task_ms": 3000});
+        let sends = 1 + usize::from(dice.chance(0.1));
+        let lost_ack = dice.chance(0.05);
+        for attempt in 0..sends + usize::from(lost_ack) {
+            let start = Instant::now();
+            let response = client
+                .post(format!("{base}/ratings"))
+                .bearer_auth(&token)
+                .json(&body)
+                .send()
+                .await
+                .map_err(|e| e.to_string())?;
+            let status = response.status();
+            let text = response.text().await.map_err(|e| e.to_string())?;
+            report.latencies_us.push(start.elapsed().as_micros() as u64);
+            report.requests += 1;
+            if lost_ack && attempt == 0 {
+                report.lost_acks += 1;
+                continue;
+            }
+            if !status.is_success() {
+                return Err(format!("submission answered {status}: {text}"));
+            }
+            if attempt > 0 {
+                report.duplicates += 1;
+            }
+        }
+        report
+            .acknowledged
+            .push(body["submission_id"].as_str().unwrap_or_default().to_owned());
+    }
+    Ok(report)
+}
+
+async fn run(s: Settings) -> Result<(), String> {
+    let dir = std::env::temp_dir().join(format!("scenerisk-loadtest-{}", std::process::id()));
+    let config = ServeConfig {
+        data_dir: dir.clone(),
+        database_url: s.database_url.clone(),
+        addr: "127.0.0.1:0".parse().expect("valid address"),
+        dist: None,
+        admin_token: Some("loadtest-admin".into()),
+        joins_per_minute: 10_000,
+    };
+    let server = Server::bind(config).await.map_err(|e| e.to_string())?;
+    let (addr, state) = (server.addr, server.state.clone());
+    tokio::spawn(server.run());
+    let base = format!("http://{addr}/api/v1");
+    let client = reqwest::Client::builder()
+        .pool_max_idle_per_host(s.annotators)
+        .build()
+        .map_err(|e| e.to_string())?;
+    let admin = |r: reqwest::RequestBuilder| r.bearer_auth("loadtest-admin");
+    let campaign: Value = admin(client.post(format!("{base}/campaigns")))
+        .json(&json!({"name": "load test", "overlap": s.overlap, "gold_rate": 0.0}))
+        .send()
+        .await
+        .map_err(|e| e.to_string())?
+        .json()
+        .await
+        .map_err(|e| e.to_string())?;
+    let id = campaign["id"]
+        .as_i64()
+        .ok_or(format!("campaign not created: {campaign}"))?;
+    let clip_count = s.submissions.div_ceil(s.overlap) + s.annotators;
+    let sample = include_str!("../../../core/samples/lane-change.jsonl").trim();
+    let clips: String = (0..clip_count)
+        .map(|i| sample.replacen("sample-0001", &format!("load-{i:05}"), 1) + "\n")
+        .collect();
+    let imported: Value = admin(client.post(format!("{base}/campaigns/{id}/clips")))
+        .body(clips)
+        .send()
+        .await
+        .map_err(|e| e.to_string())?
+        .json()
+        .await
+        .map_err(|e| e.to_string())?;
+    println!(
+        "campaign {id}: {} clips imported, overlap {}",
+        imported["imported"], s.overlap
+    );
+    let mut tokens = Vec::new();
+    for _ in 0..s.annotators {
+        let invite: Value = admin(client.post(format!("{base}/campaigns/{id}/invites")))
+            .send()
+            .await
+            .map_err(|e| e.to_string())?
+            .json()
+            .await
+            .map_err(|e| e.to_string())?;
+        let joined: Value = client
+            .post(format!("{base}/join"))
+            .json(&json!({"invite_token": invite["invite_token"]}))
+            .send()
+            .await
+            .map_err(|e| e.to_string())?
+            .json()
+            .await
+            .map_err(|e| e.to_string())?;
+        tokens.push(
+            joined["token"]
+                .as_str()
+                .ok_or(format!("join failed: {joined}"))?
+                .to_owned(),
+        );
+    }
+    let budget = Arc::new(AtomicUsize::new(s.submissions));
+    let start = Instant::now();
+    let tasks: Vec<_> = tokens
+        .into_iter()
+        .enumerate()
+        .map(|(i, token)| {
+            tokio::spawn(annotate(
+                client.clone(),
+                base.clone(),
+                token,
+                0x9e37_79b9 * (i as u64 + 1),
+                budget.clone(),
+            ))
+        })
+        .collect();
+    let all = tokio::time::timeout(Duration::from_secs(s.max_seconds), futures_join(tasks))
+        .await
+        .map_err(|_| "time limit reached".to_owned())??;
+    let elapsed = start.elapsed().as_secs_f64();
+    let mut latencies: Vec<u64> = all.iter().flat_map(|r| r.latencies_us.iter().copied()).collect();
+    latencies.sort_unstable();
+    let acknowledged: HashSet<&str> = all
+        .iter()
+        .flat_map(|r| r.acknowledged.iter().map(String::as_str))
+        .collect();
+    let requests: usize = all.iter().map(|r| r.requests).sum();
+    let rows = sqlx::query("SELECT submission_id FROM ratings")
+        .fetch_all(&state.db().pool)
+        .await
+        .map_err(|e| e.to_string())?;
+    let stored: HashSet<String> = rows
+        .iter()
+        .map(|r| r.try_get::<String, _>(0))
+        .collect::<Result<_, _>>()
+        .map_err(|e| e.to_string())?;
+    println!(
+        "{} ratings acknowledged ({} duplicate sends, {} lost acks) in {requests} rating requests, {elapsed:.2} s",
+        acknowledged.len(),
+        all.iter().map(|r| r.duplicates).sum::<usize>(),
+        all.iter().map(|r| r.lost_acks).sum::<usize>()
+    );
+    println!(
+        "throughput: {:.0} rating requests/s ({:.0} unique ratings/s, each after a GET next)",
+        requests as f64 / elapsed,
+        acknowledged.len() as f64 / elapsed
+    );
+    println!(
+        "rating request latency: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        percentile(&latencies, 0.5) as f64 / 1e3,
+        percentile(&latencies, 0.99) as f64 / 1e3,
+        latencies.last().copied().unwrap_or(0) as f64 / 1e3
+    );
+    let missing = acknowledged.iter().filter(|id| !stored.contains(**id)).count();
+    println!(
+        "database: {} rows, {} unique acknowledged, {missing} acknowledged missing",
+        rows.len(),
+        acknowledged.len()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    if missing > 0 || stored.len() != rows.len() || rows.len() != acknowledged.len() {
+        return Err("the database does not hold exactly the acknowledged ratings".into());
+    }
+    println!("OK: the database holds exactly the acknowledged ratings");
+    Ok(())
+}
+
+/// Awaits every task, failing on the first error.
+async fn futures_join(
+    tasks: Vec<tokio::task::JoinHandle<Result<TaskReport, String>>>,
+) -> Result<Vec<TaskReport>, String> {
+    let mut reports = Vec::new();
+    for task in tasks {
+        reports.push(task.await.map_err(|e| e.to_string())??);
+    }
+    Ok(reports)
+}
+
+fn main() -> std::process::ExitCode {
+    let result = parse_settings().and_then(|s| {
+        let runtime = tokio::runtime::Builder::new_multi_thread()
+            .enable_all()
+            .build()
+            .map_err(|e| e.to_string())?;
+        runtime.block_on(run(s))
+    });
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("load test failed: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
