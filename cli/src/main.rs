@@ -2,6 +2,9 @@
 
 mod clips;
 mod graph_cmd;
+mod render_cmd;
+mod simulate_cmd;
+mod stats_cmd;
 mod validate_cmd;
 
 use std::process::ExitCode;
@@ -22,6 +25,12 @@ enum Command {
     Validate(validate_cmd::Args),
     /// Print the scene graphs of one clip as JSON Lines or Graphviz DOT.
     Graph(graph_cmd::Args),
+    /// Generate lane-change clips with the built-in traffic simulator.
+    Simulate(simulate_cmd::Args),
+    /// Draw a clip as a bird's-eye-view SVG strip.
+    Render(render_cmd::Args),
+    /// Summarise a clip file: counts, label balance, metric distributions.
+    Stats(stats_cmd::Args),
 }
 
 fn main() -> ExitCode {
@@ -29,6 +38,9 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Validate(args) => validate_cmd::run(&args),
         Command::Graph(args) => graph_cmd::run(&args),
+        Command::Simulate(args) => simulate_cmd::run(&args),
+        Command::Render(args) => render_cmd::run(&args),
+        Command::Stats(args) => stats_cmd::run(&args),
     };
     match result {
         Ok(code) => code,

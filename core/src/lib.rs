@@ -6,6 +6,7 @@ pub mod clip;
 pub mod config;
 pub mod graph;
 pub mod parse;
+pub mod sim;
 pub mod validate;
 pub mod vocab;
 

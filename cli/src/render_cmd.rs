@@ -1,0 +1,35 @@
+//! `scenerisk render FILE --clip ID --out clip.svg`: draw a clip as a bird's-eye-view strip.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use scenerisk_core::sim::render::render_svg;
+
+use crate::clips::{CliError, find};
+
+/// Arguments of `scenerisk render`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Clip file in JSON Lines format.
+    file: PathBuf,
+    /// Id of the clip to draw.
+    #[arg(long)]
+    clip: String,
+    /// Output SVG file.
+    #[arg(long)]
+    out: PathBuf,
+    /// One panel every this many frames.
+    #[arg(long, default_value_t = 6)]
+    every: usize,
+    /// Half the road length shown around the ego, m.
+    #[arg(long, default_value_t = 60.0)]
+    span: f64,
+}
+
+/// Writes the SVG.
+pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+    let clip = find(&args.file, &args.clip)?;
+    let svg = render_svg(&clip, args.every, args.span);
+    std::fs::write(&args.out, svg).map_err(|e| format!("{}: cannot write: {e}", args.out.display()))?;
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,108 @@
+//! `scenerisk simulate`: generate lane-change clips with the built-in traffic simulator.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use scenerisk_core::sim::{LabelRule, SimConfig, Target, simulate_with_progress};
+
+use crate::clips::CliError;
+
+/// Arguments of `scenerisk simulate`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Data-set preset: 271-syn, 1043-syn, 96-syn or 306-syn.
+    #[arg(long, required_unless_present = "clips")]
+    preset: Option<String>,
+    /// Seed of the whole data set; the same seed and settings give the same bytes.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output file (JSON Lines); written atomically, parent folders created.
+    #[arg(long)]
+    out: PathBuf,
+    /// Exactly N clips, whatever their labels (overrides the preset's class quotas).
+    #[arg(long)]
+    clips: Option<usize>,
+    /// Frames per clip.
+    #[arg(long, default_value_t = 36)]
+    frames: usize,
+    /// Frames per second.
+    #[arg(long, default_value_t = 10.0)]
+    fps: f64,
+    /// Keep objects within this distance of the ego, m.
+    #[arg(long, default_value_t = 60.0)]
+    radius: f64,
+    /// Number of simulated raters.
+    #[arg(long, default_value_t = 5)]
+    raters: usize,
+    /// Label rule: gt0 (mean > 0, the paper), ge0 (mean >= 0) or top:Q (top Q % risky;
+    /// ignores class quotas).
+    #[arg(long, default_value = "gt0")]
+    label_rule: String,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Simulates and writes the clips.
+pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+    let mut config = match &args.preset {
+        Some(name) => SimConfig::preset(name).map_err(|e| e.to_string())?,
+        None => SimConfig::new("custom", Target::Count(0)),
+    };
+    if let Some(n) = args.clips {
+        config.target = Target::Count(n);
+    }
+    config.frames = args.frames;
+    config.fps = args.fps;
+    config.radius_m = args.radius;
+    config.raters = args.raters;
+    config.label_rule = LabelRule::parse(&args.label_rule)?;
+    config.check().map_err(|e| e.to_string())?;
+    let total = config.target.total() as u64;
+    let bar = if args.quiet {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(total)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} clips {elapsed} eta {eta}")
+            .map_err(|e| e.to_string())?,
+    );
+    let clips = simulate_with_progress(&config, args.seed, |done, _| bar.set_position(done as u64))
+        .map_err(|e| e.to_string())?;
+    bar.finish_and_clear();
+    let mut text = String::new();
+    for clip in &clips {
+        text.push_str(&clip.to_json_line());
+        text.push('\n');
+    }
+    write_atomically(&args.out, text.as_bytes())?;
+    let risky = clips.iter().filter(|c| c.label == Some(1)).count();
+    eprintln!(
+        "wrote {} clips ({} safe, {risky} risky) to {}",
+        clips.len(),
+        clips.len() - risky,
+        args.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
+fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> Result<(), CliError> {
+    let shown = path.display();
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+    }
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(format!(".tmp{}", std::process::id()));
+    let tmp = PathBuf::from(tmp);
+    let result = std::fs::File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
+        .and_then(|()| std::fs::rename(&tmp, path));
+    result.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("{shown}: cannot write: {e}")
+    })
+}

@@ -1,0 +1,35 @@
+//! `scenerisk stats FILE`: summary of a clip file.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use scenerisk_core::sim::stats::ClipStats;
+
+use crate::clips::{CliError, open};
+
+/// Arguments of `scenerisk stats`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Clip file in JSON Lines format.
+    file: PathBuf,
+}
+
+/// Prints the summary; bad lines are reported and skipped.
+pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+    let mut stats = ClipStats::default();
+    let mut bad = 0usize;
+    for item in open(&args.file)? {
+        match item {
+            Ok(clip) => stats.add(&clip),
+            Err(err) => {
+                bad += 1;
+                eprintln!("warning: skipping a bad line:\n{err}");
+            }
+        }
+    }
+    print!("{}", stats.report());
+    if bad > 0 {
+        println!("bad lines skipped: {bad}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
