@@ -21,7 +21,7 @@ pub fn build_clip(config: &SimConfig, panel: &Panel, seed: u64, index: u64, e: &
     let lanes = (0..e.setup.lanes)
         .map(|k| Lane {
             id: k as i64,
-            y_center_m: round_to(k as f64 * w, 1e-3),
+            y_center_m: round_to(k as f64 * w, 1e3),
         })
         .collect();
     let risk = e.metrics.objective_risk();
@@ -29,12 +29,13 @@ pub fn build_clip(config: &SimConfig, panel: &Panel, seed: u64, index: u64, e: &
     let ratings = panel.rate(risk, &mut rng);
     let mean = mean_rating(&ratings);
     let m = &e.metrics;
-    let num = |v: Option<f64>| v.map_or(Value::Null, |v| Value::from(round_to(v, 1e-3)));
+    let num = |v: Option<f64>| v.map_or(Value::Null, |v| Value::from(round_to(v, 1e3)));
     let mut metrics = Map::new();
     metrics.insert("min_ttc_s".into(), num(m.min_ttc_s));
     metrics.insert("min_gap_m".into(), num(m.min_gap_m));
     metrics.insert("min_thw_s".into(), num(m.min_thw_s));
     metrics.insert("max_follower_decel_mps2".into(), num(m.max_follower_decel_mps2));
+    metrics.insert("max_drac_mps2".into(), num(Some(m.max_drac_mps2)));
     metrics.insert("max_ego_decel_mps2".into(), num(Some(m.max_ego_decel_mps2)));
     metrics.insert("collision".into(), Value::Bool(m.collision));
     metrics.insert("objective_risk".into(), num(Some(risk)));
@@ -48,7 +49,7 @@ pub fn build_clip(config: &SimConfig, panel: &Panel, seed: u64, index: u64, e: &
         clip_id: format!("sim{seed}-{index:05}"),
         source: format!("scenerisk-sim/1 {} seed={seed} candidate={index}", config.name),
         fps: config.fps,
-        lane_width_m: round_to(w, 1e-3),
+        lane_width_m: round_to(w, 1e3),
         lanes,
         ego_id: "ego".into(),
         frames: e.frames.clone(),

@@ -2,7 +2,8 @@
 //!
 //! The ego waits (up to its patience) for a target-lane gap it accepts:
 //! lead gap ≥ min_m + lead_s·v_ego and lag gap ≥ min_m + lag_s·v_follower; an impatient ego
-//! then goes into any hole longer than 1 m at each end. The lateral path is a minimum-jerk
+//! then goes into any hole with at least 1.5 m + 0.2 s·v_ego ahead and
+//! 2 m + 0.3 s·v_follower behind. The lateral path is a minimum-jerk
 //! quintic over travelled distance (2–6 s at the current speed). Longitudinally the ego is an
 //! IDM driver whose path covers both lanes while it changes. An abort-capable ego returns to
 //! its lane when, before its centre has gone 60 % of the way, the target-lane follower closes
@@ -99,7 +100,9 @@ impl EgoPlan {
         let (lag_gap, lag_v) = lag.map_or((f64::INFINITY, 0.0), |(j, g)| (g, world.vehicles[j].v));
         let accepted = lead_gap >= self.min_m + self.lead_s * ego_v
             && lag_gap >= self.min_m + self.lag_s * lag_v;
-        let impatient = t - since >= self.patience_s && lead_gap > 1.0 && lag_gap > 1.0;
+        let impatient = t - since >= self.patience_s
+            && lead_gap > 1.5 + 0.2 * ego_v
+            && lag_gap > 2.0 + 0.3 * lag_v;
         if !(accepted || impatient) {
             return;
         }

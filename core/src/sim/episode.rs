@@ -33,6 +33,9 @@ struct Events {
     leader_brake: Option<(f64, f64, f64)>,
     /// A neighbour cuts into the target lane at this offset, s.
     cut_in_s: Option<f64>,
+    /// When recording starts, the nearest target-lane vehicle behind it becomes a fast
+    /// closer: desired and current speed raised to the ego's speed plus this, m/s.
+    fast_closer_mps: Option<f64>,
 }
 
 impl Events {
@@ -48,6 +51,7 @@ impl Events {
                 .chance(0.15)
                 .then(|| (rng.range(-1.0, 1.5), rng.range(3.0, 7.0), rng.range(1.0, 2.5))),
             cut_in_s: rng.chance(0.12).then(|| rng.range(-0.5, 1.5)),
+            fast_closer_mps: rng.chance(0.2).then(|| rng.range(5.0, 14.0)),
         }
     }
 }
@@ -87,6 +91,7 @@ pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Epi
         world.step(WARMUP_DT);
     }
     world.tow_away_wrecks();
+    make_fast_closer(&mut world, &plan, &events);
 
     let sub = (1.0 / (config.fps * 0.05)).ceil().max(1.0) as usize;
     let dt = 1.0 / (config.fps * sub as f64);
@@ -115,7 +120,7 @@ pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Epi
                 let t0 = fine_start + first as f64 / config.fps;
                 let t1 = t0 + clip_s;
                 let collided = ego_crash.is_some_and(|t| t >= t0 && t < t1);
-                return Some(finish(setup, window, steps, collided, &plan, &events));
+                return Some(finish(config.fps, setup, window, steps, collided, &plan, &events));
             }
         }
         if world.t > want_at + GIVE_UP_S {
@@ -135,6 +140,22 @@ pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Epi
         }
         measures.push(measure(&world, &plan));
         step += 1;
+    }
+}
+
+/// Speeds up the nearest target-lane vehicle 15–120 m behind the ego (a fast closer); done
+/// before recording starts, so no speed jump is ever seen.
+fn make_fast_closer(world: &mut World, plan: &EgoPlan, events: &Events) {
+    let Some(extra) = events.fast_closer_mps else {
+        return;
+    };
+    let target = plan.target;
+    let behind = world.follower_where(EGO, |j| j != EGO && world.occupies(j, target));
+    if let Some((j, _)) = behind.filter(|(_, gap)| (15.0..120.0).contains(gap)) {
+        let speed = world.vehicles[EGO].v + extra;
+        let v = &mut world.vehicles[j];
+        v.driver.desired_speed = v.driver.desired_speed.max(speed + 2.0);
+        v.v = v.v.max(speed);
     }
 }
 
@@ -236,6 +257,7 @@ fn sample_frame(world: &World, radius: f64) -> Frame {
 
 /// Builds the episode from its window: times from 0, x from the ego's first position, rounded.
 fn finish(
+    fps: f64,
     setup: TrafficSetup,
     window: &[(f64, Frame)],
     steps: &[StepMeasure],
@@ -243,21 +265,22 @@ fn finish(
     plan: &EgoPlan,
     events: &Events,
 ) -> Episode {
-    let (x_ref, t_ref) = (window[0].0, window[0].1.t);
+    let x_ref = window[0].0;
     let frames = window
         .iter()
-        .map(|(ego_x, frame)| Frame {
-            t: round_to(frame.t - t_ref, 1e-3),
+        .enumerate()
+        .map(|(k, (ego_x, frame))| Frame {
+            t: round_to(k as f64 / fps, 1e3),
             objects: frame
                 .objects
                 .iter()
                 .map(|o| Object {
-                    x: round_to(ego_x - x_ref + o.x, 1e-3),
-                    y: round_to(o.y, 1e-3),
-                    heading: round_to(o.heading, 1e-4),
-                    speed: round_to(o.speed, 1e-3),
-                    length: round_to(o.length, 1e-3),
-                    width: round_to(o.width, 1e-3),
+                    x: round_to(ego_x - x_ref + o.x, 1e3),
+                    y: round_to(o.y, 1e3),
+                    heading: round_to(o.heading, 1e4),
+                    speed: round_to(o.speed, 1e3),
+                    length: round_to(o.length, 1e3),
+                    width: round_to(o.width, 1e3),
                     ..o.clone()
                 })
                 .collect(),
@@ -272,6 +295,9 @@ fn finish(
     }
     if events.cut_in_s.is_some() {
         tags.push("cut_in");
+    }
+    if events.fast_closer_mps.is_some() {
+        tags.push("fast_closer");
     }
     if plan.aborted_at.is_some() {
         tags.push("aborted");

@@ -1,8 +1,14 @@
-//! Intelligent Driver Model (Treiber, Hennecke & Helbing 2000) car following.
+//! Car following: the IDM (Treiber, Hennecke & Helbing 2000) with the constant-acceleration
+//! heuristic of the ACC model (Treiber & Kesting, *Traffic Flow Dynamics*, 2013, §11.3.7).
 //!
-//! a = a_max · [1 − (v/v0)⁴ − (s*/s)²],  s* = s0 + max(0, v·T + v·Δv / (2·√(a_max·b))),
-//! with gap `s` bumper to bumper and Δv = v − v_leader (positive when closing). The result is
-//! clamped to [−[`MAX_BRAKE`], a_max]: no car brakes harder than about 0.9 g.
+//! IDM: a = a_max · [1 − (v/v0)⁴ − (s*/s)²],  s* = s0 + max(0, v·T + v·Δv / (2·√(a_max·b))),
+//! with gap `s` bumper to bumper and Δv = v − v_l (positive when closing). Plain IDM brakes
+//! absurdly hard when someone merges in at a short gap but the same speed; the CAH
+//! acceleration a_CAH = v²·ã_l / (v_l² − 2·s·ã_l) if v_l·(v − v_l) ≤ −2·s·ã_l, else
+//! ã_l − max(0, v − v_l)² / (2·s), with ã_l = min(a_l, a_max), tells whether the situation
+//! really is critical. ACC: a_IDM when a_IDM ≥ a_CAH, else
+//! (1 − c)·a_IDM + c·[a_CAH + b·tanh((a_IDM − a_CAH)/b)] with coolness c = 0.99.
+//! The result is clamped to [−[`MAX_BRAKE`], a_max]: no car brakes harder than about 0.9 g.
 
 use crate::clip::ObjectClass;
 
@@ -88,13 +94,16 @@ pub fn sample_vehicle(class: ObjectClass, speed_limit: f64, rng: &mut SimRng) ->
     (length, width, driver)
 }
 
-/// IDM acceleration at speed `v`, with an optional leader `(gap_m, leader_speed)`.
-pub fn idm_accel(d: &Driver, v: f64, leader: Option<(f64, f64)>) -> f64 {
+/// Coolness factor c of the ACC model.
+const COOLNESS: f64 = 0.99;
+
+/// ACC acceleration at speed `v`, with an optional leader `(gap_m, speed, accel)`.
+pub fn idm_accel(d: &Driver, v: f64, leader: Option<(f64, f64, f64)>) -> f64 {
     let ratio = v / d.desired_speed;
     let ratio2 = ratio * ratio;
     let free = 1.0 - ratio2 * ratio2;
     let interaction = match leader {
-        Some((gap, v_lead)) => {
+        Some((gap, v_lead, _)) => {
             let dv = v - v_lead;
             let wanted = d.min_gap
                 + (v * d.time_headway + v * dv / (2.0 * (d.max_accel * d.comfort_decel).sqrt()))
@@ -105,7 +114,43 @@ pub fn idm_accel(d: &Driver, v: f64, leader: Option<(f64, f64)>) -> f64 {
         }
         None => 0.0,
     };
-    (d.max_accel * (free - interaction)).clamp(-MAX_BRAKE, d.max_accel)
+    let a_idm = d.max_accel * (free - interaction);
+    let a = match leader {
+        Some((gap, v_lead, a_lead)) => {
+            let a_cah = cah(d, v, gap.max(0.1), v_lead, a_lead);
+            if a_idm >= a_cah {
+                a_idm
+            } else {
+                let b = d.comfort_decel;
+                (1.0 - COOLNESS) * a_idm + COOLNESS * (a_cah + b * tanh((a_idm - a_cah) / b))
+            }
+        }
+        None => a_idm,
+    };
+    a.clamp(-MAX_BRAKE, d.max_accel)
+}
+
+/// Constant-acceleration heuristic: the braking that just avoids a collision if the leader
+/// keeps its current acceleration.
+fn cah(d: &Driver, v: f64, s: f64, v_l: f64, a_l: f64) -> f64 {
+    let a_l = a_l.min(d.max_accel);
+    if v_l * (v - v_l) <= -2.0 * s * a_l {
+        let denom = v_l * v_l - 2.0 * s * a_l;
+        if denom <= 1e-9 {
+            return a_l;
+        }
+        v * v * a_l / denom
+    } else {
+        let closing = (v - v_l).max(0.0);
+        a_l - closing * closing / (2.0 * s)
+    }
+}
+
+/// tanh without libm: the [3/2] Padé approximant x(27 + x²)/(27 + 9x²), clamped to ±1
+/// (exact at 0, error < 2 % everywhere, monotone).
+fn tanh(x: f64) -> f64 {
+    let x2 = x * x;
+    (x * (27.0 + x2) / (27.0 + 9.0 * x2)).clamp(-1.0, 1.0)
 }
 
 #[cfg(test)]
@@ -133,9 +178,15 @@ mod tests {
 
     #[test]
     fn closing_fast_on_a_short_gap_brakes_hard() {
-        let a = idm_accel(&car(), 30.0, Some((10.0, 10.0)));
+        let a = idm_accel(&car(), 30.0, Some((10.0, 10.0, 0.0)));
         assert_eq!(a, -MAX_BRAKE);
-        let cruise = idm_accel(&car(), 25.0, Some((60.0, 25.0)));
+        let cruise = idm_accel(&car(), 25.0, Some((60.0, 25.0, 0.0)));
         assert!(cruise.abs() < 1.0, "{cruise}");
+    }
+
+    #[test]
+    fn a_merge_at_equal_speed_needs_only_moderate_braking() {
+        let a = idm_accel(&car(), 20.0, Some((6.0, 20.0, 0.0)));
+        assert!((-3.5..-1.0).contains(&a), "{a}");
     }
 }

@@ -9,6 +9,8 @@
 //! - `min_gap_m` = min max(g, 0) over candidates in the ego's lane or overlapping it laterally
 //!   (|y_j − y_ego| < (W_j + W_ego)/2); null when there are none.
 //! - `min_thw_s` = min g / v_rear over the same pairs with v_rear > 1 m/s (time headway).
+//! - `max_drac_mps2` = max c² / (2·g) over the TTC pairs: the deceleration the rear vehicle
+//!   would need to avoid a collision (DRAC); unlike TTC it is small at crawling speeds.
 //! - `max_follower_decel_mps2` = max(0, −a_f) of the target-lane follower f (the vehicle
 //!   behind the ego in the target lane when the change started); null without one.
 //! - `max_ego_decel_mps2` = max(0, −a_ego): braking the situation forced on the ego.
@@ -29,6 +31,8 @@ pub struct StepMeasure {
     pub gap: f64,
     /// Smallest in-path time headway, s (infinite when none).
     pub thw: f64,
+    /// Largest deceleration rate to avoid a crash, m/s² (0 when no one closes).
+    pub drac: f64,
     /// Braking of the target-lane follower, m/s² (None without one).
     pub follower_decel: Option<f64>,
     /// Braking of the ego, m/s².
@@ -43,6 +47,7 @@ pub fn measure(world: &World, plan: &EgoPlan) -> StepMeasure {
         ttc: f64::INFINITY,
         gap: f64::INFINITY,
         thw: f64::INFINITY,
+        drac: 0.0,
         follower_decel: plan.follower.map(|f| (-world.vehicles[f].a).max(0.0)),
         ego_decel: (-ego.a).max(0.0),
     };
@@ -72,7 +77,9 @@ pub fn measure(world: &World, plan: &EgoPlan) -> StepMeasure {
                 continue;
             }
         } else if rear_v - front_v > 0.1 {
-            m.ttc = m.ttc.min(gap / (rear_v - front_v));
+            let closing = rear_v - front_v;
+            m.ttc = m.ttc.min(gap / closing);
+            m.drac = m.drac.max(closing * closing / (2.0 * gap));
         }
         if overlap || other.lane == ego.lane {
             m.gap = m.gap.min(gap.max(0.0));
@@ -93,6 +100,8 @@ pub struct RiskMetrics {
     pub min_gap_m: Option<f64>,
     /// Minimum in-path time headway, s.
     pub min_thw_s: Option<f64>,
+    /// Maximum deceleration rate to avoid a crash, m/s².
+    pub max_drac_mps2: f64,
     /// Hardest braking of the target-lane follower, m/s².
     pub max_follower_decel_mps2: Option<f64>,
     /// Hardest braking of the ego, m/s².
@@ -122,6 +131,7 @@ impl RiskMetrics {
                 finite(min(|s| s.gap))
             },
             min_thw_s: finite(min(|s| s.thw)),
+            max_drac_mps2: steps.iter().map(|s| s.drac).fold(0.0, f64::max).min(50.0),
             max_follower_decel_mps2: follower,
             max_ego_decel_mps2: steps.iter().map(|s| s.ego_decel).fold(0.0, f64::max),
             collision,
@@ -130,8 +140,8 @@ impl RiskMetrics {
 
     /// Objective risk in [0, 1.25]: 1.25 for a collision, otherwise
     /// 0.7·max(s) + 0.3·mean(s) over the severities
-    /// s_ttc = clamp((4 − ttc)/3), s_thw = clamp((1 − thw)/0.7),
-    /// s_follower = clamp((decel_f − 1.5)/4.5), s_ego = clamp((decel_ego − 2)/5),
+    /// s_ttc = clamp((3 − ttc)/2.5), s_drac = clamp((drac − 1)/5), s_thw = clamp((0.7 − thw)/0.5),
+    /// s_follower = clamp((decel_f − 2)/4), s_ego = clamp((decel_ego − 2.5)/4.5),
     /// each clamped to [0, 1] and 0 when its measure is null.
     pub fn objective_risk(&self) -> f64 {
         if self.collision {
@@ -139,11 +149,12 @@ impl RiskMetrics {
         }
         use super::num::unit_clamp;
         let s = [
-            self.min_ttc_s.map_or(0.0, |t| unit_clamp((4.0 - t) / 3.0)),
-            self.min_thw_s.map_or(0.0, |t| unit_clamp((1.0 - t) / 0.7)),
+            self.min_ttc_s.map_or(0.0, |t| unit_clamp((3.0 - t) / 2.5)),
+            unit_clamp((self.max_drac_mps2 - 1.0) / 5.0),
+            self.min_thw_s.map_or(0.0, |t| unit_clamp((0.7 - t) / 0.5)),
             self.max_follower_decel_mps2
-                .map_or(0.0, |d| unit_clamp((d - 1.5) / 4.5)),
-            unit_clamp((self.max_ego_decel_mps2 - 2.0) / 5.0),
+                .map_or(0.0, |d| unit_clamp((d - 2.0) / 4.0)),
+            unit_clamp((self.max_ego_decel_mps2 - 2.5) / 4.5),
         ];
         let max = s.iter().copied().fold(0.0, f64::max);
         let mean = s.iter().sum::<f64>() / s.len() as f64;

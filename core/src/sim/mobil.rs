@@ -36,7 +36,7 @@ pub fn wants_lane(world: &World, i: usize, k: usize) -> bool {
         if gap < fv.driver.min_gap + 0.5 * fv.v {
             return false;
         }
-        let a_new = idm_with(world, f, Some((gap, me.v)));
+        let a_new = idm_with(world, f, Some((gap, me.v, me.a)));
         if a_new < -me.driver.safe_decel {
             return false;
         }
@@ -45,7 +45,7 @@ pub fn wants_lane(world: &World, i: usize, k: usize) -> bool {
     }
     let current_lead = world.path_leader(i).map(|(j, _)| j);
     let a_self = world.accel_behind(i, current_lead);
-    let a_self_new = idm_with(world, i, new_lead.map(|(j, gap)| (gap, world.vehicles[j].v)));
+    let a_self_new = idm_with(world, i, new_lead.map(|(j, gap)| (gap, world.vehicles[j].v, world.vehicles[j].a)));
     let own_lane = me.lane;
     if let Some((o, _)) = world.follower_where(i, |j| j != i && world.occupies(j, own_lane)) {
         let a_old = world.accel_behind(o, Some(i));
@@ -61,7 +61,7 @@ pub fn wants_lane(world: &World, i: usize, k: usize) -> bool {
 }
 
 /// IDM acceleration of vehicle i behind a hypothetical leader `(gap, speed)`.
-fn idm_with(world: &World, i: usize, leader: Option<(f64, f64)>) -> f64 {
+fn idm_with(world: &World, i: usize, leader: Option<(f64, f64, f64)>) -> f64 {
     let me = &world.vehicles[i];
     super::idm::idm_accel(&me.driver, me.v, leader)
 }

@@ -64,9 +64,10 @@ impl SimRng {
     }
 }
 
-/// `value` rounded to a multiple of `step`, with negative zero normalised to zero.
-pub fn round_to(value: f64, step: f64) -> f64 {
-    (value / step).round() * step + 0.0
+/// `value` rounded to `1/per_unit` (e.g. 1000.0 for millimetres): the f64 nearest to that
+/// decimal, so it prints short; negative zero is normalised to zero.
+pub fn round_to(value: f64, per_unit: f64) -> f64 {
+    (value * per_unit).round() / per_unit + 0.0
 }
 
 /// `value` clamped to [0, 1].

@@ -140,10 +140,11 @@ impl World {
         self.dx(i, j).abs() - (a.length + b.length) / 2.0
     }
 
-    /// Whether j's body is laterally within i's path (plus `margin`).
+    /// Whether the lateral extents of i and j (bodies rotated to their headings) overlap, with
+    /// `margin` metres of extra clearance.
     pub fn lateral_overlap(&self, i: usize, j: usize, margin: f64) -> bool {
         let (a, b) = (&self.vehicles[i], &self.vehicles[j]);
-        (a.y - b.y).abs() < (a.width + b.width) / 2.0 + margin
+        (a.y - b.y).abs() < half_extents(a).1 + half_extents(b).1 + margin
     }
 
     /// Whether j occupies lane k: its nearest lane, or the lane it is changing into.
@@ -193,7 +194,7 @@ impl World {
     /// IDM acceleration of i if it followed `leader` (None: free road).
     pub fn accel_behind(&self, i: usize, leader: Option<usize>) -> f64 {
         let me = &self.vehicles[i];
-        let lead = leader.map(|j| (self.gap(i, j), self.vehicles[j].v));
+        let lead = leader.map(|j| (self.gap(i, j), self.vehicles[j].v, self.vehicles[j].a));
         idm_accel(&me.driver, me.v, lead)
     }
 
@@ -330,10 +331,10 @@ impl World {
                 if dx > 20.0 {
                     break;
                 }
-                let (pen_x, pen_y) = self.penetration(i, j, dx);
-                if pen_x <= 0.0 || pen_y <= 0.0 {
+                if !bodies_overlap(&self.vehicles[i], &self.vehicles[j], dx) {
                     continue;
                 }
+                let (pen_x, pen_y) = self.penetration(i, j, dx);
                 let first = !(self.vehicles[i].crashed && self.vehicles[j].crashed);
                 if first {
                     self.collisions.push(Collision {
@@ -374,6 +375,29 @@ impl World {
         let dy = (self.vehicles[j].y - self.vehicles[i].y).abs();
         (hx_i + hx_j - dx.abs(), hy_i + hy_j - dy)
     }
+}
+
+/// cos and sin of the heading atan(slope), without libm.
+fn cos_sin(slope: f64) -> (f64, f64) {
+    let norm = (1.0 + slope * slope).sqrt();
+    (1.0 / norm, slope / norm)
+}
+
+/// Exact overlap test of two oriented rectangles (separating-axis theorem); `dx` is x_b − x_a.
+pub fn bodies_overlap(a: &Vehicle, b: &Vehicle, dx: f64) -> bool {
+    let (ca, sa) = cos_sin(a.slope);
+    let (cb, sb) = cos_sin(b.slope);
+    let dy = b.y - a.y;
+    let radius = |c: f64, s: f64, length: f64, width: f64, ux: f64, uy: f64| {
+        length / 2.0 * (c * ux + s * uy).abs() + width / 2.0 * (-s * ux + c * uy).abs()
+    };
+    [(ca, sa), (-sa, ca), (cb, sb), (-sb, cb)]
+        .into_iter()
+        .all(|(ux, uy)| {
+            let ra = radius(ca, sa, a.length, a.width, ux, uy);
+            let rb = radius(cb, sb, b.length, b.width, ux, uy);
+            (dx * ux + dy * uy).abs() < ra + rb
+        })
 }
 
 /// Half extents (x, y) of the box bounding a body rotated to its path slope.
