@@ -32,6 +32,7 @@ pub fn build_clip(config: &SimConfig, panel: &Panel, seed: u64, index: u64, e: &
     let num = |v: Option<f64>| v.map_or(Value::Null, |v| Value::from(round_to(v, 1e3)));
     let mut metrics = Map::new();
     metrics.insert("min_ttc_s".into(), num(m.min_ttc_s));
+    metrics.insert("min_ttc_fast_s".into(), num(m.min_ttc_fast_s));
     metrics.insert("min_gap_m".into(), num(m.min_gap_m));
     metrics.insert("min_thw_s".into(), num(m.min_thw_s));
     metrics.insert("max_follower_decel_mps2".into(), num(m.max_follower_decel_mps2));

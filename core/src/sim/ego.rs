@@ -5,9 +5,10 @@
 //! then goes into any hole with at least 1.5 m + 0.2 s·v_ego ahead and
 //! 2 m + 0.3 s·v_follower behind. The lateral path is a minimum-jerk
 //! quintic over travelled distance (2–6 s at the current speed). Longitudinally the ego is an
-//! IDM driver whose path covers both lanes while it changes. An abort-capable ego returns to
-//! its lane when, before its centre has gone 60 % of the way, the target-lane follower closes
-//! below its abort TTC or either target gap drops under 2 m.
+//! IDM driver whose path covers both lanes while it changes. An abort-capable ego (70 %)
+//! returns to its lane when, after drifting 0.4 m and before its centre has gone 60 % of the
+//! way, the target-lane follower closes below its abort TTC or either target gap drops under
+//! 2 m.
 
 use super::mobil::lateral_length;
 use super::num::{Quintic, SimRng};
@@ -60,7 +61,7 @@ impl EgoPlan {
             min_m: 0.5 + 5.0 * (1.0 - g),
             patience_s: rng.range(0.3, 6.0),
             duration_s: rng.range(2.0, 6.0),
-            abort_ttc_s: rng.chance(0.45).then(|| rng.range(1.0, 3.0)),
+            abort_ttc_s: rng.chance(0.7).then(|| rng.range(1.0, 3.0)),
             wait_since: None,
             started_at: None,
             follower: None,
@@ -128,7 +129,8 @@ impl EgoPlan {
         };
         let ego = &world.vehicles[EGO];
         let (y0, y1) = (world.lane_y(self.origin), world.lane_y(self.target));
-        if (ego.y - y0).abs() > 0.6 * (y1 - y0).abs() {
+        let moved = (ego.y - y0).abs();
+        if moved < 0.4 || moved > 0.6 * (y1 - y0).abs() {
             return;
         }
         let (lead, lag) = self.target_gaps(world);

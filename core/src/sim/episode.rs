@@ -4,7 +4,7 @@
 //! then towed away), then the fine step (1/fps divided into steps of at most 0.05 s) with
 //! frames and risk measures recorded. The ego starts looking for a gap one clip length later.
 //! The clip's anchor is the first of: the ego's centre leaving its lane, an abort, a
-//! collision; the window is placed so the anchor falls at a random 35–65 % of it. Candidates
+//! collision; the window is placed so the anchor falls at a random 30–75 % of it. Candidates
 //! whose ego never gets going within `GIVE_UP_S` are dropped.
 
 use crate::clip::{Frame, Object};
@@ -39,8 +39,12 @@ struct Events {
 }
 
 impl Events {
-    fn sample(rng: &mut SimRng) -> Self {
-        let follower_delay_s = match rng.weighted(&[0.65, 0.25, 0.10]) {
+    /// Draws the events; `dense` in [0, 1] (free flow to congested) shifts the mix from fast
+    /// closers and inattentive followers (free-flow risks) towards cut-ins and braking waves,
+    /// so that risk does not simply follow traffic density.
+    fn sample(rng: &mut SimRng, dense: f64) -> Self {
+        let weights = [0.55 + 0.3 * dense, 0.3 - 0.15 * dense, 0.15 - 0.15 * dense];
+        let follower_delay_s = match rng.weighted(&weights) {
             0 => None,
             1 => Some(rng.range(1.2, 2.5)),
             _ => Some(rng.range(2.5, 5.0)),
@@ -48,10 +52,10 @@ impl Events {
         Self {
             follower_delay_s,
             leader_brake: rng
-                .chance(0.15)
+                .chance(0.2 - 0.1 * dense)
                 .then(|| (rng.range(-1.0, 1.5), rng.range(3.0, 7.0), rng.range(1.0, 2.5))),
             cut_in_s: rng.chance(0.12).then(|| rng.range(-0.5, 1.5)),
-            fast_closer_mps: rng.chance(0.2).then(|| rng.range(5.0, 14.0)),
+            fast_closer_mps: rng.chance(0.35 - 0.3 * dense).then(|| rng.range(5.0, 14.0)),
         }
     }
 }
@@ -83,8 +87,9 @@ pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Epi
     let ring_m = (2.0 * config.radius_m + 280.0).max(400.0);
     let mut world = setup.populate(ring_m, origin, &mut rng);
     let mut plan = EgoPlan::sample(origin, target, &mut rng);
-    let events = Events::sample(&mut rng);
-    let anchor_at = rng.range(0.35, 0.65);
+    let dense = ((setup.density_per_km - 10.0) / 40.0).clamp(0.0, 1.0);
+    let events = Events::sample(&mut rng, dense);
+    let anchor_at = rng.range(0.3, 0.75);
 
     while world.t < WARMUP_S - 1e-9 {
         decide_all(&mut world, &mut rng);

@@ -9,6 +9,8 @@
 //! - `min_gap_m` = min max(g, 0) over candidates in the ego's lane or overlapping it laterally
 //!   (|y_j − y_ego| < (W_j + W_ego)/2); null when there are none.
 //! - `min_thw_s` = min g / v_rear over the same pairs with v_rear > 1 m/s (time headway).
+//! - `min_ttc_fast_s` = min TTC over the pairs closing at >= 2 m/s (crawling in a queue at
+//!   1 m/s towards a car 2 m ahead is a 2 s TTC nobody calls dangerous); null when none.
 //! - `max_drac_mps2` = max c² / (2·g) over the TTC pairs: the deceleration the rear vehicle
 //!   would need to avoid a collision (DRAC); unlike TTC it is small at crawling speeds.
 //! - `max_follower_decel_mps2` = max(0, −a_f) of the target-lane follower f (the vehicle
@@ -19,6 +21,8 @@
 use super::ego::{EGO, EgoPlan};
 use super::world::World;
 
+/// Closing speed from which a TTC counts for `min_ttc_fast_s`, m/s.
+const FAST_CLOSING_MPS: f64 = 2.0;
 /// How far (m) along the road other vehicles count for the metrics.
 const RANGE_M: f64 = 100.0;
 
@@ -31,6 +35,8 @@ pub struct StepMeasure {
     pub gap: f64,
     /// Smallest in-path time headway, s (infinite when none).
     pub thw: f64,
+    /// Smallest time to collision over pairs closing at >= 2 m/s, s.
+    pub ttc_fast: f64,
     /// Largest deceleration rate to avoid a crash, m/s² (0 when no one closes).
     pub drac: f64,
     /// Braking of the target-lane follower, m/s² (None without one).
@@ -47,6 +53,7 @@ pub fn measure(world: &World, plan: &EgoPlan) -> StepMeasure {
         ttc: f64::INFINITY,
         gap: f64::INFINITY,
         thw: f64::INFINITY,
+        ttc_fast: f64::INFINITY,
         drac: 0.0,
         follower_decel: plan.follower.map(|f| (-world.vehicles[f].a).max(0.0)),
         ego_decel: (-ego.a).max(0.0),
@@ -73,12 +80,16 @@ pub fn measure(world: &World, plan: &EgoPlan) -> StepMeasure {
         if gap <= 0.0 {
             if overlap {
                 m.ttc = 0.0;
+                m.ttc_fast = 0.0;
             } else {
                 continue;
             }
         } else if rear_v - front_v > 0.1 {
             let closing = rear_v - front_v;
             m.ttc = m.ttc.min(gap / closing);
+            if closing >= FAST_CLOSING_MPS {
+                m.ttc_fast = m.ttc_fast.min(gap / closing);
+            }
             m.drac = m.drac.max(closing * closing / (2.0 * gap));
         }
         if overlap || other.lane == ego.lane {
@@ -98,6 +109,8 @@ pub struct RiskMetrics {
     pub min_ttc_s: Option<f64>,
     /// Minimum bumper-to-bumper in-path gap, m.
     pub min_gap_m: Option<f64>,
+    /// Minimum time to collision at closing speeds >= 2 m/s, s.
+    pub min_ttc_fast_s: Option<f64>,
     /// Minimum in-path time headway, s.
     pub min_thw_s: Option<f64>,
     /// Maximum deceleration rate to avoid a crash, m/s².
@@ -130,6 +143,11 @@ impl RiskMetrics {
             } else {
                 finite(min(|s| s.gap))
             },
+            min_ttc_fast_s: if collision {
+                Some(0.0)
+            } else {
+                finite(min(|s| s.ttc_fast))
+            },
             min_thw_s: finite(min(|s| s.thw)),
             max_drac_mps2: steps.iter().map(|s| s.drac).fold(0.0, f64::max).min(50.0),
             max_follower_decel_mps2: follower,
@@ -140,7 +158,7 @@ impl RiskMetrics {
 
     /// Objective risk in [0, 1.25]: 1.25 for a collision, otherwise
     /// 0.7·max(s) + 0.3·mean(s) over the severities
-    /// s_ttc = clamp((3 − ttc)/2.5), s_drac = clamp((drac − 1)/5), s_thw = clamp((0.7 − thw)/0.5),
+    /// s_ttc = clamp((2 − ttc_fast)/1.5), s_drac = clamp((drac − 1)/5), s_thw = clamp((0.5 − thw)/0.4),
     /// s_follower = clamp((decel_f − 2)/4), s_ego = clamp((decel_ego − 2.5)/4.5),
     /// each clamped to [0, 1] and 0 when its measure is null.
     pub fn objective_risk(&self) -> f64 {
@@ -149,9 +167,9 @@ impl RiskMetrics {
         }
         use super::num::unit_clamp;
         let s = [
-            self.min_ttc_s.map_or(0.0, |t| unit_clamp((3.0 - t) / 2.5)),
+            self.min_ttc_fast_s.map_or(0.0, |t| unit_clamp((2.0 - t) / 1.5)),
             unit_clamp((self.max_drac_mps2 - 1.0) / 5.0),
-            self.min_thw_s.map_or(0.0, |t| unit_clamp((0.7 - t) / 0.5)),
+            self.min_thw_s.map_or(0.0, |t| unit_clamp((0.5 - t) / 0.4)),
             self.max_follower_decel_mps2
                 .map_or(0.0, |d| unit_clamp((d - 2.0) / 4.0)),
             unit_clamp((self.max_ego_decel_mps2 - 2.5) / 4.5),

@@ -261,7 +261,8 @@ impl World {
     }
 
     /// Notices a new leader after the driver's reaction delay; a vanished leader is dropped
-    /// at once (the road ahead opening up needs no reaction).
+    /// at once (the road ahead opening up needs no reaction), and a driver who is changing
+    /// lanes is watching its new lane, so it sees leaders there at once too.
     fn update_perception(&mut self, i: usize) {
         let actual = self.path_leader(i).map(|(j, _)| j);
         let perceived = self.vehicles[i].perceived;
@@ -276,7 +277,7 @@ impl World {
         let v = &mut self.vehicles[i];
         if actual == perceived {
             v.pending = None;
-        } else if !still_valid || perceived.is_none() {
+        } else if !still_valid || perceived.is_none() || v.lateral.is_some() {
             v.perceived = actual;
             v.pending = None;
         } else if let Some(new) = actual {
