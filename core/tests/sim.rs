@@ -74,7 +74,8 @@ fn no_overlap_at_start_small_headings_bounded_accelerations() {
         let first = &clip.frames[0].objects;
         for (i, a) in first.iter().enumerate() {
             for b in &first[i + 1..] {
-                assert!(!overlap(a, b, 0.0), "{}: {} overlaps {} at t=0", clip.clip_id, a.id, b.id);
+                // 2 mm of slack for the 1 mm rounding of positions and sizes.
+                assert!(!overlap(a, b, -0.002), "{}: {} overlaps {} at t=0", clip.clip_id, a.id, b.id);
             }
         }
         let exempt = touching(clip);

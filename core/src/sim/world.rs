@@ -14,6 +14,8 @@ use super::num::Quintic;
 const PATH_MARGIN_M: f64 = 0.3;
 /// How far ahead (m) a driver looks for a leader.
 const LOOK_AHEAD_M: f64 = 150.0;
+/// Wrecks are separated to this clearance (m), so rounded output never shows them overlapping.
+const CONTACT_CLEARANCE_M: f64 = 0.01;
 /// Deceleration of wrecked vehicles after a collision, m/s².
 pub const CRASH_DECEL: f64 = 7.0;
 
@@ -360,10 +362,10 @@ impl World {
                     self.vehicles[k].lateral = None;
                 }
                 if pen_x <= pen_y {
-                    self.vehicles[i].x -= pen_x;
+                    self.vehicles[i].x -= pen_x + CONTACT_CLEARANCE_M;
                 } else {
                     let dir = if self.vehicles[i].y < self.vehicles[j].y { -1.0 } else { 1.0 };
-                    self.vehicles[i].y += dir * pen_y;
+                    self.vehicles[i].y += dir * (pen_y + CONTACT_CLEARANCE_M);
                 }
             }
         }
