@@ -14,6 +14,9 @@ use super::mobil::lateral_length;
 use super::num::{Quintic, SimRng};
 use super::world::{LateralMove, World};
 
+/// A vehicle index with its bumper-to-bumper gap, m.
+type Neighbour = (usize, f64);
+
 /// Index of the ego in the world.
 pub const EGO: usize = 0;
 
@@ -86,7 +89,8 @@ impl EgoPlan {
         }
     }
 
-    fn target_gaps(&self, world: &World) -> (Option<(usize, f64)>, Option<(usize, f64)>) {
+    /// The target-lane (leader, follower), each with its gap.
+    fn target_gaps(&self, world: &World) -> (Option<Neighbour>, Option<Neighbour>) {
         let k = self.target;
         let lead = world.leader_where(EGO, |j| j != EGO && world.occupies(j, k));
         let lag = world.follower_where(EGO, |j| j != EGO && world.occupies(j, k));

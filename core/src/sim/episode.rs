@@ -51,9 +51,13 @@ impl Events {
         };
         Self {
             follower_delay_s,
-            leader_brake: rng
-                .chance(0.2 - 0.1 * dense)
-                .then(|| (rng.range(-1.0, 1.5), rng.range(3.0, 7.0), rng.range(1.0, 2.5))),
+            leader_brake: rng.chance(0.2 - 0.1 * dense).then(|| {
+                (
+                    rng.range(-1.0, 1.5),
+                    rng.range(3.0, 7.0),
+                    rng.range(1.0, 2.5),
+                )
+            }),
             cut_in_s: rng.chance(0.12).then(|| rng.range(-0.5, 1.5)),
             fast_closer_mps: rng.chance(0.35 - 0.3 * dense).then(|| rng.range(5.0, 14.0)),
         }
@@ -108,7 +112,7 @@ pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Epi
     let mut fired = (false, false, false);
     let mut step = 0usize;
     loop {
-        if step % sub == 0 {
+        if step.is_multiple_of(sub) {
             samples.push((world.vehicles[EGO].x, sample_frame(&world, config.radius_m)));
         }
         let anchor = [plan.crossed_at, plan.aborted_at, ego_crash]
@@ -125,7 +129,9 @@ pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Epi
                 let t0 = fine_start + first as f64 / config.fps;
                 let t1 = t0 + clip_s;
                 let collided = ego_crash.is_some_and(|t| t >= t0 && t < t1);
-                return Some(finish(config.fps, setup, window, steps, collided, &plan, &events));
+                return Some(finish(
+                    config.fps, setup, window, steps, collided, &plan, &events,
+                ));
             }
         }
         if world.t > want_at + GIVE_UP_S {
@@ -139,7 +145,9 @@ pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Epi
         let before = world.collisions.len();
         world.step(dt);
         if ego_crash.is_none()
-            && world.collisions[before..].iter().any(|c| c.a == EGO || c.b == EGO)
+            && world.collisions[before..]
+                .iter()
+                .any(|c| c.a == EGO || c.b == EGO)
         {
             ego_crash = Some(world.t);
         }
@@ -182,20 +190,20 @@ fn fire_events(
             world.vehicles[f].driver.reaction_s = delay;
         }
     }
-    if let Some((offset, decel, duration)) = events.leader_brake.filter(|_| !fired.1) {
-        if t >= start + offset {
-            fired.1 = true;
-            let origin = plan.origin;
-            if let Some((j, _)) = world.leader_where(EGO, |j| j != EGO && world.occupies(j, origin)) {
-                world.vehicles[j].override_accel = Some((t + duration, -decel));
-            }
+    if let Some((offset, decel, duration)) = events.leader_brake.filter(|_| !fired.1)
+        && t >= start + offset
+    {
+        fired.1 = true;
+        let origin = plan.origin;
+        if let Some((j, _)) = world.leader_where(EGO, |j| j != EGO && world.occupies(j, origin)) {
+            world.vehicles[j].override_accel = Some((t + duration, -decel));
         }
     }
-    if let Some(offset) = events.cut_in_s.filter(|_| !fired.2) {
-        if t >= start + offset {
-            fired.2 = true;
-            cut_in(world, plan, rng);
-        }
+    if let Some(offset) = events.cut_in_s.filter(|_| !fired.2)
+        && t >= start + offset
+    {
+        fired.2 = true;
+        cut_in(world, plan, rng);
     }
 }
 
@@ -213,7 +221,9 @@ fn cut_in(world: &mut World, plan: &EgoPlan, rng: &mut SimRng) {
     };
     let pick = (1..world.vehicles.len())
         .find(|&j| beyond < world.lanes as i64 && near(world, j, beyond))
-        .or_else(|| (1..world.vehicles.len()).find(|&j| near(world, j, o) && world.dx(EGO, j) > 0.0));
+        .or_else(|| {
+            (1..world.vehicles.len()).find(|&j| near(world, j, o) && world.dx(EGO, j) > 0.0)
+        });
     let Some(j) = pick else {
         return;
     };
@@ -237,7 +247,11 @@ fn sample_frame(world: &World, radius: f64) -> Frame {
         if dx * dx + dy * dy > radius * radius {
             continue;
         }
-        let id = if j == EGO { "ego".to_owned() } else { format!("v{}", v.id) };
+        let id = if j == EGO {
+            "ego".to_owned()
+        } else {
+            format!("v{}", v.id)
+        };
         objects.push((
             if j == EGO { 0 } else { v.id },
             Object {
@@ -307,7 +321,11 @@ fn finish(
     if plan.aborted_at.is_some() {
         tags.push("aborted");
     }
-    let scenario = if tags.is_empty() { "plain".to_owned() } else { tags.join("+") };
+    let scenario = if tags.is_empty() {
+        "plain".to_owned()
+    } else {
+        tags.join("+")
+    };
     Episode {
         setup,
         frames,

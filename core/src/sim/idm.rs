@@ -39,7 +39,11 @@ pub struct Driver {
 }
 
 /// A vehicle body and the driver that comes with it, sampled for a class.
-pub fn sample_vehicle(class: ObjectClass, speed_limit: f64, rng: &mut SimRng) -> (f64, f64, Driver) {
+pub fn sample_vehicle(
+    class: ObjectClass,
+    speed_limit: f64,
+    rng: &mut SimRng,
+) -> (f64, f64, Driver) {
     let reaction_s = if rng.chance(0.08) {
         rng.range(1.2, 2.5)
     } else {

@@ -131,7 +131,9 @@ impl RiskMetrics {
         let follower = steps
             .iter()
             .filter_map(|s| s.follower_decel)
-            .fold(None, |acc: Option<f64>, d| Some(acc.map_or(d, |a| a.max(d))));
+            .fold(None, |acc: Option<f64>, d| {
+                Some(acc.map_or(d, |a| a.max(d)))
+            });
         Self {
             min_ttc_s: if collision {
                 Some(0.0)
@@ -167,7 +169,8 @@ impl RiskMetrics {
         }
         use super::num::unit_clamp;
         let s = [
-            self.min_ttc_fast_s.map_or(0.0, |t| unit_clamp((2.0 - t) / 1.5)),
+            self.min_ttc_fast_s
+                .map_or(0.0, |t| unit_clamp((2.0 - t) / 1.5)),
             unit_clamp((self.max_drac_mps2 - 1.0) / 5.0),
             self.min_thw_s.map_or(0.0, |t| unit_clamp((0.5 - t) / 0.4)),
             self.max_follower_decel_mps2

@@ -45,7 +45,11 @@ pub fn wants_lane(world: &World, i: usize, k: usize) -> bool {
     }
     let current_lead = world.path_leader(i).map(|(j, _)| j);
     let a_self = world.accel_behind(i, current_lead);
-    let a_self_new = idm_with(world, i, new_lead.map(|(j, gap)| (gap, world.vehicles[j].v, world.vehicles[j].a)));
+    let a_self_new = idm_with(
+        world,
+        i,
+        new_lead.map(|(j, gap)| (gap, world.vehicles[j].v, world.vehicles[j].a)),
+    );
     let own_lane = me.lane;
     if let Some((o, _)) = world.follower_where(i, |j| j != i && world.occupies(j, own_lane)) {
         let a_old = world.accel_behind(o, Some(i));

@@ -136,8 +136,6 @@ pub fn simulate(config: &SimConfig, seed: u64) -> Result<Vec<crate::clip::Clip>,
     simulate_with_progress(config, seed, |_, _| {})
 }
 
-
-
 /// [`simulate`], calling `progress(kept, total)` after every kept clip.
 pub fn simulate_with_progress(
     config: &SimConfig,
@@ -151,8 +149,8 @@ pub fn simulate_with_progress(
         Target::Quota { safe, risky } if config.label_rule.label(0.0).is_some() => (safe, risky),
         _ => (total, 0),
     };
-    let quota_mode = matches!(config.target, Target::Quota { .. })
-        && config.label_rule.label(0.0).is_some();
+    let quota_mode =
+        matches!(config.target, Target::Quota { .. }) && config.label_rule.label(0.0).is_some();
     let budget = 100 * total.max(10);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(8));
     let batch = (threads * 16) as u64;

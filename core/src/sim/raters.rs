@@ -111,9 +111,15 @@ mod tests {
     fn rules_parse_and_apply() {
         assert_eq!(LabelRule::parse("gt0").unwrap().label(0.0), Some(0));
         assert_eq!(LabelRule::parse("ge0").unwrap().label(0.0), Some(1));
-        assert_eq!(LabelRule::parse("top:5").unwrap(), LabelRule::TopPercent(5.0));
+        assert_eq!(
+            LabelRule::parse("top:5").unwrap(),
+            LabelRule::TopPercent(5.0)
+        );
         assert!(LabelRule::parse("top:0").is_err() && LabelRule::parse("x").is_err());
-        assert_eq!(top_percent_labels(&[0.1, 0.9, 0.5, 0.9], 50.0), vec![0, 1, 0, 1]);
+        assert_eq!(
+            top_percent_labels(&[0.1, 0.9, 0.5, 0.9], 50.0),
+            vec![0, 1, 0, 1]
+        );
     }
 
     #[test]

@@ -37,9 +37,12 @@ impl ClipStats {
         }
         for (key, value) in clip.metrics.iter().flatten() {
             match value {
-                Value::Number(n) => self.numbers.entry(key.clone()).or_default().0.push(
-                    n.as_f64().unwrap_or(f64::NAN),
-                ),
+                Value::Number(n) => self
+                    .numbers
+                    .entry(key.clone())
+                    .or_default()
+                    .0
+                    .push(n.as_f64().unwrap_or(f64::NAN)),
                 Value::Null => self.numbers.entry(key.clone()).or_default().1 += 1,
                 Value::Bool(b) => {
                     let e = self.flags.entry(key.clone()).or_default();
@@ -80,7 +83,11 @@ impl ClipStats {
             self.unlabelled
         );
         let _ = writeln!(out, "frames per clip: {}", summary(&self.frames));
-        let _ = writeln!(out, "objects per frame: {}", summary(&self.objects_per_frame));
+        let _ = writeln!(
+            out,
+            "objects per frame: {}",
+            summary(&self.objects_per_frame)
+        );
         if !self.rating_sd.is_empty() {
             let _ = writeln!(out, "rating sd per clip: {}", summary(&self.rating_sd));
         }

@@ -81,10 +81,12 @@ impl TrafficSetup {
             } else {
                 rng.range(0.0, ring_m)
             };
-            for (k, ((class, (length, width, driver)), j)) in bodies.into_iter().zip(jitter).enumerate() {
+            for (k, ((class, (length, width, driver)), j)) in
+                bodies.into_iter().zip(jitter).enumerate()
+            {
                 let gap = free * j / jitter_sum;
-                let v = ((gap - driver.min_gap) / driver.time_headway)
-                    .clamp(0.0, driver.desired_speed);
+                let v =
+                    ((gap - driver.min_gap) / driver.time_headway).clamp(0.0, driver.desired_speed);
                 let is_ego = lane == ego_lane && k == 0;
                 let id = if is_ego {
                     0

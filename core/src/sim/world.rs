@@ -231,10 +231,10 @@ impl World {
     /// Advances the world by `dt` seconds: perception, accelerations, motion, collisions.
     pub fn step(&mut self, dt: f64) {
         let n = self.vehicles.len();
-        let mut accels = vec![0.0; n];
+        let mut accels = Vec::with_capacity(n);
         for i in 0..n {
             self.update_perception(i);
-            accels[i] = self.decide_accel(i);
+            accels.push(self.decide_accel(i));
         }
         for (i, &a) in accels.iter().enumerate() {
             let lane_width = self.lane_width;
@@ -364,7 +364,11 @@ impl World {
                 if pen_x <= pen_y {
                     self.vehicles[i].x -= pen_x + CONTACT_CLEARANCE_M;
                 } else {
-                    let dir = if self.vehicles[i].y < self.vehicles[j].y { -1.0 } else { 1.0 };
+                    let dir = if self.vehicles[i].y < self.vehicles[j].y {
+                        -1.0
+                    } else {
+                        1.0
+                    };
                     self.vehicles[i].y += dir * (pen_y + CONTACT_CLEARANCE_M);
                 }
             }
