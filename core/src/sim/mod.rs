@@ -7,6 +7,14 @@
 //! the first clips of each class, in candidate order, until each class's quota is full; the
 //! output is in candidate order. Because of that, `96-syn` is exactly the first 48 safe and 48
 //! risky clips of `271-syn` with the same seed, and `306-syn` likewise of `1043-syn`.
+//!
+//! Conventions: lane ids 0..n−1 with lane 0 the rightmost, centred at y = k·lane_width;
+//! objects are `ego` and `v<N>` (stable across frames), ordered ego first then by number;
+//! `lane_id` is the lane with the nearest centre. Positions and sizes are rounded to 1 mm,
+//! speeds to 1 mm/s, headings to 1e-4 rad, times to 1 ms; x is 0 at the ego's first position.
+//! Collisions: both bodies become wrecks (speeds merged by length-weighted momentum, lateral
+//! motion frozen, separated to 1 cm contact) and brake at 7 m/s² to a standstill; the clip runs
+//! on to its full length. Metric formulas: [`metrics`]; rater model and label rules: [`raters`].
 
 pub mod ego;
 pub mod episode;

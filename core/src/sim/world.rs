@@ -334,7 +334,12 @@ impl World {
                 if dx > 20.0 {
                     break;
                 }
-                if !bodies_overlap(&self.vehicles[i], &self.vehicles[j], dx) {
+                let (a, b) = (&self.vehicles[i], &self.vehicles[j]);
+                let reach = (a.length + b.length + a.width + b.width) / 2.0;
+                if dx.abs() > reach || (a.y - b.y).abs() > reach {
+                    continue;
+                }
+                if !bodies_overlap(a, b, dx) {
                     continue;
                 }
                 let (pen_x, pen_y) = self.penetration(i, j, dx);
