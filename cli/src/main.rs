@@ -4,6 +4,9 @@ mod campaign_cmd;
 mod clips;
 mod graph_cmd;
 mod serve_cmd;
+mod render_cmd;
+mod simulate_cmd;
+mod stats_cmd;
 mod validate_cmd;
 
 use std::process::ExitCode;
@@ -28,6 +31,12 @@ enum Command {
     Serve(serve_cmd::Args),
     /// Create campaigns, import clips and make invite links on a running server.
     Campaign(campaign_cmd::Args),
+    /// Generate lane-change clips with the built-in traffic simulator.
+    Simulate(simulate_cmd::Args),
+    /// Draw a clip as a bird's-eye-view SVG strip.
+    Render(render_cmd::Args),
+    /// Summarise a clip file: counts, label balance, metric distributions.
+    Stats(stats_cmd::Args),
 }
 
 fn main() -> ExitCode {
@@ -37,6 +46,9 @@ fn main() -> ExitCode {
         Command::Graph(args) => graph_cmd::run(&args),
         Command::Serve(args) => serve_cmd::run(&args),
         Command::Campaign(args) => campaign_cmd::run(&args),
+        Command::Simulate(args) => simulate_cmd::run(&args),
+        Command::Render(args) => render_cmd::run(&args),
+        Command::Stats(args) => stats_cmd::run(&args),
     };
     match result {
         Ok(code) => code,

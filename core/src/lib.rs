@@ -8,6 +8,7 @@ pub mod config;
 pub mod graph;
 pub mod labels;
 pub mod parse;
+pub mod sim;
 pub mod validate;
 pub mod vocab;
 
