@@ -3,8 +3,8 @@
 mod campaign_cmd;
 mod clips;
 mod graph_cmd;
-mod serve_cmd;
 mod render_cmd;
+mod serve_cmd;
 mod simulate_cmd;
 mod stats_cmd;
 mod validate_cmd;

@@ -30,7 +30,6 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let clip = find(&args.file, &args.clip)?;
     let svg = render_svg(&clip, args.every, args.span);
-    std::fs::write(&args.out, svg)
-        .map_err(|e| format!("{}: cannot write: {e}", args.out.display()))?;
+    std::fs::write(&args.out, svg).map_err(|e| format!("{}: cannot write: {e}", args.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }

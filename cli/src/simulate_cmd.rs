@@ -58,7 +58,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     config.fps = args.fps;
     config.radius_m = args.radius;
     config.raters = args.raters;
-    config.label_rule = LabelRule::parse(&args.label_rule)?;
+    config.label_rule = args.label_rule.parse::<LabelRule>()?;
     config.check().map_err(|e| e.to_string())?;
     let total = config.target.total() as u64;
     let bar = if args.quiet {
@@ -67,8 +67,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         ProgressBar::new(total)
     };
     bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} clips {elapsed} eta {eta}")
-            .map_err(|e| e.to_string())?,
+        ProgressStyle::with_template("{bar:40} {pos}/{len} clips {elapsed} eta {eta}").map_err(|e| e.to_string())?,
     );
     let clips = simulate_with_progress(&config, args.seed, |done, _| bar.set_position(done as u64))
         .map_err(|e| e.to_string())?;
@@ -93,8 +92,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
 fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> Result<(), CliError> {
     let shown = path.display();
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
     }
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(format!(".tmp{}", std::process::id()));

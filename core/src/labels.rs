@@ -71,12 +71,20 @@ impl LabelRule {
         }
     }
 
+    /// The label of one clip for the per-clip rules; `None` for `top:q`, which needs every clip.
+    pub fn label(&self, mean: f64) -> Option<u8> {
+        match self {
+            Self::MeanAboveZero => Some(u8::from(mean > 0.0)),
+            Self::MeanAtLeastZero => Some(u8::from(mean >= 0.0)),
+            Self::TopPercent(_) => None,
+        }
+    }
+
     /// Labels for clips with the given mean ratings (same order). For `top:q` the ⌈q% · n⌉ highest
     /// means are risky; ties at the cut are broken by position (earlier clip first).
     pub fn apply(&self, means: &[f64]) -> Vec<u8> {
         match *self {
-            Self::MeanAboveZero => means.iter().map(|&m| u8::from(m > 0.0)).collect(),
-            Self::MeanAtLeastZero => means.iter().map(|&m| u8::from(m >= 0.0)).collect(),
+            Self::MeanAboveZero | Self::MeanAtLeastZero => means.iter().filter_map(|&m| self.label(m)).collect(),
             Self::TopPercent(q) => {
                 let risky = ((q / 100.0) * means.len() as f64).ceil() as usize;
                 let mut order: Vec<usize> = (0..means.len()).collect();
@@ -135,6 +143,9 @@ mod tests {
             assert_eq!(text.parse::<LabelRule>().unwrap().to_string(), text);
         }
         assert!("top:0".parse::<LabelRule>().is_err());
+        assert!("top:100.5".parse::<LabelRule>().is_err());
+        assert_eq!(LabelRule::MeanAtLeastZero.label(0.0), Some(1));
+        assert_eq!(LabelRule::TopPercent(5.0).label(0.0), None);
         assert!("mean".parse::<LabelRule>().is_err());
         let means = [0.0, 0.2, -1.0, 1.6, 0.2];
         assert_eq!(LabelRule::MeanAboveZero.apply(&means), [0, 1, 0, 1, 1]);

@@ -25,8 +25,7 @@ fn overlap(a: &Object, b: &Object, grow: f64) -> bool {
     };
     let radius = |o: &Object, (ux, uy): (f64, f64)| {
         let (s, c) = o.heading.sin_cos();
-        (o.length / 2.0 + grow) * (c * ux + s * uy).abs()
-            + (o.width / 2.0 + grow) * (-s * ux + c * uy).abs()
+        (o.length / 2.0 + grow) * (c * ux + s * uy).abs() + (o.width / 2.0 + grow) * (-s * ux + c * uy).abs()
     };
     let (dx, dy) = (b.x - a.x, b.y - a.y);
     axes(a)
@@ -66,12 +65,7 @@ fn every_clip_is_valid_and_has_the_configured_shape() {
         assert!((3.0..=3.75).contains(&clip.lane_width_m));
         assert_eq!(clip.ratings.as_ref().unwrap().len(), 5);
         let m = clip.metrics.as_ref().unwrap();
-        for key in [
-            "min_ttc_s",
-            "min_gap_m",
-            "max_follower_decel_mps2",
-            "collision",
-        ] {
+        for key in ["min_ttc_s", "min_gap_m", "max_follower_decel_mps2", "collision"] {
             assert!(m.contains_key(key), "{}: no {key}", clip.clip_id);
         }
     }
@@ -118,12 +112,7 @@ fn no_overlap_at_start_small_headings_bounded_accelerations() {
                         o.id
                     );
                 }
-                assert!(
-                    o.x >= prev.x - 1e-6,
-                    "{}: {} drives backwards",
-                    clip.clip_id,
-                    o.id
-                );
+                assert!(o.x >= prev.x - 1e-6, "{}: {} drives backwards", clip.clip_id, o.id);
             }
         }
     }
@@ -162,11 +151,7 @@ fn lane_changes_cross_lane_lines_and_objects_stay_in_radius() {
             .iter()
             .map(|f| f.object("ego").unwrap().lane_id.unwrap())
             .collect();
-        let ys: Vec<f64> = clip
-            .frames
-            .iter()
-            .map(|f| f.object("ego").unwrap().y)
-            .collect();
+        let ys: Vec<f64> = clip.frames.iter().map(|f| f.object("ego").unwrap().y).collect();
         let moved = ys.iter().map(|y| (y - ys[0]).abs()).fold(0.0, f64::max);
         if m["aborted"] == false && m["collision"] == false {
             assert!(
@@ -190,27 +175,9 @@ fn presets_have_exact_counts_and_ratios() {
     assert_eq!(clips.iter().filter(|c| c.label == Some(1)).count(), 48);
     assert_eq!(clips.iter().filter(|c| c.label == Some(0)).count(), 48);
     let quota = |name: &str| SimConfig::preset(name).unwrap().target;
-    assert_eq!(
-        quota("271-syn"),
-        Target::Quota {
-            safe: 189,
-            risky: 82
-        }
-    );
-    assert_eq!(
-        quota("1043-syn"),
-        Target::Quota {
-            safe: 727,
-            risky: 316
-        }
-    );
-    assert_eq!(
-        quota("306-syn"),
-        Target::Quota {
-            safe: 153,
-            risky: 153
-        }
-    );
+    assert_eq!(quota("271-syn"), Target::Quota { safe: 189, risky: 82 });
+    assert_eq!(quota("1043-syn"), Target::Quota { safe: 727, risky: 316 });
+    assert_eq!(quota("306-syn"), Target::Quota { safe: 153, risky: 153 });
     assert!(SimConfig::preset("nope").is_err());
     for clip in clips {
         let mean = clip
@@ -300,23 +267,14 @@ fn no_single_frame_feature_predicts_the_label() {
     let features: Vec<(&str, Vec<f64>)> = vec![
         (
             "objects in frame 0",
-            clips
-                .iter()
-                .map(|c| c.frames[0].objects.len() as f64)
-                .collect(),
+            clips.iter().map(|c| c.frames[0].objects.len() as f64).collect(),
         ),
-        (
-            "ego speed frame 0",
-            clips.iter().map(|c| ego(c, 0).speed).collect(),
-        ),
+        ("ego speed frame 0", clips.iter().map(|c| ego(c, 0).speed).collect()),
         (
             "ego speed last frame",
             clips.iter().map(|c| ego(c, last).speed).collect(),
         ),
-        (
-            "nearest object frame 0",
-            clips.iter().map(|c| nearest(c, 0)).collect(),
-        ),
+        ("nearest object frame 0", clips.iter().map(|c| nearest(c, 0)).collect()),
         (
             "nearest object last frame",
             clips.iter().map(|c| nearest(c, last)).collect(),
@@ -325,10 +283,7 @@ fn no_single_frame_feature_predicts_the_label() {
             "in-path gap last frame",
             clips.iter().map(|c| in_path_gap(c, last)).collect(),
         ),
-        (
-            "lanes",
-            clips.iter().map(|c| c.lanes.len() as f64).collect(),
-        ),
+        ("lanes", clips.iter().map(|c| c.lanes.len() as f64).collect()),
     ];
     for (name, values) in &features {
         let a = auc(values, &labels);
@@ -344,11 +299,7 @@ fn raters_disagree_on_borderline_clips() {
         .filter(|c| c.risk_score.unwrap().abs() <= 0.6)
         .map(|c| sd(c.ratings.as_ref().unwrap()))
         .collect();
-    assert!(
-        borderline.len() >= 5,
-        "only {} borderline clips",
-        borderline.len()
-    );
+    assert!(borderline.len() >= 5, "only {} borderline clips", borderline.len());
     let mean = borderline.iter().sum::<f64>() / borderline.len() as f64;
     assert!(mean > 0.4, "borderline rating sd {mean}");
 }

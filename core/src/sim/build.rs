@@ -10,12 +10,7 @@ use super::raters::mean_rating;
 use super::{Panel, SimConfig};
 
 /// Simulates and rates candidate `index`; None when the candidate was dropped.
-pub fn generate_candidate(
-    config: &SimConfig,
-    panel: &Panel,
-    seed: u64,
-    index: u64,
-) -> Option<Clip> {
+pub fn generate_candidate(config: &SimConfig, panel: &Panel, seed: u64, index: u64) -> Option<Clip> {
     let episode = simulate_episode(config, seed, index)?;
     Some(build_clip(config, panel, seed, index, &episode))
 }
@@ -40,10 +35,7 @@ pub fn build_clip(config: &SimConfig, panel: &Panel, seed: u64, index: u64, e: &
     metrics.insert("min_ttc_fast_s".into(), num(m.min_ttc_fast_s));
     metrics.insert("min_gap_m".into(), num(m.min_gap_m));
     metrics.insert("min_thw_s".into(), num(m.min_thw_s));
-    metrics.insert(
-        "max_follower_decel_mps2".into(),
-        num(m.max_follower_decel_mps2),
-    );
+    metrics.insert("max_follower_decel_mps2".into(), num(m.max_follower_decel_mps2));
     metrics.insert("max_drac_mps2".into(), num(Some(m.max_drac_mps2)));
     metrics.insert("max_ego_decel_mps2".into(), num(Some(m.max_ego_decel_mps2)));
     metrics.insert("collision".into(), Value::Bool(m.collision));
@@ -52,17 +44,11 @@ pub fn build_clip(config: &SimConfig, panel: &Panel, seed: u64, index: u64, e: &
     metrics.insert("lane_change_direction".into(), direction.into());
     metrics.insert("aborted".into(), Value::Bool(e.aborted));
     metrics.insert("scenario".into(), e.scenario.clone().into());
-    metrics.insert(
-        "density_veh_per_km_lane".into(),
-        num(Some(e.setup.density_per_km)),
-    );
+    metrics.insert("density_veh_per_km_lane".into(), num(Some(e.setup.density_per_km)));
     metrics.insert("speed_limit_mps".into(), num(Some(e.setup.speed_limit)));
     Clip {
         clip_id: format!("sim{seed}-{index:05}"),
-        source: format!(
-            "scenerisk-sim/1 {} seed={seed} candidate={index}",
-            config.name
-        ),
+        source: format!("scenerisk-sim/1 {} seed={seed} candidate={index}", config.name),
         fps: config.fps,
         lane_width_m: round_to(w, 1e3),
         lanes,

@@ -103,11 +103,8 @@ impl EgoPlan {
         let ego_v = world.vehicles[EGO].v;
         let lead_gap = lead.map_or(f64::INFINITY, |(_, g)| g);
         let (lag_gap, lag_v) = lag.map_or((f64::INFINITY, 0.0), |(j, g)| (g, world.vehicles[j].v));
-        let accepted = lead_gap >= self.min_m + self.lead_s * ego_v
-            && lag_gap >= self.min_m + self.lag_s * lag_v;
-        let impatient = t - since >= self.patience_s
-            && lead_gap > 1.5 + 0.2 * ego_v
-            && lag_gap > 2.0 + 0.3 * lag_v;
+        let accepted = lead_gap >= self.min_m + self.lead_s * ego_v && lag_gap >= self.min_m + self.lag_s * lag_v;
+        let impatient = t - since >= self.patience_s && lead_gap > 1.5 + 0.2 * ego_v && lag_gap > 2.0 + 0.3 * lag_v;
         if !(accepted || impatient) {
             return;
         }

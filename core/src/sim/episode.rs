@@ -51,13 +51,9 @@ impl Events {
         };
         Self {
             follower_delay_s,
-            leader_brake: rng.chance(0.2 - 0.1 * dense).then(|| {
-                (
-                    rng.range(-1.0, 1.5),
-                    rng.range(3.0, 7.0),
-                    rng.range(1.0, 2.5),
-                )
-            }),
+            leader_brake: rng
+                .chance(0.2 - 0.1 * dense)
+                .then(|| (rng.range(-1.0, 1.5), rng.range(3.0, 7.0), rng.range(1.0, 2.5))),
             cut_in_s: rng.chance(0.12).then(|| rng.range(-0.5, 1.5)),
             fast_closer_mps: rng.chance(0.35 - 0.3 * dense).then(|| rng.range(5.0, 14.0)),
         }
@@ -129,9 +125,7 @@ pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Epi
                 let t0 = fine_start + first as f64 / config.fps;
                 let t1 = t0 + clip_s;
                 let collided = ego_crash.is_some_and(|t| t >= t0 && t < t1);
-                return Some(finish(
-                    config.fps, setup, window, steps, collided, &plan, &events,
-                ));
+                return Some(finish(config.fps, setup, window, steps, collided, &plan, &events));
             }
         }
         if world.t > want_at + GIVE_UP_S {
@@ -144,11 +138,7 @@ pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Epi
         decide_all(&mut world, &mut rng);
         let before = world.collisions.len();
         world.step(dt);
-        if ego_crash.is_none()
-            && world.collisions[before..]
-                .iter()
-                .any(|c| c.a == EGO || c.b == EGO)
-        {
+        if ego_crash.is_none() && world.collisions[before..].iter().any(|c| c.a == EGO || c.b == EGO) {
             ego_crash = Some(world.t);
         }
         measures.push(measure(&world, &plan));
@@ -173,13 +163,7 @@ fn make_fast_closer(world: &mut World, plan: &EgoPlan, events: &Events) {
 }
 
 /// Triggers the situation events once their time relative to the change start has come.
-fn fire_events(
-    world: &mut World,
-    plan: &EgoPlan,
-    events: &Events,
-    fired: &mut (bool, bool, bool),
-    rng: &mut SimRng,
-) {
+fn fire_events(world: &mut World, plan: &EgoPlan, events: &Events, fired: &mut (bool, bool, bool), rng: &mut SimRng) {
     let Some(start) = plan.started_at else {
         return;
     };
@@ -221,9 +205,7 @@ fn cut_in(world: &mut World, plan: &EgoPlan, rng: &mut SimRng) {
     };
     let pick = (1..world.vehicles.len())
         .find(|&j| beyond < world.lanes as i64 && near(world, j, beyond))
-        .or_else(|| {
-            (1..world.vehicles.len()).find(|&j| near(world, j, o) && world.dx(EGO, j) > 0.0)
-        });
+        .or_else(|| (1..world.vehicles.len()).find(|&j| near(world, j, o) && world.dx(EGO, j) > 0.0));
     let Some(j) = pick else {
         return;
     };

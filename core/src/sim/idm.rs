@@ -39,11 +39,7 @@ pub struct Driver {
 }
 
 /// A vehicle body and the driver that comes with it, sampled for a class.
-pub fn sample_vehicle(
-    class: ObjectClass,
-    speed_limit: f64,
-    rng: &mut SimRng,
-) -> (f64, f64, Driver) {
+pub fn sample_vehicle(class: ObjectClass, speed_limit: f64, rng: &mut SimRng) -> (f64, f64, Driver) {
     let reaction_s = if rng.chance(0.08) {
         rng.range(1.2, 2.5)
     } else {
@@ -109,9 +105,8 @@ pub fn idm_accel(d: &Driver, v: f64, leader: Option<(f64, f64, f64)>) -> f64 {
     let interaction = match leader {
         Some((gap, v_lead, _)) => {
             let dv = v - v_lead;
-            let wanted = d.min_gap
-                + (v * d.time_headway + v * dv / (2.0 * (d.max_accel * d.comfort_decel).sqrt()))
-                    .max(0.0);
+            let wanted =
+                d.min_gap + (v * d.time_headway + v * dv / (2.0 * (d.max_accel * d.comfort_decel).sqrt())).max(0.0);
             let s = gap.max(0.1);
             let r = wanted / s;
             r * r

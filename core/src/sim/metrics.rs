@@ -72,11 +72,7 @@ pub fn measure(world: &World, plan: &EgoPlan) -> StepMeasure {
             continue;
         }
         let gap = world.gap(EGO, j);
-        let (rear_v, front_v) = if dx >= 0.0 {
-            (ego.v, other.v)
-        } else {
-            (other.v, ego.v)
-        };
+        let (rear_v, front_v) = if dx >= 0.0 { (ego.v, other.v) } else { (other.v, ego.v) };
         if gap <= 0.0 {
             if overlap {
                 m.ttc = 0.0;
@@ -131,20 +127,10 @@ impl RiskMetrics {
         let follower = steps
             .iter()
             .filter_map(|s| s.follower_decel)
-            .fold(None, |acc: Option<f64>, d| {
-                Some(acc.map_or(d, |a| a.max(d)))
-            });
+            .fold(None, |acc: Option<f64>, d| Some(acc.map_or(d, |a| a.max(d))));
         Self {
-            min_ttc_s: if collision {
-                Some(0.0)
-            } else {
-                finite(min(|s| s.ttc))
-            },
-            min_gap_m: if collision {
-                Some(0.0)
-            } else {
-                finite(min(|s| s.gap))
-            },
+            min_ttc_s: if collision { Some(0.0) } else { finite(min(|s| s.ttc)) },
+            min_gap_m: if collision { Some(0.0) } else { finite(min(|s| s.gap)) },
             min_ttc_fast_s: if collision {
                 Some(0.0)
             } else {
@@ -169,8 +155,7 @@ impl RiskMetrics {
         }
         use super::num::unit_clamp;
         let s = [
-            self.min_ttc_fast_s
-                .map_or(0.0, |t| unit_clamp((2.0 - t) / 1.5)),
+            self.min_ttc_fast_s.map_or(0.0, |t| unit_clamp((2.0 - t) / 1.5)),
             unit_clamp((self.max_drac_mps2 - 1.0) / 5.0),
             self.min_thw_s.map_or(0.0, |t| unit_clamp((0.5 - t) / 0.4)),
             self.max_follower_decel_mps2

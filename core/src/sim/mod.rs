@@ -30,8 +30,9 @@ pub mod world;
 
 mod build;
 
+pub use crate::labels::LabelRule;
 pub use build::{build_clip, generate_candidate};
-pub use raters::{LabelRule, Panel};
+pub use raters::Panel;
 
 /// How many clips a run produces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -157,8 +158,7 @@ pub fn simulate_with_progress(
         Target::Quota { safe, risky } if config.label_rule.label(0.0).is_some() => (safe, risky),
         _ => (total, 0),
     };
-    let quota_mode =
-        matches!(config.target, Target::Quota { .. }) && config.label_rule.label(0.0).is_some();
+    let quota_mode = matches!(config.target, Target::Quota { .. }) && config.label_rule.label(0.0).is_some();
     let budget = 100 * total.max(10);
     let threads = std::thread::available_parallelism().map_or(1, |n| n.get().min(8));
     let batch = (threads * 16) as u64;
@@ -191,7 +191,7 @@ pub fn simulate_with_progress(
     }
     if let LabelRule::TopPercent(q) = config.label_rule {
         let scores: Vec<f64> = clips.iter().map(|c| c.risk_score.unwrap_or(0.0)).collect();
-        for (clip, label) in clips.iter_mut().zip(raters::top_percent_labels(&scores, q)) {
+        for (clip, label) in clips.iter_mut().zip(LabelRule::TopPercent(q).apply(&scores)) {
             clip.label = Some(label);
         }
     }

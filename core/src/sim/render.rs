@@ -22,18 +22,8 @@ pub fn render_svg(clip: &Clip, every: usize, half_span_m: f64) -> String {
         frames.push(clip.frames.len() - 1);
     }
     let half_w = clip.lane_width_m / 2.0;
-    let y_top = clip
-        .lanes
-        .iter()
-        .map(|l| l.y_center_m)
-        .fold(f64::MIN, f64::max)
-        + half_w;
-    let y_bottom = clip
-        .lanes
-        .iter()
-        .map(|l| l.y_center_m)
-        .fold(f64::MAX, f64::min)
-        - half_w;
+    let y_top = clip.lanes.iter().map(|l| l.y_center_m).fold(f64::MIN, f64::max) + half_w;
+    let y_bottom = clip.lanes.iter().map(|l| l.y_center_m).fold(f64::MAX, f64::min) - half_w;
     let road_h = (y_top - y_bottom) * SCALE;
     let panel_h = road_h + CAPTION + 10.0;
     let width = 2.0 * half_span_m * SCALE;
@@ -69,12 +59,7 @@ pub fn render_svg(clip: &Clip, every: usize, half_span_m: f64) -> String {
             s,
             r##"<rect x="0" y="{road_top:.1}" width="{width:.0}" height="{road_h:.1}" fill="#d9d9d9"/>"##
         );
-        let to_px = |x: f64, y: f64| {
-            (
-                (x - ego.x + half_span_m) * SCALE,
-                road_top + (y_top - y) * SCALE,
-            )
-        };
+        let to_px = |x: f64, y: f64| ((x - ego.x + half_span_m) * SCALE, road_top + (y_top - y) * SCALE);
         let mut lines: Vec<(f64, bool)> = clip
             .lanes
             .iter()
@@ -85,11 +70,7 @@ pub fn render_svg(clip: &Clip, every: usize, half_span_m: f64) -> String {
         lines.dedup_by(|a, b| (a.0 - b.0).abs() < 1e-6);
         for (y, edge) in lines {
             let (_, py) = to_px(0.0, y);
-            let dash = if edge {
-                ""
-            } else {
-                r#" stroke-dasharray="18 18""#
-            };
+            let dash = if edge { "" } else { r#" stroke-dasharray="18 18""# };
             let _ = writeln!(
                 s,
                 r#"<line x1="0" y1="{py:.1}" x2="{width:.0}" y2="{py:.1}" stroke="white" stroke-width="1.5"{dash}/>"#

@@ -50,12 +50,7 @@ impl ClipStats {
                     e.1 += 1;
                 }
                 Value::String(s) => {
-                    *self
-                        .words
-                        .entry(key.clone())
-                        .or_default()
-                        .entry(s.clone())
-                        .or_default() += 1;
+                    *self.words.entry(key.clone()).or_default().entry(s.clone()).or_default() += 1;
                 }
                 _ => {}
             }
@@ -83,11 +78,7 @@ impl ClipStats {
             self.unlabelled
         );
         let _ = writeln!(out, "frames per clip: {}", summary(&self.frames));
-        let _ = writeln!(
-            out,
-            "objects per frame: {}",
-            summary(&self.objects_per_frame)
-        );
+        let _ = writeln!(out, "objects per frame: {}", summary(&self.objects_per_frame));
         if !self.rating_sd.is_empty() {
             let _ = writeln!(out, "rating sd per clip: {}", summary(&self.rating_sd));
         }
@@ -113,11 +104,7 @@ impl ClipStats {
 pub fn sd(ratings: &[i8]) -> f64 {
     let n = ratings.len() as f64;
     let mean = ratings.iter().map(|&r| f64::from(r)).sum::<f64>() / n;
-    let var = ratings
-        .iter()
-        .map(|&r| (f64::from(r) - mean).powi(2))
-        .sum::<f64>()
-        / (n - 1.0).max(1.0);
+    let var = ratings.iter().map(|&r| (f64::from(r) - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
     var.sqrt()
 }
 

@@ -76,17 +76,10 @@ impl TrafficSetup {
             let jitter: Vec<f64> = bodies.iter().map(|_| rng.range(0.6, 1.4)).collect();
             let jitter_sum: f64 = jitter.iter().sum();
             let free = ring_m - total_len;
-            let mut rear = if lane == ego_lane {
-                0.0
-            } else {
-                rng.range(0.0, ring_m)
-            };
-            for (k, ((class, (length, width, driver)), j)) in
-                bodies.into_iter().zip(jitter).enumerate()
-            {
+            let mut rear = if lane == ego_lane { 0.0 } else { rng.range(0.0, ring_m) };
+            for (k, ((class, (length, width, driver)), j)) in bodies.into_iter().zip(jitter).enumerate() {
                 let gap = free * j / jitter_sum;
-                let v =
-                    ((gap - driver.min_gap) / driver.time_headway).clamp(0.0, driver.desired_speed);
+                let v = ((gap - driver.min_gap) / driver.time_headway).clamp(0.0, driver.desired_speed);
                 let is_ego = lane == ego_lane && k == 0;
                 let id = if is_ego {
                     0

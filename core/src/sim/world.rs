@@ -271,8 +271,7 @@ impl World {
         let still_valid = perceived.is_some_and(|p| {
             self.dx(i, p) > 0.0 && self.dx(i, p) <= LOOK_AHEAD_M && {
                 let target = self.vehicles[i].lateral.map(|m| m.to_lane);
-                self.lateral_overlap(i, p, PATH_MARGIN_M)
-                    || target.is_some_and(|k| self.occupies(p, k))
+                self.lateral_overlap(i, p, PATH_MARGIN_M) || target.is_some_and(|k| self.occupies(p, k))
             }
         });
         let t = self.t;
@@ -403,13 +402,11 @@ pub fn bodies_overlap(a: &Vehicle, b: &Vehicle, dx: f64) -> bool {
     let radius = |c: f64, s: f64, length: f64, width: f64, ux: f64, uy: f64| {
         length / 2.0 * (c * ux + s * uy).abs() + width / 2.0 * (-s * ux + c * uy).abs()
     };
-    [(ca, sa), (-sa, ca), (cb, sb), (-sb, cb)]
-        .into_iter()
-        .all(|(ux, uy)| {
-            let ra = radius(ca, sa, a.length, a.width, ux, uy);
-            let rb = radius(cb, sb, b.length, b.width, ux, uy);
-            (dx * ux + dy * uy).abs() < ra + rb
-        })
+    [(ca, sa), (-sa, ca), (cb, sb), (-sb, cb)].into_iter().all(|(ux, uy)| {
+        let ra = radius(ca, sa, a.length, a.width, ux, uy);
+        let rb = radius(cb, sb, b.length, b.width, ux, uy);
+        (dx * ux + dy * uy).abs() < ra + rb
+    })
 }
 
 /// Half extents (x, y) of the box bounding a body rotated to its path slope.
