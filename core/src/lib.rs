@@ -6,6 +6,8 @@ pub mod agreement;
 pub mod clip;
 pub mod config;
 pub mod graph;
+pub mod image;
+pub mod import;
 pub mod parse;
 pub mod validate;
 pub mod vocab;
