@@ -3,6 +3,7 @@
 
 pub mod carla;
 pub mod highd;
+pub mod table;
 
 use std::fmt;
 
