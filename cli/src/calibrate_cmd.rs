@@ -44,10 +44,17 @@ pub struct Args {
 fn points(flag: &str, text: &str) -> Result<[[f64; 2]; 4], CliError> {
     let values: Vec<f64> = text
         .split(',')
-        .map(|s| s.trim().parse::<f64>().map_err(|_| format!("--{flag}: not a number: {s:?}")))
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("--{flag}: not a number: {s:?}"))
+        })
         .collect::<Result<_, _>>()?;
     if values.len() != 8 {
-        return Err(format!("--{flag}: expected 8 numbers (four x,y pairs), got {}", values.len()));
+        return Err(format!(
+            "--{flag}: expected 8 numbers (four x,y pairs), got {}",
+            values.len()
+        ));
     }
     Ok(std::array::from_fn(|i| [values[2 * i], values[2 * i + 1]]))
 }

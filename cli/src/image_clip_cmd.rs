@@ -87,15 +87,25 @@ fn list_frames(dir: &Path) -> Result<Vec<PathBuf>, CliError> {
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let camera_text = read_text(&args.camera)?;
     let camera = Camera::from_toml_str(&camera_text).map_err(|e| format!("{}: {e}", args.camera.display()))?;
-    let projector = camera.projector().map_err(|e| format!("{}: {e}", args.camera.display()))?;
+    let projector = camera
+        .projector()
+        .map_err(|e| format!("{}: {e}", args.camera.display()))?;
     let frames = list_frames(&args.frames)?;
-    let names: Vec<String> = frames.iter().map(|p| p.file_name().unwrap_or_default().to_string_lossy().into_owned()).collect();
+    let names: Vec<String> = frames
+        .iter()
+        .map(|p| p.file_name().unwrap_or_default().to_string_lossy().into_owned())
+        .collect();
     let mut rows = Rows::new(args.on_error.into());
     let detections = match args.format {
         Format::Coco => {
             let text = read_text(&args.detections)?;
-            parse_coco(&args.detections.display().to_string(), &text, &FrameIndex::new(&names), &mut rows)
-                .map_err(|e| e.to_string())?
+            parse_coco(
+                &args.detections.display().to_string(),
+                &text,
+                &FrameIndex::new(&names),
+                &mut rows,
+            )
+            .map_err(|e| e.to_string())?
         }
         Format::Yolo => {
             let mut all = Vec::new();
@@ -105,10 +115,13 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                 if !label.exists() {
                     continue;
                 }
-                let size = imagesize::size(frame).map_err(|e| format!("{}: cannot read the image size: {e}", frame.display()))?;
+                let size = imagesize::size(frame)
+                    .map_err(|e| format!("{}: cannot read the image size: {e}", frame.display()))?;
                 let text = read_text(&label)?;
                 let wh = [size.width as f64, size.height as f64];
-                all.extend(parse_yolo(&label.display().to_string(), &text, i, wh, &mut rows).map_err(|e| e.to_string())?);
+                all.extend(
+                    parse_yolo(&label.display().to_string(), &text, i, wh, &mut rows).map_err(|e| e.to_string())?,
+                );
             }
             all
         }
@@ -120,21 +133,40 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     };
     let folder_name = args.frames.file_name().map(|n| n.to_string_lossy().into_owned());
     let config = ImageClipConfig {
-        clip_id: args.clip_id.clone().or(folder_name).unwrap_or_else(|| "image-clip".into()),
-        source: format!("real-image pipeline: {} + {}", args.frames.display(), args.detections.display()),
+        clip_id: args
+            .clip_id
+            .clone()
+            .or(folder_name)
+            .unwrap_or_else(|| "image-clip".into()),
+        source: format!(
+            "real-image pipeline: {} + {}",
+            args.frames.display(),
+            args.detections.display()
+        ),
         fps: args.fps,
         lane_width_m: args.lane_width,
         score_threshold: args.score_threshold,
         class_map,
         ego_speed_mps: args.ego_speed,
-        tracker: TrackerConfig { gate_m: args.gate_m, ..TrackerConfig::default() },
+        tracker: TrackerConfig {
+            gate_m: args.gate_m,
+            ..TrackerConfig::default()
+        },
         ..ImageClipConfig::default()
     };
     let (clip, stats) = build_clip(frames.len(), &detections, &projector, &config)?;
     write_clips(&args.out, &[clip])?;
     println!(
         "{} frames, {} detections: {} kept in {} tracks; dropped {} low score, {} unmapped class, {} off road, {} duplicate; wrote {}",
-        frames.len(), stats.detections, stats.kept, stats.tracks, stats.low_score, stats.unmapped_class, stats.off_road, stats.duplicate, args.out.display()
+        frames.len(),
+        stats.detections,
+        stats.kept,
+        stats.tracks,
+        stats.low_score,
+        stats.unmapped_class,
+        stats.off_road,
+        stats.duplicate,
+        args.out.display()
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -70,13 +70,26 @@ enum Source {
 /// Runs the import.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     match &args.source {
-        Source::Carla { dirs, fps, keep_ignored, on_error, out } => {
+        Source::Carla {
+            dirs,
+            fps,
+            keep_ignored,
+            on_error,
+            out,
+        } => {
             let mut rows = Rows::new((*on_error).into());
-            let config = CarlaConfig { fps: *fps, ..CarlaConfig::default() };
+            let config = CarlaConfig {
+                fps: *fps,
+                ..CarlaConfig::default()
+            };
             let mut clips = Vec::new();
             for dir in dirs {
                 let texts = carla_texts(dir)?;
-                let name = dir.file_name().unwrap_or(dir.as_os_str()).to_string_lossy().into_owned();
+                let name = dir
+                    .file_name()
+                    .unwrap_or(dir.as_os_str())
+                    .to_string_lossy()
+                    .into_owned();
                 let folder = CarlaFolder {
                     name: &name,
                     scene_raw: texts.scene_raw.iter().map(|(f, t)| (f.clone(), t.as_str())).collect(),
@@ -92,7 +105,16 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             }
             finish(out, &clips, &rows)
         }
-        Source::Highd { tracks, meta, recording_meta, lane_markings, fps, frames, on_error, out } => {
+        Source::Highd {
+            tracks,
+            meta,
+            recording_meta,
+            lane_markings,
+            fps,
+            frames,
+            on_error,
+            out,
+        } => {
             let markings = match lane_markings {
                 Some(text) => {
                     let (upper, lower) = text.split_once('/').ok_or("--lane-markings: expected UPPER/LOWER")?;
@@ -102,7 +124,13 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             };
             let recording = tracks.file_name().unwrap_or_default().to_string_lossy();
             let recording = recording.strip_suffix("_tracks.csv").unwrap_or("highd").to_owned();
-            let config = HighdConfig { fps: *fps, frames: *frames, markings, recording, ..HighdConfig::default() };
+            let config = HighdConfig {
+                fps: *fps,
+                frames: *frames,
+                markings,
+                recording,
+                ..HighdConfig::default()
+            };
             let (t, m) = (read_text(tracks)?, read_text(meta)?);
             let r = recording_meta.as_deref().map(read_text).transpose()?;
             let names = [tracks, meta].map(|p| p.display().to_string());
@@ -115,7 +143,10 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             let mut rows = Rows::new((*on_error).into());
             let imported = import(&input, &config, &mut rows).map_err(|e| e.to_string())?;
             if imported.too_short > 0 {
-                eprintln!("{} lane changes too close to their track's start or end for a whole clip: left out", imported.too_short);
+                eprintln!(
+                    "{} lane changes too close to their track's start or end for a whole clip: left out",
+                    imported.too_short
+                );
             }
             finish(out, &imported.clips, &rows)
         }
@@ -126,7 +157,12 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
 fn finish(out: &Path, clips: &[scenerisk_core::Clip], rows: &Rows) -> Result<ExitCode, CliError> {
     report_skipped(&rows.skipped);
     write_clips(out, clips)?;
-    println!("{} clips written to {} ({} bad rows skipped)", clips.len(), out.display(), rows.skipped.len());
+    println!(
+        "{} clips written to {} ({} bad rows skipped)",
+        clips.len(),
+        out.display(),
+        rows.skipped.len()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -141,12 +177,21 @@ struct CarlaTexts {
 fn carla_texts(dir: &Path) -> Result<CarlaTexts, CliError> {
     let raw = dir.join("scene_raw");
     let entries = std::fs::read_dir(&raw).map_err(|e| format!("{}: cannot list: {e}", raw.display()))?;
-    let mut files: Vec<PathBuf> = entries.filter_map(Result::ok).map(|e| e.path()).filter(|p| p.extension().is_some_and(|e| e == "json")).collect();
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
     files.sort();
-    let scene_raw = files.iter().map(|p| Ok((p.display().to_string(), read_text(p)?))).collect::<Result<_, CliError>>()?;
+    let scene_raw = files
+        .iter()
+        .map(|p| Ok((p.display().to_string(), read_text(p)?)))
+        .collect::<Result<_, CliError>>()?;
     let optional = |name: &str| {
         let path = dir.join(name);
-        path.exists().then(|| read_text(&path).map(|t| (path.display().to_string(), t))).transpose()
+        path.exists()
+            .then(|| read_text(&path).map(|t| (path.display().to_string(), t)))
+            .transpose()
     };
     Ok(CarlaTexts {
         scene_raw,

@@ -1,8 +1,8 @@
 //! `scenerisk`: the SceneRisk command line.
 
+mod calibrate_cmd;
 mod clips;
 mod graph_cmd;
-mod calibrate_cmd;
 mod image_clip_cmd;
 mod import_cmd;
 mod output;

@@ -24,7 +24,10 @@ fn homography_recovers_a_known_mapping() {
     let back = fitted.inverse().unwrap();
     for p in [[640.0, 500.0], [10.0, 700.0], [1270.0, 380.0]] {
         let q = back.apply(fitted.apply(p).unwrap()).unwrap();
-        assert!((q[0] - p[0]).abs() < 1e-6 && (q[1] - p[1]).abs() < 1e-6, "{p:?} -> {q:?}");
+        assert!(
+            (q[0] - p[0]).abs() < 1e-6 && (q[1] - p[1]).abs() < 1e-6,
+            "{p:?} -> {q:?}"
+        );
     }
 }
 
@@ -32,7 +35,10 @@ fn homography_recovers_a_known_mapping() {
 fn degenerate_points_are_refused() {
     let collinear = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [5.0, 1.0]];
     let ground = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
-    assert_eq!(Homography::from_points(&collinear, &ground), Err(HomographyError::Degenerate));
+    assert_eq!(
+        Homography::from_points(&collinear, &ground),
+        Err(HomographyError::Degenerate)
+    );
     let nan = [[f64::NAN, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
     assert_eq!(Homography::from_points(&nan, &ground), Err(HomographyError::NotFinite));
 }
@@ -63,7 +69,10 @@ fn homography_camera_from_four_road_points_matches_the_pinhole() {
     for p in [[15.0, 1.0], [60.0, -5.0], [6.0, 0.0]] {
         let pixel = cam.project([p[0], p[1], 0.0]).unwrap();
         let got = projector.ground_point(pixel).unwrap();
-        assert!((got[0] - p[0]).abs() < 1e-6 && (got[1] - p[1]).abs() < 1e-6, "{p:?} -> {got:?}");
+        assert!(
+            (got[0] - p[0]).abs() < 1e-6 && (got[1] - p[1]).abs() < 1e-6,
+            "{p:?} -> {got:?}"
+        );
     }
     assert_eq!(projector.ground_point([640.0, 100.0]), None, "above the horizon");
 }
@@ -80,7 +89,12 @@ fn position_errors(truth: &Clip, got: &Clip) -> (f64, f64, usize) {
             (ex, ey, sx, sy, n) = (ex.max(dx), ey.max(dy), sx + dx, sy + dy, n + 1);
         }
     }
-    println!("{}: mean error {:.3} m along, {:.3} m across", truth.clip_id, sx / n as f64, sy / n as f64);
+    println!(
+        "{}: mean error {:.3} m along, {:.3} m across",
+        truth.clip_id,
+        sx / n as f64,
+        sy / n as f64
+    );
     (ex, ey, n)
 }
 
@@ -127,7 +141,16 @@ fn round_trip(with_ids: bool) -> (f64, f64, usize, f64) {
         let (ex, ey, n) = position_errors(&truth, &got);
         (max_x, max_y, seen) = (max_x.max(ex), max_y.max(ey), seen + n);
         let in_view: HashMap<usize, Vec<String>> = (0..truth.frames.len())
-            .map(|f| (f, got.frames[f].objects.iter().map(|o| o.id.trim_start_matches("trk-").to_owned()).collect()))
+            .map(|f| {
+                (
+                    f,
+                    got.frames[f]
+                        .objects
+                        .iter()
+                        .map(|o| o.id.trim_start_matches("trk-").to_owned())
+                        .collect(),
+                )
+            })
             .collect();
         let want = triples(&truth, &|f, id| in_view[&f].iter().any(|v| v == id));
         let have = triples(&got, &|_, _| true);
@@ -162,7 +185,10 @@ fn rename_tracks(truth: &Clip, got: &mut Clip) {
 #[test]
 fn round_trip_with_detector_track_ids() {
     let (ex, ey, n, agreement) = round_trip(true);
-    println!("track ids: {n} boxes, max error {ex:.3} m along, {ey:.3} m across, edge agreement {:.1} %", agreement * 100.0);
+    println!(
+        "track ids: {n} boxes, max error {ex:.3} m along, {ey:.3} m across, edge agreement {:.1} %",
+        agreement * 100.0
+    );
     assert!(n > 300, "{n} boxes");
     assert!(ex < 1.0 && ey < 0.35, "{ex} {ey}");
     assert!(agreement >= 0.85, "{agreement}");
@@ -172,7 +198,10 @@ fn round_trip_with_detector_track_ids() {
 #[test]
 fn round_trip_with_frame_to_frame_matching() {
     let (ex, ey, _, agreement) = round_trip(false);
-    println!("matching: max error {ex:.3} m along, {ey:.3} m across, edge agreement {:.1} %", agreement * 100.0);
+    println!(
+        "matching: max error {ex:.3} m along, {ey:.3} m across, edge agreement {:.1} %",
+        agreement * 100.0
+    );
     assert!(ex < 1.0 && ey < 0.35, "{ex} {ey}");
     assert!(agreement >= 0.85, "{agreement}");
 }

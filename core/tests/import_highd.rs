@@ -30,7 +30,12 @@ fn every_lane_change_becomes_a_clip_with_the_ego_driving_towards_plus_x() {
         let last = clip.ego_in(35).unwrap();
         assert_eq!(first.x, 0.0);
         assert!(last.x > 90.0, "drives towards +x: {}", last.x);
-        assert!(last.y - first.y > 3.0, "both are left changes: {} -> {}", first.y, last.y);
+        assert!(
+            last.y - first.y > 3.0,
+            "both are left changes: {} -> {}",
+            first.y,
+            last.y
+        );
         assert!(clip.ego_in(18).unwrap().heading > 0.0);
         assert_eq!(clip.lane_width_m, 3.5);
     }
@@ -41,17 +46,29 @@ fn every_lane_change_becomes_a_clip_with_the_ego_driving_towards_plus_x() {
     assert_eq!(lanes, vec![(6, -23.75), (7, -27.25), (8, -30.75)]);
     let ego = lower.ego_in(18).unwrap();
     assert!((ego.y + 25.5).abs() < 1e-3 && (ego.speed - 30.0).abs() < 2.0, "{ego:?}");
-    assert_eq!((lower.ego_in(0).unwrap().lane_id, lower.ego_in(35).unwrap().lane_id), (Some(7), Some(6)));
+    assert_eq!(
+        (lower.ego_in(0).unwrap().lane_id, lower.ego_in(35).unwrap().lane_id),
+        (Some(7), Some(6))
+    );
     // The window starts 1.8 s (45 source frames) before the crossing: source frame 15, t = 0.6 s.
     let lead = lower.frames[0].object("2").unwrap();
-    assert!((lead.x - (130.0 + 28.0 * 0.6 - 100.0 - 30.0 * 0.6)).abs() < 1e-3, "{lead:?}");
+    assert!(
+        (lead.x - (130.0 + 28.0 * 0.6 - 100.0 - 30.0 * 0.6)).abs() < 1e-3,
+        "{lead:?}"
+    );
     assert_eq!((lead.length, lead.width, lead.heading), (4.6, 1.8, 0.0));
-    assert!(lower.frames.iter().all(|f| f.objects.len() == 2), "the other carriageway is left out");
+    assert!(
+        lower.frames.iter().all(|f| f.objects.len() == 2),
+        "the other carriageway is left out"
+    );
     // Upper carriageway (towards -x in highD): turned by 180°, the truck is the ego.
     let upper = &clips[1];
     let ego = upper.ego_in(0).unwrap();
     assert_eq!(ego.class, ObjectClass::Truck);
-    assert!((ego.y - 13.75).abs() < 1e-3 && (ego.speed - 32.0).abs() < 1e-9, "{ego:?}");
+    assert!(
+        (ego.y - 13.75).abs() < 1e-3 && (ego.speed - 32.0).abs() < 1e-9,
+        "{ego:?}"
+    );
     let ahead = upper.frames[0].object("4").unwrap();
     assert!(ahead.x > 10.0 && (ahead.y - 17.25).abs() < 1e-3, "{ahead:?}");
 }
@@ -78,11 +95,14 @@ fn bad_rows_are_reported_with_file_and_line() {
     let mut rows = Rows::new(OnError::Skip);
     let clips = run(&text, Some(RECORDING), &mut rows).unwrap();
     let messages: Vec<String> = rows.skipped.iter().map(ToString::to_string).collect();
-    assert_eq!(messages, [
-        "tracks.csv:2: id: vehicle 99 is not in tracksMeta.csv",
-        "tracks.csv:6: xVelocity: invalid float literal",
-        "tracks.csv:8: xVelocity: not a finite number",
-        "tracks.csv:10: expected 25 fields like the header, got 3",
-    ]);
+    assert_eq!(
+        messages,
+        [
+            "tracks.csv:2: id: vehicle 99 is not in tracksMeta.csv",
+            "tracks.csv:6: xVelocity: invalid float literal",
+            "tracks.csv:8: xVelocity: not a finite number",
+            "tracks.csv:10: expected 25 fields like the header, got 3",
+        ]
+    );
     assert_eq!(clips.len(), 2, "frames 0-3 are far from the lane changes");
 }

@@ -103,7 +103,8 @@ pub fn parse_coco(file: &str, text: &str, frames: &FrameIndex, rows: &mut Rows) 
     let mut out = Vec::with_capacity(entries.len());
     for raw in entries {
         let line = line_of(text, offset_in(text, raw));
-        let entry = decode::<CocoEntry>(file, text, raw).and_then(|e| coco_detection(e, frames).map_err(|m| RowError::new(file, line, m)));
+        let entry = decode::<CocoEntry>(file, text, raw)
+            .and_then(|e| coco_detection(e, frames).map_err(|m| RowError::new(file, line, m)));
         if let Some(det) = rows.keep(entry)? {
             out.push(det);
         }
@@ -115,7 +116,10 @@ pub fn parse_coco(file: &str, text: &str, frames: &FrameIndex, rows: &mut Rows) 
 fn coco_detection(e: CocoEntry, frames: &FrameIndex) -> Result<Detection, String> {
     let key = e.file_name.or(e.image_id).ok_or("needs `image_id` or `file_name`")?;
     let frame = frames.find(&key).ok_or_else(|| format!("image {key}: no such frame"))?;
-    let class = e.category.or(e.category_id).ok_or("needs `category` or `category_id`")?;
+    let class = e
+        .category
+        .or(e.category_id)
+        .ok_or("needs `category` or `category_id`")?;
     Ok(Detection {
         frame,
         class: text_of(&class),
@@ -131,7 +135,10 @@ fn checked_box(bbox: [f64; 4]) -> Result<[f64; 4], String> {
         finite(name, v)?;
     }
     if bbox[2] <= 0.0 || bbox[3] <= 0.0 {
-        return Err(format!("bbox: width and height must be > 0, got {} × {}", bbox[2], bbox[3]));
+        return Err(format!(
+            "bbox: width and height must be > 0, got {} × {}",
+            bbox[2], bbox[3]
+        ));
     }
     Ok(bbox)
 }
@@ -161,11 +168,16 @@ pub fn parse_yolo(
 fn yolo_line(line: &str, frame: usize, [width, height]: [f64; 2]) -> Result<Detection, String> {
     let fields: Vec<&str> = line.split_whitespace().collect();
     if !(5..=7).contains(&fields.len()) {
-        return Err(format!("expected `class cx cy w h [score [track_id]]`, got {} fields", fields.len()));
+        return Err(format!(
+            "expected `class cx cy w h [score [track_id]]`, got {} fields",
+            fields.len()
+        ));
     }
     const NAMES: [&str; 6] = ["class", "cx", "cy", "w", "h", "score"];
     let number = |i: usize| -> Result<f64, String> {
-        let v: f64 = fields[i].parse().map_err(|_| format!("{}: not a number: {:?}", NAMES[i], fields[i]))?;
+        let v: f64 = fields[i]
+            .parse()
+            .map_err(|_| format!("{}: not a number: {:?}", NAMES[i], fields[i]))?;
         finite(NAMES[i], v)
     };
     let [cx, cy, w, h] = [number(1)?, number(2)?, number(3)?, number(4)?];

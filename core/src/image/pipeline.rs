@@ -23,7 +23,8 @@ pub struct ClassMap(pub Vec<(String, ObjectClass)>);
 impl Default for ClassMap {
     /// COCO class names: car, truck, bus, motorcycle, bicycle, person.
     fn default() -> Self {
-        Self::parse("car=car,truck=truck,bus=truck,motorcycle=motorcycle,bicycle=bicycle,person=pedestrian").expect("valid")
+        Self::parse("car=car,truck=truck,bus=truck,motorcycle=motorcycle,bicycle=bicycle,person=pedestrian")
+            .expect("valid")
     }
 }
 
@@ -37,9 +38,13 @@ impl ClassMap {
         };
         let mut pairs = Vec::new();
         for item in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
-            let (key, class) = item.split_once('=').ok_or_else(|| format!("class map: expected key=class, got {item:?}"))?;
+            let (key, class) = item
+                .split_once('=')
+                .ok_or_else(|| format!("class map: expected key=class, got {item:?}"))?;
             let class: ObjectClass = serde_json::from_value(serde_json::Value::String(class.trim().to_owned()))
-                .map_err(|_| format!("class map: unknown class {class:?} (car, truck, motorcycle, bicycle, pedestrian)"))?;
+                .map_err(|_| {
+                    format!("class map: unknown class {class:?} (car, truck, motorcycle, bicycle, pedestrian)")
+                })?;
             pairs.push((key.trim().to_owned(), class));
         }
         Ok(Self(pairs))
@@ -214,7 +219,10 @@ pub fn box_center([x, y, w, h]: [f64; 4], projector: &Projector, length: f64, wi
 /// The track name of every point: the detector's ids when all points have one, else matched.
 fn track_names(points: &[Point], frame_count: usize, tracker: &TrackerConfig) -> Vec<String> {
     if points.iter().all(|p| p.track_id.is_some()) {
-        return points.iter().map(|p| format!("trk-{}", p.track_id.as_deref().unwrap_or_default())).collect();
+        return points
+            .iter()
+            .map(|p| format!("trk-{}", p.track_id.as_deref().unwrap_or_default()))
+            .collect();
     }
     let mut per_frame = vec![Vec::new(); frame_count];
     let mut slot = Vec::with_capacity(points.len());
@@ -260,7 +268,10 @@ fn assemble(
             let (a, b) = (seen[i.saturating_sub(1)], seen[(i + 1).min(seen.len() - 1)]);
             let span = (b.0 - a.0) as f64 * dt;
             let (vx, vy) = if span > 0.0 {
-                ((b.1.center[0] - a.1.center[0]) / span, (b.1.center[1] - a.1.center[1]) / span)
+                (
+                    (b.1.center[0] - a.1.center[0]) / span,
+                    (b.1.center[1] - a.1.center[1]) / span,
+                )
             } else {
                 (0.0, 0.0)
             };

@@ -39,7 +39,10 @@ pub struct CarlaConfig {
 
 impl Default for CarlaConfig {
     fn default() -> Self {
-        Self { fps: 10.0, lane_width_m: 3.5 }
+        Self {
+            fps: 10.0,
+            lane_width_m: 3.5,
+        }
     }
 }
 
@@ -198,7 +201,11 @@ pub fn import_folder(folder: &CarlaFolder, config: &CarlaConfig, rows: &mut Rows
     let clip_frames = frames
         .iter()
         .map(|(&n, f)| {
-            let mut objects = vec![object("ego", &f.ego, class_of_name(f.ego.name.as_deref().unwrap_or("")))];
+            let mut objects = vec![object(
+                "ego",
+                &f.ego,
+                class_of_name(f.ego.name.as_deref().unwrap_or("")),
+            )];
             for (id, a) in &f.actors {
                 objects.push(object(id, a, class_of_name(a.name.as_deref().unwrap_or(""))));
             }
@@ -260,16 +267,30 @@ fn lanes_of<'a>(frames: impl Iterator<Item = &'a RawFrame>, t: &Transform, defau
         }
     }
     if sums.is_empty() {
-        let lanes = (-2..=2).rev().map(|k| Lane { id: k, y_center_m: k as f64 * default_width });
+        let lanes = (-2..=2).rev().map(|k| Lane {
+            id: k,
+            y_center_m: k as f64 * default_width,
+        });
         return (lanes.collect(), default_width);
     }
-    let width = if widths.is_empty() { default_width } else { widths.iter().sum::<f64>() / widths.len() as f64 };
-    let lanes = sums.into_iter().map(|(id, (sum, n))| Lane { id, y_center_m: sum / n as f64 });
+    let width = if widths.is_empty() {
+        default_width
+    } else {
+        widths.iter().sum::<f64>() / widths.len() as f64
+    };
+    let lanes = sums.into_iter().map(|(id, (sum, n))| Lane {
+        id,
+        y_center_m: sum / n as f64,
+    });
     (lanes.collect(), width)
 }
 
 /// Label, risk score and metrics from `label.txt` ("mean, n").
-type LabelParts = (Option<u8>, Option<f64>, Option<serde_json::Map<String, serde_json::Value>>);
+type LabelParts = (
+    Option<u8>,
+    Option<f64>,
+    Option<serde_json::Map<String, serde_json::Value>>,
+);
 
 /// Parses `label.txt`.
 fn parse_label(file: &str, text: &str) -> Result<LabelParts, RowError> {

@@ -77,7 +77,14 @@ struct Row {
 
 impl Checked for Row {
     fn non_finite(&self) -> Option<&'static str> {
-        let v = [self.x, self.y, self.width, self.height, self.x_velocity, self.y_velocity];
+        let v = [
+            self.x,
+            self.y,
+            self.width,
+            self.height,
+            self.x_velocity,
+            self.y_velocity,
+        ];
         let names = ["x", "y", "width", "height", "xVelocity", "yVelocity"];
         names.into_iter().zip(v).find(|(_, v)| !v.is_finite()).map(|(n, _)| n)
     }
@@ -115,7 +122,13 @@ impl Checked for Recording {
 /// Parses `8.51;12.59;16.43` lane markings.
 pub fn parse_markings(text: &str) -> Result<Vec<f64>, String> {
     text.split(';')
-        .map(|s| s.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("lane markings: not a number: {s:?}")))
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("lane markings: not a number: {s:?}"))
+        })
         .collect()
 }
 
@@ -137,18 +150,28 @@ pub fn import(input: &HighdInput, config: &HighdConfig, rows: &mut Rows) -> Resu
         other => Err(format!("drivingDirection: must be 1 or 2, got {other}")),
     };
     for (_, m) in read::<Meta>(meta_file, meta_text, rows, direction)? {
-        let class = if m.class.eq_ignore_ascii_case("truck") { ObjectClass::Truck } else { ObjectClass::Car };
+        let class = if m.class.eq_ignore_ascii_case("truck") {
+            ObjectClass::Truck
+        } else {
+            ObjectClass::Car
+        };
         meta.insert(m.id, (class, m.driving_direction));
     }
-    let (mut recording, mut source_fps, mut markings) = (config.recording.clone(), config.source_fps, config.markings.clone());
-    if let Some((file, text)) = input.recording_meta {
-        if let Some((line, r)) = read::<Recording>(file, text, rows, |_| Ok(()))?.into_iter().next() {
-            recording = r.id.clone();
-            source_fps = r.frame_rate;
-            if markings.is_none() {
-                let both = parse_markings(&r.upper_lane_markings).and_then(|u| Ok((u, parse_markings(&r.lower_lane_markings)?)));
-                markings = rows.keep(both.map_err(|m| RowError::new(file, line, m)))?;
-            }
+    let (mut recording, mut source_fps, mut markings) =
+        (config.recording.clone(), config.source_fps, config.markings.clone());
+    let positive_rate = |r: &Recording| match r.frame_rate > 0.0 {
+        true => Ok(()),
+        false => Err(format!("frameRate: must be > 0, got {}", r.frame_rate)),
+    };
+    if let Some((file, text)) = input.recording_meta
+        && let Some((line, r)) = read::<Recording>(file, text, rows, positive_rate)?.into_iter().next()
+    {
+        recording = r.id.clone();
+        source_fps = r.frame_rate;
+        if markings.is_none() {
+            let both =
+                parse_markings(&r.upper_lane_markings).and_then(|u| Ok((u, parse_markings(&r.lower_lane_markings)?)));
+            markings = rows.keep(both.map_err(|m| RowError::new(file, line, m)))?;
         }
     }
     let (tracks_file, tracks_text) = input.tracks;
@@ -172,7 +195,13 @@ pub fn import(input: &HighdInput, config: &HighdConfig, rows: &mut Rows) -> Resu
             by_frame.entry(f).or_default().push(id);
         }
     }
-    let scene = Scene { tracks: &tracks, meta: &meta, by_frame: &by_frame, source_fps, config };
+    let scene = Scene {
+        tracks: &tracks,
+        meta: &meta,
+        by_frame: &by_frame,
+        source_fps,
+        config,
+    };
     let mut out = HighdImport::default();
     for (&id, track) in &tracks {
         let frames: Vec<&Row> = track.values().collect();
@@ -212,7 +241,10 @@ impl Scene<'_> {
         let r1 = if a > 1e-9 { track.get(&(f0 + 1))? } else { r0 };
         let dir = self.meta[&id].1;
         let (p, q) = (state(r0, dir), state(r1, dir));
-        Some((std::array::from_fn(|i| p[i] + a * (q[i] - p[i])), if a < 0.5 { r0 } else { r1 }))
+        Some((
+            std::array::from_fn(|i| p[i] + a * (q[i] - p[i])),
+            if a < 0.5 { r0 } else { r1 },
+        ))
     }
 
     /// The clip of `ego` centred on source frame `crossing`; `None` if the track is too short.
@@ -229,7 +261,9 @@ impl Scene<'_> {
             let candidates = self.by_frame.get(&(s.floor() as u64)).into_iter().flatten();
             let mut objects = Vec::new();
             for &id in candidates.filter(|&&id| self.meta[&id].1 == dir) {
-                let Some(([x, y, vx, vy], row)) = self.at(id, s) else { continue };
+                let Some(([x, y, vx, vy], row)) = self.at(id, s) else {
+                    continue;
+                };
                 let moving = vx.hypot(vy) > 0.1;
                 let object = Object {
                     id: id.to_string(),
@@ -242,9 +276,16 @@ impl Scene<'_> {
                     width: row.height,
                     lane_id: lanes.iter().any(|l| l.id == row.lane_id).then_some(row.lane_id),
                 };
-                if id == ego { objects.insert(0, object) } else { objects.push(object) }
+                if id == ego {
+                    objects.insert(0, object)
+                } else {
+                    objects.push(object)
+                }
             }
-            frames.push(Frame { t: k as f64 / fps, objects });
+            frames.push(Frame {
+                t: k as f64 / fps,
+                objects,
+            });
         }
         Some(Clip {
             clip_id: String::new(),
@@ -277,7 +318,13 @@ fn lanes_by_direction(
         let all: Vec<f64> = upper.iter().chain(lower).copied().collect();
         let nu = upper.len() as i64;
         for j in 2..=all.len() as i64 {
-            let dir = if j <= nu { 1 } else if j >= nu + 2 { 2 } else { continue };
+            let dir = if j <= nu {
+                1
+            } else if j >= nu + 2 {
+                2
+            } else {
+                continue;
+            };
             let (a, b) = (all[j as usize - 2], all[j as usize - 1]);
             centres.entry(dir).or_default().push((j, (a + b) / 2.0, (b - a).abs()));
         }
@@ -304,9 +351,19 @@ fn lanes_by_direction(
         .into_iter()
         .map(|dir| {
             let list = centres.remove(&dir).unwrap_or_default();
-            let width = if list.is_empty() { 3.5 } else { list.iter().map(|l| l.2).sum::<f64>() / list.len() as f64 };
+            let width = if list.is_empty() {
+                3.5
+            } else {
+                list.iter().map(|l| l.2).sum::<f64>() / list.len() as f64
+            };
             let sign = if dir == 1 { 1.0 } else { -1.0 };
-            let lanes = list.into_iter().map(|(id, c, _)| Lane { id, y_center_m: sign * c }).collect();
+            let lanes = list
+                .into_iter()
+                .map(|(id, c, _)| Lane {
+                    id,
+                    y_center_m: sign * c,
+                })
+                .collect();
             (dir, (lanes, width))
         })
         .collect()

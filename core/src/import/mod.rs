@@ -89,7 +89,11 @@ impl Rows {
 
 /// The 1-based line of byte `offset` in `text`.
 pub(crate) fn line_of(text: &str, offset: usize) -> usize {
-    text.as_bytes()[..offset.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
+    text.as_bytes()[..offset.min(text.len())]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
 }
 
 /// The byte offset of a raw JSON value borrowed from `text`.
@@ -111,7 +115,11 @@ pub(crate) fn decode<'a, T: serde::Deserialize<'a>>(
         let line = start + inner.line().saturating_sub(1);
         let message = inner.to_string();
         let message = message.split(" at line ").next().unwrap_or(&message).to_owned();
-        let message = if path == "." { message } else { format!("{path}: {message}") };
+        let message = if path == "." {
+            message
+        } else {
+            format!("{path}: {message}")
+        };
         RowError::new(file, line, message)
     })
 }

@@ -18,7 +18,9 @@ pub fn read<T: DeserializeOwned + Checked>(
     rows: &mut Rows,
     check: impl Fn(&T) -> Result<(), String>,
 ) -> Result<Vec<(usize, T)>, RowError> {
-    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
     let headers = reader
         .headers()
         .map_err(|e| RowError::new(file, 1, format!("cannot read the header line: {e}")))?

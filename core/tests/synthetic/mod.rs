@@ -77,7 +77,12 @@ pub fn clip(id: &str, plans: &[Plan]) -> Clip {
         source: "synthetic round-trip test".into(),
         fps: 10.0,
         lane_width_m: 3.5,
-        lanes: [1, 0, -1].map(|k| Lane { id: k, y_center_m: k as f64 * 3.5 }).to_vec(),
+        lanes: [1, 0, -1]
+            .map(|k| Lane {
+                id: k,
+                y_center_m: k as f64 * 3.5,
+            })
+            .to_vec(),
         ego_id: plans[0].id.into(),
         frames,
         label: None,
@@ -90,29 +95,45 @@ pub fn clip(id: &str, plans: &[Plan]) -> Clip {
 /// Three multi-vehicle lane-change scenes: ego changes left, right, and with a cut-in ahead.
 pub fn scenes() -> Vec<Clip> {
     use ObjectClass::{Car, Motorcycle, Truck};
-    let p = |id, class, x0, y0, speed, change| Plan { id, class, x0, y0, speed, change };
+    let p = |id, class, x0, y0, speed, change| Plan {
+        id,
+        class,
+        x0,
+        y0,
+        speed,
+        change,
+    };
     vec![
-        clip("left", &[
-            p("ego", Car, 0.0, 0.0, 25.0, Some((0.3, 3.5))),
-            p("lead", Car, 22.0, 0.0, 22.0, None),
-            p("left-ahead", Car, 14.0, 3.5, 27.0, None),
-            p("right-truck", Truck, 30.0, -3.5, 21.0, None),
-            p("far", Car, 55.0, 3.5, 24.0, None),
-            p("behind", Car, -12.0, 3.5, 28.0, None),
-        ]),
-        clip("right", &[
-            p("ego", Car, 0.0, 0.0, 24.0, Some((0.5, -3.5))),
-            p("lead", Car, 18.0, 0.0, 23.0, None),
-            p("moto", Motorcycle, 11.0, -3.5, 26.0, None),
-            p("right-lead", Car, 35.0, -3.5, 22.0, None),
-            p("left", Truck, 25.0, 3.5, 24.0, None),
-        ]),
-        clip("cut-in", &[
-            p("ego", Car, 0.0, 0.0, 26.0, Some((1.0, 3.5))),
-            p("cutter", Car, 20.0, -3.5, 24.0, Some((0.0, 3.5))),
-            p("lead", Car, 40.0, 0.0, 25.0, None),
-            p("left-lead", Car, 28.0, 3.5, 23.0, None),
-        ]),
+        clip(
+            "left",
+            &[
+                p("ego", Car, 0.0, 0.0, 25.0, Some((0.3, 3.5))),
+                p("lead", Car, 22.0, 0.0, 22.0, None),
+                p("left-ahead", Car, 14.0, 3.5, 27.0, None),
+                p("right-truck", Truck, 30.0, -3.5, 21.0, None),
+                p("far", Car, 55.0, 3.5, 24.0, None),
+                p("behind", Car, -12.0, 3.5, 28.0, None),
+            ],
+        ),
+        clip(
+            "right",
+            &[
+                p("ego", Car, 0.0, 0.0, 24.0, Some((0.5, -3.5))),
+                p("lead", Car, 18.0, 0.0, 23.0, None),
+                p("moto", Motorcycle, 11.0, -3.5, 26.0, None),
+                p("right-lead", Car, 35.0, -3.5, 22.0, None),
+                p("left", Truck, 25.0, 3.5, 24.0, None),
+            ],
+        ),
+        clip(
+            "cut-in",
+            &[
+                p("ego", Car, 0.0, 0.0, 26.0, Some((1.0, 3.5))),
+                p("cutter", Car, 20.0, -3.5, 24.0, Some((0.0, 3.5))),
+                p("lead", Car, 40.0, 0.0, 25.0, None),
+                p("left-lead", Car, 28.0, 3.5, 23.0, None),
+            ],
+        ),
     ]
 }
 
@@ -134,8 +155,12 @@ pub fn image_box(cam: &Pinhole, o: &Object, ego: &Object) -> Option<[f64; 4]> {
     let height = if o.class == ObjectClass::Truck { 3.5 } else { 1.5 };
     let pixels: Option<Vec<[f64; 2]>> = corners(o, ego, height).into_iter().map(|p| cam.project(p)).collect();
     let pixels = pixels?;
-    let (u0, u1) = pixels.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[0]), b.max(p[0])));
-    let (v0, v1) = pixels.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[1]), b.max(p[1])));
+    let (u0, u1) = pixels
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[0]), b.max(p[0])));
+    let (v0, v1) = pixels
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[1]), b.max(p[1])));
     let inside = u0 >= 0.0 && v0 >= 0.0 && u1 <= IMAGE[0] && v1 <= IMAGE[1];
     inside.then(|| {
         let [u0, v0, u1, v1] = [u0, v0, u1, v1].map(f64::round);
