@@ -1,8 +1,12 @@
 //! `scenerisk`: the SceneRisk command line.
 
+mod calibrate_cmd;
 mod campaign_cmd;
 mod clips;
 mod graph_cmd;
+mod image_clip_cmd;
+mod import_cmd;
+mod output;
 mod render_cmd;
 mod serve_cmd;
 mod simulate_cmd;
@@ -37,6 +41,12 @@ enum Command {
     Render(render_cmd::Args),
     /// Summarise a clip file: counts, label balance, metric distributions.
     Stats(stats_cmd::Args),
+    /// Write a camera file from four image/ground point pairs or a pinhole model.
+    Calibrate(calibrate_cmd::Args),
+    /// Turn dash-cam frames and detections into an ego-centred clip.
+    ImageClip(image_clip_cmd::Args),
+    /// Import CARLA raw clip folders or highD tracks as clips.
+    Import(import_cmd::Args),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +59,9 @@ fn main() -> ExitCode {
         Command::Simulate(args) => simulate_cmd::run(&args),
         Command::Render(args) => render_cmd::run(&args),
         Command::Stats(args) => stats_cmd::run(&args),
+        Command::Calibrate(args) => calibrate_cmd::run(&args),
+        Command::ImageClip(args) => image_clip_cmd::run(&args),
+        Command::Import(args) => import_cmd::run(&args),
     };
     match result {
         Ok(code) => code,
