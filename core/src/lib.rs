@@ -14,3 +14,7 @@ pub use config::{DistanceThresholds, GraphConfig, PairMode};
 pub use graph::{GraphTensors, SceneGraph};
 pub use parse::{ClipError, ClipReader, ReadError, parse_clip_line, parse_clips};
 pub use vocab::{NodeType, Relation};
+pub mod metrics;
+#[cfg(feature = "model")]
+pub mod model;
+pub mod split;

@@ -1,0 +1,145 @@
+//! Binary classification metrics, pure Rust: accuracy, ROC AUC, F1, MCC, balanced accuracy and
+//! the confusion matrix. Label 1 (risky) is the positive class.
+
+use serde::Serialize;
+
+/// Counts of a binary confusion matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct Confusion {
+    /// True positives.
+    pub tp: usize,
+    /// False positives.
+    pub fp: usize,
+    /// True negatives.
+    pub tn: usize,
+    /// False negatives.
+    pub fn_: usize,
+}
+
+/// Every metric of one evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Fraction correct.
+    pub accuracy: f64,
+    /// Area under the ROC curve (ties count one half); NaN with a single class.
+    pub auc: f64,
+    /// F1 of the positive class (0 when undefined).
+    pub f1: f64,
+    /// Matthews correlation coefficient (0 when undefined).
+    pub mcc: f64,
+    /// Mean of sensitivity and specificity.
+    pub balanced_accuracy: f64,
+    /// The confusion matrix at threshold 0.5.
+    pub confusion: Confusion,
+}
+
+impl Confusion {
+    /// The confusion matrix of `scores >= threshold` against `labels`.
+    pub fn of(labels: &[u8], scores: &[f32], threshold: f32) -> Self {
+        let mut c = Self::default();
+        for (&y, &s) in labels.iter().zip(scores) {
+            match (y == 1, s >= threshold) {
+                (true, true) => c.tp += 1,
+                (false, true) => c.fp += 1,
+                (false, false) => c.tn += 1,
+                (true, false) => c.fn_ += 1,
+            }
+        }
+        c
+    }
+}
+
+/// A ratio that is 0 when the denominator is 0.
+fn ratio(num: f64, den: f64) -> f64 {
+    if den == 0.0 { 0.0 } else { num / den }
+}
+
+/// ROC AUC by the rank-sum (Mann-Whitney) statistic, with average ranks for ties.
+pub fn roc_auc(labels: &[u8], scores: &[f32]) -> f64 {
+    let mut order: Vec<usize> = (0..labels.len()).collect();
+    order.sort_by(|&a, &b| scores[a].total_cmp(&scores[b]));
+    let mut rank_sum = 0.0;
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j + 1 < order.len() && scores[order[j + 1]] == scores[order[i]] {
+            j += 1;
+        }
+        let rank = (i + j) as f64 / 2.0 + 1.0;
+        rank_sum += rank * order[i..=j].iter().filter(|&&k| labels[k] == 1).count() as f64;
+        i = j + 1;
+    }
+    let pos = labels.iter().filter(|&&y| y == 1).count() as f64;
+    let neg = labels.len() as f64 - pos;
+    if pos == 0.0 || neg == 0.0 {
+        return f64::NAN;
+    }
+    (rank_sum - pos * (pos + 1.0) / 2.0) / (pos * neg)
+}
+
+impl Metrics {
+    /// The metrics of risk `scores` against `labels`, thresholded at 0.5.
+    pub fn of(labels: &[u8], scores: &[f32]) -> Self {
+        assert_eq!(labels.len(), scores.len(), "one score per label");
+        let c = Confusion::of(labels, scores, 0.5);
+        let (tp, fp, tn, fn_) = (c.tp as f64, c.fp as f64, c.tn as f64, c.fn_ as f64);
+        let mcc_den = ((tp + fp) * (tp + fn_) * (tn + fp) * (tn + fn_)).sqrt();
+        Self {
+            accuracy: ratio(tp + tn, tp + tn + fp + fn_),
+            auc: roc_auc(labels, scores),
+            f1: ratio(2.0 * tp, 2.0 * tp + fp + fn_),
+            mcc: ratio(tp * tn - fp * fn_, mcc_den),
+            balanced_accuracy: (ratio(tp, tp + fn_) + ratio(tn, tn + fp)) / 2.0,
+            confusion: c,
+        }
+    }
+}
+
+/// Mean and sample standard deviation of `values` (sd 0 for fewer than two).
+pub fn mean_sd(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    if values.len() < 2 {
+        return (mean, 0.0);
+    }
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, var.sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hand_computed_example() {
+        // scores >= 0.5: predictions 1 1 0 1 0 0 against labels 1 0 1 1 0 0.
+        let labels = [1, 0, 1, 1, 0, 0];
+        let scores = [0.9, 0.6, 0.4, 0.7, 0.2, 0.1];
+        let m = Metrics::of(&labels, &scores);
+        assert_eq!(
+            m.confusion,
+            Confusion {
+                tp: 2,
+                fp: 1,
+                tn: 2,
+                fn_: 1
+            }
+        );
+        assert!((m.accuracy - 4.0 / 6.0).abs() < 1e-12);
+        assert!((m.f1 - 4.0 / 6.0).abs() < 1e-12);
+        // MCC = (2*2 - 1*1) / sqrt(3*3*3*3) = 3/9.
+        assert!((m.mcc - 1.0 / 3.0).abs() < 1e-12);
+        assert!((m.balanced_accuracy - 2.0 / 3.0).abs() < 1e-12);
+        // Positive/negative pairs ranked right: 0.9 beats all 3, 0.7 all 3, 0.4 beats 0.2, 0.1.
+        assert!((m.auc - 8.0 / 9.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ties_count_half_and_degenerate_cases() {
+        assert!((roc_auc(&[1, 0], &[0.5, 0.5]) - 0.5).abs() < 1e-12);
+        assert!(roc_auc(&[1, 1], &[0.2, 0.3]).is_nan());
+        let m = Metrics::of(&[0, 0], &[0.1, 0.2]);
+        assert_eq!((m.f1, m.mcc, m.accuracy), (0.0, 0.0, 1.0));
+        assert_eq!(mean_sd(&[1.0, 3.0]), (2.0, 2f64.sqrt()));
+    }
+}

@@ -1,0 +1,219 @@
+//! A mini-batch of clips as one block-diagonal graph, plus the masks for ragged clips and frames.
+//!
+//! Graph `g = b * t_max + t` is frame `t` of clip `b`; padded frames are empty graphs. Edges are
+//! sorted by relation so that each relation's messages are one contiguous slice.
+
+use std::ops::Range;
+
+use burn::prelude::*;
+
+use crate::graph::GraphTensors;
+use crate::vocab::{NodeType, Relation};
+
+/// Host-side layout of a batch: what the tensors in [`GraphBatch`] were built from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BatchLayout {
+    /// Number of clips.
+    pub clips: usize,
+    /// Longest clip, in frames.
+    pub t_max: usize,
+    /// Largest frame, in nodes.
+    pub n_max: usize,
+    /// Frames of every clip.
+    pub lengths: Vec<usize>,
+    /// Nodes of every graph (`clips * t_max`, zero for padding).
+    pub node_counts: Vec<usize>,
+    /// First node of every graph in the block-diagonal node order.
+    pub node_offsets: Vec<usize>,
+}
+
+/// The tensors of one batch.
+#[derive(Debug, Clone)]
+pub struct GraphBatch {
+    /// Host-side layout.
+    pub layout: BatchLayout,
+    /// One-hot node types, `[N, NodeType::COUNT]`.
+    pub features: Tensor<2>,
+    /// Source node of every edge, sorted by relation, `[E]`.
+    pub src: Tensor<1, Int>,
+    /// Destination node of every edge, `[E]`.
+    pub dst: Tensor<1, Int>,
+    /// `1 / |N_r(dst)|` of every edge, `[E, 1]`.
+    pub edge_weight: Tensor<2>,
+    /// Relation id and edge range of every relation that has edges.
+    pub relation_ranges: Vec<(usize, Range<usize>)>,
+    /// Graph of every node, `[N]`.
+    pub node_graph: Tensor<1, Int>,
+    /// Slot `g * n_max + local index` of every node in a padded `[G, n_max]` layout, `[N]`.
+    pub node_slot: Tensor<1, Int>,
+    /// Local index of every node within its graph, as floats, `[N]` (tie-breaking).
+    pub node_local: Tensor<1>,
+    /// True where a padded `[G, n_max]` slot holds no node.
+    pub slot_empty: Tensor<2, Bool>,
+    /// 1 for real frames, 0 for padding, `[B, T_max]`.
+    pub frame_mask: Tensor<2>,
+    /// Index of every clip's last frame, `[B]`.
+    pub last_frame: Tensor<1, Int>,
+}
+
+/// Host-side arrays gathered while walking the graphs.
+#[derive(Default)]
+struct Host {
+    features: Vec<f32>,
+    node_graph: Vec<i64>,
+    node_slot: Vec<i64>,
+    node_local: Vec<f32>,
+    edges: Vec<Vec<(i64, i64)>>,
+}
+
+impl GraphBatch {
+    /// Builds the batch of `clips` (each a sequence of frame graphs) on `device`.
+    ///
+    /// Panics if a clip has no frames or a graph refers to a node or relation that does not exist.
+    pub fn new(clips: &[&[GraphTensors]], device: &Device) -> Self {
+        assert!(!clips.is_empty(), "a batch needs at least one clip");
+        let lengths: Vec<usize> = clips.iter().map(|c| c.len()).collect();
+        assert!(lengths.iter().all(|&t| t > 0), "every clip needs a frame");
+        let t_max = *lengths.iter().max().unwrap_or(&1);
+        let n_max = clips
+            .iter()
+            .flat_map(|c| c.iter().map(|g| g.node_types.len()))
+            .max()
+            .unwrap_or(0)
+            .max(1);
+        let graphs = clips.len() * t_max;
+        let mut host = Host {
+            edges: vec![Vec::new(); Relation::COUNT],
+            ..Host::default()
+        };
+        let (mut node_counts, mut node_offsets) = (vec![0; graphs], vec![0; graphs]);
+        for (b, clip) in clips.iter().enumerate() {
+            for (t, frame) in clip.iter().enumerate() {
+                let g = b * t_max + t;
+                node_offsets[g] = host.node_graph.len();
+                node_counts[g] = frame.node_types.len();
+                host.add_graph(g, n_max, frame);
+            }
+        }
+        let n = host.node_graph.len();
+        let mut offset = 0;
+        for g in 0..graphs {
+            if node_counts[g] == 0 {
+                node_offsets[g] = offset;
+            }
+            offset = node_offsets[g] + node_counts[g];
+        }
+        let (src, dst, weight, relation_ranges) = host.edge_arrays(n);
+        let e = src.len();
+        let mut slot_empty = vec![true; graphs * n_max];
+        for &s in &host.node_slot {
+            slot_empty[s as usize] = false;
+        }
+        let frame_mask: Vec<f32> = lengths
+            .iter()
+            .flat_map(|&len| (0..t_max).map(move |t| if t < len { 1.0 } else { 0.0 }))
+            .collect();
+        let last: Vec<i64> = lengths.iter().map(|&len| len as i64 - 1).collect();
+        let ints = |v: Vec<i64>, len: usize| {
+            Tensor::<1, Int>::from_data(TensorData::new(v, [len]), device)
+        };
+        GraphBatch {
+            features: Tensor::from_data(
+                TensorData::new(host.features, [n, NodeType::COUNT]),
+                device,
+            ),
+            src: ints(src, e),
+            dst: ints(dst, e),
+            edge_weight: Tensor::from_data(TensorData::new(weight, [e, 1]), device),
+            relation_ranges,
+            node_graph: ints(host.node_graph, n),
+            node_slot: ints(host.node_slot, n),
+            node_local: Tensor::from_data(TensorData::new(host.node_local, [n]), device),
+            slot_empty: Tensor::from_data(TensorData::new(slot_empty, [graphs, n_max]), device),
+            frame_mask: Tensor::from_data(
+                TensorData::new(frame_mask, [clips.len(), t_max]),
+                device,
+            ),
+            last_frame: ints(last, clips.len()),
+            layout: BatchLayout {
+                clips: clips.len(),
+                t_max,
+                n_max,
+                lengths,
+                node_counts,
+                node_offsets,
+            },
+        }
+    }
+
+    /// Number of nodes in the batch.
+    pub fn num_nodes(&self) -> usize {
+        self.features.dims()[0]
+    }
+
+    /// Number of graphs (`clips * t_max`).
+    pub fn num_graphs(&self) -> usize {
+        self.layout.node_counts.len()
+    }
+
+    /// Device of the batch's tensors.
+    pub fn device(&self) -> Device {
+        self.features.device()
+    }
+}
+
+impl Host {
+    /// Appends one frame graph as graph `g`.
+    fn add_graph(&mut self, g: usize, n_max: usize, frame: &GraphTensors) {
+        let base = self.node_graph.len() as i64;
+        let n = frame.node_types.len();
+        for (local, &ty) in frame.node_types.iter().enumerate() {
+            assert!(
+                (ty as usize) < NodeType::COUNT,
+                "node type id {ty} out of range"
+            );
+            let mut one_hot = [0.0; NodeType::COUNT];
+            one_hot[ty as usize] = 1.0;
+            self.features.extend_from_slice(&one_hot);
+            self.node_graph.push(g as i64);
+            self.node_slot.push((g * n_max + local) as i64);
+            self.node_local.push(local as f32);
+        }
+        assert!(frame.edges.len() <= Relation::COUNT, "too many relations");
+        for (r, edges) in frame.edges.iter().enumerate() {
+            for &(s, d) in edges {
+                assert!(
+                    (s as usize) < n && (d as usize) < n,
+                    "edge ({s}, {d}) out of range"
+                );
+                self.edges[r].push((base + s as i64, base + d as i64));
+            }
+        }
+    }
+
+    /// Flattens the per-relation edges: sources, destinations, inverse degrees and ranges.
+    #[allow(clippy::type_complexity)]
+    fn edge_arrays(&self, n: usize) -> (Vec<i64>, Vec<i64>, Vec<f32>, Vec<(usize, Range<usize>)>) {
+        let (mut src, mut dst, mut weight, mut ranges) = (vec![], vec![], vec![], vec![]);
+        let mut degree = vec![0u32; n];
+        for (r, edges) in self.edges.iter().enumerate() {
+            if edges.is_empty() {
+                continue;
+            }
+            for &(_, d) in edges {
+                degree[d as usize] += 1;
+            }
+            let start = src.len();
+            for &(s, d) in edges {
+                src.push(s);
+                dst.push(d);
+                weight.push(1.0 / degree[d as usize] as f32);
+            }
+            for &(_, d) in edges {
+                degree[d as usize] = 0;
+            }
+            ranges.push((r, start..src.len()));
+        }
+        (src, dst, weight, ranges)
+    }
+}

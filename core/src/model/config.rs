@@ -1,0 +1,92 @@
+//! Hyper-parameters of the risk model, with the paper's best configuration as the default.
+
+use burn::prelude::*;
+
+/// How nodes are selected before the readout.
+#[derive(Config, Debug, Copy, PartialEq, Eq)]
+pub enum Pooling {
+    /// Keep every node.
+    None,
+    /// TopKPool: node score = a linear projection of its embedding.
+    TopK,
+    /// SAGPool: node score = one MR-GCN layer over the embeddings.
+    SagPool,
+}
+
+/// How a frame's kept nodes are summarised into one vector.
+#[derive(Config, Debug, Copy, PartialEq, Eq)]
+pub enum Readout {
+    /// Sum of the node embeddings.
+    Sum,
+    /// Mean of the node embeddings.
+    Mean,
+    /// Element-wise maximum of the node embeddings.
+    Max,
+}
+
+/// How the sequence of frame embeddings becomes one clip embedding.
+#[derive(Config, Debug, Copy, PartialEq, Eq)]
+pub enum Temporal {
+    /// Mean over the clip's frames.
+    Mean,
+    /// The LSTM's output at the clip's last frame.
+    LstmLast,
+    /// Attention over the LSTM outputs (query: last hidden state), then one decoder LSTM step.
+    LstmAttn,
+}
+
+/// The risk model's configuration; `ModelConfig::new()` is the paper's best configuration.
+#[derive(Config, Debug, PartialEq)]
+pub struct ModelConfig {
+    /// Number of MR-GCN layers (0 = the paper's "No MR-GCN": one dense layer on node features).
+    #[config(default = 2)]
+    pub layers: usize,
+    /// Width of every MR-GCN layer.
+    #[config(default = 100)]
+    pub hidden: usize,
+    /// Node pooling.
+    #[config(default = "Pooling::SagPool")]
+    pub pooling: Pooling,
+    /// Fraction of each frame's nodes that pooling keeps (ceil(ratio * n)).
+    #[config(default = 0.5)]
+    pub pool_ratio: f64,
+    /// Frame readout.
+    #[config(default = "Readout::Sum")]
+    pub readout: Readout,
+    /// Temporal model.
+    #[config(default = "Temporal::LstmAttn")]
+    pub temporal: Temporal,
+    /// Hidden width of the LSTMs.
+    #[config(default = 100)]
+    pub lstm_hidden: usize,
+    /// Dropout probability after every hidden layer (training only).
+    #[config(default = 0.1)]
+    pub dropout: f64,
+}
+
+impl ModelConfig {
+    /// Width of a node embedding: the input features plus every layer (jumping knowledge).
+    pub fn embedding_dim(&self) -> usize {
+        crate::vocab::NodeType::COUNT + self.hidden * self.layers.max(1)
+    }
+
+    /// Checks ranges the model relies on.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.layers > 3 {
+            return Err(format!("layers must be 0..=3, got {}", self.layers));
+        }
+        if self.hidden == 0 || self.lstm_hidden == 0 {
+            return Err("hidden and lstm_hidden must be > 0".into());
+        }
+        if !(self.pool_ratio > 0.0 && self.pool_ratio <= 1.0) {
+            return Err(format!(
+                "pool_ratio must be in (0, 1], got {}",
+                self.pool_ratio
+            ));
+        }
+        if !(0.0..1.0).contains(&self.dropout) {
+            return Err(format!("dropout must be in [0, 1), got {}", self.dropout));
+        }
+        Ok(())
+    }
+}

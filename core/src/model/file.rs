@@ -1,0 +1,149 @@
+//! Model files: a magic line, a JSON header (format version, model config, vocabularies, graph
+//! config, free-form metadata), then burn's burnpack record of the parameters.
+
+use burn::module::Module;
+use burn::prelude::*;
+use burn::store::ModuleRecord;
+use serde::{Deserialize, Serialize};
+
+use super::{ModelConfig, RiskModel};
+use crate::config::GraphConfig;
+use crate::vocab::{NodeType, Relation};
+
+/// First line of every model file.
+pub const MAGIC: &[u8] = b"SCENERISK-MODEL\n";
+/// Version of the file layout and of the model's parameter layout.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// The JSON header of a model file.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ModelHeader {
+    /// [`FORMAT_VERSION`] of the writer.
+    pub format_version: u32,
+    /// The model's hyper-parameters.
+    pub model: ModelConfig,
+    /// The node-type names in one-hot order.
+    pub node_types: Vec<String>,
+    /// The relation names in id order.
+    pub relations: Vec<String>,
+    /// The scene-graph extraction settings the model was trained with.
+    pub graph: GraphConfig,
+    /// Anything else worth keeping (training summary, seed ...).
+    #[serde(default)]
+    pub metadata: serde_json::Value,
+}
+
+/// Why a model file cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelFileError {
+    /// Not a SceneRisk model file.
+    #[error("not a SceneRisk model file (bad magic)")]
+    Magic,
+    /// Written by an incompatible version.
+    #[error("model file format version {found}, this build reads version {FORMAT_VERSION}")]
+    Version {
+        /// Version in the file.
+        found: u32,
+    },
+    /// The vocabularies differ from this build's.
+    #[error("model file {what} vocabulary {found:?} differs from this build's {expected:?}")]
+    Vocabulary {
+        /// `node type` or `relation`.
+        what: &'static str,
+        /// In the file.
+        found: Vec<String>,
+        /// In this build.
+        expected: Vec<String>,
+    },
+    /// The header or the record is malformed or does not match the config.
+    #[error("model file is corrupt or does not match its config: {0}")]
+    Corrupt(String),
+}
+
+impl ModelHeader {
+    /// A header for `model` with this build's vocabularies.
+    pub fn new(model: ModelConfig, graph: GraphConfig, metadata: serde_json::Value) -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            model,
+            node_types: NodeType::ALL.iter().map(|t| t.name().to_owned()).collect(),
+            relations: Relation::ALL.iter().map(|r| r.name().to_owned()).collect(),
+            graph,
+            metadata,
+        }
+    }
+
+    /// Errors if the version or the vocabularies differ from this build's.
+    fn check(&self) -> Result<(), ModelFileError> {
+        if self.format_version != FORMAT_VERSION {
+            return Err(ModelFileError::Version {
+                found: self.format_version,
+            });
+        }
+        let expected = Self::new(self.model.clone(), self.graph, serde_json::Value::Null);
+        for (what, found, expected) in [
+            ("node type", &self.node_types, expected.node_types),
+            ("relation", &self.relations, expected.relations),
+        ] {
+            if *found != expected {
+                return Err(ModelFileError::Vocabulary {
+                    what,
+                    found: found.clone(),
+                    expected,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Serialises `model` with `header` into the bytes of a model file.
+pub fn to_bytes(model: &RiskModel, header: &ModelHeader) -> Result<Vec<u8>, ModelFileError> {
+    let json = serde_json::to_vec(header).map_err(|e| ModelFileError::Corrupt(e.to_string()))?;
+    let record = model
+        .clone()
+        .into_record()
+        .into_bytes()
+        .map_err(|e| ModelFileError::Corrupt(e.to_string()))?;
+    let mut out = MAGIC.to_vec();
+    out.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    out.extend_from_slice(&json);
+    out.extend_from_slice(&record);
+    Ok(out)
+}
+
+/// Reads a model file's bytes onto `device`: the model (in inference mode) and its header.
+pub fn from_bytes(
+    bytes: &[u8],
+    device: &Device,
+) -> Result<(RiskModel, ModelHeader), ModelFileError> {
+    let rest = bytes.strip_prefix(MAGIC).ok_or(ModelFileError::Magic)?;
+    let corrupt = |e: &dyn std::fmt::Display| ModelFileError::Corrupt(e.to_string());
+    let (len, rest) = rest
+        .split_first_chunk::<8>()
+        .ok_or_else(|| corrupt(&"truncated header"))?;
+    let len = usize::try_from(u64::from_le_bytes(*len)).map_err(|e| corrupt(&e))?;
+    if rest.len() < len {
+        return Err(corrupt(&"truncated header"));
+    }
+    let (json, record) = rest.split_at(len);
+    let version: serde_json::Value = serde_json::from_slice(json).map_err(|e| corrupt(&e))?;
+    if let Some(found) = version.get("format_version").and_then(|v| v.as_u64()) {
+        if found != u64::from(FORMAT_VERSION) {
+            return Err(ModelFileError::Version {
+                found: found as u32,
+            });
+        }
+    }
+    let header: ModelHeader = serde_json::from_value(version).map_err(|e| corrupt(&e))?;
+    header.check()?;
+    header.model.validate().map_err(|e| corrupt(&e))?;
+    let record = ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(record.to_vec()))
+        .map_err(|e| corrupt(&e))?;
+    let model = header
+        .model
+        .init(device)
+        .try_load_record(record)
+        .map_err(|e| corrupt(&e))?;
+    Ok((model.valid(), header))
+}

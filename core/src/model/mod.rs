@@ -1,0 +1,122 @@
+//! The scene-graph sequence risk model of the paper (§III): MR-GCN layers with jumping
+//! knowledge, node pooling and readout per frame, a temporal model per clip, and an MLP to two
+//! logits. One code path for every burn backend; see [`device`] for the backend choice.
+
+pub mod batch;
+pub mod config;
+pub mod device;
+pub mod file;
+pub mod mrgcn;
+pub mod pool;
+pub mod temporal;
+#[cfg(feature = "train")]
+pub mod train;
+
+use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig};
+use burn::prelude::*;
+use burn::tensor::activation::{relu, softmax};
+
+pub use batch::GraphBatch;
+pub use config::{ModelConfig, Pooling, Readout, Temporal};
+use mrgcn::MrGcnLayer;
+use pool::Pool;
+use temporal::TemporalModel;
+
+use crate::vocab::NodeType;
+
+/// The risk model.
+#[derive(Module, Debug)]
+pub struct RiskModel {
+    /// The MR-GCN layers (empty for the "No MR-GCN" ablation).
+    pub layers: Vec<MrGcnLayer>,
+    /// The dense node layer that replaces the MR-GCN layers when there are none.
+    pub node_mlp: Option<Linear>,
+    /// Node pooling.
+    pub pool: Pool,
+    /// The temporal model.
+    pub temporal: TemporalModel,
+    /// Classifier hidden layer.
+    pub head: Linear,
+    /// Classifier output layer (2 logits: safe, risky).
+    pub out: Linear,
+    /// Dropout after every hidden layer.
+    pub dropout: Dropout,
+    /// The configuration the model was built from.
+    #[module(skip)]
+    pub config: ModelConfig,
+}
+
+/// What one forward pass returns.
+#[derive(Debug, Clone)]
+pub struct RiskOutput {
+    /// Logits `[B, 2]` (safe, risky).
+    pub logits: Tensor<2>,
+    /// Probability of "risky", `[B]`.
+    pub risk: Tensor<1>,
+    /// Node scores α of the pooling layer, `[N]` in batch node order; `None` without pooling.
+    pub node_scores: Option<Tensor<1>>,
+    /// 1 where pooling kept the node, `[N]`.
+    pub kept: Tensor<1>,
+    /// Temporal weights β `[B, T_max]` (attention; uniform for `mean`, one-hot for `lstm_last`).
+    pub frame_weights: Tensor<2>,
+}
+
+impl ModelConfig {
+    /// Builds a freshly initialised model on `device`.
+    pub fn init(&self, device: &Device) -> RiskModel {
+        let f = NodeType::COUNT;
+        let h = self.hidden;
+        let layers = (0..self.layers)
+            .map(|i| MrGcnLayer::new(if i == 0 { f } else { h }, h, device))
+            .collect();
+        let dim = self.embedding_dim();
+        let clip_dim = TemporalModel::output_dim(self, dim);
+        RiskModel {
+            layers,
+            node_mlp: (self.layers == 0).then(|| LinearConfig::new(f, h).init(device)),
+            pool: Pool::new(self, dim, device),
+            temporal: TemporalModel::new(self, dim, device),
+            head: LinearConfig::new(clip_dim, h).init(device),
+            out: LinearConfig::new(h, 2).init(device),
+            dropout: DropoutConfig::new(self.dropout).init(),
+            config: self.clone(),
+        }
+    }
+}
+
+impl RiskModel {
+    /// Node embeddings `[N, embedding_dim]`: the input features and every layer, concatenated.
+    pub fn embed(&self, batch: &GraphBatch) -> Tensor<2> {
+        let mut h = batch.features.clone();
+        let mut all = vec![h.clone()];
+        if let Some(mlp) = &self.node_mlp {
+            all.push(self.dropout.forward(relu(mlp.forward(h))));
+        } else {
+            for layer in &self.layers {
+                h = self.dropout.forward(relu(layer.forward(h, batch)));
+                all.push(h.clone());
+            }
+        }
+        Tensor::cat(all, 1)
+    }
+
+    /// The forward pass over `batch`.
+    pub fn forward(&self, batch: &GraphBatch) -> RiskOutput {
+        let (b, t) = (batch.layout.clips, batch.layout.t_max);
+        let pooled = self.pool.forward(self.embed(batch), batch);
+        let frames = pool::readout(self.config.readout, &pooled, batch);
+        let frames = frames.reshape([b as i32, t as i32, -1]);
+        let (clip, beta) = self.temporal.forward(frames, batch);
+        let hidden = self.dropout.forward(relu(self.head.forward(clip)));
+        let logits = self.out.forward(hidden);
+        let risk = softmax(logits.clone(), 1).slice(s![.., 1..2]).reshape([b]);
+        let n = batch.num_nodes();
+        RiskOutput {
+            logits,
+            risk,
+            node_scores: pooled.scores,
+            kept: pooled.keep.reshape([n]),
+            frame_weights: beta,
+        }
+    }
+}

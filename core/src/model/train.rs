@@ -1,0 +1,225 @@
+//! Training: Adam with weight decay, class-weighted cross-entropy, mini-batches of clips, and
+//! model selection on the lowest loss of a held-out selection set.
+
+use burn::optim::decay::WeightDecayConfig;
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use burn::tensor::activation::log_softmax;
+use serde::Serialize;
+
+use super::{GraphBatch, ModelConfig, RiskModel, device};
+use crate::graph::GraphTensors;
+use crate::split::Rng;
+
+/// Optimisation settings; the defaults are the paper's.
+#[derive(Config, Debug)]
+pub struct TrainConfig {
+    /// Adam learning rate.
+    #[config(default = 5e-5)]
+    pub lr: f64,
+    /// L2 weight decay.
+    #[config(default = 5e-4)]
+    pub weight_decay: f32,
+    /// Clips per mini-batch.
+    #[config(default = 16)]
+    pub batch_size: usize,
+    /// Passes over the training clips.
+    #[config(default = 200)]
+    pub epochs: usize,
+    /// Seed of parameter initialisation, dropout and shuffling.
+    #[config(default = 0)]
+    pub seed: u64,
+}
+
+/// Labelled clips as frame-graph sequences.
+#[derive(Debug, Clone, Default)]
+pub struct Dataset {
+    /// The frame graphs of every clip.
+    pub clips: Vec<Vec<GraphTensors>>,
+    /// The label of every clip (0 safe, 1 risky).
+    pub labels: Vec<u8>,
+}
+
+impl Dataset {
+    /// The clips at `indices`.
+    pub fn subset(&self, indices: &[usize]) -> Self {
+        Self {
+            clips: indices.iter().map(|&i| self.clips[i].clone()).collect(),
+            labels: indices.iter().map(|&i| self.labels[i]).collect(),
+        }
+    }
+
+    /// Number of clips.
+    pub fn len(&self) -> usize {
+        self.labels.len()
+    }
+
+    /// True without clips.
+    pub fn is_empty(&self) -> bool {
+        self.labels.is_empty()
+    }
+}
+
+/// Losses after one epoch.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct EpochStats {
+    /// 1-based epoch.
+    pub epoch: usize,
+    /// Mean training loss over the epoch's batches (dropout on).
+    pub train_loss: f64,
+    /// Loss on the selection set (dropout off), if there is one.
+    pub select_loss: Option<f64>,
+    /// Whether this epoch's model became the selected one.
+    pub selected: bool,
+}
+
+/// A trained model and how it got there.
+#[derive(Debug, Clone)]
+pub struct Trained {
+    /// The selected model, in inference mode on the inference device.
+    pub model: RiskModel,
+    /// The epoch it was selected at.
+    pub best_epoch: usize,
+    /// Every epoch's losses.
+    pub history: Vec<EpochStats>,
+    /// The class weights the loss used (safe, risky).
+    pub class_weights: [f32; 2],
+}
+
+/// Inverse-frequency class weights `n / (2 n_c)`, 1 for an absent class.
+pub fn class_weights(labels: &[u8]) -> [f32; 2] {
+    let n = labels.len() as f32;
+    let count = |c: u8| labels.iter().filter(|&&y| y == c).count() as f32;
+    [0, 1].map(|c| {
+        if count(c) == 0.0 {
+            1.0
+        } else {
+            n / (2.0 * count(c))
+        }
+    })
+}
+
+/// Weighted cross-entropy of `logits` (`[B, 2]`), normalised by the summed weights.
+pub fn weighted_cross_entropy(logits: Tensor<2>, labels: &[u8], weights: [f32; 2]) -> Tensor<1> {
+    let device = logits.device();
+    let b = labels.len();
+    let targets: Vec<i64> = labels.iter().map(|&y| i64::from(y)).collect();
+    let w: Vec<f32> = labels.iter().map(|&y| weights[usize::from(y)]).collect();
+    let total: f32 = w.iter().sum();
+    let targets = Tensor::<2, Int>::from_data(TensorData::new(targets, [b, 1]), &device);
+    let w = Tensor::<2>::from_data(TensorData::new(w, [b, 1]), &device);
+    let picked = log_softmax(logits, 1).gather(1, targets);
+    (picked * w).sum().neg() / total
+}
+
+/// Mean weighted loss of `model` (inference mode) over `data`, in batches of `batch_size`.
+pub fn dataset_loss(
+    model: &RiskModel,
+    data: &Dataset,
+    weights: [f32; 2],
+    batch_size: usize,
+) -> f64 {
+    let device = device::inference_device();
+    let (mut sum, mut weight) = (0.0, 0.0);
+    for (clips, labels) in data
+        .clips
+        .chunks(batch_size)
+        .zip(data.labels.chunks(batch_size))
+    {
+        let refs: Vec<&[GraphTensors]> = clips.iter().map(Vec::as_slice).collect();
+        let out = model.forward(&GraphBatch::new(&refs, &device));
+        let w: f64 = labels
+            .iter()
+            .map(|&y| f64::from(weights[usize::from(y)]))
+            .sum();
+        let loss: f32 = weighted_cross_entropy(out.logits, labels, weights).into_scalar();
+        sum += f64::from(loss) * w;
+        weight += w;
+    }
+    sum / weight.max(f64::MIN_POSITIVE)
+}
+
+/// One optimiser over one model: what a training run steps.
+pub struct Trainer {
+    /// The model being trained (autodiff device, training mode).
+    pub model: RiskModel,
+    optim: burn::optim::ModuleOptimizer,
+    lr: f64,
+    weights: [f32; 2],
+}
+
+impl Trainer {
+    /// A fresh model of `model` on the training device, seeded with `train.seed`.
+    pub fn new(model: &ModelConfig, train: &TrainConfig, weights: [f32; 2]) -> Self {
+        let device = device::training_device();
+        device.seed(train.seed);
+        let decay = WeightDecayConfig::new(train.weight_decay);
+        Self {
+            model: model.init(&device),
+            optim: AdamConfig::new().with_weight_decay(Some(decay)).init(),
+            lr: train.lr,
+            weights,
+        }
+    }
+
+    /// One optimiser step on one mini-batch; returns its loss.
+    pub fn step(&mut self, clips: &[&[GraphTensors]], labels: &[u8]) -> f32 {
+        let batch = GraphBatch::new(clips, &device::training_device());
+        let out = self.model.forward(&batch);
+        let loss = weighted_cross_entropy(out.logits, labels, self.weights);
+        let grads = loss.backward();
+        let value: f32 = loss.into_scalar();
+        let grads = GradientsParams::from_grads(grads, &self.model);
+        self.model = self.optim.step(self.lr, self.model.clone(), grads);
+        value
+    }
+}
+
+/// Trains on `train`, selecting the epoch with the lowest loss on `select` (the last epoch when
+/// `select` is `None`); `on_epoch` sees every epoch's losses.
+pub fn train(
+    model: &ModelConfig,
+    config: &TrainConfig,
+    train: &Dataset,
+    select: Option<&Dataset>,
+    on_epoch: &mut dyn FnMut(&EpochStats),
+) -> Trained {
+    assert!(!train.is_empty(), "no training clips");
+    let weights = class_weights(&train.labels);
+    let mut trainer = Trainer::new(model, config, weights);
+    let mut rng = Rng::new(config.seed ^ 0x5EED);
+    let mut order: Vec<usize> = (0..train.len()).collect();
+    let (mut best, mut best_loss, mut best_epoch) = (trainer.model.valid(), f64::INFINITY, 0);
+    let mut history = Vec::with_capacity(config.epochs);
+    for epoch in 1..=config.epochs {
+        rng.shuffle(&mut order);
+        let mut total = 0.0;
+        for chunk in order.chunks(config.batch_size.max(1)) {
+            let clips: Vec<&[GraphTensors]> =
+                chunk.iter().map(|&i| train.clips[i].as_slice()).collect();
+            let labels: Vec<u8> = chunk.iter().map(|&i| train.labels[i]).collect();
+            total += f64::from(trainer.step(&clips, &labels)) * chunk.len() as f64;
+        }
+        let current = trainer.model.valid();
+        let select_loss = select.map(|s| dataset_loss(&current, s, weights, config.batch_size));
+        let score = select_loss.unwrap_or(-(epoch as f64));
+        let selected = score < best_loss;
+        if selected {
+            (best, best_loss, best_epoch) = (current, score, epoch);
+        }
+        let stats = EpochStats {
+            epoch,
+            train_loss: total / train.len() as f64,
+            select_loss,
+            selected,
+        };
+        on_epoch(&stats);
+        history.push(stats);
+    }
+    Trained {
+        model: best,
+        best_epoch,
+        history,
+        class_weights: weights,
+    }
+}
