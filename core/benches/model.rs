@@ -1,1 +1,47 @@
-fn main() {}
+//! Risk-model speed on the CPU backend: forward of one 36-frame clip with 10 nodes per frame
+//! (batch 1, inference device), and one training step at batch 16 (reported per clip).
+
+use std::hint::black_box;
+
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use scenerisk_core::model::train::{TrainConfig, Trainer};
+use scenerisk_core::model::{GraphBatch, ModelConfig, device, synthetic};
+use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
+
+/// The frame graphs of a 36-frame synthetic clip with 5 other cars (10 nodes per frame).
+fn clip_graphs(seed: u64, risky: bool) -> Vec<GraphTensors> {
+    let clip = synthetic::clip("bench", risky, 36, 5, seed);
+    let graphs = SceneGraph::of_clip(&clip, &GraphConfig::paper()).expect("synthetic clip");
+    graphs.iter().map(SceneGraph::tensors).collect()
+}
+
+fn forward(c: &mut Criterion) {
+    let device = device::inference_device();
+    device.seed(0);
+    let model = ModelConfig::new().init(&device).valid();
+    let graphs = clip_graphs(1, true);
+    let nodes: usize = graphs.iter().map(|g| g.node_types.len()).sum();
+    assert_eq!(nodes, 36 * 10, "10 nodes per frame");
+    let mut group = c.benchmark_group("model");
+    group.throughput(Throughput::Elements(1));
+    group.bench_function("forward_1_clip_36_frames", |b| {
+        b.iter(|| {
+            let batch = GraphBatch::new(&[graphs.as_slice()], &device);
+            let risk: f32 = model.forward(black_box(&batch)).risk.into_scalar();
+            black_box(risk)
+        })
+    });
+    let data: Vec<Vec<GraphTensors>> = (0..16).map(|i| clip_graphs(i, i % 2 == 0)).collect();
+    let clips: Vec<&[GraphTensors]> = data.iter().map(Vec::as_slice).collect();
+    let labels: Vec<u8> = (0..16).map(|i| u8::from(i % 2 == 0)).collect();
+    let mut trainer = Trainer::new(&ModelConfig::new(), &TrainConfig::new(), [1.0, 1.0]);
+    group.throughput(Throughput::Elements(16));
+    group.sample_size(20);
+    group.bench_function("train_step_batch_16", |b| {
+        b.iter(|| black_box(trainer.step(&clips, &labels)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, forward);
+criterion_main!(benches);

@@ -5,9 +5,11 @@
 pub mod batch;
 pub mod config;
 pub mod device;
+pub mod explain;
 pub mod file;
 pub mod mrgcn;
 pub mod pool;
+pub mod synthetic;
 pub mod temporal;
 #[cfg(feature = "train")]
 pub mod train;

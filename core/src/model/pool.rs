@@ -136,13 +136,10 @@ pub fn readout(kind: Readout, pooled: &Pooled, batch: &GraphBatch) -> Tensor<2> 
             let n_max = batch.layout.n_max;
             let dropped = (pooled.keep.clone() - 1.0) * -NEG_LARGE;
             let values = pooled.x.clone() + dropped;
-            let padded = Tensor::<2>::full([g * n_max, d], NEG_LARGE, &device)
-                .select_assign(
-                    0,
-                    batch.node_slot.clone(),
-                    values - NEG_LARGE,
-                    IndexingUpdateOp::Add,
-                )
+            let empty = batch.slot_empty.clone().float().reshape([g * n_max, 1]) * NEG_LARGE;
+            let padded = Tensor::<2>::zeros([g * n_max, d], &device)
+                .select_assign(0, batch.node_slot.clone(), values, IndexingUpdateOp::Add)
+                .add(empty)
                 .reshape([g, n_max, d])
                 .max_dim(1)
                 .reshape([g, d]);

@@ -1,0 +1,187 @@
+//! Training checks on synthetic clips: every parameter is trained, the model overfits a handful
+//! of clips, batching of ragged clips matches one-by-one inference, model files round-trip.
+#![cfg(feature = "train")]
+
+use burn::module::{Module, ModuleVisitor, Param, ParamId};
+use burn::prelude::*;
+use scenerisk_core::model::file::{self, ModelFileError, ModelHeader};
+use scenerisk_core::model::train::{Dataset, TrainConfig, Trainer, class_weights, train};
+use scenerisk_core::model::{
+    GraphBatch, ModelConfig, Pooling, Readout, Temporal, device, synthetic,
+};
+use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
+
+/// `count` clips, alternating safe and risky, of 8..=11 frames and 2..=5 other cars.
+fn dataset(count: usize, seed: u64) -> Dataset {
+    let config = GraphConfig::paper();
+    let mut data = Dataset::default();
+    for i in 0..count {
+        let risky = i % 2 == 1;
+        let clip = synthetic::clip(
+            &format!("c{i}"),
+            risky,
+            8 + i % 4,
+            2 + i % 4,
+            seed + i as u64,
+        );
+        let graphs = SceneGraph::of_clip(&clip, &config).unwrap();
+        data.clips
+            .push(graphs.iter().map(SceneGraph::tensors).collect());
+        data.labels.push(u8::from(risky));
+    }
+    data
+}
+
+/// Every float parameter's id and values.
+struct Snapshot(Vec<(ParamId, Vec<f32>)>);
+
+impl ModuleVisitor for Snapshot {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        self.0
+            .push((param.id, param.val().to_data().try_to_vec::<f32>().unwrap()));
+    }
+}
+
+fn snapshot(model: &impl Module) -> Vec<(ParamId, Vec<f32>)> {
+    let mut s = Snapshot(Vec::new());
+    model.visit(&mut s);
+    s.0
+}
+
+fn refs(data: &Dataset) -> Vec<&[GraphTensors]> {
+    data.clips.iter().map(Vec::as_slice).collect()
+}
+
+#[test]
+fn every_parameter_changes_after_one_step() {
+    let data = dataset(6, 1);
+    for config in [
+        ModelConfig::new(),
+        ModelConfig::new()
+            .with_layers(0)
+            .with_temporal(Temporal::LstmLast),
+        ModelConfig::new()
+            .with_layers(1)
+            .with_pooling(Pooling::TopK)
+            .with_temporal(Temporal::Mean),
+    ] {
+        let mut trainer = Trainer::new(
+            &config,
+            &TrainConfig::new().with_lr(1e-3),
+            class_weights(&data.labels),
+        );
+        let before = snapshot(&trainer.model);
+        trainer.step(&refs(&data), &data.labels);
+        let after = snapshot(&trainer.model);
+        assert_eq!(before.len(), after.len());
+        assert!(before.len() >= 8, "too few parameters: {}", before.len());
+        for ((id, a), (id2, b)) in before.iter().zip(&after) {
+            assert_eq!(id, id2);
+            assert_ne!(a, b, "parameter {id} did not change ({config:?})");
+        }
+    }
+}
+
+#[test]
+fn overfits_a_handful_of_clips() {
+    let data = dataset(8, 3);
+    for readout in [Readout::Sum, Readout::Max] {
+        let config = ModelConfig::new().with_readout(readout);
+        let train_config = TrainConfig::new()
+            .with_lr(5e-3)
+            .with_epochs(30)
+            .with_batch_size(4);
+        let mut losses = Vec::new();
+        let trained = train(&config, &train_config, &data, None, &mut |s| {
+            losses.push(s.train_loss)
+        });
+        let first = losses[0];
+        let last = *losses.last().unwrap();
+        assert!(last < 0.5 * first, "{readout:?}: loss {first} -> {last}");
+        let out = trained
+            .model
+            .forward(&GraphBatch::new(&refs(&data), &device::inference_device()));
+        let risk = out.risk.to_data().try_to_vec::<f32>().unwrap();
+        for (r, y) in risk.iter().zip(&data.labels) {
+            assert_eq!(u8::from(*r >= 0.5), *y, "{readout:?}: risk {risk:?}");
+        }
+    }
+}
+
+#[test]
+fn batched_forward_matches_one_clip_at_a_time() {
+    let data = dataset(5, 9);
+    let device = device::inference_device();
+    device.seed(4);
+    let model = ModelConfig::new().init(&device).valid();
+    let all = model.forward(&GraphBatch::new(&refs(&data), &device));
+    let risk = all.risk.to_data().try_to_vec::<f32>().unwrap();
+    let beta = all.frame_weights.to_data().try_to_vec::<f32>().unwrap();
+    let t_max = data.clips.iter().map(Vec::len).max().unwrap();
+    for (i, clip) in data.clips.iter().enumerate() {
+        let one = model.forward(&GraphBatch::new(&[clip.as_slice()], &device));
+        let r: f32 = one.risk.into_scalar();
+        assert!((r - risk[i]).abs() < 1e-5, "clip {i}: {r} vs {}", risk[i]);
+        let b = one.frame_weights.to_data().try_to_vec::<f32>().unwrap();
+        for (t, w) in b.iter().enumerate() {
+            assert!((w - beta[i * t_max + t]).abs() < 1e-5);
+        }
+        let padded: f32 = beta[i * t_max + clip.len()..(i + 1) * t_max].iter().sum();
+        assert_eq!(padded, 0.0, "padded frames get no attention");
+        let kept = one.kept.to_data().try_to_vec::<f32>().unwrap();
+        let first = clip[0].node_types.len();
+        let kept_first: f32 = kept[..first].iter().sum();
+        assert_eq!(
+            kept_first as usize,
+            first.div_ceil(2),
+            "SAGPool keeps ceil(n/2)"
+        );
+    }
+}
+
+#[test]
+fn model_files_round_trip_and_reject_mismatches() {
+    let data = dataset(3, 5);
+    let device = device::inference_device();
+    let config = ModelConfig::new().with_layers(1);
+    let model = config.init(&device).valid();
+    let header = ModelHeader::new(config, GraphConfig::paper(), serde_json::json!({"seed": 1}));
+    let bytes = file::to_bytes(&model, &header).unwrap();
+    let (loaded, back) = file::from_bytes(&bytes, &device).unwrap();
+    assert_eq!(back.model, header.model);
+    let batch = GraphBatch::new(&refs(&data), &device);
+    let a = model
+        .forward(&batch)
+        .risk
+        .to_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    let b = loaded
+        .forward(&batch)
+        .risk
+        .to_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    assert_eq!(a, b);
+
+    assert!(matches!(
+        file::from_bytes(b"nonsense", &device),
+        Err(ModelFileError::Magic)
+    ));
+    let mut other = header.clone();
+    other.relations.swap(0, 1);
+    let bytes2 = file::to_bytes(&model, &other).unwrap();
+    let err = file::from_bytes(&bytes2, &device).unwrap_err();
+    assert!(matches!(err, ModelFileError::Vocabulary { .. }), "{err}");
+    let mut wrong = header.clone();
+    wrong.model.hidden = 7;
+    let err = file::from_bytes(&file::to_bytes(&model, &wrong).unwrap(), &device).unwrap_err();
+    assert!(matches!(err, ModelFileError::Corrupt(_)), "{err}");
+    let mut newer = header;
+    newer.format_version = 99;
+    let err = file::from_bytes(&file::to_bytes(&model, &newer).unwrap(), &device).unwrap_err();
+    assert!(
+        matches!(err, ModelFileError::Version { found: 99 }),
+        "{err}"
+    );
+}
