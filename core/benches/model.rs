@@ -3,6 +3,7 @@
 
 use std::hint::black_box;
 
+use burn::module::Module;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scenerisk_core::model::train::{TrainConfig, Trainer};
 use scenerisk_core::model::{GraphBatch, ModelConfig, device, synthetic};

@@ -1,0 +1,72 @@
+//! Loading clips as frame-graph sequences for the model subcommands.
+
+use std::path::{Path, PathBuf};
+
+use scenerisk_core::model::train::Dataset;
+use scenerisk_core::{Clip, GraphConfig, SceneGraph};
+
+use crate::clips::{CliError, open};
+
+/// Scene-graph settings shared by the subcommands that build graphs.
+#[derive(clap::Args, Clone)]
+pub struct GraphArgs {
+    /// Distance-threshold preset: `paper` (metres) or `paper-ft` (feet).
+    #[arg(long, default_value = "paper", conflicts_with = "graph_config")]
+    pub preset: String,
+    /// A TOML graph configuration (thresholds and pair mode) instead of a preset.
+    #[arg(long)]
+    pub graph_config: Option<PathBuf>,
+}
+
+impl GraphArgs {
+    /// The graph configuration these arguments name.
+    pub fn config(&self) -> Result<GraphConfig, CliError> {
+        match &self.graph_config {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+                GraphConfig::from_toml_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+            }
+            None => GraphConfig::preset(&self.preset).map_err(|e| e.to_string()),
+        }
+    }
+}
+
+/// Every valid clip of `path`; bad lines are reported as warnings and skipped.
+pub fn read_clips(path: &Path) -> Result<Vec<Clip>, CliError> {
+    let mut clips = Vec::new();
+    for item in open(path)? {
+        match item {
+            Ok(clip) => clips.push(clip),
+            Err(err @ scenerisk_core::ReadError::Io { .. }) => return Err(err.to_string()),
+            Err(err) => eprintln!("warning: skipping a bad line:\n{err}"),
+        }
+    }
+    Ok(clips)
+}
+
+/// The labelled clips of `path` as a dataset, with their ids; unlabelled clips are skipped.
+pub fn labelled(path: &Path, config: &GraphConfig) -> Result<(Vec<String>, Dataset), CliError> {
+    let (mut ids, mut data, mut unlabelled) = (Vec::new(), Dataset::default(), 0);
+    for clip in read_clips(path)? {
+        let Some(label) = clip.label else {
+            unlabelled += 1;
+            continue;
+        };
+        let graphs = SceneGraph::of_clip(&clip, config).map_err(|e| e.to_string())?;
+        data.clips
+            .push(graphs.iter().map(SceneGraph::tensors).collect());
+        data.labels.push(label);
+        ids.push(clip.clip_id);
+    }
+    if unlabelled > 0 {
+        eprintln!(
+            "warning: {}: skipped {unlabelled} unlabelled clips",
+            path.display()
+        );
+    }
+    if data.is_empty() {
+        return Err(format!("{}: no labelled clips", path.display()));
+    }
+    Ok((ids, data))
+}

@@ -1,0 +1,185 @@
+//! `scenerisk eval`: repeated stratified splits, the paper's ablation table, and transfer.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use scenerisk_core::GraphTensors;
+use scenerisk_core::metrics::{Metrics, mean_sd};
+use scenerisk_core::model::train::Dataset;
+use scenerisk_core::model::{ModelConfig, Pooling, Temporal, device};
+use scenerisk_core::split::{Rng, stratified_split};
+use serde::Serialize;
+
+use crate::clips::CliError;
+use crate::data::{GraphArgs, labelled};
+use crate::fit::fit;
+use crate::opts::{ModelArgs, TrainArgs};
+
+/// Arguments of `scenerisk eval`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Labelled clips to split into training and test parts.
+    #[arg(long, required_unless_present = "train_on")]
+    data: Option<PathBuf>,
+    /// Number of random stratified splits (or of training seeds with `--train-on`).
+    #[arg(long, default_value_t = 10)]
+    splits: usize,
+    /// Fraction of every split held out for testing.
+    #[arg(long, default_value_t = 0.3)]
+    test_frac: f64,
+    /// Run the paper's ablation rows and print a markdown table.
+    #[arg(long)]
+    ablation: bool,
+    /// Train on these clips (transfer mode, with `--test-on`).
+    #[arg(long, requires = "test_on", conflicts_with = "data")]
+    train_on: Option<PathBuf>,
+    /// Test on these clips (transfer mode).
+    #[arg(long, requires = "train_on")]
+    test_on: Option<PathBuf>,
+    /// Where to write the run summary (JSON).
+    #[arg(long, default_value = "eval-summary.json")]
+    summary: PathBuf,
+    #[command(flatten)]
+    graph: GraphArgs,
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    train: TrainArgs,
+}
+
+/// The results of one configuration over every split.
+#[derive(Serialize)]
+struct RowResult {
+    name: String,
+    model: ModelConfig,
+    splits: Vec<Metrics>,
+    best_epochs: Vec<usize>,
+}
+
+/// The paper's ablation rows, built on `best` (the best configuration).
+fn ablation_rows(best: &ModelConfig) -> Vec<(String, ModelConfig)> {
+    let plain = |layers, temporal| ModelConfig {
+        layers,
+        pooling: Pooling::None,
+        temporal,
+        ..best.clone()
+    };
+    let pooled = |pooling| ModelConfig {
+        pooling,
+        ..plain(1, Temporal::Mean)
+    };
+    vec![
+        ("No MR-GCN + mean".into(), plain(0, Temporal::Mean)),
+        ("No MR-GCN + LSTM-last".into(), plain(0, Temporal::LstmLast)),
+        ("No MR-GCN + LSTM-attn".into(), plain(0, Temporal::LstmAttn)),
+        ("1 MR-GCN + mean".into(), plain(1, Temporal::Mean)),
+        ("1 MR-GCN + LSTM-last".into(), plain(1, Temporal::LstmLast)),
+        ("1 MR-GCN + LSTM-attn".into(), plain(1, Temporal::LstmAttn)),
+        ("1 MR-GCN + TopkPool + mean".into(), pooled(Pooling::TopK)),
+        ("1 MR-GCN + SAGPool + mean".into(), pooled(Pooling::SagPool)),
+        ("best config".into(), best.clone()),
+    ]
+}
+
+/// Trains on `train` and scores `test`.
+fn score(
+    config: &ModelConfig,
+    args: &Args,
+    seed: u64,
+    train: &Dataset,
+    test: &Dataset,
+    label: &str,
+) -> (Metrics, usize) {
+    let trained = fit(config, &args.train, seed, train, Some(test), label);
+    let clips: Vec<&[GraphTensors]> = test.clips.iter().map(Vec::as_slice).collect();
+    let risk = trained
+        .model
+        .predict(&clips, args.train.batch_size, &device::inference_device());
+    (Metrics::of(&test.labels, &risk), trained.best_epoch)
+}
+
+/// `mean±sd` of one metric over the splits.
+fn cell(splits: &[Metrics], metric: impl Fn(&Metrics) -> f64) -> String {
+    let (mean, sd) = mean_sd(&splits.iter().map(metric).collect::<Vec<_>>());
+    format!("{mean:.3}±{sd:.3}")
+}
+
+/// Runs every requested configuration and prints per-split lines and the summary.
+pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+    let graph = args.graph.config()?;
+    let best = args.model.config()?;
+    let rows = if args.ablation {
+        ablation_rows(&best)
+    } else {
+        vec![("model".into(), best)]
+    };
+    let (data, transfer) = match (&args.data, &args.train_on, &args.test_on) {
+        (Some(d), _, _) => (labelled(d, &graph)?.1, None),
+        (None, Some(a), Some(b)) => (labelled(a, &graph)?.1, Some(labelled(b, &graph)?.1)),
+        _ => return Err("give --data, or --train-on and --test-on".into()),
+    };
+    let mut results = Vec::new();
+    for (name, config) in rows {
+        let mut row = RowResult {
+            name: name.clone(),
+            model: config.clone(),
+            splits: vec![],
+            best_epochs: vec![],
+        };
+        for split in 0..args.splits {
+            let seed = args.train.seed + split as u64;
+            let (train, test) = match &transfer {
+                Some(test) => (data.clone(), test.clone()),
+                None => {
+                    let (rest, held) =
+                        stratified_split(&data.labels, args.test_frac, &mut Rng::new(seed));
+                    (data.subset(&rest), data.subset(&held))
+                }
+            };
+            let label = format!("{name} split {}/{}", split + 1, args.splits);
+            let (m, epoch) = score(&config, args, seed, &train, &test, &label);
+            println!(
+                "{name} | split {:>2}: acc {:.3} auc {:.3} f1 {:.3} mcc {:.3} bacc {:.3} tp {} fp {} tn {} fn {} (epoch {epoch})",
+                split + 1,
+                m.accuracy,
+                m.auc,
+                m.f1,
+                m.mcc,
+                m.balanced_accuracy,
+                m.confusion.tp,
+                m.confusion.fp,
+                m.confusion.tn,
+                m.confusion.fn_
+            );
+            row.splits.push(m);
+            row.best_epochs.push(epoch);
+        }
+        results.push(row);
+    }
+    println!(
+        "\n| Model | Accuracy | ROC AUC | F1 | MCC | Balanced acc. |\n|---|---|---|---|---|---|"
+    );
+    for row in &results {
+        let s = &row.splits;
+        println!(
+            "| {} | {} | {} | {} | {} | {} |",
+            row.name,
+            cell(s, |m| m.accuracy),
+            cell(s, |m| m.auc),
+            cell(s, |m| m.f1),
+            cell(s, |m| m.mcc),
+            cell(s, |m| m.balanced_accuracy)
+        );
+    }
+    let summary = serde_json::json!({
+        "splits": args.splits,
+        "test_frac": args.test_frac,
+        "transfer": transfer.is_some(),
+        "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
+        "train": args.train.config(args.train.seed),
+        "rows": results,
+    });
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    std::fs::write(&args.summary, text).map_err(|e| format!("{}: {e}", args.summary.display()))?;
+    Ok(ExitCode::SUCCESS)
+}

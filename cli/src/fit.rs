@@ -1,0 +1,50 @@
+//! One training run with a progress bar: carve the validation split, train, select.
+
+use indicatif::{ProgressBar, ProgressStyle};
+use scenerisk_core::model::ModelConfig;
+use scenerisk_core::model::train::{Dataset, Trained, train};
+use scenerisk_core::split::{Rng, stratified_split};
+
+use crate::opts::TrainArgs;
+
+/// Trains on `data`, selecting on a stratified validation split of it, or on `test` with
+/// `--paper-selection`. `label` prefixes the progress bar.
+pub fn fit(
+    model: &ModelConfig,
+    args: &TrainArgs,
+    seed: u64,
+    data: &Dataset,
+    test: Option<&Dataset>,
+    label: &str,
+) -> Trained {
+    let (train_set, select) = if args.paper_selection {
+        (data.clone(), test.cloned())
+    } else if args.val_frac > 0.0 {
+        let (rest, val) =
+            stratified_split(&data.labels, args.val_frac, &mut Rng::new(seed ^ 0xA11));
+        (data.subset(&rest), Some(data.subset(&val)))
+    } else {
+        (data.clone(), None)
+    };
+    let bar = ProgressBar::new(args.epochs as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} epochs {msg} ({elapsed})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_prefix(label.to_owned());
+    let config = args.config(seed);
+    let trained = train(model, &config, &train_set, select.as_ref(), &mut |s| {
+        let select = s
+            .select_loss
+            .map_or(String::new(), |l| format!(" select {l:.4}"));
+        bar.set_message(format!(
+            "train {:.4}{select}{}",
+            s.train_loss,
+            if s.selected { " *" } else { "" }
+        ));
+        bar.inc(1);
+    });
+    bar.finish_and_clear();
+    trained
+}

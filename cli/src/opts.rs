@@ -1,0 +1,120 @@
+//! Model and training options shared by `train` and `eval`.
+
+use scenerisk_core::model::train::TrainConfig;
+use scenerisk_core::model::{ModelConfig, Pooling, Readout, Temporal};
+
+use crate::clips::CliError;
+
+/// Model hyper-parameters; the defaults are the paper's best configuration.
+#[derive(clap::Args, Clone)]
+pub struct ModelArgs {
+    /// MR-GCN layers, 0..=3 (0 = "No MR-GCN").
+    #[arg(long, default_value_t = 2)]
+    pub layers: usize,
+    /// Width of every MR-GCN layer.
+    #[arg(long, default_value_t = 100)]
+    pub hidden: usize,
+    /// Node pooling: none, topk or sagpool.
+    #[arg(long, default_value = "sagpool", value_parser = parse_pooling)]
+    pub pooling: Pooling,
+    /// Fraction of nodes pooling keeps.
+    #[arg(long, default_value_t = 0.5)]
+    pub pool_ratio: f64,
+    /// Frame readout: sum, mean or max.
+    #[arg(long, default_value = "sum", value_parser = parse_readout)]
+    pub readout: Readout,
+    /// Temporal model: mean, lstm-last or lstm-attn.
+    #[arg(long, default_value = "lstm-attn", value_parser = parse_temporal)]
+    pub temporal: Temporal,
+    /// LSTM width.
+    #[arg(long, default_value_t = 100)]
+    pub lstm_hidden: usize,
+    /// Dropout probability.
+    #[arg(long, default_value_t = 0.1)]
+    pub dropout: f64,
+}
+
+/// Optimisation options; the defaults are the paper's.
+#[derive(clap::Args, Clone)]
+pub struct TrainArgs {
+    /// Adam learning rate (the paper tried 5e-4, 1e-4 and 5e-5).
+    #[arg(long, default_value_t = 5e-5)]
+    pub lr: f64,
+    /// L2 weight decay.
+    #[arg(long, default_value_t = 5e-4)]
+    pub weight_decay: f32,
+    /// Clips per mini-batch.
+    #[arg(long, default_value_t = 16)]
+    pub batch_size: usize,
+    /// Training epochs.
+    #[arg(long, default_value_t = 200)]
+    pub epochs: usize,
+    /// Seed of initialisation, dropout, shuffling and splits.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Fraction of the training clips held out (stratified) for model selection.
+    #[arg(long, default_value_t = 0.15)]
+    pub val_frac: f64,
+    /// Select the epoch with the lowest *test* loss, as the reference code did (optimistic; for
+    /// comparison with the paper only).
+    #[arg(long)]
+    pub paper_selection: bool,
+}
+
+fn parse_pooling(s: &str) -> Result<Pooling, String> {
+    match s {
+        "none" => Ok(Pooling::None),
+        "topk" => Ok(Pooling::TopK),
+        "sagpool" => Ok(Pooling::SagPool),
+        _ => Err("expected none, topk or sagpool".into()),
+    }
+}
+
+fn parse_readout(s: &str) -> Result<Readout, String> {
+    match s {
+        "sum" => Ok(Readout::Sum),
+        "mean" => Ok(Readout::Mean),
+        "max" => Ok(Readout::Max),
+        _ => Err("expected sum, mean or max".into()),
+    }
+}
+
+fn parse_temporal(s: &str) -> Result<Temporal, String> {
+    match s {
+        "mean" => Ok(Temporal::Mean),
+        "lstm-last" => Ok(Temporal::LstmLast),
+        "lstm-attn" => Ok(Temporal::LstmAttn),
+        _ => Err("expected mean, lstm-last or lstm-attn".into()),
+    }
+}
+
+impl ModelArgs {
+    /// The model configuration, checked.
+    pub fn config(&self) -> Result<ModelConfig, CliError> {
+        let config = ModelConfig {
+            layers: self.layers,
+            hidden: self.hidden,
+            pooling: self.pooling,
+            pool_ratio: self.pool_ratio,
+            readout: self.readout,
+            temporal: self.temporal,
+            lstm_hidden: self.lstm_hidden,
+            dropout: self.dropout,
+        };
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+impl TrainArgs {
+    /// The training configuration with `seed` in place of `--seed`.
+    pub fn config(&self, seed: u64) -> TrainConfig {
+        TrainConfig {
+            lr: self.lr,
+            weight_decay: self.weight_decay,
+            batch_size: self.batch_size,
+            epochs: self.epochs,
+            seed,
+        }
+    }
+}

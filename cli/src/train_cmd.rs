@@ -1,0 +1,99 @@
+//! `scenerisk train --data D --out M`: train the risk model and write a model file.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use scenerisk_core::model::file::{ModelHeader, to_bytes};
+
+use crate::clips::CliError;
+use crate::data::{GraphArgs, labelled};
+use crate::fit::fit;
+use crate::opts::{ModelArgs, TrainArgs};
+
+/// Arguments of `scenerisk train`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Labelled training clips (JSON Lines).
+    #[arg(long)]
+    data: PathBuf,
+    /// Where to write the model file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Test clips; required by `--paper-selection`, which selects on their loss.
+    #[arg(long)]
+    test: Option<PathBuf>,
+    /// Where to write the run summary (JSON); default: the model path with `.json` appended.
+    #[arg(long)]
+    summary: Option<PathBuf>,
+    #[command(flatten)]
+    graph: GraphArgs,
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    train: TrainArgs,
+}
+
+/// Trains, writes the model file and the summary.
+pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+    let graph = args.graph.config()?;
+    let model = args.model.config()?;
+    let (_, data) = labelled(&args.data, &graph)?;
+    let test = match (&args.test, args.train.paper_selection) {
+        (Some(path), _) => Some(labelled(path, &graph)?.1),
+        (None, true) => return Err("--paper-selection needs --test".into()),
+        (None, false) => None,
+    };
+    let started = std::time::Instant::now();
+    let trained = fit(
+        &model,
+        &args.train,
+        args.train.seed,
+        &data,
+        test.as_ref(),
+        "train",
+    );
+    let seconds = started.elapsed().as_secs_f64();
+    for s in &trained.history {
+        let select = s
+            .select_loss
+            .map_or(String::new(), |l| format!(" select_loss {l:.5}"));
+        eprintln!(
+            "epoch {:>4} train_loss {:.5}{select}{}",
+            s.epoch,
+            s.train_loss,
+            if s.selected { " *" } else { "" }
+        );
+    }
+    let summary = serde_json::json!({
+        "data": args.data,
+        "clips": data.len(),
+        "risky": data.labels.iter().filter(|&&y| y == 1).count(),
+        "model": model,
+        "train": args.train.config(args.train.seed),
+        "val_frac": args.train.val_frac,
+        "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
+        "best_epoch": trained.best_epoch,
+        "class_weights": trained.class_weights,
+        "seconds": seconds,
+        "clips_per_second": (data.len() * args.train.epochs) as f64 / seconds,
+        "history": trained.history,
+    });
+    let header = ModelHeader::new(model, graph, summary.clone());
+    let bytes = to_bytes(&trained.model, &header).map_err(|e| e.to_string())?;
+    std::fs::write(&args.out, bytes).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let summary_path = args.summary.clone().unwrap_or_else(|| {
+        let mut p = args.out.clone().into_os_string();
+        p.push(".json");
+        p.into()
+    });
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
+    std::fs::write(&summary_path, text).map_err(|e| format!("{}: {e}", summary_path.display()))?;
+    println!(
+        "trained on {} clips in {seconds:.1} s; selected epoch {}; wrote {} and {}",
+        data.len(),
+        trained.best_epoch,
+        args.out.display(),
+        summary_path.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
