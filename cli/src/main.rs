@@ -3,6 +3,7 @@
 mod clips;
 mod data;
 mod eval_cmd;
+mod explain_cmd;
 mod fit;
 mod graph_cmd;
 mod opts;
@@ -34,6 +35,8 @@ enum Command {
     Eval(eval_cmd::Args),
     /// Predict the risk of clips, with the attention weights, as JSON Lines.
     Predict(predict_cmd::Args),
+    /// Draw the attention of one clip as an SVG figure.
+    Explain(explain_cmd::Args),
 }
 
 fn main() -> ExitCode {
@@ -44,6 +47,7 @@ fn main() -> ExitCode {
         Command::Train(args) => train_cmd::run(&args),
         Command::Eval(args) => eval_cmd::run(&args),
         Command::Predict(args) => predict_cmd::run(&args),
+        Command::Explain(args) => explain_cmd::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -128,12 +128,11 @@ pub fn from_bytes(
     }
     let (json, record) = rest.split_at(len);
     let version: serde_json::Value = serde_json::from_slice(json).map_err(|e| corrupt(&e))?;
-    if let Some(found) = version.get("format_version").and_then(|v| v.as_u64()) {
-        if found != u64::from(FORMAT_VERSION) {
-            return Err(ModelFileError::Version {
-                found: found as u32,
-            });
-        }
+    let found = version.get("format_version").and_then(|v| v.as_u64());
+    if let Some(found) = found.filter(|&f| f != u64::from(FORMAT_VERSION)) {
+        return Err(ModelFileError::Version {
+            found: found as u32,
+        });
     }
     let header: ModelHeader = serde_json::from_value(version).map_err(|e| corrupt(&e))?;
     header.check()?;
