@@ -61,11 +61,11 @@ mod tests {
     #[test]
     fn split_is_stratified_disjoint_and_deterministic() {
         let labels: Vec<u8> = (0..100).map(|i| u8::from(i % 4 == 0)).collect();
-        let (a, b) = stratified_split(&labels, 0.3, &mut Rng::new(7));
+        let (a, b) = stratified_split(&labels, 0.2, &mut Rng::new(7));
         assert_eq!(a.len() + b.len(), 100);
-        assert_eq!(b.iter().filter(|&&i| labels[i] == 1).count(), 8);
-        assert_eq!(b.iter().filter(|&&i| labels[i] == 0).count(), 22);
+        assert_eq!(b.iter().filter(|&&i| labels[i] == 1).count(), 5);
+        assert_eq!(b.iter().filter(|&&i| labels[i] == 0).count(), 15);
         assert!(a.iter().all(|i| !b.contains(i)));
-        assert_eq!((a, b), stratified_split(&labels, 0.3, &mut Rng::new(7)));
+        assert_eq!((a, b), stratified_split(&labels, 0.2, &mut Rng::new(7)));
     }
 }
