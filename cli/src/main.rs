@@ -3,14 +3,21 @@
 mod calibrate_cmd;
 mod campaign_cmd;
 mod clips;
+mod data;
+mod eval_cmd;
+mod explain_cmd;
+mod fit;
 mod graph_cmd;
 mod image_clip_cmd;
 mod import_cmd;
+mod opts;
 mod output;
+mod predict_cmd;
 mod render_cmd;
 mod serve_cmd;
 mod simulate_cmd;
 mod stats_cmd;
+mod train_cmd;
 mod validate_cmd;
 
 use std::process::ExitCode;
@@ -47,6 +54,14 @@ enum Command {
     ImageClip(image_clip_cmd::Args),
     /// Import CARLA raw clip folders or highD tracks as clips.
     Import(import_cmd::Args),
+    /// Train the risk model on labelled clips and write a model file.
+    Train(train_cmd::Args),
+    /// Evaluate on repeated stratified splits, the paper's ablation, or a transfer pair.
+    Eval(eval_cmd::Args),
+    /// Predict the risk of clips, with the attention weights, as JSON Lines.
+    Predict(predict_cmd::Args),
+    /// Draw the attention of one clip as an SVG figure.
+    Explain(explain_cmd::Args),
 }
 
 fn main() -> ExitCode {
@@ -62,6 +77,10 @@ fn main() -> ExitCode {
         Command::Calibrate(args) => calibrate_cmd::run(&args),
         Command::ImageClip(args) => image_clip_cmd::run(&args),
         Command::Import(args) => import_cmd::run(&args),
+        Command::Train(args) => train_cmd::run(&args),
+        Command::Eval(args) => eval_cmd::run(&args),
+        Command::Predict(args) => predict_cmd::run(&args),
+        Command::Explain(args) => explain_cmd::run(&args),
     };
     match result {
         Ok(code) => code,
