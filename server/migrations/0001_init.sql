@@ -42,6 +42,8 @@ CREATE TABLE clips (
     campaign_id BIGINT NOT NULL REFERENCES campaigns (id),
     clip_id TEXT NOT NULL,
     clip_json TEXT NOT NULL,
+    -- The clip as annotators see it: no label, ratings, risk score or metrics.
+    public_json TEXT NOT NULL,
     media_url TEXT,
     gold_value BIGINT CHECK (gold_value BETWEEN -2 AND 2),
     gold_tolerance BIGINT CHECK (gold_tolerance >= 0),

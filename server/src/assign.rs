@@ -1,28 +1,29 @@
 //! `GET /api/v1/next`: fair assignment with leases and interleaved gold clips.
 //!
-//! Rules, applied under the server's write lock so concurrent requests cannot over-fill a clip:
-//! 1. An annotator holds at most [`MAX_OPEN_LEASES`] open leases (current clip + prefetched one);
-//!    an open lease not listed in `?skip=` is handed out again.
+//! Rules (see `ledger::CampaignState::choose`), applied under the write lock so concurrent requests
+//! cannot over-fill a clip:
+//! 1. An annotator holds at most `ledger::MAX_OPEN_LEASES` open leases (current clip + prefetched
+//!    one); an open lease not listed in `?skip=` is handed out again.
 //! 2. Assignment number `seq` is a gold turn when `seq < 3`, or when the annotator's seeded hash of
 //!    `seq` falls below the campaign's gold rate; gold clips are given in the annotator's order.
 //! 3. Otherwise the candidates are non-gold clips the annotator never had whose completed blind
-//!    ratings plus other annotators' open leases are below the overlap k; the clip closest to
-//!    completion wins, ties in the annotator's seeded random order.
+//!    ratings plus open leases are below the overlap k; the clip closest to completion wins, ties
+//!    in the annotator's seeded random order.
 
 use axum::Json;
 use axum::extract::State;
+use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
-use serde_json::{Value, json};
-use sqlx::Row;
+use serde_json::json;
+use serde_json::value::RawValue;
+use sqlx::{Any, Row, Transaction};
 
 use crate::AppState;
 use crate::auth::Caller;
-use crate::campaigns::load;
+use crate::commit::{self, Job, Outcome};
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiQuery, ApiResult};
-
-/// Leases an annotator may hold at once.
-pub const MAX_OPEN_LEASES: i64 = 2;
+use crate::ledger::{Assignment, Choice, Ledger};
 
 /// Query of `GET next`: clip ids the client already has (comma-separated).
 #[derive(Deserialize, Default)]
@@ -42,130 +43,117 @@ pub fn seeded_rank(seed: i64, key: &str) -> u64 {
     h ^ (h >> 31)
 }
 
-/// The clip as an annotator sees it: no labels, ratings, scores or metrics.
-pub fn annotator_view(clip_json: &str) -> Value {
-    let mut clip: Value = serde_json::from_str(clip_json).unwrap_or(Value::Null);
-    if let Some(obj) = clip.as_object_mut() {
-        for key in ["label", "risk_score", "ratings", "metrics"] {
-            obj.remove(key);
-        }
-    }
-    clip
-}
-
 /// `GET /api/v1/next?skip=a,b` (annotator).
 pub async fn next(
     State(state): State<AppState>,
     caller: Caller,
     ApiQuery(query): ApiQuery<NextQuery>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Response> {
     let (annotator, campaign_id) = caller.annotator()?;
-    let campaign = load(&state, campaign_id).await?;
-    let skip: Vec<&str> = query.skip.split(',').map(str::trim).filter(|s| !s.is_empty()).collect();
-    let _write = state.write_lock().await;
-    let pool = &state.db().pool;
-    let now = now_ms();
-    let who = sqlx::query("SELECT seed, paused FROM annotators WHERE id = $1")
-        .bind(annotator)
-        .fetch_one(pool)
+    let skip = query
+        .skip
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(str::to_owned)
+        .collect();
+    let Outcome::Next(leased) = commit::run(
+        &state,
+        Job::Next {
+            annotator,
+            campaign_id,
+            skip,
+        },
+    )
+    .await?
+    else {
+        unreachable!("a Next job answers with Outcome::Next")
+    };
+    let Some((clip_id, expires_at)) = leased else {
+        return Ok(
+            Json(json!({"done": true, "message": "no clip needs your rating right now; thank you"})).into_response(),
+        );
+    };
+    let row = sqlx::query("SELECT public_json, media_url FROM clips WHERE campaign_id = $1 AND clip_id = $2")
+        .bind(campaign_id)
+        .bind(&clip_id)
+        .fetch_one(&state.db().pool)
         .await?;
-    let (seed, paused): (i64, i64) = (who.try_get(0)?, who.try_get(1)?);
-    if paused != 0 {
+    let (public_json, media_url): (String, Option<String>) = (row.try_get(0)?, row.try_get(1)?);
+    let clip =
+        RawValue::from_string(public_json).map_err(|e| ApiError::invalid(format!("stored clip is not JSON: {e}")))?;
+    let body = NextClip {
+        done: false,
+        clip_id,
+        clip,
+        media_url,
+        lease_expires_at: expires_at,
+    };
+    Ok(Json(body).into_response())
+}
+
+/// The `next` answer for a leased clip; `clip` is passed through as stored.
+#[derive(serde::Serialize)]
+struct NextClip {
+    done: bool,
+    clip_id: String,
+    clip: Box<RawValue>,
+    media_url: Option<String>,
+    lease_expires_at: i64,
+}
+
+/// Chooses and (if new) records the annotator's next clip inside the group-commit transaction;
+/// `None` when nothing is left to rate.
+pub async fn lease(
+    state: &AppState,
+    tx: &mut Transaction<'static, Any>,
+    ledger: &mut Ledger,
+    annotator: i64,
+    campaign_id: i64,
+    skip: &[String],
+) -> ApiResult<Option<(String, i64)>> {
+    let campaign = ledger.campaign(&state.db().pool, campaign_id).await?;
+    if campaign.annotators.get(&annotator).is_some_and(|a| a.paused) {
         return Err(ApiError::forbidden(
             "paused: your gold score is below the campaign's threshold; contact the campaign owner",
         ));
     }
-    let open = sqlx::query(
-        "SELECT clip_id, expires_at FROM assignments WHERE annotator_id = $1 AND completed_at IS NULL AND expires_at > $2 ORDER BY seq",
-    )
-    .bind(annotator)
-    .bind(now)
-    .fetch_all(pool)
-    .await?;
-    for row in &open {
-        let clip_id: String = row.try_get(0)?;
-        if !skip.contains(&clip_id.as_str()) {
-            return respond(&state, campaign_id, &clip_id, row.try_get(1)?).await;
+    let now = now_ms();
+    let skip: Vec<&str> = skip.iter().map(String::as_str).collect();
+    let (clip, expires_at) = match campaign.choose(annotator, now, &skip) {
+        Choice::Existing(clip, expires) => (clip, expires),
+        Choice::TooManyLeases => {
+            return Err(ApiError::conflict(
+                "rate or release the clips you hold before asking for more",
+            ));
         }
-    }
-    if open.len() as i64 >= MAX_OPEN_LEASES {
-        return Err(ApiError::conflict(
-            "rate or release the clips you hold before asking for more",
-        ));
-    }
-    let seq: i64 = sqlx::query("SELECT COUNT(*) FROM assignments WHERE annotator_id = $1")
-        .bind(annotator)
-        .fetch_one(pool)
-        .await?
-        .try_get(0)?;
-    let gold_turn =
-        seq < 3 || (seeded_rank(seed, &format!("gold-turn-{seq}")) % 10_000) < (campaign.gold_rate * 10_000.0) as u64;
-    let unseen = "NOT EXISTS (SELECT 1 FROM assignments a WHERE a.annotator_id = $2 AND a.campaign_id = c.campaign_id AND a.clip_id = c.clip_id)";
-    let mut choice = None;
-    if gold_turn {
-        let golds = sqlx::query(&format!(
-            "SELECT c.clip_id FROM clips c WHERE c.campaign_id = $1 AND c.gold_value IS NOT NULL AND {unseen}"
-        ))
-        .bind(campaign_id)
-        .bind(annotator)
-        .fetch_all(pool)
-        .await?;
-        let ids: Vec<String> = golds.iter().map(|r| r.try_get(0)).collect::<Result<_, _>>()?;
-        choice = ids.into_iter().min_by_key(|id| seeded_rank(seed, id));
-    }
-    if choice.is_none() {
-        let rows = sqlx::query(&format!(
-            "SELECT c.clip_id, \
-               (SELECT COUNT(*) FROM assignments a WHERE a.campaign_id = c.campaign_id AND a.clip_id = c.clip_id AND a.completed_at IS NOT NULL), \
-               (SELECT COUNT(*) FROM assignments a WHERE a.campaign_id = c.campaign_id AND a.clip_id = c.clip_id AND a.completed_at IS NULL AND a.expires_at > $3) \
-             FROM clips c WHERE c.campaign_id = $1 AND c.gold_value IS NULL AND {unseen}"
-        ))
-        .bind(campaign_id)
-        .bind(annotator)
-        .bind(now)
-        .fetch_all(pool)
-        .await?;
-        let mut best: Option<(i64, u64, String)> = None;
-        for row in rows {
-            let (clip_id, done, leased): (String, i64, i64) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
-            if done + leased >= campaign.overlap {
-                continue;
-            }
-            let key = (-done, seeded_rank(seed, &clip_id), clip_id);
-            if best.as_ref().is_none_or(|b| key < *b) {
-                best = Some(key);
-            }
+        Choice::Done => return Ok(None),
+        Choice::New(clip) => {
+            let seq = campaign
+                .annotators
+                .get(&annotator)
+                .map_or(0, |a| a.assigned.len() as i64);
+            let expires_at = now + campaign.campaign.lease_seconds * 1000;
+            sqlx::query("INSERT INTO assignments (annotator_id, campaign_id, clip_id, seq, issued_at, expires_at) VALUES ($1, $2, $3, $4, $5, $6)")
+                .bind(annotator)
+                .bind(campaign_id)
+                .bind(&campaign.clips[clip].clip_id)
+                .bind(seq)
+                .bind(now)
+                .bind(expires_at)
+                .execute(&mut **tx)
+                .await?;
+            campaign.record_assignment(
+                annotator,
+                clip,
+                Assignment {
+                    seq,
+                    expires_at,
+                    completed: false,
+                },
+            );
+            (clip, expires_at)
         }
-        choice = best.map(|(_, _, id)| id);
-    }
-    let Some(clip_id) = choice else {
-        return Ok(Json(
-            json!({"done": true, "message": "no clip needs your rating right now; thank you"}),
-        ));
     };
-    let expires = now + campaign.lease_seconds * 1000;
-    sqlx::query("INSERT INTO assignments (annotator_id, campaign_id, clip_id, seq, issued_at, expires_at) VALUES ($1, $2, $3, $4, $5, $6)")
-        .bind(annotator)
-        .bind(campaign_id)
-        .bind(&clip_id)
-        .bind(seq)
-        .bind(now)
-        .bind(expires)
-        .execute(pool)
-        .await?;
-    respond(&state, campaign_id, &clip_id, expires).await
-}
-
-/// The `next` response for a leased clip.
-async fn respond(state: &AppState, campaign_id: i64, clip_id: &str, expires_at: i64) -> ApiResult<Json<Value>> {
-    let row = sqlx::query("SELECT clip_json, media_url FROM clips WHERE campaign_id = $1 AND clip_id = $2")
-        .bind(campaign_id)
-        .bind(clip_id)
-        .fetch_one(&state.db().pool)
-        .await?;
-    let (clip_json, media_url): (String, Option<String>) = (row.try_get(0)?, row.try_get(1)?);
-    Ok(Json(json!({
-        "done": false, "clip_id": clip_id, "clip": annotator_view(&clip_json),
-        "media_url": media_url, "lease_expires_at": expires_at,
-    })))
+    Ok(Some((campaign.clips[clip].clip_id.clone(), expires_at)))
 }

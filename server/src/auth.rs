@@ -67,8 +67,12 @@ impl FromRequestParts<AppState> for Caller {
         let token = header
             .and_then(|h| h.strip_prefix("Bearer "))
             .ok_or_else(|| unauthorized("send `Authorization: Bearer <token>`"))?;
+        let hash = hash_token(token.trim());
+        if let Some(&caller) = state.token_cache().read().unwrap_or_else(|p| p.into_inner()).get(&hash) {
+            return Ok(caller);
+        }
         let row = sqlx::query("SELECT t.role, t.annotator_id, a.campaign_id FROM tokens t LEFT JOIN annotators a ON a.id = t.annotator_id WHERE t.hash = $1")
-            .bind(hash_token(token.trim()))
+            .bind(&hash)
             .fetch_optional(&state.db().pool)
             .await?
             .ok_or_else(|| unauthorized("unknown token"))?;

@@ -99,9 +99,14 @@ const CAMPAIGN_COLUMNS: &str =
 
 /// Loads campaign `id`, or 404.
 pub async fn load(state: &AppState, id: i64) -> ApiResult<Campaign> {
+    load_from(&state.db().pool, id).await
+}
+
+/// Loads campaign `id` from `pool`, or 404.
+pub async fn load_from(pool: &sqlx::AnyPool, id: i64) -> ApiResult<Campaign> {
     let row = sqlx::query(&format!("SELECT {CAMPAIGN_COLUMNS} FROM campaigns WHERE id = $1"))
         .bind(id)
-        .fetch_optional(&state.db().pool)
+        .fetch_optional(pool)
         .await?
         .ok_or_else(|| ApiError::not_found(format!("no campaign {id}")))?;
     Ok(Campaign::from_row(&row)?)
@@ -238,7 +243,7 @@ pub async fn join(
         .get::<ConnectInfo<SocketAddr>>()
         .map(|c| c.0.ip().to_string());
     state.join_limiter().check(peer.as_deref().unwrap_or("unknown peer"))?;
-    let _write = state.write_lock().await;
+    let mut ledger = state.write_lock().await;
     let mut tx = state.db().pool.begin().await?;
     let invite = sqlx::query("SELECT campaign_id, uses, max_uses FROM invites WHERE hash = $1")
         .bind(hash_token(join.invite_token.trim()))
@@ -278,6 +283,7 @@ pub async fn join(
         .execute(&mut *tx)
         .await?;
     tx.commit().await?;
+    ledger.forget(campaign_id);
     Ok((
         StatusCode::CREATED,
         Json(json!({"token": token, "annotator_id": id, "campaign_id": campaign_id, "name": name})),

@@ -6,7 +6,7 @@ use axum::Json;
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::StatusCode;
-use scenerisk_core::parse_clip_line;
+use scenerisk_core::{Clip, parse_clip_line};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use sqlx::Row;
@@ -60,7 +60,7 @@ pub async fn import(
     caller.require_admin()?;
     load(&state, id).await?;
     let text = body_text(&body)?;
-    let _write = state.write_lock().await;
+    let mut ledger = state.write_lock().await;
     let existing: HashSet<String> = sqlx::query("SELECT clip_id FROM clips WHERE campaign_id = $1")
         .bind(id)
         .fetch_all(&state.db().pool)
@@ -100,17 +100,29 @@ pub async fn import(
     let now = now_ms();
     for (clip, media_url) in &good {
         sqlx::query(
-            "INSERT INTO clips (campaign_id, clip_id, clip_json, media_url, imported_at) VALUES ($1, $2, $3, $4, $5)",
+            "INSERT INTO clips (campaign_id, clip_id, clip_json, public_json, media_url, imported_at) \
+             VALUES ($1, $2, $3, $4, $5, $6)",
         )
         .bind(id)
         .bind(&clip.clip_id)
         .bind(clip.to_json_line())
+        .bind(
+            Clip {
+                label: None,
+                risk_score: None,
+                ratings: None,
+                metrics: None,
+                ..clip.clone()
+            }
+            .to_json_line(),
+        )
         .bind(media_url.clone())
         .bind(now)
         .execute(&mut *tx)
         .await?;
     }
     tx.commit().await?;
+    ledger.forget(id);
     Ok((
         StatusCode::OK,
         Json(json!({"mode": query.mode, "imported": good.len(), "errors": errors})),
@@ -154,7 +166,7 @@ pub async fn mark_gold(
             )));
         }
     }
-    let _write = state.write_lock().await;
+    let mut ledger = state.write_lock().await;
     let mut tx = state.db().pool.begin().await?;
     for (i, gold) in golds.iter().enumerate() {
         let updated = sqlx::query(
@@ -174,6 +186,7 @@ pub async fn mark_gold(
         }
     }
     tx.commit().await?;
+    ledger.forget(id);
     Ok(Json(json!({"marked": golds.len()})))
 }
 
@@ -214,7 +227,7 @@ pub async fn import_predictions(
             }),
         }
     }
-    let _write = state.write_lock().await;
+    let ledger = state.write_lock().await;
     let mut tx = state.db().pool.begin().await?;
     for (line, clip_id, json) in &parsed {
         let updated = sqlx::query("UPDATE clips SET prediction_json = $1 WHERE campaign_id = $2 AND clip_id = $3")
@@ -237,5 +250,6 @@ pub async fn import_predictions(
         return Ok((StatusCode::UNPROCESSABLE_ENTITY, Json(body)));
     }
     tx.commit().await?;
+    drop(ledger);
     Ok((StatusCode::OK, Json(json!({"imported": parsed.len(), "errors": []}))))
 }

@@ -4,8 +4,7 @@ use std::collections::BTreeMap;
 
 use sqlx::Row;
 
-use crate::AppState;
-use crate::campaigns::load;
+use crate::campaigns::Campaign;
 use crate::error::ApiResult;
 
 /// Gold ratings needed before an annotator can be paused.
@@ -28,7 +27,10 @@ impl GoldScore {
 }
 
 /// Gold scores of every annotator of a campaign who rated a gold clip, by annotator id.
-pub async fn scores(state: &AppState, campaign_id: i64) -> ApiResult<BTreeMap<i64, GoldScore>> {
+pub async fn scores<'e>(
+    exec: impl sqlx::Executor<'e, Database = sqlx::Any>,
+    campaign_id: i64,
+) -> ApiResult<BTreeMap<i64, GoldScore>> {
     let rows = sqlx::query(
         "SELECT r.annotator_id, r.value, c.gold_value, c.gold_tolerance FROM ratings r \
          JOIN clips c ON c.campaign_id = r.campaign_id AND c.clip_id = r.clip_id \
@@ -36,7 +38,7 @@ pub async fn scores(state: &AppState, campaign_id: i64) -> ApiResult<BTreeMap<i6
          AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id)",
     )
     .bind(campaign_id)
-    .fetch_all(&state.db().pool)
+    .fetch_all(exec)
     .await?;
     let mut scores: BTreeMap<i64, GoldScore> = BTreeMap::new();
     for row in rows {
@@ -49,22 +51,20 @@ pub async fn scores(state: &AppState, campaign_id: i64) -> ApiResult<BTreeMap<i6
     Ok(scores)
 }
 
-/// Pauses the annotator if the campaign has a gold threshold and the annotator is below it.
-pub async fn update_pause(state: &AppState, annotator: i64, campaign_id: i64) -> ApiResult<()> {
-    let campaign = load(state, campaign_id).await?;
+/// Whether the annotator should now be paused: the campaign has a gold threshold, the annotator
+/// has at least [`MIN_GOLD_FOR_PAUSE`] gold ratings and scores below it.
+pub async fn should_pause<'e>(
+    exec: impl sqlx::Executor<'e, Database = sqlx::Any>,
+    campaign: &Campaign,
+    annotator: i64,
+) -> ApiResult<bool> {
     let Some(threshold) = campaign.gold_pause_below else {
-        return Ok(());
+        return Ok(false);
     };
-    let score = scores(state, campaign_id)
+    let score = scores(exec, campaign.id)
         .await?
         .get(&annotator)
         .copied()
         .unwrap_or_default();
-    if score.rated >= MIN_GOLD_FOR_PAUSE && score.fraction().is_some_and(|f| f < threshold) {
-        sqlx::query("UPDATE annotators SET paused = 1 WHERE id = $1")
-            .bind(annotator)
-            .execute(&state.db().pool)
-            .await?;
-    }
-    Ok(())
+    Ok(score.rated >= MIN_GOLD_FOR_PAUSE && score.fraction().is_some_and(|f| f < threshold))
 }

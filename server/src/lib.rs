@@ -6,13 +6,16 @@ pub mod assign;
 pub mod auth;
 pub mod campaigns;
 pub mod clips;
+pub mod commit;
 pub mod db;
 pub mod error;
 pub mod gold;
+pub mod ledger;
 pub mod ratings;
 pub mod reports;
 pub mod serve;
 
+use std::collections::HashMap;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
@@ -22,9 +25,11 @@ use axum::extract::DefaultBodyLimit;
 use axum::routing::{get, post};
 use tower_http::services::{ServeDir, ServeFile};
 
-use crate::auth::RateLimiter;
+use crate::auth::{Caller, RateLimiter};
+use crate::commit::Pending;
 use crate::db::Db;
 use crate::error::ApiError;
+use crate::ledger::Ledger;
 
 /// Largest JSON body accepted by ordinary routes.
 pub const BODY_LIMIT: usize = 64 * 1024;
@@ -39,7 +44,9 @@ pub struct AppState(Arc<Inner>);
 
 struct Inner {
     db: Db,
-    write_lock: tokio::sync::Mutex<()>,
+    write_lock: tokio::sync::Mutex<Ledger>,
+    queue: std::sync::Mutex<Vec<Pending>>,
+    tokens: std::sync::RwLock<HashMap<String, Caller>>,
     joins: RateLimiter,
     public_url: String,
 }
@@ -50,7 +57,9 @@ impl AppState {
     pub fn new(db: Db, public_url: impl Into<String>, joins_per_minute: u32) -> Self {
         Self(Arc::new(Inner {
             db,
-            write_lock: tokio::sync::Mutex::new(()),
+            write_lock: tokio::sync::Mutex::new(Ledger::default()),
+            queue: std::sync::Mutex::new(Vec::new()),
+            tokens: std::sync::RwLock::new(HashMap::new()),
             joins: RateLimiter::new(joins_per_minute, Duration::from_secs(60)),
             public_url: public_url.into(),
         }))
@@ -61,9 +70,19 @@ impl AppState {
         &self.0.db
     }
 
-    /// Serialises writes that check-then-insert (assignment, ratings, imports).
-    pub async fn write_lock(&self) -> tokio::sync::MutexGuard<'_, ()> {
+    /// Serialises writes that check-then-insert (assignment, ratings, imports); guards the ledger.
+    pub async fn write_lock(&self) -> tokio::sync::MutexGuard<'_, Ledger> {
         self.0.write_lock.lock().await
+    }
+
+    /// Jobs waiting for the next group commit.
+    pub fn queue(&self) -> &std::sync::Mutex<Vec<Pending>> {
+        &self.0.queue
+    }
+
+    /// Callers by token hash, filled on first use (tokens never change once issued).
+    pub fn token_cache(&self) -> &std::sync::RwLock<HashMap<String, Caller>> {
+        &self.0.tokens
     }
 
     /// The join rate limiter.

@@ -8,11 +8,14 @@ use serde_json::Value;
 use sqlx::Row;
 use sqlx::any::AnyRow;
 
+use sqlx::{Any, Transaction};
+
 use crate::AppState;
 use crate::auth::Caller;
-use crate::campaigns::load;
+use crate::commit::{self, Job, Outcome};
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiJson, ApiPath, ApiResult};
+use crate::ledger::Ledger;
 
 /// The rating phase: before or after the model's prediction was shown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -101,7 +104,7 @@ impl Rating {
 }
 
 /// `POST /api/v1/ratings` (annotator): 201 with the new row, or 200 with the stored row when the
-/// submission id was seen before (safe to retry).
+/// submission id was seen before (safe to retry). Acknowledged only once committed.
 pub async fn submit(
     State(state): State<AppState>,
     caller: Caller,
@@ -117,26 +120,48 @@ pub async fn submit(
     if sub.time_on_task_ms.is_some_and(|t| t < 0) {
         return Err(ApiError::invalid("time_on_task_ms: must be >= 0"));
     }
+    let job = Job::Rate {
+        annotator,
+        campaign_id,
+        submission: Box::new(sub),
+    };
+    let Outcome::Rate(status, rating) = commit::run(&state, job).await? else {
+        unreachable!("a Rate job answers with Outcome::Rate")
+    };
+    Ok((status, Json(*rating)))
+}
+
+/// Checks and stores one submission inside the group-commit transaction.
+pub async fn record(
+    state: &AppState,
+    tx: &mut Transaction<'static, Any>,
+    ledger: &mut Ledger,
+    annotator: i64,
+    campaign_id: i64,
+    sub: Submission,
+) -> ApiResult<(StatusCode, Rating)> {
     let submission_id = sub.submission_id.hyphenated().to_string();
-    let _write = state.write_lock().await;
-    let pool = &state.db().pool;
     let select = format!("SELECT {RATING_COLUMNS} FROM ratings WHERE submission_id = $1");
-    if let Some(row) = sqlx::query(&select).bind(&submission_id).fetch_optional(pool).await? {
+    if let Some(row) = sqlx::query(&select)
+        .bind(&submission_id)
+        .fetch_optional(&mut **tx)
+        .await?
+    {
         let stored = Rating::from_row(&row)?;
         if stored.annotator_id != annotator {
             return Err(ApiError::conflict("submission_id: already used by another annotator"));
         }
-        return Ok((StatusCode::OK, Json(stored)));
+        return Ok((StatusCode::OK, stored));
     }
-    let assignment = sqlx::query("SELECT expires_at, completed_at FROM assignments WHERE annotator_id = $1 AND campaign_id = $2 AND clip_id = $3")
-        .bind(annotator)
-        .bind(campaign_id)
-        .bind(&sub.clip_id)
-        .fetch_optional(pool)
-        .await?
-        .ok_or_else(|| ApiError::forbidden(format!("clip_id: clip {:?} was not assigned to you", sub.clip_id)))?;
-    let (expires_at, completed_at): (i64, Option<i64>) = (assignment.try_get(0)?, assignment.try_get(1)?);
-    let current = current_rating(&state, annotator, campaign_id, &sub.clip_id, sub.phase).await?;
+    let campaign = ledger.campaign(&state.db().pool, campaign_id).await?;
+    let not_assigned = || ApiError::forbidden(format!("clip_id: clip {:?} was not assigned to you", sub.clip_id));
+    let clip = *campaign.index.get(&sub.clip_id).ok_or_else(not_assigned)?;
+    let assignment = *campaign
+        .annotators
+        .get(&annotator)
+        .and_then(|a| a.assigned.get(&clip))
+        .ok_or_else(not_assigned)?;
+    let current = current_rating(&mut **tx, annotator, campaign_id, &sub.clip_id, sub.phase).await?;
     match (current, sub.supersedes) {
         (Some(id), Some(s)) if s == id => {}
         (Some(id), _) => {
@@ -154,7 +179,7 @@ pub async fn submit(
     }
     let now = now_ms();
     if sub.phase == Phase::Revealed
-        && current_rating(&state, annotator, campaign_id, &sub.clip_id, Phase::Blind)
+        && current_rating(&mut **tx, annotator, campaign_id, &sub.clip_id, Phase::Blind)
             .await?
             .is_none()
     {
@@ -162,23 +187,15 @@ pub async fn submit(
             "rate the clip blind before rating it after the reveal",
         ));
     }
-    if sub.phase == Phase::Blind && completed_at.is_none() && expires_at <= now {
-        let campaign = load(&state, campaign_id).await?;
-        let done: i64 = sqlx::query(
-            "SELECT COUNT(*) FROM assignments WHERE campaign_id = $1 AND clip_id = $2 AND completed_at IS NOT NULL",
-        )
-        .bind(campaign_id)
-        .bind(&sub.clip_id)
-        .fetch_one(pool)
-        .await?
-        .try_get(0)?;
-        if done >= campaign.overlap {
-            return Err(ApiError::conflict(
-                "your lease on this clip expired and it already has enough ratings; please take the next clip",
-            ));
-        }
+    if sub.phase == Phase::Blind
+        && !assignment.completed
+        && assignment.expires_at <= now
+        && campaign.clips[clip].done >= campaign.campaign.overlap
+    {
+        return Err(ApiError::conflict(
+            "your lease on this clip expired and it already has enough ratings; please take the next clip",
+        ));
     }
-    let mut tx = pool.begin().await?;
     let row = sqlx::query(&format!(
         "INSERT INTO ratings (submission_id, annotator_id, campaign_id, clip_id, phase, value, prediction_visible, explains_risk, time_on_task_ms, supersedes, received_at) \
          VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11) RETURNING {RATING_COLUMNS}"
@@ -194,25 +211,36 @@ pub async fn submit(
     .bind(sub.time_on_task_ms)
     .bind(sub.supersedes)
     .bind(now)
-    .fetch_one(&mut *tx)
+    .fetch_one(&mut **tx)
     .await?;
-    if sub.phase == Phase::Blind {
-        sqlx::query("UPDATE assignments SET completed_at = $1 WHERE annotator_id = $2 AND campaign_id = $3 AND clip_id = $4 AND completed_at IS NULL")
-            .bind(now)
-            .bind(annotator)
-            .bind(campaign_id)
-            .bind(&sub.clip_id)
-            .execute(&mut *tx)
-            .await?;
+    if sub.phase == Phase::Blind && !assignment.completed {
+        sqlx::query(
+            "UPDATE assignments SET completed_at = $1 WHERE annotator_id = $2 AND campaign_id = $3 AND clip_id = $4",
+        )
+        .bind(now)
+        .bind(annotator)
+        .bind(campaign_id)
+        .bind(&sub.clip_id)
+        .execute(&mut **tx)
+        .await?;
+        campaign.complete(annotator, clip);
     }
-    tx.commit().await?;
-    crate::gold::update_pause(&state, annotator, campaign_id).await?;
-    Ok((StatusCode::CREATED, Json(Rating::from_row(&row)?)))
+    if campaign.clips[clip].gold && crate::gold::should_pause(&mut **tx, &campaign.campaign, annotator).await? {
+        sqlx::query("UPDATE annotators SET paused = 1 WHERE id = $1")
+            .bind(annotator)
+            .execute(&mut **tx)
+            .await?;
+        if let Some(a) = campaign.annotators.get_mut(&annotator) {
+            a.paused = true;
+        }
+    }
+    Ok((StatusCode::CREATED, Rating::from_row(&row)?))
 }
 
 /// The id of the annotator's current (not superseded) rating of a clip in a phase.
-async fn current_rating(
-    state: &AppState,
+async fn current_rating<'e>(
+    exec: impl sqlx::Executor<'e, Database = Any>,
+
     annotator: i64,
     campaign_id: i64,
     clip_id: &str,
@@ -226,7 +254,7 @@ async fn current_rating(
     .bind(campaign_id)
     .bind(clip_id)
     .bind(phase.as_str())
-    .fetch_optional(&state.db().pool)
+    .fetch_optional(exec)
     .await?;
     Ok(row.map(|r| r.try_get(0)).transpose()?)
 }
@@ -239,7 +267,7 @@ pub async fn prediction(
     ApiPath(clip_id): ApiPath<String>,
 ) -> ApiResult<Json<Value>> {
     let (annotator, campaign_id) = caller.annotator()?;
-    if current_rating(&state, annotator, campaign_id, &clip_id, Phase::Blind)
+    if current_rating(&state.db().pool, annotator, campaign_id, &clip_id, Phase::Blind)
         .await?
         .is_none()
     {

@@ -241,7 +241,7 @@ pub async fn get_annotators(
     ApiPath(id): ApiPath<i64>,
 ) -> ApiResult<Json<Value>> {
     admin_campaign(&state, caller, id).await?;
-    let gold = gold::scores(&state, id).await?;
+    let gold = gold::scores(&state.db().pool, id).await?;
     let pool = &state.db().pool;
     let people = sqlx::query("SELECT id, name, paused FROM annotators WHERE campaign_id = $1 ORDER BY id")
         .bind(id)

@@ -1,0 +1,128 @@
+//! Group commit for the hot write path (`next` leases and rating submissions).
+//!
+//! A request queues its job, then takes the write lock; whoever holds the lock drains the whole
+//! queue and runs every queued job in ONE transaction, so concurrent annotators share one fsync.
+//! Replies are sent only after the commit succeeded: an acknowledged rating is durable. If the
+//! commit fails, every job of the batch gets a 500 (clients retry with the same submission id) and
+//! the in-memory ledger is dropped, to be reloaded from the database.
+
+use axum::http::StatusCode;
+use tokio::sync::oneshot;
+
+use crate::AppState;
+use crate::error::{ApiError, ApiResult};
+use crate::ratings::{Rating, Submission};
+use crate::{assign, ratings};
+
+/// A unit of work for the committer.
+pub enum Job {
+    /// Hand the annotator a clip (`GET next`), skipping the listed clip ids.
+    Next {
+        /// Annotator id.
+        annotator: i64,
+        /// The annotator's campaign.
+        campaign_id: i64,
+        /// Clip ids the client already holds.
+        skip: Vec<String>,
+    },
+    /// Store a rating.
+    Rate {
+        /// Annotator id.
+        annotator: i64,
+        /// The annotator's campaign.
+        campaign_id: i64,
+        /// The submission.
+        submission: Box<Submission>,
+    },
+}
+
+/// The result of a job.
+pub enum Outcome {
+    /// The leased clip id and lease expiry, or `None` when nothing is left.
+    Next(Option<(String, i64)>),
+    /// The stored rating and whether it was new (201) or a replay (200).
+    Rate(StatusCode, Box<Rating>),
+}
+
+/// A queued job with its reply channel.
+pub struct Pending {
+    job: Job,
+    reply: oneshot::Sender<ApiResult<Outcome>>,
+}
+
+/// Runs `job` through the group commit and waits for its outcome.
+pub async fn run(state: &AppState, job: Job) -> ApiResult<Outcome> {
+    let (reply, answer) = oneshot::channel();
+    state
+        .queue()
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .push(Pending { job, reply });
+    {
+        let mut ledger = state.write_lock().await;
+        let batch = std::mem::take(&mut *state.queue().lock().unwrap_or_else(|p| p.into_inner()));
+        if !batch.is_empty() {
+            process(state, &mut ledger, batch).await;
+        }
+    }
+    answer.await.unwrap_or_else(|_| Err(internal()))
+}
+
+fn internal() -> ApiError {
+    ApiError::new(
+        StatusCode::INTERNAL_SERVER_ERROR,
+        "internal",
+        "the write could not be committed; retry",
+    )
+}
+
+/// Runs a batch in one transaction and answers every job.
+async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Vec<Pending>) {
+    let mut tx = match state.db().pool.begin().await {
+        Ok(tx) => tx,
+        Err(err) => {
+            tracing::error!("cannot begin a transaction: {err}");
+            batch.into_iter().for_each(|p| drop(p.reply.send(Err(internal()))));
+            return;
+        }
+    };
+    let mut results = Vec::with_capacity(batch.len());
+    let mut failed = false;
+    for pending in batch {
+        let result = match pending.job {
+            Job::Next {
+                annotator,
+                campaign_id,
+                skip,
+            } => assign::lease(state, &mut tx, ledger, annotator, campaign_id, &skip)
+                .await
+                .map(Outcome::Next),
+            Job::Rate {
+                annotator,
+                campaign_id,
+                submission,
+            } => ratings::record(state, &mut tx, ledger, annotator, campaign_id, *submission)
+                .await
+                .map(|(status, rating)| Outcome::Rate(status, Box::new(rating))),
+        };
+        failed |= result
+            .as_ref()
+            .is_err_and(|e| e.status == StatusCode::INTERNAL_SERVER_ERROR);
+        results.push((pending.reply, result));
+    }
+    let committed = if failed {
+        Err(sqlx::Error::Protocol("a job of the batch failed".into()))
+    } else {
+        tx.commit().await
+    };
+    match committed {
+        Ok(()) => results.into_iter().for_each(|(reply, result)| drop(reply.send(result))),
+        Err(err) => {
+            tracing::error!("group commit failed: {err}");
+            ledger.clear();
+            results
+                .into_iter()
+                .for_each(|(reply, _)| drop(reply.send(Err(internal()))));
+        }
+    }
+}

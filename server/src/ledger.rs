@@ -1,0 +1,250 @@
+//! The in-memory assignment ledger: per campaign, each clip's completed ratings and open leases and
+//! each annotator's assignments. It mirrors the `assignments` table, is loaded lazily from it, is
+//! only changed under the server's write lock together with the database, and is dropped (to be
+//! reloaded) whenever a commit fails or clips, gold marks or annotators change.
+
+use std::collections::HashMap;
+
+use sqlx::{AnyPool, Row};
+
+use crate::campaigns::{self, Campaign};
+use crate::error::ApiResult;
+
+/// Leases an annotator may hold at once (current clip + the prefetched one).
+pub const MAX_OPEN_LEASES: usize = 2;
+
+/// One clip's progress.
+#[derive(Debug, Clone)]
+pub struct ClipState {
+    /// Clip id.
+    pub clip_id: String,
+    /// Whether it is a gold clip.
+    pub gold: bool,
+    /// Completed blind ratings.
+    pub done: i64,
+    /// Uncompleted assignments: (annotator, lease expiry in ms).
+    pub leases: Vec<(i64, i64)>,
+}
+
+/// One assignment of a clip to an annotator.
+#[derive(Debug, Clone, Copy)]
+pub struct Assignment {
+    /// Position in the annotator's sequence.
+    pub seq: i64,
+    /// Lease expiry (ms since the epoch).
+    pub expires_at: i64,
+    /// Whether the blind rating is stored.
+    pub completed: bool,
+}
+
+/// One annotator's state.
+#[derive(Debug, Clone, Default)]
+pub struct AnnotatorState {
+    /// Seed of the annotator's random clip order.
+    pub seed: i64,
+    /// Paused for a low gold score.
+    pub paused: bool,
+    /// Assignments by clip index.
+    pub assigned: HashMap<usize, Assignment>,
+    /// The annotator's seeded rank of every clip, by clip index (computed once at load).
+    pub ranks: Vec<u64>,
+}
+
+/// The ledger of one campaign.
+#[derive(Debug, Clone)]
+pub struct CampaignState {
+    /// The campaign's settings.
+    pub campaign: Campaign,
+    /// Clips in clip-id order.
+    pub clips: Vec<ClipState>,
+    /// Clip index by clip id.
+    pub index: HashMap<String, usize>,
+    /// Annotators by id.
+    pub annotators: HashMap<i64, AnnotatorState>,
+}
+
+/// What `next` should hand out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Choice {
+    /// An open lease the client does not have yet: (clip index, expiry).
+    Existing(usize, i64),
+    /// A new assignment of this clip index.
+    New(usize),
+    /// The annotator already holds [`MAX_OPEN_LEASES`] leases.
+    TooManyLeases,
+    /// Nothing left to rate.
+    Done,
+}
+
+/// All loaded campaigns.
+#[derive(Debug, Default)]
+pub struct Ledger {
+    campaigns: HashMap<i64, CampaignState>,
+}
+
+impl Ledger {
+    /// The campaign's ledger, loaded from the database on first use.
+    pub async fn campaign(&mut self, pool: &AnyPool, id: i64) -> ApiResult<&mut CampaignState> {
+        if !self.campaigns.contains_key(&id) {
+            let state = CampaignState::load(pool, id).await?;
+            self.campaigns.insert(id, state);
+        }
+        Ok(self.campaigns.get_mut(&id).expect("just inserted"))
+    }
+
+    /// Drops a campaign's ledger after its clips or annotators changed.
+    pub fn forget(&mut self, id: i64) {
+        self.campaigns.remove(&id);
+    }
+
+    /// Drops everything (after a failed commit).
+    pub fn clear(&mut self) {
+        self.campaigns.clear();
+    }
+}
+
+impl CampaignState {
+    /// Loads the campaign's clips, annotators and assignments.
+    async fn load(pool: &AnyPool, id: i64) -> ApiResult<Self> {
+        let campaign = campaigns::load_from(pool, id).await?;
+        let rows = sqlx::query("SELECT clip_id, gold_value FROM clips WHERE campaign_id = $1 ORDER BY clip_id")
+            .bind(id)
+            .fetch_all(pool)
+            .await?;
+        let mut clips = Vec::with_capacity(rows.len());
+        for row in rows {
+            let gold: Option<i64> = row.try_get(1)?;
+            clips.push(ClipState {
+                clip_id: row.try_get(0)?,
+                gold: gold.is_some(),
+                done: 0,
+                leases: Vec::new(),
+            });
+        }
+        let index = clips.iter().enumerate().map(|(i, c)| (c.clip_id.clone(), i)).collect();
+        let mut state = Self {
+            campaign,
+            clips,
+            index,
+            annotators: HashMap::new(),
+        };
+        for row in sqlx::query("SELECT id, seed, paused FROM annotators WHERE campaign_id = $1")
+            .bind(id)
+            .fetch_all(pool)
+            .await?
+        {
+            let (seed, paused): (i64, i64) = (row.try_get(1)?, row.try_get(2)?);
+            let ranks = state
+                .clips
+                .iter()
+                .map(|c| crate::assign::seeded_rank(seed, &c.clip_id))
+                .collect();
+            let annotator = AnnotatorState {
+                seed,
+                paused: paused != 0,
+                assigned: HashMap::new(),
+                ranks,
+            };
+            state.annotators.insert(row.try_get(0)?, annotator);
+        }
+        let rows = sqlx::query(
+            "SELECT annotator_id, clip_id, seq, expires_at, completed_at FROM assignments WHERE campaign_id = $1",
+        )
+        .bind(id)
+        .fetch_all(pool)
+        .await?;
+        for row in rows {
+            let clip_id: String = row.try_get(1)?;
+            let completed_at: Option<i64> = row.try_get(4)?;
+            let assignment = Assignment {
+                seq: row.try_get(2)?,
+                expires_at: row.try_get(3)?,
+                completed: completed_at.is_some(),
+            };
+            if let Some(&clip) = state.index.get(&clip_id) {
+                state.record_assignment(row.try_get(0)?, clip, assignment);
+            }
+        }
+        Ok(state)
+    }
+
+    /// Adds an assignment to the clip and annotator views.
+    pub fn record_assignment(&mut self, annotator: i64, clip: usize, assignment: Assignment) {
+        if assignment.completed {
+            self.clips[clip].done += 1;
+        } else {
+            self.clips[clip].leases.push((annotator, assignment.expires_at));
+        }
+        self.annotators
+            .entry(annotator)
+            .or_default()
+            .assigned
+            .insert(clip, assignment);
+    }
+
+    /// Marks the annotator's assignment of `clip` completed.
+    pub fn complete(&mut self, annotator: i64, clip: usize) {
+        let Some(a) = self
+            .annotators
+            .get_mut(&annotator)
+            .and_then(|s| s.assigned.get_mut(&clip))
+        else {
+            return;
+        };
+        if !a.completed {
+            a.completed = true;
+            let state = &mut self.clips[clip];
+            state.done += 1;
+            state.leases.retain(|&(holder, _)| holder != annotator);
+        }
+    }
+
+    /// Picks the annotator's next clip (rules in `assign`'s module docs).
+    pub fn choose(&self, annotator: i64, now: i64, skip: &[&str]) -> Choice {
+        let Some(me) = self.annotators.get(&annotator) else {
+            return Choice::Done;
+        };
+        let mut open: Vec<(i64, usize, i64)> = me
+            .assigned
+            .iter()
+            .filter(|(_, a)| !a.completed && a.expires_at > now)
+            .map(|(&c, a)| (a.seq, c, a.expires_at))
+            .collect();
+        open.sort_unstable();
+        if let Some(&(_, clip, expires)) = open
+            .iter()
+            .find(|(_, c, _)| !skip.contains(&self.clips[*c].clip_id.as_str()))
+        {
+            return Choice::Existing(clip, expires);
+        }
+        if open.len() >= MAX_OPEN_LEASES {
+            return Choice::TooManyLeases;
+        }
+        let seq = me.assigned.len() as i64;
+        let rank = |clip: usize| {
+            me.ranks
+                .get(clip)
+                .copied()
+                .unwrap_or_else(|| crate::assign::seeded_rank(me.seed, &self.clips[clip].clip_id))
+        };
+        let unseen = |clip: &usize| !me.assigned.contains_key(clip);
+        let gold_turn = seq < 3
+            || (crate::assign::seeded_rank(me.seed, &format!("gold-turn-{seq}")) % 10_000)
+                < (self.campaign.gold_rate * 10_000.0) as u64;
+        if gold_turn
+            && let Some(clip) = (0..self.clips.len())
+                .filter(|&c| self.clips[c].gold)
+                .filter(unseen)
+                .min_by_key(|&c| rank(c))
+        {
+            return Choice::New(clip);
+        }
+        let open_leases = |c: &ClipState| c.leases.iter().filter(|&&(_, e)| e > now).count() as i64;
+        (0..self.clips.len())
+            .filter(|&c| !self.clips[c].gold)
+            .filter(unseen)
+            .filter(|&c| self.clips[c].done + open_leases(&self.clips[c]) < self.campaign.overlap)
+            .min_by_key(|&c| (-self.clips[c].done, rank(c)))
+            .map_or(Choice::Done, Choice::New)
+    }
+}
