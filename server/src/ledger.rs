@@ -85,11 +85,10 @@ pub struct Ledger {
 impl Ledger {
     /// The campaign's ledger, loaded from the database on first use.
     pub async fn campaign(&mut self, pool: &AnyPool, id: i64) -> ApiResult<&mut CampaignState> {
-        if !self.campaigns.contains_key(&id) {
-            let state = CampaignState::load(pool, id).await?;
-            self.campaigns.insert(id, state);
+        if let std::collections::hash_map::Entry::Vacant(slot) = self.campaigns.entry(id) {
+            slot.insert(CampaignState::load(pool, id).await?);
         }
-        Ok(self.campaigns.get_mut(&id).expect("just inserted"))
+        Ok(self.campaigns.get_mut(&id).expect("loaded above"))
     }
 
     /// Drops a campaign's ledger after its clips or annotators changed.
