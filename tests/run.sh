@@ -33,6 +33,25 @@ install_tools() {
   fi
 }
 
+# A throw-away PostgreSQL cluster on loopback for the server's test suite.
+start_postgres() {
+  if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then
+    step "apt-get install postgresql"
+    as_root apt-get update -qq
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql
+  fi
+  local bin port=54329
+  bin=$(ls -d /usr/lib/postgresql/*/bin | sort -V | tail -n 1)
+  PGDATA_DIR=$(mktemp -d /tmp/scenerisk-pg.XXXXXX)
+  as_pg() { if [ "$(id -u)" -eq 0 ]; then su postgres -s /bin/sh -c "$*"; else sh -c "$*"; fi; }
+  [ "$(id -u)" -eq 0 ] && chown postgres "$PGDATA_DIR"
+  as_pg "$bin/initdb -D $PGDATA_DIR -A trust -U postgres" >/dev/null
+  as_pg "$bin/pg_ctl -D $PGDATA_DIR -l $PGDATA_DIR/server.log -w -o '-p $port -k $PGDATA_DIR -c listen_addresses=127.0.0.1' start" >/dev/null
+  PG_STOP="$bin/pg_ctl -D $PGDATA_DIR -m immediate stop"
+  trap 'as_pg "$PG_STOP" >/dev/null 2>&1 || true; rm -rf "$PGDATA_DIR"' EXIT
+  export SCENERISK_TEST_POSTGRES_URL="postgres://postgres@127.0.0.1:$port/postgres"
+}
+
 install_tools
 
 step "cargo fmt --check"
@@ -41,8 +60,12 @@ cargo fmt --all -- --check
 step "cargo clippy"
 cargo clippy --workspace --all-targets -- -D warnings
 
-step "native tests"
+step "native tests (server on SQLite)"
 cargo test --workspace
+
+step "server tests on PostgreSQL"
+start_postgres
+cargo test -p scenerisk-server --test api
 
 step "WebAssembly tests in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \

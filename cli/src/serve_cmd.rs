@@ -1,5 +1,6 @@
 //! `scenerisk serve`: run the annotation server (and the web app, once built).
 
+use std::io::Write;
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -42,11 +43,14 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
     runtime.block_on(async {
         let server = Server::bind(config).await.map_err(|e| e.to_string())?;
-        println!("SceneRisk server listening on http://{}", server.addr);
-        match &server.new_admin_token {
-            Some(token) => println!("admin token (shown once, stored hashed): {token}"),
-            None => println!("admin token: already set (or from SCENERISK_ADMIN_TOKEN)"),
-        }
+        // A closed stdout (e.g. a supervisor that stopped reading) must not take the server down.
+        let mut out = std::io::stdout();
+        let _ = writeln!(out, "SceneRisk server listening on http://{}", server.addr);
+        let _ = match &server.new_admin_token {
+            Some(token) => writeln!(out, "admin token (shown once, stored hashed): {token}"),
+            None => writeln!(out, "admin token: already set (or from SCENERISK_ADMIN_TOKEN)"),
+        };
+        let _ = out.flush();
         server.run().await.map_err(|e| format!("server stopped: {e}"))
     })?;
     Ok(ExitCode::SUCCESS)

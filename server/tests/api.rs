@@ -394,3 +394,19 @@ async fn invites_join_and_the_admin_token_bootstrap() {
         "an admin token exists"
     );
 }
+
+#[tokio::test]
+async fn joins_are_rate_limited_per_client() {
+    let app = TestApp::new().await;
+    let mut statuses = Vec::new();
+    for _ in 0..scenerisk_server::JOINS_PER_MINUTE + 5 {
+        statuses.push(app.post_join("forged", "x").await.0);
+    }
+    let limited = statuses.iter().filter(|s| **s == StatusCode::TOO_MANY_REQUESTS).count();
+    assert_eq!(limited, 5, "{statuses:?}");
+    assert!(
+        statuses[..scenerisk_server::JOINS_PER_MINUTE as usize]
+            .iter()
+            .all(|s| *s == StatusCode::UNAUTHORIZED)
+    );
+}
