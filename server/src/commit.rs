@@ -58,13 +58,16 @@ pub async fn run(state: &AppState, job: Job) -> ApiResult<Outcome> {
         .lock()
         .unwrap_or_else(|p| p.into_inner())
         .push(Pending { job, reply });
-    {
-        let mut ledger = state.write_lock().await;
-        let batch = std::mem::take(&mut *state.queue().lock().unwrap_or_else(|p| p.into_inner()));
+    // The batch runs in its own task: a client that disconnects cancels only its wait for the
+    // answer, never a batch half way through (which would leave the ledger ahead of the database).
+    let leader = state.clone();
+    tokio::spawn(async move {
+        let mut ledger = leader.write_lock().await;
+        let batch = std::mem::take(&mut *leader.queue().lock().unwrap_or_else(|p| p.into_inner()));
         if !batch.is_empty() {
-            process(state, &mut ledger, batch).await;
+            process(&leader, &mut ledger, batch).await;
         }
-    }
+    });
     answer.await.unwrap_or_else(|_| Err(internal()))
 }
 

@@ -1,6 +1,6 @@
 //! Load test of the annotation server on loopback: many concurrent annotators submit ratings with
-//! random duplicate sends and lost acknowledgements, then the database is checked to hold exactly
-//! the unique set, every acknowledged rating included.
+//! random duplicate sends and abandoned requests (the client hangs up after 1 ms and retries), then
+//! the database is checked to hold exactly the unique set, every acknowledged rating included.
 //!
 //! `scenerisk-loadtest [--annotators 50] [--submissions 10000] [--overlap 5] [--database-url URL]
 //! [--max-seconds 300]`; the default is SQLite (WAL, synchronous=FULL) in a temporary directory.
@@ -106,22 +106,19 @@ async fn annotate(
         let sends = 1 + usize::from(dice.chance(0.1));
         let lost_ack = dice.chance(0.05);
         for attempt in 0..sends + usize::from(lost_ack) {
+            let request = client.post(format!("{base}/ratings")).bearer_auth(&token).json(&body);
+            if lost_ack && attempt == 0 {
+                // A flaky network: give up on the request after 1 ms, whatever the server did.
+                let _ = tokio::time::timeout(Duration::from_millis(1), request.send()).await;
+                report.lost_acks += 1;
+                continue;
+            }
             let start = Instant::now();
-            let response = client
-                .post(format!("{base}/ratings"))
-                .bearer_auth(&token)
-                .json(&body)
-                .send()
-                .await
-                .map_err(|e| e.to_string())?;
+            let response = request.send().await.map_err(|e| e.to_string())?;
             let status = response.status();
             let text = response.text().await.map_err(|e| e.to_string())?;
             report.latencies_us.push(start.elapsed().as_micros() as u64);
             report.requests += 1;
-            if lost_ack && attempt == 0 {
-                report.lost_acks += 1;
-                continue;
-            }
             if !status.is_success() {
                 return Err(format!("submission answered {status}: {text}"));
             }
