@@ -14,6 +14,23 @@ use scenerisk_server::serve::{ServeConfig, Server};
 use serde_json::{Value, json};
 use sqlx::Row;
 
+/// Sends a request and decodes its JSON answer, errors as text.
+trait SendJson {
+    /// The answer body as JSON.
+    async fn send_json(self) -> Result<Value, String>;
+}
+
+impl SendJson for reqwest::RequestBuilder {
+    async fn send_json(self) -> Result<Value, String> {
+        self.send()
+            .await
+            .map_err(|e| e.to_string())?
+            .json()
+            .await
+            .map_err(|e| e.to_string())
+    }
+}
+
 /// Command-line settings.
 struct Settings {
     annotators: usize,
@@ -94,12 +111,8 @@ async fn annotate(
         let next: Value = client
             .get(format!("{base}/next"))
             .bearer_auth(&token)
-            .send()
-            .await
-            .map_err(|e| e.to_string())?
-            .json()
-            .await
-            .map_err(|e| e.to_string())?;
+            .send_json()
+            .await?;
         let Some(clip) = next["clip_id"].as_str() else { break };
         let body = json!({"submission_id": uuid::Uuid::new_v4(), "clip_id": clip, "value": (seed % 5) as i64 - 2,
             "phase": "blind", "time_on_task_ms": 3000});
@@ -154,12 +167,8 @@ async fn run(s: Settings) -> Result<(), String> {
     let admin = |r: reqwest::RequestBuilder| r.bearer_auth("loadtest-admin");
     let campaign: Value = admin(client.post(format!("{base}/campaigns")))
         .json(&json!({"name": "load test", "overlap": s.overlap, "gold_rate": 0.0}))
-        .send()
-        .await
-        .map_err(|e| e.to_string())?
-        .json()
-        .await
-        .map_err(|e| e.to_string())?;
+        .send_json()
+        .await?;
     let id = campaign["id"]
         .as_i64()
         .ok_or(format!("campaign not created: {campaign}"))?;
@@ -170,12 +179,8 @@ async fn run(s: Settings) -> Result<(), String> {
         .collect();
     let imported: Value = admin(client.post(format!("{base}/campaigns/{id}/clips")))
         .body(clips)
-        .send()
-        .await
-        .map_err(|e| e.to_string())?
-        .json()
-        .await
-        .map_err(|e| e.to_string())?;
+        .send_json()
+        .await?;
     println!(
         "campaign {id}: {} clips imported, overlap {}",
         imported["imported"], s.overlap
@@ -183,21 +188,13 @@ async fn run(s: Settings) -> Result<(), String> {
     let mut tokens = Vec::new();
     for _ in 0..s.annotators {
         let invite: Value = admin(client.post(format!("{base}/campaigns/{id}/invites")))
-            .send()
-            .await
-            .map_err(|e| e.to_string())?
-            .json()
-            .await
-            .map_err(|e| e.to_string())?;
+            .send_json()
+            .await?;
         let joined: Value = client
             .post(format!("{base}/join"))
             .json(&json!({"invite_token": invite["invite_token"]}))
-            .send()
-            .await
-            .map_err(|e| e.to_string())?
-            .json()
-            .await
-            .map_err(|e| e.to_string())?;
+            .send_json()
+            .await?;
         tokens.push(
             joined["token"]
                 .as_str()
