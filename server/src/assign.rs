@@ -12,10 +12,10 @@
 
 use axum::Json;
 use axum::extract::State;
+use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use serde_json::json;
-use serde_json::value::RawValue;
 use sqlx::{Any, Row, Transaction};
 
 use crate::AppState;
@@ -80,26 +80,11 @@ pub async fn next(
         .fetch_one(&state.db().pool)
         .await?;
     let (public_json, media_url): (String, Option<String>) = (row.try_get(0)?, row.try_get(1)?);
-    let clip =
-        RawValue::from_string(public_json).map_err(|e| ApiError::invalid(format!("stored clip is not JSON: {e}")))?;
-    let body = NextClip {
-        done: false,
-        clip_id,
-        clip,
-        media_url,
-        lease_expires_at: expires_at,
-    };
-    Ok(Json(body).into_response())
-}
-
-/// The `next` answer for a leased clip; `clip` is passed through as stored.
-#[derive(serde::Serialize)]
-struct NextClip {
-    done: bool,
-    clip_id: String,
-    clip: Box<RawValue>,
-    media_url: Option<String>,
-    lease_expires_at: i64,
+    // The stored annotator view is spliced in as is (it was written by `Clip::to_json_line`).
+    let head =
+        json!({"done": false, "clip_id": clip_id, "media_url": media_url, "lease_expires_at": expires_at}).to_string();
+    let body = format!("{},\"clip\":{public_json}}}", &head[..head.len() - 1]);
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
 }
 
 /// Chooses and (if new) records the annotator's next clip inside the group-commit transaction;

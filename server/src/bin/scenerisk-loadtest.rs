@@ -16,12 +16,12 @@ use sqlx::Row;
 
 /// Sends a request and decodes its JSON answer, errors as text.
 trait SendJson {
-    /// The answer body as JSON.
-    async fn send_json(self) -> Result<Value, String>;
+    /// The answer body decoded as `T`.
+    async fn send_json<T: serde::de::DeserializeOwned>(self) -> Result<T, String>;
 }
 
 impl SendJson for reqwest::RequestBuilder {
-    async fn send_json(self) -> Result<Value, String> {
+    async fn send_json<T: serde::de::DeserializeOwned>(self) -> Result<T, String> {
         self.send()
             .await
             .map_err(|e| e.to_string())?
@@ -29,6 +29,12 @@ impl SendJson for reqwest::RequestBuilder {
             .await
             .map_err(|e| e.to_string())
     }
+}
+
+/// The part of a `next` answer the load test needs.
+#[derive(serde::Deserialize)]
+struct Leased {
+    clip_id: Option<String>,
 }
 
 /// Command-line settings.
@@ -108,12 +114,12 @@ async fn annotate(
         .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |left| left.checked_sub(1))
         .is_ok()
     {
-        let next: Value = client
+        let next: Leased = client
             .get(format!("{base}/next"))
             .bearer_auth(&token)
             .send_json()
             .await?;
-        let Some(clip) = next["clip_id"].as_str() else { break };
+        let Some(clip) = next.clip_id.as_deref() else { break };
         let body = json!({"submission_id": uuid::Uuid::new_v4(), "clip_id": clip, "value": (seed % 5) as i64 - 2,
             "phase": "blind", "time_on_task_ms": 3000});
         let sends = 1 + usize::from(dice.chance(0.1));
