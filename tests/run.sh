@@ -65,7 +65,7 @@ cargo test --workspace
 
 step "server tests on PostgreSQL"
 start_postgres
-cargo test -p scenerisk-server --test api
+cargo test --workspace --test api
 
 step "WebAssembly tests in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \
