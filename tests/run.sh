@@ -49,4 +49,21 @@ CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \
   CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
   cargo test -p scenerisk-core --target wasm32-unknown-unknown --test wasm
 
+step "web app: tools (trunk pinned, playwright-core via npm ci)"
+if [ "$(trunk --version 2>/dev/null | awk '{print $2}')" != "0.21.14" ]; then
+  cargo install --locked trunk@0.21.14
+fi
+(cd tests/e2e && npm ci --no-audit --no-fund)
+
+step "web app: WebAssembly tests in headless Chromium"
+CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=180 \
+  CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
+  cargo test --release -p scenerisk-app --target wasm32-unknown-unknown
+
+step "web app: clippy for wasm32"
+cargo clippy --release -p scenerisk-app --target wasm32-unknown-unknown -- -D warnings
+
+step "web app: end-to-end (trunk build, scenerisk serve, playwright-core + chromium)"
+./tests/e2e.sh
+
 step "all checks passed"

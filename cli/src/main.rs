@@ -4,6 +4,7 @@ mod calibrate_cmd;
 mod campaign_cmd;
 mod clips;
 mod data;
+mod demo;
 mod eval_cmd;
 mod explain_cmd;
 mod fit;

@@ -23,6 +23,12 @@ pub struct Args {
     /// Built web app to serve; defaults to `dist` when that folder exists.
     #[arg(long)]
     dist: Option<PathBuf>,
+    /// Seed a demo campaign with sample clips and print the dashboard and invite URLs.
+    #[arg(long)]
+    demo: bool,
+    /// Clips the demo campaign is seeded with.
+    #[arg(long, default_value = "public/clips/samples.jsonl")]
+    demo_clips: PathBuf,
 }
 
 /// Starts the server and serves until Ctrl-C.
@@ -31,12 +37,16 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         .dist
         .clone()
         .or_else(|| Some(PathBuf::from("dist")).filter(|d| d.join("index.html").exists()));
+    let admin_token = std::env::var("SCENERISK_ADMIN_TOKEN")
+        .ok()
+        .filter(|t| !t.is_empty())
+        .or_else(|| args.demo.then(scenerisk_server::auth::new_token));
     let config = ServeConfig {
         data_dir: args.data_dir.clone(),
         database_url: args.database_url.clone(),
         addr: args.addr,
         dist,
-        admin_token: std::env::var("SCENERISK_ADMIN_TOKEN").ok().filter(|t| !t.is_empty()),
+        admin_token: admin_token.clone(),
         joins_per_minute: scenerisk_server::JOINS_PER_MINUTE,
     };
     let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
@@ -47,7 +57,15 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             Some(token) => println!("admin token (shown once, stored hashed): {token}"),
             None => println!("admin token: already set (or from SCENERISK_ADMIN_TOKEN)"),
         }
-        server.run().await.map_err(|e| format!("server stopped: {e}"))
+        let addr = server.addr;
+        let running = tokio::spawn(server.run());
+        if let (true, Some(token)) = (args.demo, &admin_token) {
+            crate::demo::seed(addr, token, &args.demo_clips).await?;
+        }
+        running
+            .await
+            .map_err(|e| format!("server stopped: {e}"))?
+            .map_err(|e| format!("server stopped: {e}"))
     })?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,144 @@
+//! The inference facade: the risk model (burn, CPU Flex backend) running in the browser, and the
+//! reveal data (risk, node and frame attention) in the shape `scenerisk predict` writes.
+
+use std::collections::BTreeMap;
+use std::rc::Rc;
+
+use scenerisk_core::model::file::{ModelHeader, from_bytes};
+use scenerisk_core::model::{RiskModel, device};
+use scenerisk_core::{Clip, GraphTensors, SceneGraph};
+use serde::{Deserialize, Serialize};
+
+/// Where the app's default model lives.
+pub const DEFAULT_MODEL_URL: &str = "/models/default.srm";
+/// The backend name shown to users.
+pub const BACKEND: &str = "CPU (burn Flex, WebAssembly)";
+
+/// Attention of one frame.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct FrameAttention {
+    /// Temporal weight β.
+    #[serde(default)]
+    pub beta: f32,
+    /// Pooling score α by node id (object id, lane or road name).
+    #[serde(default)]
+    pub alpha: BTreeMap<String, f32>,
+    /// Node ids pooling kept.
+    #[serde(default)]
+    pub kept: Vec<String>,
+}
+
+/// A clip's prediction with its attention.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Reveal {
+    /// Probability that the manoeuvre is risky.
+    pub risk: f32,
+    /// Per-frame attention.
+    #[serde(default)]
+    pub frames: Vec<FrameAttention>,
+}
+
+impl Reveal {
+    /// Min and max α over the kept vehicle nodes of every frame (for the colour scale).
+    pub fn alpha_range(&self, clip: &Clip) -> (f32, f32) {
+        let mut range = (f32::MAX, f32::MIN);
+        for (frame, att) in clip.frames.iter().zip(&self.frames) {
+            for o in &frame.objects {
+                if let Some(&a) = att.alpha.get(&o.id).filter(|_| att.kept.contains(&o.id)) {
+                    range = (range.0.min(a), range.1.max(a));
+                }
+            }
+        }
+        if range.0 > range.1 { (0.0, 1.0) } else { range }
+    }
+
+    /// The object id with the highest α summed over the frames (the "highlighted vehicle").
+    pub fn top_vehicle(&self, clip: &Clip) -> Option<String> {
+        let mut sum: BTreeMap<&str, f32> = BTreeMap::new();
+        for (frame, att) in clip.frames.iter().zip(&self.frames) {
+            for o in frame.objects.iter().filter(|o| o.id != clip.ego_id) {
+                if let Some(a) = att.alpha.get(&o.id).filter(|_| att.kept.contains(&o.id)) {
+                    *sum.entry(&o.id).or_default() += a * att.beta;
+                }
+            }
+        }
+        sum.into_iter()
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(id, _)| id.to_owned())
+    }
+}
+
+/// A loaded model and the graph settings it was trained with.
+pub struct Engine {
+    model: RiskModel,
+    header: ModelHeader,
+}
+
+impl Engine {
+    /// Loads a model file's bytes.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
+        let (model, header) = from_bytes(bytes, &device::inference_device()).map_err(|e| e.to_string())?;
+        Ok(Self { model, header })
+    }
+
+    /// The model's header (config, graph settings, metadata).
+    pub fn header(&self) -> &ModelHeader {
+        &self.header
+    }
+
+    /// Risk and attention of one clip.
+    pub fn explain(&self, clip: &Clip) -> Result<Reveal, String> {
+        let graphs = SceneGraph::of_clip(clip, &self.header.graph).map_err(|e| e.to_string())?;
+        let tensors: Vec<GraphTensors> = graphs.iter().map(SceneGraph::tensors).collect();
+        let e = self
+            .model
+            .explain(&[tensors.as_slice()], &device::inference_device())
+            .pop()
+            .ok_or("the model returned nothing")?;
+        let frames = graphs
+            .iter()
+            .enumerate()
+            .map(|(t, g)| {
+                let ids: Vec<&String> = g.graph.node_weights().map(|n| &n.id).collect();
+                let alpha = match e.node_scores.get(t) {
+                    Some(s) => ids.iter().map(|id| (*id).clone()).zip(s.iter().copied()).collect(),
+                    None => BTreeMap::new(),
+                };
+                let kept = ids
+                    .iter()
+                    .zip(&e.kept[t])
+                    .filter(|(_, k)| **k)
+                    .map(|(id, _)| (*id).clone())
+                    .collect();
+                FrameAttention {
+                    beta: e.frame_weights[t],
+                    alpha,
+                    kept,
+                }
+            })
+            .collect();
+        Ok(Reveal { risk: e.risk, frames })
+    }
+}
+
+thread_local! {
+    static ENGINE: std::cell::RefCell<Option<Rc<Engine>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// The default model, fetched and loaded once per page.
+pub async fn engine() -> Result<Rc<Engine>, String> {
+    if let Some(e) = ENGINE.with(|e| e.borrow().clone()) {
+        return Ok(e);
+    }
+    let bytes = crate::api::bytes(DEFAULT_MODEL_URL).await.map_err(|e| e.to_string())?;
+    let engine = Rc::new(Engine::from_bytes(&bytes)?);
+    ENGINE.with(|e| *e.borrow_mut() = Some(engine.clone()));
+    Ok(engine)
+}
+
+/// Milliseconds since page load (`performance.now()`).
+pub fn now_ms() -> f64 {
+    web_sys::window()
+        .and_then(|w| w.performance())
+        .map_or(0.0, |p| p.now())
+}

@@ -1,0 +1,114 @@
+//! Joining by invite link, and the instructions with the scale anchors and two example clips.
+
+use std::sync::Arc;
+
+use leptos::prelude::*;
+use leptos::task::spawn_local;
+use scenerisk_core::{Clip, parse_clip_line};
+
+use crate::player::Player;
+use crate::widgets::ANCHORS;
+use crate::{api, navigate, store};
+
+/// Where the bundled sample clips live.
+pub const SAMPLES_URL: &str = "/clips/samples.jsonl";
+
+/// Parses JSON Lines text into clips, with a message per bad line.
+pub fn parse_lines(name: &str, text: &str) -> (Vec<Clip>, Vec<String>) {
+    let (mut clips, mut errors) = (Vec::new(), Vec::new());
+    for (i, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        match parse_clip_line(name, i + 1, line) {
+            Ok(c) => clips.push(c),
+            Err(e) => errors.push(e.to_string()),
+        }
+    }
+    (clips, errors)
+}
+
+/// The bundled sample clips.
+pub async fn samples() -> Result<Vec<Clip>, String> {
+    let bytes = api::bytes(SAMPLES_URL).await.map_err(|e| e.to_string())?;
+    Ok(parse_lines("samples.jsonl", &String::from_utf8_lossy(&bytes)).0)
+}
+
+/// `/join/{token}`: trade the invite for an annotator token (kept in localStorage).
+#[component]
+pub fn Join(token: String) -> impl IntoView {
+    let name = RwSignal::new(String::new());
+    let error = RwSignal::new(String::new());
+    let busy = RwSignal::new(false);
+    let join = move || {
+        let token = token.clone();
+        busy.set(true);
+        spawn_local(async move {
+            let body = serde_json::json!({"invite_token": token, "name": name.get_untracked()});
+            match api::post::<store::Annotator>("/api/v1/join", None, &body).await {
+                Ok(me) => {
+                    store::set_json(store::ANNOTATOR_KEY, &me);
+                    navigate("/instructions");
+                }
+                Err(e) => error.set(format!("Could not join: {e}")),
+            }
+            busy.set(false);
+        });
+    };
+    let submit = join.clone();
+    view! {
+        <h1>"Join the rating campaign"</h1>
+        <form on:submit=move |ev| { ev.prevent_default(); submit() }>
+            <label>"Your name (optional) " <input type="text" bind:value=name aria-label="Your name" autofocus /></label>
+            " "
+            <button type="submit" disabled=move || busy.get() aria-label="Join the campaign">"Join"</button>
+        </form>
+        <p class="error" role="alert">{move || error.get()}</p>
+    }
+}
+
+/// The short instructions: the scale's anchors and two example clips.
+#[component]
+pub fn Instructions() -> impl IntoView {
+    let examples = LocalResource::new(samples);
+    let anchors = ANCHORS
+        .iter()
+        .enumerate()
+        .map(|(i, (v, a))| view! { <li><kbd>{i + 1}</kbd>" "<b>{format!("{v:+}").replace("+0", "0")}</b>" "{*a}</li> })
+        .collect_view();
+    view! {
+        <h1>"How to rate"</h1>
+        <p>
+            "You will see short bird's-eye clips of a lane change by the "<b>"ego"</b>
+            " vehicle (red, thick outline). Rate how risky the manoeuvre is, on this scale:"
+        </p>
+        <ol class="anchors">{anchors}</ol>
+        <p>
+            "Keys: "<kbd>"space"</kbd>" play/pause, "<kbd>"←"</kbd>" "<kbd>"→"</kbd>" step, "<kbd>"1"</kbd>"–"<kbd>"5"</kbd>
+            " choose, "<kbd>"Enter"</kbd>" submit. Rate first on your own; the model's view is shown afterwards."
+        </p>
+        <div class="examples">
+            {move || examples.get().map(|r| match r {
+                Ok(clips) => {
+                    let safe = clips.iter().find(|c| c.label == Some(0)).cloned();
+                    let risky = clips.iter().find(|c| c.label == Some(1)).cloned();
+                    view! {
+                        <Example title="Example: a safe lane change (most raters: −2 or −1)" clip=safe />
+                        <Example title="Example: a risky lane change (most raters: +1 or +2)" clip=risky />
+                    }.into_any()
+                }
+                Err(e) => view! { <p class="error">{e}</p> }.into_any(),
+            })}
+        </div>
+        <p><a class="button primary" href="/rate">"Start rating"</a></p>
+    }
+}
+
+#[component]
+fn Example(title: &'static str, clip: Option<Clip>) -> impl IntoView {
+    let clip = Signal::stored(clip.map(Arc::new));
+    let frame = RwSignal::new(0);
+    view! {
+        <section class="example">
+            <h2>{title}</h2>
+            <Player clip=clip frame=frame />
+        </section>
+    }
+}

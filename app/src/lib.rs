@@ -1,0 +1,127 @@
+//! SceneRisk web app (Leptos, client-side rendering): annotator flow, demo and campaign dashboard.
+#![cfg(target_arch = "wasm32")]
+
+pub mod admin;
+pub mod api;
+pub mod draw;
+pub mod infer;
+pub mod join;
+pub mod player;
+pub mod queue;
+pub mod rate;
+pub mod reports;
+pub mod store;
+pub mod demo;
+pub mod widgets;
+
+use leptos::prelude::*;
+
+/// The current path, shared through context (client-side routing over the History API).
+#[derive(Clone, Copy)]
+pub struct Route(pub RwSignal<String>);
+
+fn current_path() -> String {
+    web_sys::window()
+        .and_then(|w| w.location().pathname().ok())
+        .unwrap_or_else(|| "/".into())
+}
+
+/// Goes to `path` without reloading the page.
+pub fn navigate(path: &str) {
+    if let Some(h) = web_sys::window().and_then(|w| w.history().ok()) {
+        let _ = h.push_state_with_url(&wasm_bindgen::JsValue::NULL, "", Some(path));
+    }
+    if let Some(Route(r)) = use_context::<Route>() {
+        r.set(path.to_owned());
+    }
+}
+
+/// Mounts the app on the page body.
+pub fn start() {
+    console_error();
+    mount_to_body(App);
+}
+
+fn console_error() {
+    std::panic::set_hook(Box::new(|info| {
+        web_sys::console::error_1(&info.to_string().into());
+    }));
+}
+
+/// The root: header, outbox, route table.
+#[component]
+pub fn App() -> impl IntoView {
+    let route = RwSignal::new(current_path());
+    provide_context(Route(route));
+    let outbox = queue::Outbox::start();
+    provide_context(outbox);
+    let pop = window_event_listener(leptos::ev::popstate, move |_| route.set(current_path()));
+    on_cleanup(move || pop.remove());
+    let page = move || {
+        let path = route.get();
+        let parts: Vec<&str> = path.trim_matches('/').split('/').collect();
+        match parts.as_slice() {
+            ["join", token] => view! { <join::Join token=token.to_string() /> }.into_any(),
+            ["instructions"] => view! { <join::Instructions /> }.into_any(),
+            ["rate"] => view! { <rate::Rate /> }.into_any(),
+            ["demo"] => view! { <demo::Demo /> }.into_any(),
+            ["admin"] => view! { <admin::Admin /> }.into_any(),
+            _ => view! { <Home /> }.into_any(),
+        }
+    };
+    view! {
+        <header class="top">
+            <a href="/" class="brand">"SceneRisk"</a>
+            <nav aria-label="Main">
+                <a href="/demo">"Demo"</a>
+                <a href="/rate">"Rate clips"</a>
+                <a href="/admin">"Dashboard"</a>
+            </nav>
+            <span class="outbox" role="status" aria-live="polite">
+                {move || match outbox.pending.get() {
+                    0 => String::new(),
+                    n => format!("{n} rating(s) waiting to be saved…"),
+                }}
+            </span>
+        </header>
+        <main id="main">{page}</main>
+    }
+}
+
+/// The landing page.
+#[component]
+fn Home() -> impl IntoView {
+    let me = store::annotator();
+    view! {
+        <h1>"SceneRisk"</h1>
+        <p>"Scene-graph risk assessment of lane changes: rate clips, see what the model thinks."</p>
+        <ul class="cards">
+            <li><a href="/demo">"Demo"</a>" — run the model in your browser on sample clips; drag vehicles and re-score."</li>
+            <li>
+                <a href="/rate">"Rate clips"</a>
+                {match me {
+                    Some(m) => format!(" — signed in as {} (campaign {})", m.name, m.campaign_id),
+                    None => " — open the invite link you were given to join a campaign".into(),
+                }}
+            </li>
+            <li><a href="/admin">"Campaign dashboard"</a>" — for the campaign owner (admin token)."</li>
+        </ul>
+    }
+}
+
+/// Resolves after `ms` milliseconds.
+pub async fn sleep(ms: i32) {
+    let promise = js_sys::Promise::new(&mut |resolve, _| {
+        if let Some(w) = web_sys::window() {
+            let _ = w.set_timeout_with_callback_and_timeout_and_arguments_0(&resolve, ms);
+        }
+    });
+    let _ = wasm_bindgen_futures::JsFuture::from(promise).await;
+}
+
+/// Reads a `<input type=file>`'s first file as text.
+pub async fn read_file(input: &web_sys::HtmlInputElement) -> Option<(String, String)> {
+    let file = input.files()?.get(0)?;
+    let text = wasm_bindgen_futures::JsFuture::from(file.text()).await.ok()?;
+    Some((file.name(), text.as_string()?))
+}

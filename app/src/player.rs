@@ -1,0 +1,179 @@
+//! The clip player: canvas bird's-eye view, play/pause (space), step (←/→), loop and speed.
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use leptos::prelude::*;
+use scenerisk_core::Clip;
+use wasm_bindgen::JsCast;
+
+use crate::draw;
+use crate::infer::Reveal;
+
+/// A drag on the canvas: object id and the pointer's road position; `done` on release.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Drag {
+    /// Dragged object.
+    pub id: String,
+    /// Pointer position along the road (m).
+    pub x: f64,
+    /// Pointer position across the road (m).
+    pub y: f64,
+    /// Whether the pointer was released.
+    pub done: bool,
+}
+
+/// Playback tick, ms.
+const TICK_MS: f64 = 40.0;
+
+/// Whether a key event comes from a text field (then the player ignores it).
+pub fn from_text_field(ev: &web_sys::KeyboardEvent) -> bool {
+    ev.target()
+        .and_then(|t| t.dyn_into::<web_sys::Element>().ok())
+        .is_some_and(|e| matches!(e.tag_name().as_str(), "INPUT" | "TEXTAREA" | "SELECT"))
+}
+
+/// The player; `keys` binds space/←/→ on the window; `on_drag` makes vehicles draggable.
+#[component]
+pub fn Player(
+    clip: Signal<Option<Arc<Clip>>>,
+    frame: RwSignal<usize>,
+    #[prop(into, optional)] reveal: Signal<Option<Arc<Reveal>>>,
+    #[prop(optional)] keys: bool,
+    #[prop(optional)] on_drag: Option<Callback<Drag>>,
+) -> impl IntoView {
+    let playing = RwSignal::new(true);
+    let looping = RwSignal::new(true);
+    let speed = RwSignal::new(1.0_f64);
+    let acc = StoredValue::new(0.0_f64);
+    let dragging = StoredValue::new(None::<String>);
+    let canvas = NodeRef::<leptos::html::Canvas>::new();
+    let frames = move || clip.with(|c| c.as_ref().map_or(0, |c| c.frames.len()));
+
+    let step = move |by: i64| {
+        let n = frames() as i64;
+        if n > 0 {
+            frame.update(|f| *f = (*f as i64 + by).rem_euclid(n) as usize);
+        }
+    };
+    if let Ok(h) = set_interval_with_handle(
+        move || {
+            if !playing.get_untracked() || dragging.with_value(Option::is_some) {
+                return;
+            }
+            let Some(fps) = clip.with_untracked(|c| c.as_ref().map(|c| c.fps)) else {
+                return;
+            };
+            let total = acc.get_value() + TICK_MS * speed.get_untracked();
+            let per_frame = 1000.0 / fps.max(0.1);
+            acc.set_value(total % per_frame);
+            for _ in 0..(total / per_frame) as usize {
+                if frame.get_untracked() + 1 >= frames() && !looping.get_untracked() {
+                    playing.set(false);
+                    return;
+                }
+                step(1);
+            }
+        },
+        Duration::from_millis(TICK_MS as u64),
+    ) {
+        on_cleanup(move || h.clear());
+    }
+    if keys {
+        let handle = window_event_listener(leptos::ev::keydown, move |ev| {
+            if from_text_field(&ev) || ev.ctrl_key() || ev.meta_key() || ev.alt_key() {
+                return;
+            }
+            match ev.key().as_str() {
+                " " => playing.update(|p| *p = !*p),
+                "ArrowLeft" => {
+                    playing.set(false);
+                    step(-1);
+                }
+                "ArrowRight" => {
+                    playing.set(false);
+                    step(1);
+                }
+                _ => return,
+            }
+            ev.prevent_default();
+        });
+        on_cleanup(move || handle.remove());
+    }
+    Effect::new(move |_| {
+        let f = frame.get();
+        let r = reveal.get();
+        clip.with(|c| {
+            if let (Some(c), Some(el)) = (c, canvas.get()) {
+                draw::draw(&el, c, f.min(c.frames.len().saturating_sub(1)), r.as_deref());
+            }
+        });
+    });
+    let pointer = move |ev: web_sys::PointerEvent, phase: u8| {
+        let Some(cb) = on_drag else { return };
+        let Some(c) = clip.get_untracked() else { return };
+        let (px, py) = (f64::from(ev.offset_x()), f64::from(ev.offset_y()));
+        let f = frame.get_untracked();
+        if phase == 0 {
+            dragging.set_value(draw::hit(&c, f, px, py));
+            if dragging.with_value(Option::is_some) {
+                playing.set(false);
+            }
+        }
+        let Some(id) = dragging.get_value() else { return };
+        let (x, y) = draw::from_px(&c, f, px, py);
+        if phase == 2 {
+            dragging.set_value(None);
+        }
+        cb.run(Drag { id, x, y, done: phase == 2 });
+    };
+    let label = move || format!("Bird's-eye view of the lane change, frame {} of {}", frame.get() + 1, frames());
+    view! {
+        <div class="player">
+            <canvas
+                node_ref=canvas
+                role="img"
+                aria-label=label
+                class:draggable=on_drag.is_some()
+                on:pointerdown=move |ev| pointer(ev, 0)
+                on:pointermove=move |ev| pointer(ev, 1)
+                on:pointerup=move |ev| pointer(ev, 2)
+            ></canvas>
+            <div class="controls">
+                <button
+                    on:click=move |_| playing.update(|p| *p = !*p)
+                    aria-label=move || if playing.get() { "Pause (space)" } else { "Play (space)" }
+                >
+                    {move || if playing.get() { "❚❚ Pause" } else { "▶ Play" }}
+                </button>
+                <button on:click=move |_| { playing.set(false); step(-1) } aria-label="Previous frame (left arrow)">"◀"</button>
+                <button on:click=move |_| { playing.set(false); step(1) } aria-label="Next frame (right arrow)">"▶"</button>
+                <input
+                    type="range"
+                    min="0"
+                    max=move || frames().saturating_sub(1).to_string()
+                    prop:value=move || frame.get().to_string()
+                    on:input=move |ev| {
+                        playing.set(false);
+                        frame.set(event_target_value(&ev).parse().unwrap_or(0));
+                    }
+                    aria-label="Frame"
+                />
+                <span class="frame-no">{move || format!("{}/{}", frame.get() + 1, frames())}</span>
+                <label>
+                    <input type="checkbox" prop:checked=move || looping.get() on:change=move |ev| looping.set(event_target_checked(&ev)) />
+                    " loop"
+                </label>
+                <label>
+                    "speed "
+                    <select aria-label="Playback speed" on:change=move |ev| speed.set(event_target_value(&ev).parse().unwrap_or(1.0))>
+                        <option value="0.25">"0.25×"</option>
+                        <option value="0.5">"0.5×"</option>
+                        <option value="1" selected>"1×"</option>
+                        <option value="2">"2×"</option>
+                    </select>
+                </label>
+            </div>
+        </div>
+    }
+}

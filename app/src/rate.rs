@@ -1,0 +1,246 @@
+//! The rating loop: player, blind rating (keys 1–5, Enter), reveal, optional second rating,
+//! next clip prefetched; every submission goes through the outbox (pending → saved).
+
+use std::sync::Arc;
+
+use leptos::prelude::*;
+use leptos::task::spawn_local;
+use scenerisk_core::Clip;
+
+use crate::infer::{self, Reveal};
+use crate::player::{Player, from_text_field};
+use crate::queue::{Outbox, Status, Submission};
+use crate::widgets::{FrameChart, Legend, RatingScale, risk_text, value_of_key};
+use crate::{api, sleep, store};
+
+/// A leased clip.
+#[derive(Debug, Clone)]
+pub struct Assigned {
+    /// Clip id.
+    pub clip_id: String,
+    /// The clip (labels stripped by the server).
+    pub clip: Arc<Clip>,
+}
+
+/// Asks the server for the next clip, skipping `skip`; `None` when nothing is left.
+pub async fn fetch_next(token: &str, skip: &[String]) -> Result<Option<Assigned>, api::Fail> {
+    let url = format!("/api/v1/next?skip={}", js_sys::encode_uri_component(&skip.join(",")));
+    let v: serde_json::Value = api::get(&url, Some(token)).await?;
+    if v["done"].as_bool().unwrap_or(true) {
+        return Ok(None);
+    }
+    let clip: Clip = serde_json::from_value(v["clip"].clone()).map_err(|e| api::Fail {
+        status: 0,
+        message: format!("bad clip: {e}"),
+    })?;
+    Ok(Some(Assigned {
+        clip_id: v["clip_id"].as_str().unwrap_or_default().to_owned(),
+        clip: Arc::new(clip),
+    }))
+}
+
+/// The server's prediction if it has one (retrying while the blind rating is in flight), else
+/// the model run in the browser; with a caption saying which.
+async fn reveal_of(token: String, a: Assigned) -> Result<(Reveal, String), String> {
+    let url = format!("/api/v1/clips/{}/prediction", js_sys::encode_uri_component(&a.clip_id));
+    for _ in 0..3 {
+        match api::get::<Reveal>(&url, Some(&token)).await {
+            Ok(r) => return Ok((r, "prediction stored on the server".into())),
+            Err(f) if f.status == 403 => sleep(400).await,
+            Err(_) => break,
+        }
+    }
+    let engine = infer::engine().await?;
+    let t0 = infer::now_ms();
+    let r = engine.explain(&a.clip)?;
+    Ok((r, format!("computed in your browser, {} in {:.0} ms", infer::BACKEND, infer::now_ms() - t0)))
+}
+
+/// `/rate`: the rating loop.
+#[component]
+pub fn Rate() -> impl IntoView {
+    let Some(me) = store::annotator() else {
+        return view! {
+            <h1>"Rate clips"</h1>
+            <p>"You have not joined a campaign in this browser yet: open the invite link you were given."</p>
+        }
+        .into_any();
+    };
+    let outbox = expect_context::<Outbox>();
+    let current = RwSignal::new(None::<Assigned>);
+    let prefetched = RwSignal::new(None::<Assigned>);
+    let revealed = RwSignal::new(false);
+    let blind = RwSignal::new(None::<i64>);
+    let after = RwSignal::new(None::<i64>);
+    let explains = RwSignal::new(None::<bool>);
+    let reveal = RwSignal::new(None::<Arc<Reveal>>);
+    let caption = RwSignal::new(String::new());
+    let message = RwSignal::new("Loading your next clip…".to_owned());
+    let subs = RwSignal::new(Vec::<(String, &'static str)>::new());
+    let seen = StoredValue::new(Vec::<String>::new());
+    let started = StoredValue::new(0.0_f64);
+    let frame = RwSignal::new(0_usize);
+    let rated = RwSignal::new(0_usize);
+    let token = StoredValue::new(me.token.clone());
+
+    let skip_list = move |extra: Option<&str>| {
+        let mut s = seen.get_value();
+        s.extend(crate::queue::load().into_iter().map(|q| q.clip_id));
+        s.extend(extra.map(str::to_owned));
+        s.sort();
+        s.dedup();
+        s
+    };
+    let prefetch = move || {
+        let Some(cur) = current.get_untracked() else { return };
+        spawn_local(async move {
+            if let Ok(Some(n)) = fetch_next(&token.get_value(), &skip_list(Some(&cur.clip_id))).await {
+                prefetched.set(Some(n));
+            }
+        });
+    };
+    let show = move |a: Option<Assigned>| {
+        (revealed.set(false), blind.set(None), after.set(None), explains.set(None));
+        (reveal.set(None), subs.set(Vec::new()), frame.set(0), caption.set(String::new()));
+        started.set_value(infer::now_ms());
+        match a {
+            Some(a) => {
+                message.set(String::new());
+                current.set(Some(a));
+                prefetch();
+            }
+            None => {
+                current.set(None);
+                message.set("No clip needs your rating right now — thank you!".into());
+            }
+        }
+    };
+    let load_next = move || {
+        if let Some(n) = prefetched.get_untracked().filter(|n| !seen.get_value().contains(&n.clip_id)) {
+            prefetched.set(None);
+            return show(Some(n));
+        }
+        current.set(None);
+        message.set("Loading your next clip…".into());
+        spawn_local(async move {
+            loop {
+                match fetch_next(&token.get_value(), &skip_list(None)).await {
+                    Ok(a) => return show(a),
+                    Err(f) if f.status == 409 || f.transient() => {
+                        message.set("Waiting for your saved ratings to reach the server…".into());
+                        sleep(1500).await;
+                    }
+                    Err(f) => return message.set(format!("Cannot get a clip: {f}")),
+                }
+            }
+        });
+    };
+    load_next();
+
+    let send = move |value: i64, phase: &'static str| {
+        let Some(cur) = current.get_untracked() else { return };
+        let id = store::uuid_v4();
+        let visible = phase == "revealed";
+        outbox.submit(Submission {
+            submission_id: id.clone(),
+            clip_id: cur.clip_id,
+            value,
+            phase: phase.into(),
+            prediction_visible: visible,
+            explains_risk: if visible { explains.get_untracked() } else { None },
+            time_on_task_ms: Some((infer::now_ms() - started.get_value()) as i64),
+        });
+        subs.update(|s| s.push((id, phase)));
+    };
+    let submit_blind = move || {
+        let (Some(v), Some(cur)) = (blind.get_untracked(), current.get_untracked()) else { return };
+        if revealed.get_untracked() {
+            return;
+        }
+        send(v, "blind");
+        seen.update_value(|s| s.push(cur.clip_id.clone()));
+        rated.update(|n| *n += 1);
+        revealed.set(true);
+        caption.set("Computing the model's view…".into());
+        spawn_local(async move {
+            match reveal_of(token.get_value(), cur).await {
+                Ok((r, c)) => (reveal.set(Some(Arc::new(r))), caption.set(c)),
+                Err(e) => ((), caption.set(format!("The model is unavailable: {e}"))),
+            };
+        });
+    };
+    let finish = move || {
+        if let Some(v) = after.get_untracked() {
+            send(v, "revealed");
+        }
+        load_next();
+    };
+    let keys = window_event_listener(leptos::ev::keydown, move |ev| {
+        if from_text_field(&ev) || ev.ctrl_key() || ev.meta_key() || ev.alt_key() || current.get_untracked().is_none() {
+            return;
+        }
+        let on_button = ev.target().and_then(|t| wasm_bindgen::JsCast::dyn_into::<web_sys::HtmlButtonElement>(t).ok()).is_some();
+        let key = ev.key();
+        let target = if revealed.get_untracked() { after } else { blind };
+        match key.as_str() {
+            k if value_of_key(k).is_some() => target.set(value_of_key(k)),
+            "y" if revealed.get_untracked() => explains.set(Some(true)),
+            "n" if revealed.get_untracked() => explains.set(Some(false)),
+            "Enter" if !on_button && revealed.get_untracked() => finish(),
+            "Enter" if !on_button => submit_blind(),
+            _ => return,
+        }
+        ev.prevent_default();
+    });
+    on_cleanup(move || keys.remove());
+
+    let clip = Signal::derive(move || current.get().map(|a| a.clip));
+    let status_line = move || {
+        let states = outbox.status.get();
+        subs.get()
+            .into_iter()
+            .map(|(id, phase)| {
+                let (class, text) = match states.get(&id) {
+                    Some(Status::Saved) => ("saved", "saved ✓".to_owned()),
+                    Some(Status::Failed(m)) => ("failed", format!("not accepted: {m}")),
+                    _ => ("pending", "pending… (kept in this browser until the server confirms)".to_owned()),
+                };
+                view! { <li class=class data-phase=phase>{format!("{phase} rating: {text}")}</li> }
+            })
+            .collect_view()
+    };
+    view! {
+        <h1>"Rate the lane change"</h1>
+        <p class="muted">{format!("Signed in as {} · ", me.name)}{move || format!("{} rated in this session", rated.get())}</p>
+        <p class="message" role="status">{move || message.get()}</p>
+        <Show when=move || current.with(Option::is_some)>
+            <p class="clip-id">{move || current.get().map(|c| format!("Clip {}", c.clip_id))}</p>
+            <Player clip=clip frame=frame reveal=reveal keys=true />
+            <Show when=move || !revealed.get()>
+                <h2>"How risky is the ego's lane change?"</h2>
+                <RatingScale value=blind name="Blind risk rating" />
+                <button class="primary" disabled=move || blind.get().is_none() on:click=move |_| submit_blind() aria-label="Submit rating (Enter)">"Submit (Enter)"</button>
+            </Show>
+            <Show when=move || revealed.get()>
+                <section class="reveal" aria-live="polite">
+                    <h2>"The model's view"</h2>
+                    <p class="risk">{move || reveal.get().map(|r| format!("Model risk: {}", risk_text(r.risk)))}</p>
+                    <p class="muted">{move || caption.get()}</p>
+                    <Legend />
+                    <FrameChart reveal=reveal.into() frame=frame />
+                    <h3>"Optional: your rating after seeing the model"</h3>
+                    <RatingScale value=after name="Risk rating after seeing the model" />
+                    <p>
+                        {move || format!("Does the highlighted vehicle ({}) explain the risk? ", reveal.get().and_then(|r| current.get().and_then(|c| r.top_vehicle(&c.clip))).unwrap_or_else(|| "none".into())))}
+                        <button class:selected=move || explains.get() == Some(true) aria-pressed=move || (explains.get() == Some(true)).to_string() on:click=move |_| explains.set(Some(true)) aria-label="Yes, it explains the risk (key y)">"Yes (y)"</button>
+                        <button class:selected=move || explains.get() == Some(false) aria-pressed=move || (explains.get() == Some(false)).to_string() on:click=move |_| explains.set(Some(false)) aria-label="No, it does not explain the risk (key n)">"No (n)"</button>
+                        <span class="muted">" (sent with the second rating)"</span>
+                    </p>
+                    <button class="primary" on:click=move |_| finish() aria-label="Next clip (Enter)">"Next clip (Enter)"</button>
+                </section>
+            </Show>
+            <ul class="submissions" aria-live="polite">{status_line}</ul>
+        </Show>
+    }
+    .into_any()
+}

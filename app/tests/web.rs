@@ -1,0 +1,175 @@
+//! Browser tests of the app's parts in headless Chromium: the inference facade, what-if edits,
+//! the canvas drawing, the player component and the rating outbox.
+//!
+//! Run: `CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=180
+//! CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner cargo test --release -p
+//! scenerisk-app --target wasm32-unknown-unknown`.
+
+#![cfg(target_arch = "wasm32")]
+
+use std::sync::Arc;
+
+use leptos::prelude::*;
+use scenerisk_app::infer::{Engine, Reveal};
+use scenerisk_app::queue::{self, Outbox, Status, Submission};
+use scenerisk_app::{demo, draw, join, player, store, widgets};
+use wasm_bindgen::JsCast;
+use wasm_bindgen_test::{console_log, wasm_bindgen_test, wasm_bindgen_test_configure};
+
+wasm_bindgen_test_configure!(run_in_browser);
+
+const MODEL: &[u8] = include_bytes!("../../public/models/default.srm");
+const SAMPLES: &str = include_str!("../../public/clips/samples.jsonl");
+
+fn samples() -> Vec<scenerisk_core::Clip> {
+    let (clips, errors) = join::parse_lines("samples.jsonl", SAMPLES);
+    assert!(errors.is_empty(), "{errors:?}");
+    clips
+}
+
+#[wasm_bindgen_test]
+fn the_bundled_model_explains_every_sample_clip() {
+    let t0 = scenerisk_app::infer::now_ms();
+    let engine = Engine::from_bytes(MODEL).expect("model loads");
+    console_log!("model load: {:.1} ms", scenerisk_app::infer::now_ms() - t0);
+    for clip in samples() {
+        let t0 = scenerisk_app::infer::now_ms();
+        let r = engine.explain(&clip).expect("explains");
+        console_log!("{}: risk {:.3} in {:.1} ms", clip.clip_id, r.risk, scenerisk_app::infer::now_ms() - t0);
+        assert!((0.0..=1.0).contains(&r.risk));
+        assert_eq!(r.frames.len(), clip.frames.len());
+        let beta: f32 = r.frames.iter().map(|f| f.beta).sum();
+        assert!((beta - 1.0).abs() < 1e-3, "β sums to {beta}");
+        assert!(r.frames.iter().all(|f| f.alpha.contains_key(&clip.ego_id)));
+        assert!(r.frames.iter().all(|f| !f.kept.is_empty()));
+        assert!(r.top_vehicle(&clip).is_some());
+        let (lo, hi) = r.alpha_range(&clip);
+        assert!(lo <= hi);
+    }
+}
+
+#[wasm_bindgen_test]
+fn a_server_prediction_line_parses_as_a_reveal() {
+    let line = r#"{"clip_id":"c","risk":0.8,"label":1,"frames":[{"frame":0,"beta":1.0,"alpha":{"ego":0.5,"v1":0.9},"kept":["v1"]}]}"#;
+    let r: Reveal = serde_json::from_str(line).unwrap();
+    assert_eq!(r.risk, 0.8);
+    assert_eq!(r.frames[0].kept, vec!["v1".to_owned()]);
+    assert_eq!(r.frames[0].alpha["v1"], 0.9);
+}
+
+#[wasm_bindgen_test]
+fn dragging_a_vehicle_moves_it_and_the_model_rescores() {
+    let engine = Engine::from_bytes(MODEL).unwrap();
+    let mut clip = samples().remove(0);
+    let ego = clip.frames[0].object(&clip.ego_id).unwrap().clone();
+    let id = clip.frames[0].objects.iter().find(|o| o.id != clip.ego_id).unwrap().id.clone();
+    let before = engine.explain(&clip).unwrap().risk;
+    let later = clip.frames[5].object(&id).unwrap().clone();
+    demo::move_object(&mut clip, 0, &id, ego.x + 3.0, ego.y, false);
+    let moved = clip.frames[0].object(&id).unwrap();
+    assert_eq!((moved.x, moved.y), (ego.x + 3.0, ego.y));
+    assert_eq!(clip.frames[5].object(&id).unwrap(), &later, "other frames untouched");
+    demo::move_object(&mut clip, 0, &id, ego.x + 4.0, ego.y, true);
+    assert!((clip.frames[5].object(&id).unwrap().x - (later.x + 1.0)).abs() < 1e-9, "whole trajectory shifted");
+    let after = engine.explain(&clip).unwrap().risk;
+    console_log!("what-if: risk {before:.3} -> {after:.3}");
+    assert!(after.is_finite());
+}
+
+#[wasm_bindgen_test]
+fn keys_and_colours() {
+    let keys: Vec<_> = ["1", "2", "3", "4", "5", "6", "0"].map(widgets::value_of_key).into();
+    assert_eq!(keys, [Some(-2), Some(-1), Some(0), Some(1), Some(2), None, None]);
+    assert_eq!(draw::attention_colour(0.0), "rgb(255, 255, 178)");
+    assert_eq!(draw::attention_colour(1.0), "rgb(189, 0, 38)");
+    assert_eq!(draw::frame_colour(0.0), "rgb(255, 255, 255)");
+}
+
+fn document() -> web_sys::Document {
+    web_sys::window().unwrap().document().unwrap()
+}
+
+fn pixel(canvas: &web_sys::HtmlCanvasElement, x: f64, y: f64) -> Vec<u8> {
+    let ctx: web_sys::CanvasRenderingContext2d = canvas.get_context("2d").unwrap().unwrap().unchecked_into();
+    ctx.get_image_data(x, y, 1.0, 1.0).unwrap().data().to_vec()
+}
+
+#[wasm_bindgen_test]
+fn the_canvas_shows_the_ego_in_red_and_attention_colours_after_the_reveal() {
+    let clip = samples().remove(0);
+    let canvas: web_sys::HtmlCanvasElement = document().create_element("canvas").unwrap().unchecked_into();
+    draw::draw(&canvas, &clip, 0, None);
+    let ego = clip.frames[0].object(&clip.ego_id).unwrap();
+    let (px, py) = draw::to_px(&clip, 0, ego.x - ego.length / 4.0, ego.y + ego.width / 4.0);
+    assert_eq!(canvas.width(), 800);
+    assert_eq!(&pixel(&canvas, px, py)[..3], &[0xd6, 0x27, 0x28]);
+    let engine = Engine::from_bytes(MODEL).unwrap();
+    let r = engine.explain(&clip).unwrap();
+    draw::draw(&canvas, &clip, 0, Some(&r));
+    let p = pixel(&canvas, px, py);
+    assert_ne!(&p[..3], &[0xd6, 0x27, 0x28], "attention colours replace the class colours");
+    let other = clip.frames[0].objects.iter().find(|o| o.id != clip.ego_id && (o.x - ego.x).abs() < 35.0).unwrap();
+    let (ox, oy) = draw::to_px(&clip, 0, other.x, other.y);
+    assert_eq!(draw::hit(&clip, 0, ox, oy), Some(other.id.clone()));
+    assert_eq!(draw::hit(&clip, 0, px, py), None, "the ego is not draggable");
+}
+
+#[wasm_bindgen_test]
+async fn the_player_renders_labelled_controls_and_steps() {
+    let clip = Arc::new(samples().remove(1));
+    let frame = RwSignal::new(0_usize);
+    let host: web_sys::HtmlElement = document().create_element("div").unwrap().unchecked_into();
+    document().body().unwrap().append_child(&host).unwrap();
+    let c = clip.clone();
+    leptos::mount::mount_to(host.clone(), move || {
+        view! { <player::Player clip=Signal::derive(move || Some(c.clone())) frame=frame keys=true /> }
+    })
+    .forget();
+    scenerisk_app::sleep(50).await;
+    let canvas = host.query_selector("canvas").unwrap().expect("a canvas");
+    assert!(canvas.get_attribute("aria-label").unwrap().starts_with("Bird's-eye view"));
+    let buttons = host.query_selector_all("button").unwrap();
+    assert!(buttons.length() >= 3);
+    for i in 0..buttons.length() {
+        let b: web_sys::Element = buttons.get(i).unwrap().unchecked_into();
+        assert!(b.get_attribute("aria-label").is_some_and(|l| !l.is_empty()));
+    }
+    let event = web_sys::KeyboardEvent::new_with_keyboard_event_init_dict("keydown", &{
+        let init = web_sys::KeyboardEventInit::new();
+        init.set_key("ArrowRight");
+        init
+    })
+    .unwrap();
+    frame.set(3);
+    web_sys::window().unwrap().dispatch_event(&event).unwrap();
+    assert_eq!(frame.get_untracked(), 4, "→ pauses and steps one frame");
+    host.remove();
+}
+
+#[wasm_bindgen_test]
+async fn submissions_stay_queued_in_local_storage_until_acknowledged() {
+    store::remove(store::ANNOTATOR_KEY);
+    store::remove(store::QUEUE_KEY);
+    let outbox = Outbox::start();
+    let id = store::uuid_v4();
+    assert_eq!(id.len(), 36);
+    assert_eq!(&id[14..15], "4", "UUID v4");
+    outbox.submit(Submission {
+        submission_id: id.clone(),
+        clip_id: "c1".into(),
+        value: 1,
+        phase: "blind".into(),
+        prediction_visible: false,
+        explains_risk: None,
+        time_on_task_ms: Some(1200),
+    });
+    scenerisk_app::sleep(50).await;
+    let stored = queue::load();
+    assert_eq!(stored.len(), 1, "kept: no session to send it with");
+    assert_eq!(stored[0].submission_id, id);
+    assert_eq!(outbox.status.get_untracked().get(&id), Some(&Status::Pending));
+    assert_eq!(outbox.pending.get_untracked(), 1);
+    let again = Outbox::start();
+    assert_eq!(again.pending.get_untracked(), 1, "a reload restores the queue");
+    store::remove(store::QUEUE_KEY);
+}

@@ -1,0 +1,55 @@
+//! `scenerisk serve --demo`: seeds a ready demo campaign (sample clips) through the running
+//! server's own API and prints the dashboard and annotator invite URLs.
+
+use std::net::SocketAddr;
+use std::path::Path;
+
+use serde_json::{Value, json};
+
+use crate::clips::CliError;
+
+/// Name of the seeded campaign (reused on later starts with the same data dir).
+const DEMO_NAME: &str = "Demo campaign";
+
+async fn call(request: reqwest::RequestBuilder) -> Result<Value, CliError> {
+    let response = request.send().await.map_err(|e| format!("demo seeding: {e}"))?;
+    let status = response.status();
+    let body: Value = response.json().await.map_err(|e| format!("demo seeding: {e}"))?;
+    if !status.is_success() {
+        return Err(format!("demo seeding: {status}: {body}"));
+    }
+    Ok(body)
+}
+
+/// Creates (or reuses) the demo campaign with the clips of `clips`, and prints the URLs.
+pub async fn seed(addr: SocketAddr, admin_token: &str, clips: &Path) -> Result<(), CliError> {
+    let base = format!("http://{addr}");
+    let api = format!("{base}/api/v1");
+    let client = reqwest::Client::new();
+    let auth = |r: reqwest::RequestBuilder| r.bearer_auth(admin_token);
+    let list = call(auth(client.get(format!("{api}/campaigns")))).await?;
+    let existing = list
+        .as_array()
+        .and_then(|l| l.iter().find(|c| c["name"] == DEMO_NAME))
+        .and_then(|c| c["id"].as_i64());
+    let id = match existing {
+        Some(id) => id,
+        None => {
+            let body = json!({"name": DEMO_NAME, "overlap": 3, "gold_rate": 0.0,
+                "instructions": "Rate how risky the ego's lane change is."});
+            let created = call(auth(client.post(format!("{api}/campaigns"))).json(&body)).await?;
+            let id = created["id"].as_i64().ok_or("demo seeding: no campaign id")?;
+            let text = std::fs::read_to_string(clips).map_err(|e| format!("{}: cannot read: {e}", clips.display()))?;
+            let url = format!("{api}/campaigns/{id}/clips?mode=skip");
+            let imported = call(auth(client.post(url)).body(text)).await?;
+            println!("demo: imported {} clips from {}", imported["imported"], clips.display());
+            id
+        }
+    };
+    let invite = call(auth(client.post(format!("{api}/campaigns/{id}/invites")))).await?;
+    println!("demo campaign {id}");
+    println!("  dashboard:      {base}/admin   (admin token: {admin_token})");
+    println!("  annotator link: {}", invite["url"].as_str().unwrap_or_default());
+    println!("  model demo:     {base}/demo");
+    Ok(())
+}

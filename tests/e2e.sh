@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# End-to-end test of the web app: builds it (`trunk build --release`) and the server, starts
+# `scenerisk serve` on a free port with a fresh data dir, runs tests/e2e/e2e.mjs (playwright-core
+# driving /usr/bin/chromium), stops the server. Screenshots and numbers go to test-artifacts/.
+# SCENERISK_BIN=path skips building the server; SKIP_TRUNK=1 reuses dist/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export PATH="$HOME/.cargo/bin:$PATH"
+art="${ARTIFACTS:-$PWD/test-artifacts}"
+mkdir -p "$art"
+
+if [ "${SKIP_TRUNK:-0}" != 1 ]; then
+  cargo fetch --locked
+  trunk build --release
+fi
+wasm=$(ls dist/*.wasm)
+raw=$(stat -c %s "$wasm")
+gz=$(gzip -9 -c "$wasm" | wc -c)
+echo "wasm payload: $wasm raw $raw bytes, gzip -9 $gz bytes"
+printf '{"wasm_raw_bytes": %s, "wasm_gzip_bytes": %s}\n' "$raw" "$gz" > "$art/wasm-size.json"
+
+bin="${SCENERISK_BIN:-}"
+if [ -z "$bin" ]; then
+  cargo build -q -p scenerisk
+  bin="${CARGO_TARGET_DIR:-target}/debug/scenerisk"
+fi
+[ -d tests/e2e/node_modules/playwright-core ] || (cd tests/e2e && npm ci --no-audit --no-fund)
+
+data=$(mktemp -d)
+port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+export SCENERISK_ADMIN_TOKEN="e2e-admin-$RANDOM$RANDOM"
+"$bin" serve --data-dir "$data" --addr "127.0.0.1:$port" --dist dist > "$art/server.log" 2>&1 &
+server=$!
+trap 'kill "$server" 2>/dev/null; wait "$server" 2>/dev/null; rm -rf "$data"' EXIT
+for _ in $(seq 100); do
+  curl -fsS "http://127.0.0.1:$port/" > /dev/null 2>&1 && break
+  sleep 0.1
+done
+BASE_URL="http://127.0.0.1:$port" ADMIN_TOKEN="$SCENERISK_ADMIN_TOKEN" ARTIFACTS="$art" \
+  node tests/e2e/e2e.mjs

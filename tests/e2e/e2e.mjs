@@ -1,0 +1,185 @@
+// End-to-end test of the SceneRisk web app against a running `scenerisk serve`, in headless
+// system Chromium through playwright-core. Env: BASE_URL, ADMIN_TOKEN, ARTIFACTS (screenshot dir).
+import { chromium } from 'playwright-core';
+import fs from 'node:fs';
+import path from 'node:path';
+import assert from 'node:assert/strict';
+
+const BASE = process.env.BASE_URL ?? 'http://127.0.0.1:8080';
+const ADMIN = process.env.ADMIN_TOKEN ?? 'e2e-admin-token';
+const ART = process.env.ARTIFACTS ?? 'test-artifacts';
+const here = path.dirname(new URL(import.meta.url).pathname);
+fs.mkdirSync(ART, { recursive: true });
+const results = {};
+const log = (...a) => console.log('[e2e]', ...a);
+
+async function api(method, url, body, type = 'application/json') {
+  const res = await fetch(BASE + url, {
+    method,
+    headers: { Authorization: `Bearer ${ADMIN}`, ...(body ? { 'Content-Type': type } : {}) },
+    body: body === undefined ? undefined : typeof body === 'string' ? body : JSON.stringify(body),
+  });
+  const text = await res.text();
+  assert.ok(res.ok, `${method} ${url}: ${res.status} ${text}`);
+  return JSON.parse(text);
+}
+
+// Campaign, clips and invite through the API.
+const campaign = await api('POST', '/api/v1/campaigns', { name: 'e2e campaign', overlap: 3, gold_rate: 0 });
+const clips = fs.readFileSync(path.join(here, 'clips.jsonl'), 'utf8');
+const imported = await api('POST', `/api/v1/campaigns/${campaign.id}/clips`, clips, 'application/x-ndjson');
+assert.equal(imported.imported, clips.trim().split('\n').length);
+const invite = await api('POST', `/api/v1/campaigns/${campaign.id}/invites`, {});
+log('campaign', campaign.id, 'clips', imported.imported, 'invite', invite.url);
+
+const browser = await chromium.launch({
+  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
+  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
+    '--disable-component-update', '--disable-sync'],
+});
+const context = await browser.newContext({ viewport: { width: 1000, height: 1100 } });
+const page = await context.newPage();
+const errors = [];
+page.on('pageerror', (e) => errors.push(String(e)));
+page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+const shot = async (name) => page.screenshot({ path: path.join(ART, `${name}.png`), fullPage: true });
+
+// Join by invite link.
+await page.goto(new URL(invite.url).pathname.replace(/^/, BASE));
+await page.getByLabel('Your name').fill('e2e-annotator');
+await shot('01-join');
+await page.keyboard.press('Enter');
+await page.getByRole('heading', { name: 'How to rate' }).waitFor();
+await page.locator('.example canvas').first().waitFor();
+await page.waitForTimeout(500);
+await shot('02-instructions');
+const stored = await page.evaluate(() => JSON.parse(localStorage.getItem('scenerisk.annotator')));
+assert.ok(stored.token, 'annotator token in localStorage');
+
+// Time to interactive of the annotator page: navigation start → first clip playable and rateable.
+const t0 = Date.now();
+await page.goto(BASE + '/rate');
+await page.locator('.clip-id').waitFor();
+await page.locator('button.rate').first().waitFor();
+results.tti_rate_ms = Date.now() - t0;
+results.tti_rate_nav_ms = await page.evaluate(() => performance.now());
+log('annotator page interactive after', results.tti_rate_ms, 'ms');
+
+async function rateByKeyboard(key, { second, explains, shotName } = {}) {
+  const clipId = (await page.locator('.clip-id').textContent()).replace('Clip ', '');
+  await page.keyboard.press('Space');
+  await page.keyboard.press('ArrowRight');
+  await page.keyboard.press(key);
+  await page.locator('button.rate.selected').waitFor();
+  if (shotName) await shot(`${shotName}-blind`);
+  await page.keyboard.press('Enter');
+  await page.locator('.reveal .risk').filter({ hasText: 'Model risk' }).waitFor();
+  if (second) await page.keyboard.press(second);
+  if (explains) await page.keyboard.press(explains);
+  if (shotName) await shot(`${shotName}-reveal`);
+  return clipId;
+}
+
+const rated = [];
+rated.push(await rateByKeyboard('4', { second: '5', explains: 'y', shotName: '03-rate1' }));
+await page.locator('.submissions .saved').first().waitFor();
+await page.keyboard.press('Enter');
+await page.locator('.clip-id').filter({ hasNotText: rated[0] }).waitFor();
+rated.push(await rateByKeyboard('2'));
+await page.keyboard.press('Enter');
+await page.locator('.clip-id').filter({ hasNotText: rated[1] }).waitFor();
+rated.push(await rateByKeyboard('3'));
+await page.locator('.submissions .saved').first().waitFor();
+await page.keyboard.press('Enter');
+log('rated online', rated);
+
+// Offline: ratings are aborted; then an ack is lost (stored, but the client sees a failure).
+await page.route('**/api/v1/ratings', (route) => route.abort());
+await page.locator('.clip-id').filter({ hasNotText: rated[2] }).waitFor();
+rated.push(await rateByKeyboard('1'));
+await page.locator('.submissions .pending').first().waitFor();
+await page.locator('.outbox').filter({ hasText: 'waiting' }).waitFor();
+await shot('04-offline-pending');
+await page.keyboard.press('Enter');
+await page.locator('.clip-id').filter({ hasNotText: rated[3] }).waitFor();
+await page.unroute('**/api/v1/ratings');
+await page.route('**/api/v1/ratings', async (route) => { await route.fetch(); await route.abort(); });
+rated.push(await rateByKeyboard('5'));
+await page.waitForTimeout(800);
+// Reload while offline: the queue lives in localStorage.
+await page.unroute('**/api/v1/ratings');
+await page.route('**/api/v1/ratings', (route) => route.abort());
+await page.reload();
+await page.locator('.outbox').filter({ hasText: '2 rating(s) waiting' }).waitFor();
+await shot('05-reloaded-offline');
+const queued = await page.evaluate(() => JSON.parse(localStorage.getItem('scenerisk.queue')).length);
+assert.equal(queued, 2, 'two submissions queued across the reload');
+await page.unroute('**/api/v1/ratings');
+await page.locator('.outbox').filter({ hasText: 'waiting' }).waitFor({ state: 'detached', timeout: 20000 }).catch(() => {});
+await page.waitForFunction(() => JSON.parse(localStorage.getItem('scenerisk.queue') || '[]').length === 0, null, { timeout: 20000 });
+await page.locator('.clip-id').waitFor({ timeout: 20000 });
+await shot('06-back-online');
+log('rated offline and flushed', rated.slice(3));
+
+// Every rating arrived exactly once.
+const ratings = await api('GET', `/api/v1/campaigns/${campaign.id}/ratings`);
+const blind = ratings.filter((r) => r.phase === 'blind');
+const revealed = ratings.filter((r) => r.phase === 'revealed');
+assert.deepEqual([...blind.map((r) => r.clip_id)].sort(), [...rated].sort(), 'one blind rating per rated clip');
+assert.equal(new Set(ratings.map((r) => r.submission_id)).size, ratings.length, 'unique submission ids');
+assert.equal(revealed.length, 1, 'one revealed rating');
+assert.equal(revealed[0].value, 2);
+assert.equal(revealed[0].explains_risk, true);
+assert.equal(revealed[0].prediction_visible, true);
+assert.deepEqual(blind.map((r) => r.value).sort(), [1, -1, 0, -2, 2].sort(), 'values of keys 4,2,3,1,5');
+results.ratings = ratings.length;
+log('server has', ratings.length, 'ratings, each exactly once');
+
+// The admin dashboard shows them.
+await page.goto(BASE + '/admin');
+await page.getByLabel('Admin token').fill(ADMIN);
+await page.keyboard.press('Enter');
+await page.getByTestId('rating-count').filter({ hasText: `${ratings.length} ratings stored` }).waitFor();
+await page.getByRole('option', { name: /e2e campaign/ }).waitFor({ state: 'attached' });
+await page.waitForTimeout(300);
+await shot('07-admin');
+const download = page.waitForEvent('download');
+await page.getByRole('button', { name: 'Download ratings as CSV' }).click();
+const csv = fs.readFileSync(await (await download).path(), 'utf8');
+assert.equal(csv.trim().split('\n').length, ratings.length + 1, 'csv export has every rating');
+
+// Demo: the model in the browser, what-if drag.
+const t1 = Date.now();
+await page.goto(BASE + '/demo');
+await page.getByTestId('ms').filter({ hasText: 'ms' }).waitFor();
+results.tti_demo_ms = Date.now() - t1;
+const riskBefore = await page.getByTestId('risk').textContent();
+results.demo_inference_ms = parseFloat(await page.getByTestId('ms').textContent());
+await page.getByLabel('Frame', { exact: true }).fill('0');
+await shot('08-demo');
+const sample = JSON.parse(fs.readFileSync(path.join(here, '../../public/clips/samples.jsonl'), 'utf8').split('\n')[0]);
+const f0 = sample.frames[0];
+const ego = f0.objects.find((o) => o.id === sample.ego_id);
+const other = f0.objects.filter((o) => o.id !== sample.ego_id && Math.abs(o.x - ego.x) < 30)
+  .sort((a, b) => Math.abs(a.x - ego.x) - Math.abs(b.x - ego.x))[0];
+const top = Math.max(...sample.lanes.map((l) => l.y_center_m)) + sample.lane_width_m / 2;
+const box = await page.locator('.player canvas').boundingBox();
+const k = box.width / 800;
+const px = box.x + (other.x - ego.x + 40) * 10 * k, py = box.y + (14 + (top - other.y) * 10) * k;
+const targetX = box.x + 400 * k + 5.5 * 10 * k, targetY = box.y + (14 + (top - ego.y) * 10) * k;
+await page.mouse.move(px, py);
+await page.mouse.down();
+await page.mouse.move((px + targetX) / 2, (py + targetY) / 2, { steps: 4 });
+await page.mouse.move(targetX, targetY, { steps: 4 });
+await page.mouse.up();
+await page.waitForTimeout(500);
+const riskAfter = await page.getByTestId('risk').textContent();
+results.demo_whatif = { vehicle: other.id, riskBefore, riskAfter };
+await shot('09-demo-whatif');
+log('what-if', results.demo_whatif);
+
+assert.deepEqual(errors.filter((e) => !e.includes('net::ERR_FAILED') && !e.includes('Failed to load resource')), [], 'no page errors');
+fs.writeFileSync(path.join(ART, 'e2e-results.json'), JSON.stringify(results, null, 2));
+log('results', JSON.stringify(results));
+await browser.close();
+log('PASS');
