@@ -33,7 +33,7 @@ pub fn Admin() -> impl IntoView {
         {move || match token.get() {
             None => view! {
                 <form on:submit=move |ev| { ev.prevent_default(); save() }>
-                    <label>"Admin token " <input type="password" bind:value=draft aria-label="Admin token" autofocus /></label>
+                    <label>"Admin token " <input type="password" bind:value=draft aria-label="Admin token" autofocus=true /></label>
                     " " <button type="submit" aria-label="Save the admin token">"Sign in"</button>
                     <p class="muted">"Printed by "<code>"scenerisk serve"</code>" on first start, or "<code>"SCENERISK_ADMIN_TOKEN"</code>"; kept in this browser."</p>
                 </form>

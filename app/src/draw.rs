@@ -164,7 +164,7 @@ pub fn draw(canvas: &HtmlCanvasElement, clip: &Clip, frame: usize, reveal: Optio
         ctx.set_fill_style_str(if reveal.is_some() || is_ego { "#000" } else { "#fff" });
         ctx.set_font("bold 10px sans-serif");
         ctx.set_text_align("center");
-        let _ = ctx.fill_text(if is_ego { "EGO" } else { &o.id }, 0.0, 3.5);
+        let _ = ctx.fill_text(if is_ego { "EGO" } else { o.id.as_str() }, 0.0, 3.5);
         ctx.restore();
     }
 }

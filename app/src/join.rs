@@ -56,7 +56,7 @@ pub fn Join(token: String) -> impl IntoView {
     view! {
         <h1>"Join the rating campaign"</h1>
         <form on:submit=move |ev| { ev.prevent_default(); submit() }>
-            <label>"Your name (optional) " <input type="text" bind:value=name aria-label="Your name" autofocus /></label>
+            <label>"Your name (optional) " <input type="text" bind:value=name aria-label="Your name" autofocus=true /></label>
             " "
             <button type="submit" disabled=move || busy.get() aria-label="Join the campaign">"Join"</button>
         </form>

@@ -169,7 +169,7 @@ pub fn Player(
                     <select aria-label="Playback speed" on:change=move |ev| speed.set(event_target_value(&ev).parse().unwrap_or(1.0))>
                         <option value="0.25">"0.25×"</option>
                         <option value="0.5">"0.5×"</option>
-                        <option value="1" selected>"1×"</option>
+                        <option value="1" selected=true>"1×"</option>
                         <option value="2">"2×"</option>
                     </select>
                 </label>

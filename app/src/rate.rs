@@ -100,8 +100,14 @@ pub fn Rate() -> impl IntoView {
         });
     };
     let show = move |a: Option<Assigned>| {
-        (revealed.set(false), blind.set(None), after.set(None), explains.set(None));
-        (reveal.set(None), subs.set(Vec::new()), frame.set(0), caption.set(String::new()));
+        revealed.set(false);
+        blind.set(None);
+        after.set(None);
+        explains.set(None);
+        reveal.set(None);
+        subs.set(Vec::new());
+        frame.set(0);
+        caption.set(String::new());
         started.set_value(infer::now_ms());
         match a {
             Some(a) => {
@@ -164,9 +170,12 @@ pub fn Rate() -> impl IntoView {
         caption.set("Computing the model's view…".into());
         spawn_local(async move {
             match reveal_of(token.get_value(), cur).await {
-                Ok((r, c)) => (reveal.set(Some(Arc::new(r))), caption.set(c)),
-                Err(e) => ((), caption.set(format!("The model is unavailable: {e}"))),
-            };
+                Ok((r, c)) => {
+                    reveal.set(Some(Arc::new(r)));
+                    caption.set(c);
+                }
+                Err(e) => caption.set(format!("The model is unavailable: {e}")),
+            }
         });
     };
     let finish = move || {
@@ -231,7 +240,7 @@ pub fn Rate() -> impl IntoView {
                     <h3>"Optional: your rating after seeing the model"</h3>
                     <RatingScale value=after name="Risk rating after seeing the model" />
                     <p>
-                        {move || format!("Does the highlighted vehicle ({}) explain the risk? ", reveal.get().and_then(|r| current.get().and_then(|c| r.top_vehicle(&c.clip))).unwrap_or_else(|| "none".into())))}
+                        {move || format!("Does the highlighted vehicle ({}) explain the risk? ", reveal.get().and_then(|r| current.get().and_then(|c| r.top_vehicle(&c.clip))).unwrap_or_else(|| "none".into()))}
                         <button class:selected=move || explains.get() == Some(true) aria-pressed=move || (explains.get() == Some(true)).to_string() on:click=move |_| explains.set(Some(true)) aria-label="Yes, it explains the risk (key y)">"Yes (y)"</button>
                         <button class:selected=move || explains.get() == Some(false) aria-pressed=move || (explains.get() == Some(false)).to_string() on:click=move |_| explains.set(Some(false)) aria-label="No, it does not explain the risk (key n)">"No (n)"</button>
                         <span class="muted">" (sent with the second rating)"</span>

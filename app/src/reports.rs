@@ -71,7 +71,7 @@ pub fn Reports(id: i64, token: String) -> impl IntoView {
     };
     refresh();
     let export = move |path: &'static str, name: &'static str| {
-        move |_| {
+        move |_: leptos::ev::MouseEvent| {
             let url = format!("/api/v1/campaigns/{id}/{path}");
             spawn_local(async move {
                 if let Err(e) = download(url, token.get_value(), format!("campaign-{id}-{name}")).await {
