@@ -99,7 +99,7 @@ fn Campaigns(token: String) -> impl IntoView {
         </div>
         {move || chosen.get().map(|id| view! {
             <Manage id=id token=token.get_value() />
-            <Reports id=id token=token.get_value() />
+            <Reports id=id token=token.get_value() overlap=list.get().iter().find(|c| c.id == id).map_or(5, |c| c.overlap) />
         })}
     }
 }
@@ -124,15 +124,26 @@ fn Manage(id: i64, token: String) -> impl IntoView {
     let import = move |_| {
         let Some(input) = file.get() else { return };
         spawn_local(async move {
-            let Some((name, text)) = crate::read_file(&input).await else { return };
+            let Some((name, text)) = crate::read_file(&input).await else {
+                return;
+            };
             let url = format!("/api/v1/campaigns/{id}/clips?mode=skip");
-            let r = api::send("POST", &url, Some(&token.get_value()), Some(("application/x-ndjson", text))).await;
+            let r = api::send(
+                "POST",
+                &url,
+                Some(&token.get_value()),
+                Some(("application/x-ndjson", text)),
+            )
+            .await;
             imported.set(match r.and_then(|(_, t)| api::decode::<serde_json::Value>(&t)) {
                 Ok(v) => format!(
                     "{name}: imported {} clip(s), {} rejected line(s){}",
                     v["imported"],
                     v["errors"].as_array().map_or(0, Vec::len),
-                    v["errors"][0]["message"].as_str().map(|m| format!(" (first: {m})")).unwrap_or_default()
+                    v["errors"][0]["message"]
+                        .as_str()
+                        .map(|m| format!(" (first: {m})"))
+                        .unwrap_or_default()
                 ),
                 Err(e) => format!("Import failed: {e}"),
             });

@@ -48,7 +48,9 @@ pub async fn send(
     init.set_method(method);
     let headers = web_sys::Headers::new().map_err(js_err)?;
     if let Some(t) = token {
-        headers.append("Authorization", &format!("Bearer {t}")).map_err(js_err)?;
+        headers
+            .append("Authorization", &format!("Bearer {t}"))
+            .map_err(js_err)?;
     }
     if let Some((content_type, text)) = body {
         headers.append("Content-Type", content_type).map_err(js_err)?;

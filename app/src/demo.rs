@@ -13,7 +13,11 @@ use crate::widgets::{FrameChart, Legend, risk_text};
 
 /// Moves object `id` of frame `frame` to (x, y); with `whole` its whole trajectory by the same shift.
 pub fn move_object(clip: &mut Clip, frame: usize, id: &str, x: f64, y: f64, whole: bool) {
-    let Some(o) = clip.frames.get(frame).and_then(|f| f.objects.iter().find(|o| o.id == id)) else {
+    let Some(o) = clip
+        .frames
+        .get(frame)
+        .and_then(|f| f.objects.iter().find(|o| o.id == id))
+    else {
         return;
     };
     let (dx, dy) = (x - o.x, y - o.y);
@@ -77,7 +81,14 @@ pub fn Demo() -> impl IntoView {
     let on_drag = Callback::new(move |d: Drag| {
         let Some(c) = clip.get_untracked() else { return };
         let mut edited = (*c).clone();
-        move_object(&mut edited, frame.get_untracked(), &d.id, d.x, d.y, whole.get_untracked());
+        move_object(
+            &mut edited,
+            frame.get_untracked(),
+            &d.id,
+            d.x,
+            d.y,
+            whole.get_untracked(),
+        );
         clip.set(Some(Arc::new(edited)));
         let now = infer::now_ms();
         if d.done || now - last.get_value() > 120.0 {
@@ -89,7 +100,9 @@ pub fn Demo() -> impl IntoView {
     let load_file = move |_| {
         let Some(input) = file.get() else { return };
         spawn_local(async move {
-            let Some((name, text)) = crate::read_file(&input).await else { return };
+            let Some((name, text)) = crate::read_file(&input).await else {
+                return;
+            };
             let (new, errors) = parse_lines(&name, &text);
             let first = clips.get_untracked().len();
             let count = new.len();

@@ -43,7 +43,10 @@ pub fn to_px(clip: &Clip, frame: usize, x: f64, y: f64) -> (f64, f64) {
 /// Canvas pixels → road coordinates for frame `frame`.
 pub fn from_px(clip: &Clip, frame: usize, px: f64, py: f64) -> (f64, f64) {
     let (top, _) = y_extent(clip);
-    (px / scale() - HALF_SPAN_M + ego_x(clip, frame), top - (py - PAD) / scale())
+    (
+        px / scale() - HALF_SPAN_M + ego_x(clip, frame),
+        top - (py - PAD) / scale(),
+    )
 }
 
 fn ego_x(clip: &Clip, frame: usize) -> f64 {
@@ -69,7 +72,12 @@ pub fn hit(clip: &Clip, frame: usize, px: f64, py: f64) -> Option<String> {
 pub fn blend(from: (u8, u8, u8), to: (u8, u8, u8), t: f64) -> String {
     let t = t.clamp(0.0, 1.0);
     let mix = |a: u8, b: u8| (f64::from(a) + (f64::from(b) - f64::from(a)) * t).round() as u8;
-    format!("rgb({}, {}, {})", mix(from.0, to.0), mix(from.1, to.1), mix(from.2, to.2))
+    format!(
+        "rgb({}, {}, {})",
+        mix(from.0, to.0),
+        mix(from.1, to.1),
+        mix(from.2, to.2)
+    )
 }
 
 /// Node attention colour: light yellow (0) → red (1).
@@ -80,6 +88,24 @@ pub fn attention_colour(t: f64) -> String {
 /// Frame attention colour: white (0) → red (1).
 pub fn frame_colour(t: f64) -> String {
     blend((255, 255, 255), (189, 0, 38), t)
+}
+
+/// Whether white text reads better than black on `colour` (`#rrggbb` or `rgb(r, g, b)`).
+fn dark(colour: &str) -> bool {
+    let rgb: Vec<f64> = if let Some(hex) = colour.strip_prefix('#') {
+        (0..3)
+            .filter_map(|i| u8::from_str_radix(hex.get(2 * i..2 * i + 2)?, 16).ok())
+            .map(f64::from)
+            .collect()
+    } else {
+        colour
+            .trim_start_matches("rgb(")
+            .trim_end_matches(')')
+            .split(',')
+            .filter_map(|c| c.trim().parse().ok())
+            .collect()
+    };
+    rgb.len() == 3 && 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2] < 140.0
 }
 
 /// Colour of pooled-out nodes.
@@ -156,12 +182,13 @@ pub fn draw(canvas: &HtmlCanvasElement, clip: &Clip, frame: usize, reveal: Optio
         ctx.save();
         let _ = ctx.translate(cx, cy);
         let _ = ctx.rotate(-o.heading);
-        ctx.set_fill_style_str(&fill(clip, frame, o, reveal, range));
+        let colour = fill(clip, frame, o, reveal, range);
+        ctx.set_fill_style_str(&colour);
         ctx.fill_rect(-l / 2.0, -w / 2.0, l, w);
         ctx.set_stroke_style_str(if is_ego { "#000" } else { "#222" });
         ctx.set_line_width(if is_ego { 3.0 } else { 1.0 });
         ctx.stroke_rect(-l / 2.0, -w / 2.0, l, w);
-        ctx.set_fill_style_str(if reveal.is_some() || is_ego { "#000" } else { "#fff" });
+        ctx.set_fill_style_str(if dark(&colour) { "#fff" } else { "#000" });
         ctx.set_font("bold 10px sans-serif");
         ctx.set_text_align("center");
         let _ = ctx.fill_text(if is_ego { "EGO" } else { o.id.as_str() }, 0.0, 3.5);

@@ -138,7 +138,5 @@ pub async fn engine() -> Result<Rc<Engine>, String> {
 
 /// Milliseconds since page load (`performance.now()`).
 pub fn now_ms() -> f64 {
-    web_sys::window()
-        .and_then(|w| w.performance())
-        .map_or(0.0, |p| p.now())
+    web_sys::window().and_then(|w| w.performance()).map_or(0.0, |p| p.now())
 }

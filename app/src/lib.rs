@@ -3,6 +3,7 @@
 
 pub mod admin;
 pub mod api;
+pub mod demo;
 pub mod draw;
 pub mod infer;
 pub mod join;
@@ -11,7 +12,6 @@ pub mod queue;
 pub mod rate;
 pub mod reports;
 pub mod store;
-pub mod demo;
 pub mod widgets;
 
 use leptos::prelude::*;
@@ -26,12 +26,17 @@ fn current_path() -> String {
         .unwrap_or_else(|| "/".into())
 }
 
+thread_local! {
+    /// The app's route, for navigation from async tasks (which have no reactive owner).
+    static ROUTE: std::cell::Cell<Option<Route>> = const { std::cell::Cell::new(None) };
+}
+
 /// Goes to `path` without reloading the page.
 pub fn navigate(path: &str) {
     if let Some(h) = web_sys::window().and_then(|w| w.history().ok()) {
         let _ = h.push_state_with_url(&wasm_bindgen::JsValue::NULL, "", Some(path));
     }
-    if let Some(Route(r)) = use_context::<Route>() {
+    if let Some(Route(r)) = ROUTE.with(std::cell::Cell::get) {
         r.set(path.to_owned());
     }
 }
@@ -53,6 +58,7 @@ fn console_error() {
 pub fn App() -> impl IntoView {
     let route = RwSignal::new(current_path());
     provide_context(Route(route));
+    ROUTE.with(|r| r.set(Some(Route(route))));
     let outbox = queue::Outbox::start();
     provide_context(outbox);
     let pop = window_event_listener(leptos::ev::popstate, move |_| route.set(current_path()));

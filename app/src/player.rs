@@ -125,9 +125,20 @@ pub fn Player(
         if phase == 2 {
             dragging.set_value(None);
         }
-        cb.run(Drag { id, x, y, done: phase == 2 });
+        cb.run(Drag {
+            id,
+            x,
+            y,
+            done: phase == 2,
+        });
     };
-    let label = move || format!("Bird's-eye view of the lane change, frame {} of {}", frame.get() + 1, frames());
+    let label = move || {
+        format!(
+            "Bird's-eye view of the lane change, frame {} of {}",
+            frame.get() + 1,
+            frames()
+        )
+    };
     view! {
         <div class="player">
             <canvas

@@ -53,7 +53,14 @@ async fn reveal_of(token: String, a: Assigned) -> Result<(Reveal, String), Strin
     let engine = infer::engine().await?;
     let t0 = infer::now_ms();
     let r = engine.explain(&a.clip)?;
-    Ok((r, format!("computed in your browser, {} in {:.0} ms", infer::BACKEND, infer::now_ms() - t0)))
+    Ok((
+        r,
+        format!(
+            "computed in your browser, {} in {:.0} ms",
+            infer::BACKEND,
+            infer::now_ms() - t0
+        ),
+    ))
 }
 
 /// `/rate`: the rating loop.
@@ -122,7 +129,10 @@ pub fn Rate() -> impl IntoView {
         }
     };
     let load_next = move || {
-        if let Some(n) = prefetched.get_untracked().filter(|n| !seen.get_value().contains(&n.clip_id)) {
+        if let Some(n) = prefetched
+            .get_untracked()
+            .filter(|n| !seen.get_value().contains(&n.clip_id))
+        {
             prefetched.set(None);
             return show(Some(n));
         }
@@ -159,7 +169,9 @@ pub fn Rate() -> impl IntoView {
         subs.update(|s| s.push((id, phase)));
     };
     let submit_blind = move || {
-        let (Some(v), Some(cur)) = (blind.get_untracked(), current.get_untracked()) else { return };
+        let (Some(v), Some(cur)) = (blind.get_untracked(), current.get_untracked()) else {
+            return;
+        };
         if revealed.get_untracked() {
             return;
         }
@@ -188,7 +200,10 @@ pub fn Rate() -> impl IntoView {
         if from_text_field(&ev) || ev.ctrl_key() || ev.meta_key() || ev.alt_key() || current.get_untracked().is_none() {
             return;
         }
-        let on_button = ev.target().and_then(|t| wasm_bindgen::JsCast::dyn_into::<web_sys::HtmlButtonElement>(t).ok()).is_some();
+        let on_button = ev
+            .target()
+            .and_then(|t| wasm_bindgen::JsCast::dyn_into::<web_sys::HtmlButtonElement>(t).ok())
+            .is_some();
         let key = ev.key();
         let target = if revealed.get_untracked() { after } else { blind };
         match key.as_str() {
@@ -212,7 +227,10 @@ pub fn Rate() -> impl IntoView {
                 let (class, text) = match states.get(&id) {
                     Some(Status::Saved) => ("saved", "saved ✓".to_owned()),
                     Some(Status::Failed(m)) => ("failed", format!("not accepted: {m}")),
-                    _ => ("pending", "pending… (kept in this browser until the server confirms)".to_owned()),
+                    _ => (
+                        "pending",
+                        "pending… (kept in this browser until the server confirms)".to_owned(),
+                    ),
                 };
                 view! { <li class=class data-phase=phase>{format!("{phase} rating: {text}")}</li> }
             })

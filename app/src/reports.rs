@@ -33,7 +33,10 @@ fn num(v: Option<f64>) -> String {
 async fn download(url: String, token: String, name: String) -> Result<(), api::Fail> {
     let (_, text) = api::send("GET", &url, Some(&token), None).await?;
     let parts = js_sys::Array::of1(&text.into());
-    let blob = web_sys::Blob::new_with_str_sequence(&parts).map_err(|_| api::Fail { status: 0, message: "blob".into() })?;
+    let blob = web_sys::Blob::new_with_str_sequence(&parts).map_err(|_| api::Fail {
+        status: 0,
+        message: "blob".into(),
+    })?;
     let href = web_sys::Url::create_object_url_with_blob(&blob).unwrap_or_default();
     let doc = web_sys::window().and_then(|w| w.document()).expect("a document");
     if let Ok(a) = doc.create_element("a") {
@@ -48,7 +51,7 @@ async fn download(url: String, token: String, name: String) -> Result<(), api::F
 
 /// The reports of campaign `id`, refreshed on demand.
 #[component]
-pub fn Reports(id: i64, token: String) -> impl IntoView {
+pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
     let token = StoredValue::new(token);
     let aggregates = RwSignal::new(Vec::<Aggregate>::new());
     let agreement = RwSignal::new(Value::Null);
@@ -63,10 +66,20 @@ pub fn Reports(id: i64, token: String) -> impl IntoView {
                 aggregates.set(api::get(&format!("{base}/aggregates"), Some(&t)).await?);
                 agreement.set(api::get(&format!("{base}/agreement"), Some(&t)).await?);
                 annotators.set(api::get(&format!("{base}/annotators"), Some(&t)).await?);
-                ratings.set(api::get::<Vec<Value>>(&format!("{base}/ratings"), Some(&t)).await?.len());
+                ratings.set(
+                    api::get::<Vec<Value>>(&format!("{base}/ratings"), Some(&t))
+                        .await?
+                        .len(),
+                );
                 Ok::<_, api::Fail>(())
             };
-            error.set(result.await.err().map(|e| format!("Cannot load the reports: {e}")).unwrap_or_default());
+            error.set(
+                result
+                    .await
+                    .err()
+                    .map(|e| format!("Cannot load the reports: {e}"))
+                    .unwrap_or_default(),
+            );
         });
     };
     refresh();
@@ -84,7 +97,7 @@ pub fn Reports(id: i64, token: String) -> impl IntoView {
         aggregates.get().into_iter().map(|a| view! {
             <tr>
                 <td>{a.clip_id.clone()}{if a.gold { " (gold)" } else { "" }}</td>
-                <td><progress max="5" value=a.n.to_string() aria-label=format!("{} ratings", a.n)></progress>" "{a.n}</td>
+                <td><progress max=overlap.to_string() value=a.n.to_string() aria-label=format!("{} ratings", a.n)></progress>" "{a.n}</td>
                 <td>{num(a.mean)}</td><td>{num(a.sd)}</td><td>{a.open_leases}</td>
             </tr>
         }).collect_view()
@@ -92,7 +105,10 @@ pub fn Reports(id: i64, token: String) -> impl IntoView {
     let disagreement = move || {
         let mut a: Vec<Aggregate> = aggregates.get().into_iter().filter(|a| a.sd.is_some()).collect();
         a.sort_by(|x, y| y.sd.unwrap_or(0.0).total_cmp(&x.sd.unwrap_or(0.0)));
-        a.into_iter().take(5).map(|a| view! { <li>{format!("{}: sd {} (mean {}, n {})", a.clip_id, num(a.sd), num(a.mean), a.n)}</li> }).collect_view()
+        a.into_iter()
+            .take(5)
+            .map(|a| view! { <li>{format!("{}: sd {} (mean {}, n {})", a.clip_id, num(a.sd), num(a.mean), a.n)}</li> })
+            .collect_view()
     };
     let people = move || {
         annotators.get().into_iter().map(|p| view! {

@@ -35,7 +35,12 @@ fn the_bundled_model_explains_every_sample_clip() {
     for clip in samples() {
         let t0 = scenerisk_app::infer::now_ms();
         let r = engine.explain(&clip).expect("explains");
-        console_log!("{}: risk {:.3} in {:.1} ms", clip.clip_id, r.risk, scenerisk_app::infer::now_ms() - t0);
+        console_log!(
+            "{}: risk {:.3} in {:.1} ms",
+            clip.clip_id,
+            r.risk,
+            scenerisk_app::infer::now_ms() - t0
+        );
         assert!((0.0..=1.0).contains(&r.risk));
         assert_eq!(r.frames.len(), clip.frames.len());
         let beta: f32 = r.frames.iter().map(|f| f.beta).sum();
@@ -62,7 +67,13 @@ fn dragging_a_vehicle_moves_it_and_the_model_rescores() {
     let engine = Engine::from_bytes(MODEL).unwrap();
     let mut clip = samples().remove(0);
     let ego = clip.frames[0].object(&clip.ego_id).unwrap().clone();
-    let id = clip.frames[0].objects.iter().find(|o| o.id != clip.ego_id).unwrap().id.clone();
+    let id = clip.frames[0]
+        .objects
+        .iter()
+        .find(|o| o.id != clip.ego_id)
+        .unwrap()
+        .id
+        .clone();
     let before = engine.explain(&clip).unwrap().risk;
     let later = clip.frames[5].object(&id).unwrap().clone();
     demo::move_object(&mut clip, 0, &id, ego.x + 3.0, ego.y, false);
@@ -70,7 +81,10 @@ fn dragging_a_vehicle_moves_it_and_the_model_rescores() {
     assert_eq!((moved.x, moved.y), (ego.x + 3.0, ego.y));
     assert_eq!(clip.frames[5].object(&id).unwrap(), &later, "other frames untouched");
     demo::move_object(&mut clip, 0, &id, ego.x + 4.0, ego.y, true);
-    assert!((clip.frames[5].object(&id).unwrap().x - (later.x + 1.0)).abs() < 1e-9, "whole trajectory shifted");
+    assert!(
+        (clip.frames[5].object(&id).unwrap().x - (later.x + 1.0)).abs() < 1e-9,
+        "whole trajectory shifted"
+    );
     let after = engine.explain(&clip).unwrap().risk;
     console_log!("what-if: risk {before:.3} -> {after:.3}");
     assert!(after.is_finite());
@@ -107,8 +121,16 @@ fn the_canvas_shows_the_ego_in_red_and_attention_colours_after_the_reveal() {
     let r = engine.explain(&clip).unwrap();
     draw::draw(&canvas, &clip, 0, Some(&r));
     let p = pixel(&canvas, px, py);
-    assert_ne!(&p[..3], &[0xd6, 0x27, 0x28], "attention colours replace the class colours");
-    let other = clip.frames[0].objects.iter().find(|o| o.id != clip.ego_id && (o.x - ego.x).abs() < 35.0).unwrap();
+    assert_ne!(
+        &p[..3],
+        &[0xd6, 0x27, 0x28],
+        "attention colours replace the class colours"
+    );
+    let other = clip.frames[0]
+        .objects
+        .iter()
+        .find(|o| o.id != clip.ego_id && (o.x - ego.x).abs() < 35.0)
+        .unwrap();
     let (ox, oy) = draw::to_px(&clip, 0, other.x, other.y);
     assert_eq!(draw::hit(&clip, 0, ox, oy), Some(other.id.clone()));
     assert_eq!(draw::hit(&clip, 0, px, py), None, "the ego is not draggable");
@@ -127,7 +149,12 @@ async fn the_player_renders_labelled_controls_and_steps() {
     .forget();
     scenerisk_app::sleep(50).await;
     let canvas = host.query_selector("canvas").unwrap().expect("a canvas");
-    assert!(canvas.get_attribute("aria-label").unwrap().starts_with("Bird's-eye view"));
+    assert!(
+        canvas
+            .get_attribute("aria-label")
+            .unwrap()
+            .starts_with("Bird's-eye view")
+    );
     let buttons = host.query_selector_all("button").unwrap();
     assert!(buttons.length() >= 3);
     for i in 0..buttons.length() {

@@ -137,7 +137,7 @@ log('server has', ratings.length, 'ratings, each exactly once');
 
 // The admin dashboard shows them.
 await page.goto(BASE + '/admin');
-await page.getByLabel('Admin token').fill(ADMIN);
+await page.getByLabel('Admin token', { exact: true }).fill(ADMIN);
 await page.keyboard.press('Enter');
 await page.getByTestId('rating-count').filter({ hasText: `${ratings.length} ratings stored` }).waitFor();
 await page.getByRole('option', { name: /e2e campaign/ }).waitFor({ state: 'attached' });
