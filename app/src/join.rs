@@ -90,8 +90,8 @@ pub fn Instructions() -> impl IntoView {
                     let safe = clips.iter().find(|c| c.label == Some(0)).cloned();
                     let risky = clips.iter().find(|c| c.label == Some(1)).cloned();
                     view! {
-                        <Example title="Example: a safe lane change (most raters: −2 or −1)" clip=safe />
-                        <Example title="Example: a risky lane change (most raters: +1 or +2)" clip=risky />
+                        <Example title="Example: a lane change labelled safe" clip=safe />
+                        <Example title="Example: a lane change labelled risky" clip=risky />
                     }.into_any()
                 }
                 Err(e) => view! { <p class="error">{e}</p> }.into_any(),
