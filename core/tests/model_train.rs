@@ -148,3 +148,70 @@ fn model_files_round_trip_and_reject_mismatches() {
     let err = file::from_bytes(&file::to_bytes(&model, &newer).unwrap(), &device).unwrap_err();
     assert!(matches!(err, ModelFileError::Version { found: 99 }), "{err}");
 }
+
+#[test]
+fn mrgcn_layer_matches_the_per_edge_formula() {
+    use scenerisk_core::model::mrgcn::MrGcnLayer;
+    let data = dataset(3, 11);
+    let device = device::inference_device();
+    device.seed(2);
+    let (d_in, d_out) = (scenerisk_core::vocab::NodeType::COUNT, 3);
+    let layer = MrGcnLayer::new(d_in, d_out, &device);
+    let batch = GraphBatch::new(&refs(&data), &device);
+    let got = layer
+        .forward(batch.features.clone(), &batch)
+        .to_data()
+        .to_vec::<f32>()
+        .unwrap();
+    let x = batch.features.to_data().to_vec::<f32>().unwrap();
+    let root_w = layer.root.weight.val().to_data().to_vec::<f32>().unwrap();
+    let root_b = layer
+        .root
+        .bias
+        .as_ref()
+        .unwrap()
+        .val()
+        .to_data()
+        .to_vec::<f32>()
+        .unwrap();
+    let rel = layer.relations.val().to_data().to_vec::<f32>().unwrap();
+    let n = x.len() / d_in;
+    let mut want: Vec<f32> = (0..n * d_out)
+        .map(|i| {
+            root_b[i % d_out]
+                + (0..d_in)
+                    .map(|k| x[i / d_out * d_in + k] * root_w[k * d_out + i % d_out])
+                    .sum::<f32>()
+        })
+        .collect();
+    let mut base = 0;
+    for clip in &data.clips {
+        for frame in clip {
+            for (r, edges) in frame.edges.iter().enumerate() {
+                for &(s, d) in edges {
+                    let degree = edges.iter().filter(|e| e.1 == d).count() as f32;
+                    for o in 0..d_out {
+                        let m: f32 = (0..d_in)
+                            .map(|k| x[(base + s as usize) * d_in + k] * rel[(r * d_in + k) * d_out + o])
+                            .sum();
+                        want[(base + d as usize) * d_out + o] += m / degree;
+                    }
+                }
+            }
+            base += frame.node_types.len();
+        }
+    }
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert!((g - w).abs() < 1e-4, "output {i}: {g} vs {w}");
+    }
+}
+
+#[test]
+fn block_size_trades_padding_against_blocks() {
+    use scenerisk_core::model::batch::block_size;
+    assert_eq!(block_size(&[]), 1);
+    assert_eq!(block_size(&[0, 0]), 1);
+    assert_eq!(block_size(&[64, 64, 64]), 64);
+    let c = block_size(&[331, 210, 134, 45, 45, 27, 27, 10]);
+    assert!((16..=64).contains(&c), "{c}");
+}

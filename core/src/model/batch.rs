@@ -1,9 +1,10 @@
 //! A mini-batch of clips as one block-diagonal graph, plus the masks for ragged clips and frames.
 //!
 //! Graph `g = b * t_max + t` is frame `t` of clip `b`; padded frames are empty graphs. Edges are
-//! sorted by relation so that each relation's messages are one contiguous slice.
-
-use std::ops::Range;
+//! grouped by relation; every (destination, relation) pair gets a *slot*, and the slots are cut
+//! into equal-sized blocks of one relation each (the last block of a relation padded with empty
+//! slots). An MR-GCN layer averages each slot's sources and then applies every relation's matrix
+//! with one batched matmul over the blocks: one row per pair rather than per edge.
 
 use burn::prelude::*;
 
@@ -34,14 +35,20 @@ pub struct GraphBatch {
     pub layout: BatchLayout,
     /// One-hot node types, `[N, NodeType::COUNT]`.
     pub features: Tensor<2>,
-    /// Source node of every edge, sorted by relation, `[E]`.
+    /// Source node of every edge, grouped by relation, `[E]`.
     pub src: Tensor<1, Int>,
-    /// Destination node of every edge, `[E]`.
-    pub dst: Tensor<1, Int>,
     /// `1 / |N_r(dst)|` of every edge, `[E, 1]`.
     pub edge_weight: Tensor<2>,
-    /// Relation id and edge range of every relation that has edges.
-    pub relation_ranges: Vec<(usize, Range<usize>)>,
+    /// Slot of every edge's (destination, relation) pair, `[E]`.
+    pub edge_slot: Tensor<1, Int>,
+    /// Destination node of every slot, `[edge_blocks * block_size]` (0 for padding).
+    pub slot_dst: Tensor<1, Int>,
+    /// Relation id of every block, `[edge_blocks]`.
+    pub block_relation: Tensor<1, Int>,
+    /// Number of slot blocks (0 without edges).
+    pub edge_blocks: usize,
+    /// Slots per block.
+    pub block_size: usize,
     /// Graph of every node, `[N]`.
     pub node_graph: Tensor<1, Int>,
     /// Slot `g * n_max + local index` of every node in a padded `[G, n_max]` layout, `[N]`.
@@ -103,8 +110,9 @@ impl GraphBatch {
             }
             offset = node_offsets[g] + node_counts[g];
         }
-        let (src, dst, weight, relation_ranges) = host.edge_arrays(n);
-        let e = src.len();
+        let edges = host.edge_blocks(n);
+        let (e, blocks) = (edges.src.len(), edges.relation.len());
+        let slots = edges.slot_dst.len();
         let mut slot_empty = vec![true; graphs * n_max];
         for &s in &host.node_slot {
             slot_empty[s as usize] = false;
@@ -117,10 +125,13 @@ impl GraphBatch {
         let ints = |v: Vec<i64>, len: usize| Tensor::<1, Int>::from_data(TensorData::new(v, [len]), device);
         GraphBatch {
             features: Tensor::from_data(TensorData::new(host.features, [n, NodeType::COUNT]), device),
-            src: ints(src, e),
-            dst: ints(dst, e),
-            edge_weight: Tensor::from_data(TensorData::new(weight, [e, 1]), device),
-            relation_ranges,
+            src: ints(edges.src, e),
+            edge_weight: Tensor::from_data(TensorData::new(edges.weight, [e, 1]), device),
+            edge_slot: ints(edges.slot, e),
+            slot_dst: ints(edges.slot_dst, slots),
+            block_relation: ints(edges.relation, blocks),
+            edge_blocks: blocks,
+            block_size: edges.block_size,
             node_graph: ints(host.node_graph, n),
             node_slot: ints(host.node_slot, n),
             node_local: Tensor::from_data(TensorData::new(host.node_local, [n]), device),
@@ -177,29 +188,71 @@ impl Host {
         }
     }
 
-    /// Flattens the per-relation edges: sources, destinations, inverse degrees and ranges.
-    #[allow(clippy::type_complexity)]
-    fn edge_arrays(&self, n: usize) -> (Vec<i64>, Vec<i64>, Vec<f32>, Vec<(usize, Range<usize>)>) {
-        let (mut src, mut dst, mut weight, mut ranges) = (vec![], vec![], vec![], vec![]);
+    /// Lays the per-relation edges out in blocks of (destination, relation) slots.
+    fn edge_blocks(&self, n: usize) -> EdgeBlocks {
+        let mut slot_of = vec![usize::MAX; n];
+        let pairs: Vec<Vec<i64>> = self
+            .edges
+            .iter()
+            .map(|edges| {
+                let mut dsts = Vec::new();
+                for &(_, d) in edges {
+                    if slot_of[d as usize] == usize::MAX {
+                        slot_of[d as usize] = dsts.len();
+                        dsts.push(d);
+                    }
+                }
+                dsts.iter().for_each(|&d| slot_of[d as usize] = usize::MAX);
+                dsts
+            })
+            .collect();
+        let c = block_size(&pairs.iter().map(Vec::len).collect::<Vec<_>>());
+        let mut out = EdgeBlocks {
+            block_size: c,
+            ..EdgeBlocks::default()
+        };
         let mut degree = vec![0u32; n];
-        for (r, edges) in self.edges.iter().enumerate() {
-            if edges.is_empty() {
-                continue;
+        for (r, (edges, dsts)) in self.edges.iter().zip(&pairs).enumerate() {
+            let base = out.slot_dst.len();
+            for (k, &d) in dsts.iter().enumerate() {
+                slot_of[d as usize] = base + k;
             }
             for &(_, d) in edges {
                 degree[d as usize] += 1;
             }
-            let start = src.len();
             for &(s, d) in edges {
-                src.push(s);
-                dst.push(d);
-                weight.push(1.0 / degree[d as usize] as f32);
+                out.src.push(s);
+                out.weight.push(1.0 / degree[d as usize] as f32);
+                out.slot.push(slot_of[d as usize] as i64);
             }
             for &(_, d) in edges {
                 degree[d as usize] = 0;
             }
-            ranges.push((r, start..src.len()));
+            let blocks = dsts.len().div_ceil(c);
+            out.slot_dst.extend(dsts);
+            out.slot_dst.extend(std::iter::repeat_n(0, blocks * c - dsts.len()));
+            out.relation.extend(std::iter::repeat_n(r as i64, blocks));
         }
-        (src, dst, weight, ranges)
+        out
     }
+}
+
+/// Edges and slot blocks, as built by [`Host::edge_blocks`].
+#[derive(Default)]
+struct EdgeBlocks {
+    src: Vec<i64>,
+    weight: Vec<f32>,
+    slot: Vec<i64>,
+    slot_dst: Vec<i64>,
+    relation: Vec<i64>,
+    block_size: usize,
+}
+
+/// Cost of one block's weight copy, in padded slot rows (both scale with `d_in * d_out`).
+const BLOCK_COST: usize = 8;
+
+/// The power-of-two block size that minimises padded rows plus block overhead for slot `counts`.
+pub fn block_size(counts: &[usize]) -> usize {
+    let cost = |c: usize| -> usize { counts.iter().map(|&e| e.div_ceil(c) * (c + BLOCK_COST)).sum() };
+    (0..=12).map(|p| 1usize << p).min_by_key(|&c| (cost(c), c)).unwrap_or(1)
 }

@@ -35,23 +35,23 @@ impl MrGcnLayer {
     }
 
     /// Applies the layer to node features `x` (`[N, d_in]`) of `batch`; no activation.
+    ///
+    /// Mean first, then transform (`Φ_r` is linear): the sources of every (destination, relation)
+    /// slot are averaged into `[blocks, block_size, d_in]`, and every block's relation matrix is
+    /// applied in one batched matmul.
     pub fn forward(&self, x: Tensor<2>, batch: &GraphBatch) -> Tensor<2> {
         let out = self.root.forward(x.clone());
-        if batch.relation_ranges.is_empty() {
+        let (blocks, c) = (batch.edge_blocks, batch.block_size);
+        if blocks == 0 {
             return out;
         }
         let [_, d_in, d_out] = self.relations.dims();
-        let weights = self.relations.val();
-        let sources = x.select(0, batch.src.clone());
-        let messages: Vec<Tensor<2>> = batch
-            .relation_ranges
-            .iter()
-            .map(|(r, range)| {
-                let w = weights.clone().slice(s![*r..*r + 1]).reshape([d_in, d_out]);
-                sources.clone().slice(s![range.clone()]).matmul(w)
-            })
-            .collect();
-        let messages = Tensor::cat(messages, 0) * batch.edge_weight.clone();
-        out.select_assign(0, batch.dst.clone(), messages, IndexingUpdateOp::Add)
+        let sources = x.select(0, batch.src.clone()) * batch.edge_weight.clone();
+        let means = Tensor::<2>::zeros([blocks * c, d_in], &out.device())
+            .select_assign(0, batch.edge_slot.clone(), sources, IndexingUpdateOp::Add)
+            .reshape([blocks, c, d_in]);
+        let weights = self.relations.val().select(0, batch.block_relation.clone());
+        let messages = means.matmul(weights).reshape([blocks * c, d_out]);
+        out.select_assign(0, batch.slot_dst.clone(), messages, IndexingUpdateOp::Add)
     }
 }

@@ -31,7 +31,7 @@ impl LstmCell {
     /// One step from the projected input `gx` (`[B, 4H]`) and state `(h, c)`.
     pub fn step(&self, gx: Tensor<2>, h: Tensor<2>, c: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
         let d = h.dims()[1];
-        let gates = gx + self.hidden.forward(h);
+        let gates = gx + h.matmul(self.hidden.weight.val());
         let ifo = sigmoid(gates.clone().slice(s![.., 0..3 * d]));
         let g = gates.slice(s![.., 3 * d..4 * d]).tanh();
         let i = ifo.clone().slice(s![.., 0..d]);
@@ -49,14 +49,28 @@ impl LstmCell {
         let mut h = Tensor::<2>::zeros([b, d], &gx.device());
         let mut c = h.clone();
         let (mut hs, mut cs) = (Vec::with_capacity(t), Vec::with_capacity(t));
-        for step in 0..t {
-            let g = gx.clone().slice(s![.., step..step + 1, ..]).reshape([b, 4 * d]);
+        for g in time_steps(gx) {
             (h, c) = self.step(g, h, c);
             hs.push(h.clone());
             cs.push(c.clone());
         }
         (Tensor::stack(hs, 1), Tensor::stack(cs, 1))
     }
+}
+
+/// The `T` steps `[B, F]` of `x` (`[B, T, F]`), sliced through chunks of about `√T` steps: the
+/// backward pass of a slice zero-fills a gradient of its input's size, so this fills `O(√T)`
+/// full-size gradients instead of `O(T)`.
+fn time_steps(x: Tensor<3>) -> Vec<Tensor<2>> {
+    let [b, t, f] = x.dims();
+    let chunk = t.isqrt().max(1);
+    let mut steps = Vec::with_capacity(t);
+    for start in (0..t).step_by(chunk) {
+        let end = (start + chunk).min(t);
+        let part = x.clone().slice(s![.., start..end, ..]);
+        steps.extend((0..end - start).map(|i| part.clone().slice(s![.., i..i + 1, ..]).reshape([b, f])));
+    }
+    steps
 }
 
 /// The temporal part of the model.

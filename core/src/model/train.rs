@@ -106,19 +106,44 @@ pub fn weighted_cross_entropy(logits: Tensor<2>, labels: &[u8], weights: [f32; 2
     (picked * w).sum().neg() / total
 }
 
+/// Fixed mini-batches of a dataset, built once on the inference device and scored every epoch.
+pub struct Batches(Vec<(GraphBatch, Vec<u8>)>);
+
+impl Batches {
+    /// The clips of `data` in order, `batch_size` at a time.
+    pub fn new(data: &Dataset, batch_size: usize) -> Self {
+        let device = device::inference_device();
+        let chunks = data
+            .clips
+            .chunks(batch_size.max(1))
+            .zip(data.labels.chunks(batch_size.max(1)));
+        Self(
+            chunks
+                .map(|(clips, labels)| {
+                    let refs: Vec<&[GraphTensors]> = clips.iter().map(Vec::as_slice).collect();
+                    (GraphBatch::new(&refs, &device), labels.to_vec())
+                })
+                .collect(),
+        )
+    }
+
+    /// Mean weighted loss of `model` (inference mode) over the batches.
+    pub fn loss(&self, model: &RiskModel, weights: [f32; 2]) -> f64 {
+        let (mut sum, mut weight) = (0.0, 0.0);
+        for (batch, labels) in &self.0 {
+            let out = model.forward(batch);
+            let w: f64 = labels.iter().map(|&y| f64::from(weights[usize::from(y)])).sum();
+            let loss: f32 = weighted_cross_entropy(out.logits, labels, weights).into_scalar();
+            sum += f64::from(loss) * w;
+            weight += w;
+        }
+        sum / weight.max(f64::MIN_POSITIVE)
+    }
+}
+
 /// Mean weighted loss of `model` (inference mode) over `data`, in batches of `batch_size`.
 pub fn dataset_loss(model: &RiskModel, data: &Dataset, weights: [f32; 2], batch_size: usize) -> f64 {
-    let device = device::inference_device();
-    let (mut sum, mut weight) = (0.0, 0.0);
-    for (clips, labels) in data.clips.chunks(batch_size).zip(data.labels.chunks(batch_size)) {
-        let refs: Vec<&[GraphTensors]> = clips.iter().map(Vec::as_slice).collect();
-        let out = model.forward(&GraphBatch::new(&refs, &device));
-        let w: f64 = labels.iter().map(|&y| f64::from(weights[usize::from(y)])).sum();
-        let loss: f32 = weighted_cross_entropy(out.logits, labels, weights).into_scalar();
-        sum += f64::from(loss) * w;
-        weight += w;
-    }
-    sum / weight.max(f64::MIN_POSITIVE)
+    Batches::new(data, batch_size).loss(model, weights)
 }
 
 /// One optimiser over one model: what a training run steps.
@@ -173,6 +198,7 @@ pub fn train(
     let mut order: Vec<usize> = (0..train.len()).collect();
     let (mut best, mut best_loss, mut best_epoch) = (trainer.model.valid(), f64::INFINITY, 0);
     let mut history = Vec::with_capacity(config.epochs);
+    let select = select.map(|s| Batches::new(s, config.batch_size));
     for epoch in 1..=config.epochs {
         rng.shuffle(&mut order);
         let mut total = 0.0;
@@ -182,7 +208,7 @@ pub fn train(
             total += f64::from(trainer.step(&clips, &labels)) * chunk.len() as f64;
         }
         let current = trainer.model.valid();
-        let select_loss = select.map(|s| dataset_loss(&current, s, weights, config.batch_size));
+        let select_loss = select.as_ref().map(|s| s.loss(&current, weights));
         let score = select_loss.unwrap_or(-(epoch as f64));
         let selected = score < best_loss;
         if selected {
