@@ -49,4 +49,9 @@ CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \
   CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
   cargo test -p scenerisk-core --target wasm32-unknown-unknown --test wasm
 
+step "risk model in headless Chromium (default model vs the native golden risk)"
+CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=180 \
+  CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
+  cargo test -p scenerisk-core --features model --target wasm32-unknown-unknown --test wasm_model
+
 step "all checks passed"

@@ -161,10 +161,10 @@ fn mrgcn_layer_matches_the_per_edge_formula() {
     let got = layer
         .forward(batch.features.clone(), &batch)
         .to_data()
-        .to_vec::<f32>()
+        .try_to_vec::<f32>()
         .unwrap();
-    let x = batch.features.to_data().to_vec::<f32>().unwrap();
-    let root_w = layer.root.weight.val().to_data().to_vec::<f32>().unwrap();
+    let x = batch.features.to_data().try_to_vec::<f32>().unwrap();
+    let root_w = layer.root.weight.val().to_data().try_to_vec::<f32>().unwrap();
     let root_b = layer
         .root
         .bias
@@ -172,9 +172,9 @@ fn mrgcn_layer_matches_the_per_edge_formula() {
         .unwrap()
         .val()
         .to_data()
-        .to_vec::<f32>()
+        .try_to_vec::<f32>()
         .unwrap();
-    let rel = layer.relations.val().to_data().to_vec::<f32>().unwrap();
+    let rel = layer.relations.val().to_data().try_to_vec::<f32>().unwrap();
     let n = x.len() / d_in;
     let mut want: Vec<f32> = (0..n * d_out)
         .map(|i| {

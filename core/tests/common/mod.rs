@@ -63,3 +63,35 @@ pub fn sample_graph_lines() -> String {
         .map(|(f, g)| serde_json::to_string(&g.view(&clip.clip_id, f)).expect("serialisable") + "\n")
         .collect()
 }
+
+/// The shipped default model file (see README, "Model").
+#[cfg(feature = "model")]
+pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../../public/models/default.srm");
+
+/// The default model's risk of every sample clip, as produced natively (`UPDATE_GOLDEN=1`).
+#[cfg(feature = "model")]
+pub const SAMPLE_RISK: &str = include_str!("../fixtures/sample.risk.json");
+
+/// The risk the default model gives every clip of the sample, on the inference device.
+#[cfg(feature = "model")]
+pub fn sample_risks() -> Vec<f32> {
+    use scenerisk_core::model::{device, file};
+    let device = device::inference_device();
+    let (model, header) = file::from_bytes(DEFAULT_MODEL, &device).expect("default model loads");
+    let clips = scenerisk_core::parse_clips("sample.jsonl", SAMPLE).expect("sample is valid");
+    let graphs: Vec<Vec<scenerisk_core::GraphTensors>> = clips
+        .iter()
+        .map(|clip| {
+            let graphs = scenerisk_core::SceneGraph::of_clip(clip, &header.graph).expect("sample has graphs");
+            graphs.iter().map(scenerisk_core::SceneGraph::tensors).collect()
+        })
+        .collect();
+    let refs: Vec<&[scenerisk_core::GraphTensors]> = graphs.iter().map(Vec::as_slice).collect();
+    model.predict(&refs, 16, &device)
+}
+
+/// The golden risks of [`SAMPLE_RISK`].
+#[cfg(feature = "model")]
+pub fn golden_risks() -> Vec<f32> {
+    serde_json::from_str(SAMPLE_RISK).expect("golden risk file is a JSON array")
+}
