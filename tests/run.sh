@@ -72,6 +72,11 @@ CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \
   CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
   cargo test -p scenerisk-core --target wasm32-unknown-unknown --test wasm
 
+step "risk model in headless Chromium (default model vs the native golden risk)"
+CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=180 \
+  CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
+  cargo test --release -p scenerisk-core --features model --target wasm32-unknown-unknown --test wasm_model
+
 step "web app: tools (trunk pinned, playwright-core via npm ci)"
 if [ "$(trunk --version 2>/dev/null | awk '{print $2}')" != "0.21.14" ]; then
   cargo install --locked trunk@0.21.14
