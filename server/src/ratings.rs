@@ -161,7 +161,12 @@ pub async fn record(
         .get(&annotator)
         .and_then(|a| a.assigned.get(&clip))
         .ok_or_else(not_assigned)?;
-    let current = current_rating(&mut **tx, annotator, campaign_id, &sub.clip_id, sub.phase).await?;
+    // An uncompleted assignment has no blind rating yet (completion is stored with the first one).
+    let current = if sub.phase == Phase::Blind && !assignment.completed {
+        None
+    } else {
+        current_rating(&mut **tx, annotator, campaign_id, &sub.clip_id, sub.phase).await?
+    };
     match (current, sub.supersedes) {
         (Some(id), Some(s)) if s == id => {}
         (Some(id), _) => {
