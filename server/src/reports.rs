@@ -97,7 +97,16 @@ async fn blind_ratings(
 
 /// Aggregates of every clip of the campaign, in clip-id order.
 pub async fn aggregates(state: &AppState, campaign: &Campaign) -> ApiResult<Vec<ClipAggregate>> {
-    let (by_clip, gold) = blind_ratings(state, campaign.id).await?;
+    let ratings = blind_ratings(state, campaign.id).await?;
+    summarise(state, campaign, &ratings).await
+}
+
+/// Aggregates of already loaded current blind ratings (clip id → ratings, clip id → gold).
+async fn summarise(
+    state: &AppState,
+    campaign: &Campaign,
+    (by_clip, gold): &(BTreeMap<String, Vec<(i64, i8)>>, BTreeMap<String, bool>),
+) -> ApiResult<Vec<ClipAggregate>> {
     let leases = sqlx::query(
         "SELECT clip_id, COUNT(*) FROM assignments WHERE campaign_id = $1 AND completed_at IS NULL AND expires_at > $2 GROUP BY clip_id",
     )
@@ -280,8 +289,9 @@ pub async fn export_clips(
     ApiPath(id): ApiPath<i64>,
 ) -> ApiResult<Response> {
     let campaign = admin_campaign(&state, caller, id).await?;
-    let aggregates = aggregates(&state, &campaign).await?;
-    let (by_clip, _) = blind_ratings(&state, id).await?;
+    let ratings = blind_ratings(&state, id).await?;
+    let aggregates = summarise(&state, &campaign, &ratings).await?;
+    let by_clip = &ratings.0;
     let rows = sqlx::query("SELECT clip_id, clip_json FROM clips WHERE campaign_id = $1")
         .bind(id)
         .fetch_all(&state.db().pool)
