@@ -41,6 +41,10 @@ pub struct FormatQuery {
     format: Format,
 }
 
+/// Current blind ratings of a campaign: clip id → [(annotator, value)] (every clip present), and
+/// clip id → whether it is a gold clip.
+type CampaignRatings = (BTreeMap<String, Vec<(i64, i8)>>, BTreeMap<String, bool>);
+
 /// Aggregate of one clip's current blind ratings.
 #[derive(Debug, Clone, Serialize)]
 pub struct ClipAggregate {
@@ -65,10 +69,7 @@ pub struct ClipAggregate {
 }
 
 /// Current blind ratings of a campaign: clip id → [(annotator, value)], every clip present.
-async fn blind_ratings(
-    state: &AppState,
-    campaign_id: i64,
-) -> ApiResult<(BTreeMap<String, Vec<(i64, i8)>>, BTreeMap<String, bool>)> {
+async fn blind_ratings(state: &AppState, campaign_id: i64) -> ApiResult<CampaignRatings> {
     let pool = &state.db().pool;
     let mut by_clip = BTreeMap::new();
     let mut gold = BTreeMap::new();
@@ -105,7 +106,7 @@ pub async fn aggregates(state: &AppState, campaign: &Campaign) -> ApiResult<Vec<
 async fn summarise(
     state: &AppState,
     campaign: &Campaign,
-    (by_clip, gold): &(BTreeMap<String, Vec<(i64, i8)>>, BTreeMap<String, bool>),
+    (by_clip, gold): &CampaignRatings,
 ) -> ApiResult<Vec<ClipAggregate>> {
     let leases = sqlx::query(
         "SELECT clip_id, COUNT(*) FROM assignments WHERE campaign_id = $1 AND completed_at IS NULL AND expires_at > $2 GROUP BY clip_id",

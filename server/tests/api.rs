@@ -166,7 +166,7 @@ async fn leases_keep_clips_from_overfilling_and_expire() {
 async fn assignment_prefers_clips_closest_to_completion_in_a_seeded_order() {
     let app = TestApp::new().await;
     let c = app.campaign(json!({"overlap": 3, "gold_rate": 0.0})).await;
-    app.import_clips(c, 6).await;
+    app.import_clips(c, 12).await;
     let first = app.annotator(c, "first").await;
     let started = app.next(&first).await.unwrap();
     assert_eq!(app.rate(&first, &started, 1).await.0, StatusCode::CREATED);
@@ -187,10 +187,10 @@ async fn assignment_prefers_clips_closest_to_completion_in_a_seeded_order() {
             assert_eq!(app.rate(&token, &clip, 0).await.0, StatusCode::CREATED);
             order.push(clip);
         }
-        assert_eq!(order.len(), 5);
+        assert_eq!(order.len(), 11);
         orders.push(order);
     }
-    assert_ne!(orders[0], orders[1], "per-annotator seeded order");
+    assert_ne!(orders[0], orders[1], "per-annotator seeded order (11 clips: the same order by chance has p = 1/11!)");
 }
 
 #[tokio::test]
