@@ -190,7 +190,10 @@ async fn assignment_prefers_clips_closest_to_completion_in_a_seeded_order() {
         assert_eq!(order.len(), 11);
         orders.push(order);
     }
-    assert_ne!(orders[0], orders[1], "per-annotator seeded order (11 clips: the same order by chance has p = 1/11!)");
+    assert_ne!(
+        orders[0], orders[1],
+        "per-annotator seeded order (11 clips: the same order by chance has p = 1/11!)"
+    );
 }
 
 #[tokio::test]
