@@ -1,7 +1,12 @@
 //! Risk-model speed on the CPU backend: forward of one 36-frame clip with 10 nodes per frame
-//! (batch 1, inference device), and one training step at batch 16 (reported per clip).
+//! (batch 1, inference device), and one training step at batch 16 (reported per clip), with
+//! the `scenerisk` binary's allocator (mimalloc).
 
 use std::hint::black_box;
+
+/// The allocator of the `scenerisk` binary, so the figures are the ones the CLI gets.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use burn::module::Module;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
