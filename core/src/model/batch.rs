@@ -41,6 +41,11 @@ pub struct GraphBatch {
     pub edge_weight: Tensor<2>,
     /// Slot of every edge's (destination, relation) pair, `[E]`.
     pub edge_slot: Tensor<1, Int>,
+    /// Destination node of every edge, `[E]`.
+    pub edge_dst: Tensor<1, Int>,
+    /// `src * Relation::COUNT + relation` of every edge: its row in per-node, per-relation
+    /// messages `[N * Relation::COUNT, d]`, `[E]`.
+    pub edge_src_relation: Tensor<1, Int>,
     /// Destination node of every slot, `[edge_blocks * block_size]` (0 for padding).
     pub slot_dst: Tensor<1, Int>,
     /// Relation id of every block, `[edge_blocks]`.
@@ -128,6 +133,8 @@ impl GraphBatch {
             src: ints(edges.src, e),
             edge_weight: Tensor::from_data(TensorData::new(edges.weight, [e, 1]), device),
             edge_slot: ints(edges.slot, e),
+            edge_dst: ints(edges.dst, e),
+            edge_src_relation: ints(edges.src_relation, e),
             slot_dst: ints(edges.slot_dst, slots),
             block_relation: ints(edges.relation, blocks),
             edge_blocks: blocks,
@@ -222,6 +229,8 @@ impl Host {
             }
             for &(s, d) in edges {
                 out.src.push(s);
+                out.dst.push(d);
+                out.src_relation.push(s * Relation::COUNT as i64 + r as i64);
                 out.weight.push(1.0 / degree[d as usize] as f32);
                 out.slot.push(slot_of[d as usize] as i64);
             }
@@ -241,6 +250,8 @@ impl Host {
 #[derive(Default)]
 struct EdgeBlocks {
     src: Vec<i64>,
+    dst: Vec<i64>,
+    src_relation: Vec<i64>,
     weight: Vec<f32>,
     slot: Vec<i64>,
     slot_dst: Vec<i64>,

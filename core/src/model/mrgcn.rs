@@ -36,22 +36,81 @@ impl MrGcnLayer {
 
     /// Applies the layer to node features `x` (`[N, d_in]`) of `batch`; no activation.
     ///
-    /// Mean first, then transform (`Φ_r` is linear): the sources of every (destination, relation)
-    /// slot are averaged into `[blocks, block_size, d_in]`, and every block's relation matrix is
-    /// applied in one batched matmul.
+    /// Narrow outputs (`Relation::COUNT * d_out <= d_in`, e.g. SAGPool's score) transform first:
+    /// one matmul gives every node's message under every relation, and each edge adds its row.
+    /// Otherwise mean first, then transform (`Φ_r` is linear): the sources of every
+    /// (destination, relation) slot are averaged into `[blocks, block_size, d_in]`, and every
+    /// block's relation matrix is applied in one batched matmul.
     pub fn forward(&self, x: Tensor<2>, batch: &GraphBatch) -> Tensor<2> {
         let out = self.root.forward(x.clone());
-        let (blocks, c) = (batch.edge_blocks, batch.block_size);
-        if blocks == 0 {
+        if batch.edge_blocks == 0 {
             return out;
         }
+        let [relations, d_in, d_out] = self.relations.dims();
+        if relations * d_out <= d_in {
+            self.transform_first(x, batch, out)
+        } else {
+            self.mean_first(x, batch, out)
+        }
+    }
+
+    /// Adds `Σ_r Σ_u Φ_r·h_u / |N_r(v)|` to every node's row of `acc`, transforming every node
+    /// under every relation.
+    fn transform_first(&self, x: Tensor<2>, batch: &GraphBatch, acc: Tensor<2>) -> Tensor<2> {
+        let [relations, d_in, d_out] = self.relations.dims();
+        let all = self.relations.val().swap_dims(0, 1).reshape([d_in, relations * d_out]);
+        let per_relation = x.matmul(all).reshape([-1, d_out as i32]);
+        let messages = per_relation.select(0, batch.edge_src_relation.clone()) * batch.edge_weight.clone();
+        acc.select_assign(0, batch.edge_dst.clone(), messages, IndexingUpdateOp::Add)
+    }
+
+    /// Adds the same sum, averaging every (destination, relation) slot's sources before
+    /// transforming.
+    fn mean_first(&self, x: Tensor<2>, batch: &GraphBatch, acc: Tensor<2>) -> Tensor<2> {
         let [_, d_in, d_out] = self.relations.dims();
+        let (blocks, c) = (batch.edge_blocks, batch.block_size);
+        let device = x.device();
         let sources = x.select(0, batch.src.clone()) * batch.edge_weight.clone();
-        let means = Tensor::<2>::zeros([blocks * c, d_in], &out.device())
+        let means = Tensor::<2>::zeros([blocks * c, d_in], &device)
             .select_assign(0, batch.edge_slot.clone(), sources, IndexingUpdateOp::Add)
             .reshape([blocks, c, d_in]);
         let weights = self.relations.val().select(0, batch.block_relation.clone());
         let messages = means.matmul(weights).reshape([blocks * c, d_out]);
-        out.select_assign(0, batch.slot_dst.clone(), messages, IndexingUpdateOp::Add)
+        acc.select_assign(0, batch.slot_dst.clone(), messages, IndexingUpdateOp::Add)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{device, synthetic};
+    use crate::{GraphConfig, GraphTensors, SceneGraph};
+
+    /// Both aggregation orders give the same messages, for narrow and wide outputs.
+    #[test]
+    fn transform_first_and_mean_first_agree() {
+        let device = device::inference_device();
+        device.seed(3);
+        let clip = synthetic::clip("t", true, 6, 4, 11);
+        let graphs: Vec<GraphTensors> = SceneGraph::of_clip(&clip, &GraphConfig::paper())
+            .expect("synthetic clip")
+            .iter()
+            .map(SceneGraph::tensors)
+            .collect();
+        let batch = GraphBatch::new(&[graphs.as_slice()], &device);
+        for (d_in, d_out) in [(40, 1), (8, 30)] {
+            let layer = MrGcnLayer::new(d_in, d_out, &device);
+            let x = Tensor::<2>::random([batch.num_nodes(), d_in], Distribution::Normal(0.0, 1.0), &device);
+            let zeros = || Tensor::<2>::zeros([batch.num_nodes(), d_out], &device);
+            let a = layer
+                .transform_first(x.clone(), &batch, zeros())
+                .into_data()
+                .try_to_vec::<f32>();
+            let b = layer.mean_first(x, &batch, zeros()).into_data().try_to_vec::<f32>();
+            let (a, b) = (a.expect("floats"), b.expect("floats"));
+            assert!(a.iter().any(|v| v.abs() > 1e-3), "the messages are not all zero");
+            let worst = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0, f32::max);
+            assert!(worst < 1e-4, "d_in {d_in}, d_out {d_out}: differ by {worst}");
+        }
     }
 }
