@@ -16,7 +16,7 @@ use axum::http::header;
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use serde_json::json;
-use sqlx::{Any, Row, Transaction};
+use sqlx::Row;
 
 use crate::AppState;
 use crate::auth::Caller;
@@ -24,6 +24,7 @@ use crate::commit::{self, Job, Outcome};
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiQuery, ApiResult};
 use crate::ledger::{Assignment, Choice, Ledger};
+use crate::writes::{Deferred, LeaseRow};
 
 /// Query of `GET next`: clip ids the client already has (comma-separated).
 #[derive(Deserialize, Default)]
@@ -91,7 +92,7 @@ pub async fn next(
 /// `None` when nothing is left to rate.
 pub async fn lease(
     state: &AppState,
-    tx: &mut Transaction<'static, Any>,
+    deferred: &mut Deferred,
     ledger: &mut Ledger,
     annotator: i64,
     campaign_id: i64,
@@ -119,15 +120,14 @@ pub async fn lease(
                 .get(&annotator)
                 .map_or(0, |a| a.assigned.len() as i64);
             let expires_at = now + campaign.campaign.lease_seconds * 1000;
-            sqlx::query("INSERT INTO assignments (annotator_id, campaign_id, clip_id, seq, issued_at, expires_at) VALUES ($1, $2, $3, $4, $5, $6)")
-                .bind(annotator)
-                .bind(campaign_id)
-                .bind(&campaign.clips[clip].clip_id)
-                .bind(seq)
-                .bind(now)
-                .bind(expires_at)
-                .execute(&mut **tx)
-                .await?;
+            deferred.lease(LeaseRow {
+                annotator,
+                campaign_id,
+                clip_id: campaign.clips[clip].clip_id.clone(),
+                seq,
+                issued_at: now,
+                expires_at,
+            });
             campaign.record_assignment(
                 annotator,
                 clip,

@@ -4,7 +4,8 @@
 //! queue and runs every queued job in ONE transaction, so concurrent annotators share one fsync.
 //! Replies are sent only after the commit succeeded: an acknowledged rating is durable. If the
 //! commit fails, every job of the batch gets a 500 (clients retry with the same submission id) and
-//! the in-memory ledger is dropped, to be reloaded from the database.
+//! the in-memory ledger is dropped, to be reloaded from the database. New leases and first blind
+//! ratings are written late, a few multi-row statements per batch (see [`crate::writes`]).
 
 use axum::http::StatusCode;
 use tokio::sync::oneshot;
@@ -12,6 +13,7 @@ use tokio::sync::oneshot;
 use crate::AppState;
 use crate::error::{ApiError, ApiResult};
 use crate::ratings::{Rating, Submission};
+use crate::writes::Deferred;
 use crate::{assign, ratings};
 
 /// A unit of work for the committer.
@@ -89,29 +91,44 @@ async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Ve
             return;
         }
     };
+    let mut deferred = Deferred::default();
     let mut results = Vec::with_capacity(batch.len());
     let mut failed = false;
-    for pending in batch {
+    for (index, pending) in batch.into_iter().enumerate() {
         let result = match pending.job {
             Job::Next {
                 annotator,
                 campaign_id,
                 skip,
-            } => assign::lease(state, &mut tx, ledger, annotator, campaign_id, &skip)
+            } => assign::lease(state, &mut deferred, ledger, annotator, campaign_id, &skip)
                 .await
-                .map(Outcome::Next),
+                .map(|lease| Some(Outcome::Next(lease))),
             Job::Rate {
                 annotator,
                 campaign_id,
                 submission,
-            } => ratings::record(state, &mut tx, ledger, annotator, campaign_id, *submission)
-                .await
-                .map(|(status, rating)| Outcome::Rate(status, Box::new(rating))),
+            } => {
+                let writes = ratings::Writes {
+                    tx: &mut tx,
+                    deferred: &mut deferred,
+                    job: index,
+                };
+                ratings::record(state, writes, ledger, annotator, campaign_id, *submission)
+                    .await
+                    .map(|stored| stored.map(|(status, rating)| Outcome::Rate(status, Box::new(rating))))
+            }
         };
         failed |= result
             .as_ref()
             .is_err_and(|e| e.status == StatusCode::INTERNAL_SERVER_ERROR);
         results.push((pending.reply, result));
+    }
+    if !failed && let Err(err) = deferred.flush(&mut tx).await {
+        tracing::error!("deferred writes failed: {err}");
+        failed = true;
+    }
+    for (index, rating) in deferred.stored.drain(..) {
+        results[index].1 = Ok(Some(Outcome::Rate(StatusCode::CREATED, Box::new(rating))));
     }
     let committed = if failed {
         Err(sqlx::Error::Protocol("a job of the batch failed".into()))
@@ -119,7 +136,9 @@ async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Ve
         tx.commit().await
     };
     match committed {
-        Ok(()) => results.into_iter().for_each(|(reply, result)| drop(reply.send(result))),
+        Ok(()) => results.into_iter().for_each(|(reply, result)| {
+            drop(reply.send(result.and_then(|outcome| outcome.ok_or_else(internal))));
+        }),
         Err(err) => {
             tracing::error!("group commit failed: {err}");
             ledger.clear();

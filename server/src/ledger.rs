@@ -181,6 +181,20 @@ impl CampaignState {
             .insert(clip, assignment);
     }
 
+    /// Whether a blind rating of `clip_id` by `annotator` would be its first one on an assigned,
+    /// non-gold clip: one that needs no database read beyond its submission id.
+    pub fn first_plain_rating(&self, annotator: i64, clip_id: &str) -> bool {
+        let Some(&clip) = self.index.get(clip_id) else {
+            return false;
+        };
+        !self.clips[clip].gold
+            && self
+                .annotators
+                .get(&annotator)
+                .and_then(|a| a.assigned.get(&clip))
+                .is_some_and(|a| !a.completed)
+    }
+
     /// Marks the annotator's assignment of `clip` completed.
     pub fn complete(&mut self, annotator: i64, clip: usize) {
         let Some(a) = self

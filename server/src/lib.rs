@@ -14,6 +14,7 @@ pub mod ledger;
 pub mod ratings;
 pub mod reports;
 pub mod serve;
+pub mod writes;
 
 use std::collections::HashMap;
 use std::path::PathBuf;

@@ -16,6 +16,7 @@ use crate::commit::{self, Job, Outcome};
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiJson, ApiPath, ApiResult};
 use crate::ledger::Ledger;
+use crate::writes::{Deferred, RatingRow};
 
 /// The rating phase: before or after the model's prediction was shown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -131,16 +132,40 @@ pub async fn submit(
     Ok((status, Json(*rating)))
 }
 
-/// Checks and stores one submission inside the group-commit transaction.
+/// Where a rating job writes: the batch's transaction and its late writes.
+pub struct Writes<'a> {
+    /// The group-commit transaction.
+    pub tx: &'a mut Transaction<'static, Any>,
+    /// The batch's late writes.
+    pub deferred: &'a mut Deferred,
+    /// The job's index in the batch.
+    pub job: usize,
+}
+
+/// Checks and stores one submission inside the group-commit transaction: the stored rating, or
+/// `None` when the rating (a first blind rating of a plain clip) was queued as a late write,
+/// whose row the batch answers with after flushing.
 pub async fn record(
     state: &AppState,
-    tx: &mut Transaction<'static, Any>,
+    writes: Writes<'_>,
     ledger: &mut Ledger,
     annotator: i64,
     campaign_id: i64,
     sub: Submission,
-) -> ApiResult<(StatusCode, Rating)> {
+) -> ApiResult<Option<(StatusCode, Rating)>> {
+    let Writes { tx, deferred, job } = writes;
     let submission_id = sub.submission_id.hyphenated().to_string();
+    let late = sub.phase == Phase::Blind
+        && sub.supersedes.is_none()
+        && !deferred.has_submission(&submission_id)
+        && ledger
+            .campaign(&state.db().pool, campaign_id)
+            .await?
+            .first_plain_rating(annotator, &sub.clip_id);
+    if !late {
+        // Everything below reads what the earlier jobs of the batch wrote.
+        deferred.flush(tx).await?;
+    }
     let select = format!("SELECT {RATING_COLUMNS} FROM ratings WHERE submission_id = $1");
     if let Some(row) = sqlx::query(&select)
         .bind(&submission_id)
@@ -151,7 +176,7 @@ pub async fn record(
         if stored.annotator_id != annotator {
             return Err(ApiError::conflict("submission_id: already used by another annotator"));
         }
-        return Ok((StatusCode::OK, stored));
+        return Ok(Some((StatusCode::OK, stored)));
     }
     let campaign = ledger.campaign(&state.db().pool, campaign_id).await?;
     let not_assigned = || ApiError::forbidden(format!("clip_id: clip {:?} was not assigned to you", sub.clip_id));
@@ -201,6 +226,24 @@ pub async fn record(
             "your lease on this clip expired and it already has enough ratings; please take the next clip",
         ));
     }
+    if late {
+        deferred.rating(
+            job,
+            RatingRow {
+                submission_id,
+                annotator,
+                campaign_id,
+                clip_id: sub.clip_id,
+                value: sub.value,
+                prediction_visible: i64::from(sub.prediction_visible),
+                explains_risk: sub.explains_risk.map(i64::from),
+                time_on_task_ms: sub.time_on_task_ms,
+                received_at: now,
+            },
+        );
+        campaign.complete(annotator, clip);
+        return Ok(None);
+    }
     let row = sqlx::query(&format!(
         "INSERT INTO ratings (submission_id, annotator_id, campaign_id, clip_id, phase, value, prediction_visible, explains_risk, time_on_task_ms, supersedes, received_at) \
          VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11) RETURNING {RATING_COLUMNS}"
@@ -239,7 +282,7 @@ pub async fn record(
             a.paused = true;
         }
     }
-    Ok((StatusCode::CREATED, Rating::from_row(&row)?))
+    Ok(Some((StatusCode::CREATED, Rating::from_row(&row)?)))
 }
 
 /// The id of the annotator's current (not superseded) rating of a clip in a phase.

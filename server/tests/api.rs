@@ -413,3 +413,62 @@ async fn joins_are_rate_limited_per_client() {
             .all(|s| *s == StatusCode::UNAUTHORIZED)
     );
 }
+
+#[tokio::test]
+async fn one_group_commit_batch_keeps_every_rating_rule() {
+    use sqlx::Row;
+    let app = TestApp::new().await;
+    let c = app.campaign(json!({"gold_rate": 0.0})).await;
+    app.import_clips(c, 4).await;
+    let token = app.annotator(c, "ann").await;
+    let first = app.next(&token).await.unwrap();
+    let (_, second) = app.get(&format!("/api/v1/next?skip={first}"), &token).await;
+    let second = second["clip_id"].as_str().unwrap().to_owned();
+    let blind = |clip: &str| json!({"submission_id": uuid(), "clip_id": clip, "value": 2, "phase": "blind"});
+    let a = blind(&first);
+    let revealed = json!({"submission_id": uuid(), "clip_id": first, "value": 1, "phase": "revealed"});
+    // Sent together, these share a group-commit batch (in some order): the resend must find the
+    // first send whether it is still queued or already written, and the revealed rating must see
+    // the blind one if it comes after it.
+    let (a1, a2, b, after) = tokio::join!(
+        app.post("/api/v1/ratings", &token, a.clone()),
+        app.post("/api/v1/ratings", &token, a),
+        app.post("/api/v1/ratings", &token, blind(&second)),
+        app.post("/api/v1/ratings", &token, revealed),
+    );
+    let mut sends = [a1.0, a2.0];
+    sends.sort();
+    assert_eq!(sends, [StatusCode::OK, StatusCode::CREATED], "{} / {}", a1.1, a2.1);
+    assert_eq!(a1.1, a2.1, "the resend answers with the stored row");
+    assert_eq!(b.0, StatusCode::CREATED, "{}", b.1);
+    assert!(
+        [StatusCode::CREATED, StatusCode::CONFLICT].contains(&after.0),
+        "revealed: {:?} {}",
+        after.0,
+        after.1
+    );
+    let (status, err) = app.post("/api/v1/ratings", &token, blind(&first)).await;
+    assert_eq!(status, StatusCode::CONFLICT, "a second blind rating of a clip: {err}");
+    let revealed_rows = i64::from(after.0 == StatusCode::CREATED);
+    assert_eq!(app.rating_rows().await, 2 + revealed_rows);
+    let rows = sqlx::query(
+        "SELECT a.clip_id, a.completed_at, r.received_at FROM assignments a JOIN ratings r \
+         ON r.annotator_id = a.annotator_id AND r.clip_id = a.clip_id AND r.phase = 'blind' ORDER BY a.clip_id",
+    )
+    .fetch_all(&app.state.db().pool)
+    .await
+    .unwrap();
+    assert_eq!(rows.len(), 2);
+    for row in rows {
+        let (completed, received): (Option<i64>, i64) = (row.try_get(1).unwrap(), row.try_get(2).unwrap());
+        assert_eq!(
+            completed,
+            Some(received),
+            "assignment completed when its blind rating arrived"
+        );
+    }
+    // Reloaded from the database, the assignment state is the same: both clips are done.
+    app.state.write_lock().await.clear();
+    let third = app.next(&token).await.unwrap();
+    assert!(third != first && third != second, "{third} was handed out again");
+}

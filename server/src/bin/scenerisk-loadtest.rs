@@ -14,6 +14,10 @@ use scenerisk_server::serve::{ServeConfig, Server};
 use serde_json::{Value, json};
 use sqlx::Row;
 
+/// The allocator of the `scenerisk` binary that serves the API in production.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Sends a request and decodes its JSON answer, errors as text.
 trait SendJson {
     /// The answer body decoded as `T`.
