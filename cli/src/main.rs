@@ -1,6 +1,5 @@
 //! `scenerisk`: the SceneRisk command line.
 
-
 /// mimalloc keeps the model's large, short-lived tensor buffers in its own pages; with glibc's
 /// allocator every one of them was a fresh `mmap` and a round of page faults (about 1.6× slower).
 #[global_allocator]
