@@ -142,7 +142,7 @@ pub fn Demo() -> impl IntoView {
         <Legend />
         <FrameChart reveal=reveal.into() frame=frame />
         <p>
-            "What-if: drag a vehicle on the canvas to move it in the current frame; the model re-scores live. "
+            "What-if: drag a vehicle on the canvas to move it in the current frame, or focus the view (Tab), press "<kbd>"n"</kbd>" to select a vehicle and move it with the arrow keys (0.5 m per press); the model re-scores live. "
             <label><input type="checkbox" prop:checked=move || whole.get() on:change=move |ev| whole.set(event_target_checked(&ev)) />" shift its whole trajectory"</label>
         </p>
     }

@@ -7,8 +7,8 @@ use leptos::prelude::*;
 use scenerisk_core::Clip;
 use wasm_bindgen::JsCast;
 
-use crate::draw;
 use crate::infer::Reveal;
+use crate::{draw, select};
 
 /// A drag on the canvas: object id and the pointer's road position; `done` on release.
 #[derive(Debug, Clone, PartialEq)]
@@ -33,7 +33,8 @@ pub fn from_text_field(ev: &web_sys::KeyboardEvent) -> bool {
         .is_some_and(|e| matches!(e.tag_name().as_str(), "INPUT" | "TEXTAREA" | "SELECT"))
 }
 
-/// The player; `keys` binds space/←/→ on the window; `on_drag` makes vehicles draggable.
+/// The player; `keys` binds space/←/→ on the window; `on_drag` makes vehicles draggable and, with
+/// the canvas focused, selectable by keyboard (n / Shift+n, arrows move by [`select::STEP_M`]).
 #[component]
 pub fn Player(
     clip: Signal<Option<Arc<Clip>>>,
@@ -47,6 +48,7 @@ pub fn Player(
     let speed = RwSignal::new(1.0_f64);
     let acc = StoredValue::new(0.0_f64);
     let dragging = StoredValue::new(None::<String>);
+    let selected = RwSignal::new(None::<String>);
     let canvas = NodeRef::<leptos::html::Canvas>::new();
     let frames = move || clip.with(|c| c.as_ref().map_or(0, |c| c.frames.len()));
 
@@ -103,9 +105,14 @@ pub fn Player(
     Effect::new(move |_| {
         let f = frame.get();
         let r = reveal.get();
+        let chosen = selected.get();
         clip.with(|c| {
             if let (Some(c), Some(el)) = (c, canvas.get()) {
-                draw::draw(&el, c, f.min(c.frames.len().saturating_sub(1)), r.as_deref());
+                let f = f.min(c.frames.len().saturating_sub(1));
+                draw::draw(&el, c, f, r.as_deref());
+                if let Some(id) = chosen {
+                    select::outline(&el, c, f, &id);
+                }
             }
         });
     });
@@ -116,8 +123,9 @@ pub fn Player(
         let f = frame.get_untracked();
         if phase == 0 {
             dragging.set_value(draw::hit(&c, f, px, py));
-            if dragging.with_value(Option::is_some) {
+            if let Some(id) = dragging.get_value() {
                 playing.set(false);
+                selected.set(Some(id));
             }
         }
         let Some(id) = dragging.get_value() else { return };
@@ -132,9 +140,54 @@ pub fn Player(
             done: phase == 2,
         });
     };
+    let on_key = move |ev: web_sys::KeyboardEvent| {
+        let (Some(cb), Some(c)) = (on_drag, clip.get_untracked()) else {
+            return;
+        };
+        if ev.ctrl_key() || ev.meta_key() || ev.alt_key() {
+            return;
+        }
+        let f = frame.get_untracked();
+        let key = ev.key();
+        if key.eq_ignore_ascii_case("n") {
+            playing.set(false);
+            let ids = select::selectable(&c, f);
+            selected.update(|s| *s = select::cycle(&ids, s.as_deref(), ev.shift_key()));
+        } else if key == "Escape" && selected.with_untracked(Option::is_some) {
+            selected.set(None);
+        } else if let (Some((dx, dy)), Some(id)) = (select::nudge(&key), selected.get_untracked()) {
+            let Some(o) = c.frames.get(f).and_then(|fr| fr.object(&id)) else {
+                return;
+            };
+            playing.set(false);
+            let (x, y) = (o.x + dx, o.y + dy);
+            cb.run(Drag { id, x, y, done: true });
+        } else {
+            return;
+        }
+        ev.prevent_default();
+        ev.stop_propagation();
+    };
+    let selection = move || {
+        let id = selected.get()?;
+        let f = frame.get();
+        let text = clip.with(|c| {
+            let o = c.as_ref()?.frames.get(f)?.object(&id)?;
+            Some(format!(
+                "Selected {id}: x {:.1} m, y {:.1} m (arrow keys move it by 0.5 m, Escape deselects)",
+                o.x, o.y
+            ))
+        });
+        Some(text.unwrap_or_else(|| format!("Selected {id}: not in this frame")))
+    };
     let label = move || {
+        let keys = if on_drag.is_some() {
+            "; press n (Shift+n back) to select a vehicle, then the arrow keys to move it"
+        } else {
+            ""
+        };
         format!(
-            "Bird's-eye view of the lane change, frame {} of {}",
+            "Bird's-eye view of the lane change, frame {} of {}{keys}",
             frame.get() + 1,
             frames()
         )
@@ -146,10 +199,17 @@ pub fn Player(
                 role="img"
                 aria-label=label
                 class:draggable=on_drag.is_some()
+                tabindex=on_drag.map(|_| "0")
+                on:keydown=on_key
                 on:pointerdown=move |ev| pointer(ev, 0)
                 on:pointermove=move |ev| pointer(ev, 1)
                 on:pointerup=move |ev| pointer(ev, 2)
             ></canvas>
+            {on_drag.map(|_| view! {
+                <p class="selection" role="status" aria-live="polite" data-testid="selection">
+                    {move || selection().unwrap_or_else(|| "No vehicle selected: focus the view (Tab) and press n, or drag one.".into())}
+                </p>
+            })}
             <div class="controls">
                 <button
                     on:click=move |_| playing.update(|p| *p = !*p)

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use leptos::prelude::*;
 use scenerisk_app::infer::{Engine, Reveal};
 use scenerisk_app::queue::{self, Outbox, Status, Submission};
-use scenerisk_app::{demo, draw, join, player, store, widgets};
+use scenerisk_app::{demo, draw, join, player, select, store, widgets};
 use wasm_bindgen::JsCast;
 use wasm_bindgen_test::{console_log, wasm_bindgen_test, wasm_bindgen_test_configure};
 
@@ -170,6 +170,88 @@ async fn the_player_renders_labelled_controls_and_steps() {
     frame.set(3);
     web_sys::window().unwrap().dispatch_event(&event).unwrap();
     assert_eq!(frame.get_untracked(), 4, "→ pauses and steps one frame");
+    host.remove();
+}
+
+fn key(target: &web_sys::EventTarget, key: &str, shift: bool) {
+    let init = web_sys::KeyboardEventInit::new();
+    init.set_key(key);
+    init.set_shift_key(shift);
+    init.set_bubbles(true);
+    init.set_cancelable(true);
+    let event = web_sys::KeyboardEvent::new_with_keyboard_event_init_dict("keydown", &init).unwrap();
+    target.dispatch_event(&event).unwrap();
+}
+
+#[wasm_bindgen_test]
+async fn the_keyboard_selects_a_vehicle_moves_it_and_rescores() {
+    let engine = Engine::from_bytes(MODEL).unwrap();
+    let start = samples().remove(0);
+    let clip = RwSignal::new(Some(Arc::new(start.clone())));
+    let frame = RwSignal::new(0_usize);
+    let risks = RwSignal::new(Vec::<f32>::new());
+    let on_drag = Callback::new(move |d: player::Drag| {
+        let mut edited = (*clip.get_untracked().unwrap()).clone();
+        demo::move_object(&mut edited, 0, &d.id, d.x, d.y, false);
+        let risk = engine.explain(&edited).unwrap().risk;
+        risks.update(|r| r.push(risk));
+        clip.set(Some(Arc::new(edited)));
+    });
+    let host: web_sys::HtmlElement = document().create_element("div").unwrap().unchecked_into();
+    document().body().unwrap().append_child(&host).unwrap();
+    leptos::mount::mount_to(host.clone(), move || {
+        view! { <player::Player clip=clip.into() frame=frame keys=true on_drag=on_drag /> }
+    })
+    .forget();
+    scenerisk_app::sleep(50).await;
+    let canvas: web_sys::HtmlCanvasElement = host.query_selector("canvas").unwrap().unwrap().unchecked_into();
+    assert_eq!(canvas.get_attribute("tabindex").as_deref(), Some("0"), "focusable");
+    assert!(canvas.get_attribute("aria-label").unwrap().contains("press n"));
+    let status = || {
+        host.query_selector("[data-testid=selection]")
+            .unwrap()
+            .unwrap()
+            .text_content()
+            .unwrap()
+    };
+    assert!(status().starts_with("No vehicle selected"), "{}", status());
+    frame.set(0);
+    let ids = select::selectable(&start, 0);
+    assert!(ids.len() >= 2 && !ids.contains(&start.ego_id), "{ids:?}");
+    key(&canvas, "n", false);
+    key(&canvas, "n", false);
+    key(&canvas, "n", true);
+    let id = ids[0].clone();
+    scenerisk_app::sleep(20).await;
+    assert!(status().starts_with(&format!("Selected {id}:")), "{}", status());
+    let o = start.frames[0].object(&id).unwrap();
+    let (px, py) = draw::to_px(&start, 0, o.x, o.y);
+    let half = (o.width * draw::scale() + 8.0) / 2.0;
+    let (rx, ry) = (px - half * o.heading.sin(), py - half * o.heading.cos());
+    let ring = pixel(&canvas, rx.floor(), (ry - 0.5).round());
+    assert_eq!(&ring[..3], &[0xff, 0x98, 0x00], "selection ring drawn");
+    for k in [
+        "ArrowUp",
+        "ArrowUp",
+        "ArrowRight",
+        "ArrowLeft",
+        "ArrowLeft",
+        "ArrowDown",
+    ] {
+        key(&canvas, k, false);
+    }
+    let moved = clip.get_untracked().unwrap();
+    let m = moved.frames[0].object(&id).unwrap();
+    assert_eq!(
+        ((m.x - o.x) / select::STEP_M, (m.y - o.y) / select::STEP_M),
+        (-1.0, 1.0)
+    );
+    assert_eq!(frame.get_untracked(), 0, "arrows move the vehicle, not the frame");
+    assert_eq!(moved.frames[1], start.frames[1], "other frames untouched");
+    assert_eq!(risks.get_untracked().len(), 6, "one re-score per key press");
+    key(&canvas, "Escape", false);
+    key(&canvas, "ArrowRight", false);
+    assert_eq!(risks.get_untracked().len(), 6, "nothing selected: arrows do not move");
     host.remove();
 }
 

@@ -178,6 +178,33 @@ results.demo_whatif = { vehicle: other.id, riskBefore, riskAfter };
 await shot('09-demo-whatif');
 log('what-if', results.demo_whatif);
 
+// Keyboard what-if: reset, focus the view, select the same vehicle with n, move it with the arrows
+// to about 3 m ahead of the ego; the position readout follows and the model re-scores.
+await page.getByRole('button', { name: 'Reset the clip' }).click();
+await page.getByLabel('Frame', { exact: true }).fill('0');
+await page.getByTestId('risk').filter({ hasText: riskBefore }).waitFor();
+const canvas = page.locator('.player canvas');
+await canvas.focus();
+for (let i = 0; i < 40; i++) {
+  if ((await page.getByTestId('selection').textContent()).startsWith(`Selected ${other.id}:`)) break;
+  await page.keyboard.press('n');
+}
+assert.ok((await page.getByTestId('selection').textContent()).startsWith(`Selected ${other.id}:`), 'n reaches the vehicle');
+const frameBefore = await page.locator('.frame-no').textContent();
+const steps = (d) => Math.round(d / 0.5);
+const nx = steps(ego.x + 3 - other.x), ny = steps(ego.y - other.y);
+for (let i = 0; i < Math.abs(nx); i++) await page.keyboard.press(nx > 0 ? 'ArrowRight' : 'ArrowLeft');
+for (let i = 0; i < Math.abs(ny); i++) await page.keyboard.press(ny > 0 ? 'ArrowUp' : 'ArrowDown');
+const readout = await page.getByTestId('selection').textContent();
+const [, kx, ky] = readout.match(/x (-?[\d.]+) m, y (-?[\d.]+) m/).map(Number);
+assert.ok(Math.abs(kx - (other.x + nx * 0.5)) < 0.051 && Math.abs(ky - (other.y + ny * 0.5)) < 0.051, readout);
+assert.equal(await page.locator('.frame-no').textContent(), frameBefore, 'arrows moved the vehicle, not the frame');
+await page.waitForFunction((before) => document.querySelector('[data-testid=risk]').textContent !== before, riskBefore, { timeout: 5000 });
+const riskKeys = await page.getByTestId('risk').textContent();
+results.demo_keyboard = { vehicle: other.id, presses: Math.abs(nx) + Math.abs(ny), riskBefore, riskAfter: riskKeys, readout };
+await shot('10-demo-keyboard');
+log('keyboard what-if', results.demo_keyboard);
+
 assert.deepEqual(errors.filter((e) => !e.includes('net::ERR_FAILED') && !e.includes('Failed to load resource')), [], 'no page errors');
 fs.writeFileSync(path.join(ART, 'e2e-results.json'), JSON.stringify(results, null, 2));
 log('results', JSON.stringify(results));
