@@ -11,6 +11,7 @@ pub mod player;
 pub mod queue;
 pub mod rate;
 pub mod reports;
+pub mod roc;
 pub mod select;
 pub mod store;
 pub mod widgets;

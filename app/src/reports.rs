@@ -7,6 +7,7 @@ use serde_json::Value;
 use wasm_bindgen::JsCast;
 
 use crate::api;
+use crate::roc::RocChart;
 
 /// One clip's aggregate (GET aggregates).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -23,6 +24,15 @@ pub struct Aggregate {
     pub sd: Option<f64>,
     /// Open leases.
     pub open_leases: i64,
+    /// Crowd label under the campaign's rule (rated clips).
+    #[serde(default)]
+    pub label: Option<u8>,
+    /// The rule's name.
+    #[serde(default)]
+    pub label_rule: String,
+    /// The stored model prediction's risk.
+    #[serde(default)]
+    pub model_risk: Option<f64>,
 }
 
 fn num(v: Option<f64>) -> String {
@@ -138,6 +148,8 @@ pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
             </table>
             <h2>"Highest disagreement"</h2>
             <ol>{disagreement}</ol>
+            <h2>"Model vs crowd"</h2>
+            <RocChart aggregates=aggregates.into() />
             <h2>"Annotators"</h2>
             <table>
                 <thead><tr><th scope="col">"name"</th><th scope="col">"blind ratings"</th><th scope="col">"gold passed"</th><th scope="col">"median time"</th><th scope="col">"state"</th></tr></thead>

@@ -77,6 +77,31 @@ pub fn roc_auc(labels: &[u8], scores: &[f32]) -> f64 {
     (rank_sum - pos * (pos + 1.0) / 2.0) / (pos * neg)
 }
 
+/// ROC curve points (false-positive rate, true-positive rate) from (0, 0) to (1, 1): one point per
+/// distinct score, thresholds descending (`score >= t` is positive); empty with a single class.
+pub fn roc_curve(labels: &[u8], scores: &[f32]) -> Vec<(f64, f64)> {
+    let pos = labels.iter().filter(|&&y| y == 1).count() as f64;
+    let neg = labels.len() as f64 - pos;
+    if pos == 0.0 || neg == 0.0 {
+        return Vec::new();
+    }
+    let mut order: Vec<usize> = (0..labels.len()).collect();
+    order.sort_by(|&a, &b| scores[b].total_cmp(&scores[a]));
+    let mut points = vec![(0.0, 0.0)];
+    let (mut tp, mut fp) = (0.0, 0.0);
+    for (i, &k) in order.iter().enumerate() {
+        if labels[k] == 1 {
+            tp += 1.0;
+        } else {
+            fp += 1.0;
+        }
+        if order.get(i + 1).is_none_or(|&next| scores[next] != scores[k]) {
+            points.push((fp / neg, tp / pos));
+        }
+    }
+    points
+}
+
 impl Metrics {
     /// The metrics of risk `scores` against `labels`, thresholded at 0.5.
     pub fn of(labels: &[u8], scores: &[f32]) -> Self {
@@ -132,6 +157,45 @@ mod tests {
         assert!((m.balanced_accuracy - 2.0 / 3.0).abs() < 1e-12);
         // Positive/negative pairs ranked right: 0.9 beats all 3, 0.7 all 3, 0.4 beats 0.2, 0.1.
         assert!((m.auc - 8.0 / 9.0).abs() < 1e-12);
+    }
+
+    /// Trapezoid area under a curve.
+    fn area(points: &[(f64, f64)]) -> f64 {
+        points
+            .windows(2)
+            .map(|w| (w[1].0 - w[0].0) * (w[1].1 + w[0].1) / 2.0)
+            .sum()
+    }
+
+    #[test]
+    fn roc_curve_steps_through_the_thresholds_and_its_area_is_the_auc() {
+        let labels = [1, 0, 1, 1, 0, 0];
+        let scores = [0.9, 0.6, 0.4, 0.7, 0.2, 0.1];
+        let t = 1.0 / 3.0;
+        let expected = [
+            (0.0, 0.0),
+            (0.0, t),
+            (0.0, 2.0 * t),
+            (t, 2.0 * t),
+            (t, 1.0),
+            (2.0 * t, 1.0),
+            (1.0, 1.0),
+        ];
+        let curve = roc_curve(&labels, &scores);
+        assert_eq!(curve.len(), expected.len());
+        for (got, want) in curve.iter().zip(expected) {
+            assert!(
+                (got.0 - want.0).abs() < 1e-12 && (got.1 - want.1).abs() < 1e-12,
+                "{curve:?}"
+            );
+        }
+        assert!((area(&curve) - roc_auc(&labels, &scores)).abs() < 1e-12);
+        // Tied scores are one threshold: a diagonal step, worth half (as in `roc_auc`).
+        let (labels, scores) = ([1, 0, 1, 0, 0], [0.8, 0.5, 0.5, 0.5, 0.1]);
+        let curve = roc_curve(&labels, &scores);
+        assert_eq!(curve, [(0.0, 0.0), (0.0, 0.5), (2.0 / 3.0, 1.0), (1.0, 1.0)]);
+        assert!((area(&curve) - roc_auc(&labels, &scores)).abs() < 1e-12);
+        assert!(roc_curve(&[1, 1], &[0.2, 0.3]).is_empty());
     }
 
     #[test]

@@ -66,6 +66,8 @@ pub struct ClipAggregate {
     pub label_rule: String,
     /// Open leases right now.
     pub open_leases: i64,
+    /// The stored model prediction's `risk` (POST predictions), if any.
+    pub model_risk: Option<f64>,
 }
 
 /// Current blind ratings of a campaign: clip id → [(annotator, value)], every clip present.
@@ -119,6 +121,7 @@ async fn summarise(
         .iter()
         .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
         .collect::<Result<_, sqlx::Error>>()?;
+    let predictions = model_risks(state, campaign.id).await?;
     let summaries: Vec<(String, Option<RatingSummary>)> = by_clip
         .iter()
         .map(|(clip, ratings)| {
@@ -141,9 +144,29 @@ async fn summarise(
             label: s.and_then(|_| labels.next()),
             label_rule: campaign.label_rule.clone(),
             open_leases: leases.get(&clip_id).copied().unwrap_or(0),
+            model_risk: predictions.get(&clip_id).copied(),
             clip_id,
         })
         .collect())
+}
+
+/// Clip id → the `risk` of its stored model prediction.
+async fn model_risks(state: &AppState, campaign_id: i64) -> ApiResult<BTreeMap<String, f64>> {
+    let rows = sqlx::query(
+        "SELECT clip_id, prediction_json FROM clips WHERE campaign_id = $1 AND prediction_json IS NOT NULL",
+    )
+    .bind(campaign_id)
+    .fetch_all(&state.db().pool)
+    .await?;
+    let mut out = BTreeMap::new();
+    for row in rows {
+        let (clip_id, json): (String, String) = (row.try_get(0)?, row.try_get(1)?);
+        let risk = serde_json::from_str::<Value>(&json)
+            .ok()
+            .and_then(|v| v["risk"].as_f64());
+        out.extend(risk.map(|r| (clip_id, r)));
+    }
+    Ok(out)
 }
 
 /// Loads the campaign for an admin-only report.

@@ -320,6 +320,48 @@ async fn imports_report_bad_lines_atomically_or_skip_them() {
 }
 
 #[tokio::test]
+async fn aggregates_put_the_stored_model_risk_next_to_the_crowd_label() {
+    let app = TestApp::new().await;
+    let c = app.campaign(json!({"overlap": 1, "gold_rate": 0.0})).await;
+    let ids = app.import_clips(c, 3).await;
+    let predictions = format!(
+        "{}\n{}\n",
+        json!({"clip_id": ids[0], "risk": 0.25}),
+        json!({"clip_id": ids[2], "risk": 0.75})
+    );
+    let (status, body) = app
+        .post_text(&format!("/api/v1/campaigns/{c}/predictions"), ADMIN, predictions)
+        .await;
+    assert_eq!(status, StatusCode::OK, "{body}");
+    let token = app.annotator(c, "ann").await;
+    while let Some(clip) = app.next(&token).await {
+        let value = if clip == ids[2] { 2 } else { -1 };
+        assert_eq!(app.rate(&token, &clip, value).await.0, StatusCode::CREATED);
+    }
+    let (_, aggregates) = app.get(&format!("/api/v1/campaigns/{c}/aggregates"), ADMIN).await;
+    let rows: Vec<(Value, Value)> = aggregates
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| (a["label"].clone(), a["model_risk"].clone()))
+        .collect();
+    assert_eq!(
+        rows,
+        [
+            (json!(0), json!(0.25)),
+            (json!(0), Value::Null),
+            (json!(1), json!(0.75))
+        ]
+    );
+    let (_, csv) = app
+        .get(&format!("/api/v1/campaigns/{c}/aggregates?format=csv"), ADMIN)
+        .await;
+    let csv = csv.as_str().unwrap();
+    assert!(csv.lines().nth(1).unwrap().ends_with(",0.25"), "{csv}");
+    assert!(csv.lines().nth(2).unwrap().ends_with(",gt0,0,"), "{csv}");
+}
+
+#[tokio::test]
 async fn reports_and_exports_follow_the_label_rule() {
     let app = TestApp::new().await;
     let c = app
@@ -348,7 +390,7 @@ async fn reports_and_exports_follow_the_label_rule() {
     assert_eq!(status, StatusCode::OK);
     let csv = csv.as_str().unwrap();
     assert!(
-        csv.starts_with("clip_id,gold,n,mean,median,sd,label,label_rule,open_leases\nclip-000,false,3,"),
+        csv.starts_with("clip_id,gold,n,mean,median,sd,label,label_rule,open_leases,model_risk\nclip-000,false,3,"),
         "{csv}"
     );
     let (_, raw) = app.get(&format!("/api/v1/campaigns/{c}/ratings"), ADMIN).await;

@@ -135,6 +135,20 @@ assert.deepEqual(blind.map((r) => r.value).sort(), [1, -1, 0, -2, 2].sort(), 'va
 results.ratings = ratings.length;
 log('server has', ratings.length, 'ratings, each exactly once');
 
+// Model predictions for every clip (made-up risks, as `scenerisk predict` would post them), so the
+// dashboard can draw the model-vs-crowd ROC; the expected AUC and accuracy are computed here.
+const clipIds = clips.trim().split('\n').map((l) => JSON.parse(l).clip_id);
+const predictions = clipIds.map((id, k) => JSON.stringify({ clip_id: id, risk: ((k * 37 + 11) % 100) / 100 })).join('\n');
+await api('POST', `/api/v1/campaigns/${campaign.id}/predictions`, predictions, 'application/x-ndjson');
+const compared = (await api('GET', `/api/v1/campaigns/${campaign.id}/aggregates`))
+  .filter((a) => a.label !== null && a.model_risk !== null);
+const pos = compared.filter((a) => a.label === 1), neg = compared.filter((a) => a.label === 0);
+assert.ok(pos.length > 0 && neg.length > 0, 'the ratings give risky and safe crowd labels');
+const wins = pos.reduce((w, p) => w + neg.reduce((v, n) => v + (p.model_risk > n.model_risk ? 1 : p.model_risk === n.model_risk ? 0.5 : 0), 0), 0);
+const expectedAuc = wins / (pos.length * neg.length);
+const expectedAcc = compared.filter((a) => (a.model_risk >= 0.5 ? 1 : 0) === a.label).length / compared.length;
+results.model_vs_crowd = { clips: compared.length, auc: expectedAuc, accuracy: expectedAcc };
+
 // The admin dashboard shows them.
 await page.goto(BASE + '/admin');
 await page.getByLabel('Admin token', { exact: true }).fill(ADMIN);
@@ -142,6 +156,12 @@ await page.keyboard.press('Enter');
 await page.getByTestId('rating-count').filter({ hasText: `${ratings.length} ratings stored` }).waitFor();
 await page.getByRole('option', { name: /e2e campaign/ }).waitFor({ state: 'attached' });
 await page.waitForTimeout(300);
+const roc = page.getByTestId('roc-auc');
+await roc.filter({ hasText: `ROC AUC ${expectedAuc.toFixed(3)}` }).waitFor({ timeout: 5000 });
+assert.ok((await roc.textContent()).includes(`accuracy at 0.5: ${expectedAcc.toFixed(3)} · ${compared.length} clips`), await roc.textContent());
+const rocPoints = (await page.getByTestId('roc-curve').getAttribute('points')).trim().split(/\s+/);
+assert.equal(rocPoints.length, new Set(compared.map((a) => a.model_risk)).size + 1, 'one ROC point per distinct risk, plus (0, 0)');
+await page.getByTestId('roc-curve').scrollIntoViewIfNeeded();
 await shot('07-admin');
 const download = page.waitForEvent('download');
 await page.getByRole('button', { name: 'Download ratings as CSV' }).click();
