@@ -36,5 +36,5 @@ for _ in $(seq 100); do
   curl -fsS "http://127.0.0.1:$port/" > /dev/null 2>&1 && break
   sleep 0.1
 done
-BASE_URL="http://127.0.0.1:$port" ADMIN_TOKEN="$SCENERISK_ADMIN_TOKEN" ARTIFACTS="$art" \
+BASE_URL="http://127.0.0.1:$port" ADMIN_TOKEN="$SCENERISK_ADMIN_TOKEN" ARTIFACTS="$art" SCENERISK_BIN="$bin" \
   node tests/e2e/e2e.mjs

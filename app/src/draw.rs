@@ -111,8 +111,9 @@ fn dark(colour: &str) -> bool {
 /// Colour of pooled-out nodes.
 pub const POOLED_OUT: &str = "#9e9e9e";
 
-/// Fill of an object: class colours blind, attention colours when a reveal is given.
-fn fill(clip: &Clip, frame: usize, o: &Object, reveal: Option<&Reveal>, range: (f32, f32)) -> String {
+/// Fill of an object: class colours blind, attention colours when a reveal is given
+/// (`range`: [`Reveal::alpha_range`]).
+pub fn fill(clip: &Clip, frame: usize, o: &Object, reveal: Option<&Reveal>, range: (f32, f32)) -> String {
     if let Some(att) = reveal.and_then(|r| r.frames.get(frame)) {
         return match att.alpha.get(&o.id) {
             Some(&a) if att.kept.contains(&o.id) => {

@@ -3,8 +3,10 @@
 
 pub mod admin;
 pub mod api;
+pub mod calibrate;
 pub mod demo;
 pub mod draw;
+pub mod image_view;
 pub mod infer;
 pub mod join;
 pub mod player;
@@ -74,6 +76,7 @@ pub fn App() -> impl IntoView {
             ["rate"] => view! { <rate::Rate /> }.into_any(),
             ["demo"] => view! { <demo::Demo /> }.into_any(),
             ["admin"] => view! { <admin::Admin /> }.into_any(),
+            ["calibrate"] => view! { <calibrate::Calibrate /> }.into_any(),
             _ => view! { <Home /> }.into_any(),
         }
     };
@@ -84,6 +87,7 @@ pub fn App() -> impl IntoView {
                 <a href="/demo">"Demo"</a>
                 <a href="/rate">"Rate clips"</a>
                 <a href="/admin">"Dashboard"</a>
+                <a href="/calibrate">"Calibrate"</a>
             </nav>
             <span class="outbox" role="status" aria-live="polite">
                 {move || match outbox.pending.get() {
@@ -113,6 +117,7 @@ fn Home() -> impl IntoView {
                 }}
             </li>
             <li><a href="/admin">"Campaign dashboard"</a>" — for the campaign owner (admin token)."</li>
+            <li><a href="/calibrate">"Camera calibration"</a>" — click four road points on a frame, get the homography TOML for "<code>"scenerisk image-clip"</code>"."</li>
         </ul>
     }
 }
@@ -132,4 +137,19 @@ pub async fn read_file(input: &web_sys::HtmlInputElement) -> Option<(String, Str
     let file = input.files()?.get(0)?;
     let text = wasm_bindgen_futures::JsFuture::from(file.text()).await.ok()?;
     Some((file.name(), text.as_string()?))
+}
+
+/// Offers `text` to the user as a downloaded file `name`.
+pub fn save_text(text: &str, name: &str) -> Result<(), String> {
+    use wasm_bindgen::JsCast;
+    let parts = js_sys::Array::of1(&text.into());
+    let blob = web_sys::Blob::new_with_str_sequence(&parts).map_err(|_| "cannot create the file".to_owned())?;
+    let href = web_sys::Url::create_object_url_with_blob(&blob).map_err(|_| "cannot create a file URL".to_owned())?;
+    let doc = web_sys::window().and_then(|w| w.document()).ok_or("no document")?;
+    let a: web_sys::HtmlAnchorElement = doc.create_element("a").map_err(|_| "no link")?.unchecked_into();
+    a.set_href(&href);
+    a.set_download(name);
+    a.click();
+    let _ = web_sys::Url::revoke_object_url(&href);
+    Ok(())
 }

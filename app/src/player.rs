@@ -7,6 +7,7 @@ use leptos::prelude::*;
 use scenerisk_core::Clip;
 use wasm_bindgen::JsCast;
 
+use crate::image_view::ImageView;
 use crate::infer::Reveal;
 use crate::{draw, select};
 
@@ -119,7 +120,10 @@ pub fn Player(
     let pointer = move |ev: web_sys::PointerEvent, phase: u8| {
         let Some(cb) = on_drag else { return };
         let Some(c) = clip.get_untracked() else { return };
-        let (px, py) = (f64::from(ev.offset_x()), f64::from(ev.offset_y()));
+        let Some(el) = canvas.get_untracked() else { return };
+        // Canvas pixels per CSS pixel (the canvas is scaled down on narrow screens).
+        let k = f64::from(el.width()) / f64::from(el.client_width().max(1));
+        let (px, py) = (f64::from(ev.offset_x()) * k, f64::from(ev.offset_y()) * k);
         let f = frame.get_untracked();
         if phase == 0 {
             dragging.set_value(draw::hit(&c, f, px, py));
@@ -180,6 +184,7 @@ pub fn Player(
         });
         Some(text.unwrap_or_else(|| format!("Selected {id}: not in this frame")))
     };
+    let has_image = move || clip.with(|c| c.as_ref().is_some_and(|c| c.frames.iter().any(|f| f.image.is_some())));
     let label = move || {
         let keys = if on_drag.is_some() {
             "; press n (Shift+n back) to select a vehicle, then the arrow keys to move it"
@@ -194,6 +199,7 @@ pub fn Player(
     };
     view! {
         <div class="player">
+            <div class="views" class:with-image=has_image>
             <canvas
                 node_ref=canvas
                 role="img"
@@ -205,6 +211,8 @@ pub fn Player(
                 on:pointermove=move |ev| pointer(ev, 1)
                 on:pointerup=move |ev| pointer(ev, 2)
             ></canvas>
+            <ImageView clip=clip frame=frame reveal=reveal />
+            </div>
             {on_drag.map(|_| view! {
                 <p class="selection" role="status" aria-live="polite" data-testid="selection">
                     {move || selection().unwrap_or_else(|| "No vehicle selected: focus the view (Tab) and press n, or drag one.".into())}

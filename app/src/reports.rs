@@ -4,7 +4,6 @@ use leptos::prelude::*;
 use leptos::task::spawn_local;
 use serde::Deserialize;
 use serde_json::Value;
-use wasm_bindgen::JsCast;
 
 use crate::api;
 use crate::roc::RocChart;
@@ -42,21 +41,7 @@ fn num(v: Option<f64>) -> String {
 /// Downloads `url` with the bearer token as file `name`.
 async fn download(url: String, token: String, name: String) -> Result<(), api::Fail> {
     let (_, text) = api::send("GET", &url, Some(&token), None).await?;
-    let parts = js_sys::Array::of1(&text.into());
-    let blob = web_sys::Blob::new_with_str_sequence(&parts).map_err(|_| api::Fail {
-        status: 0,
-        message: "blob".into(),
-    })?;
-    let href = web_sys::Url::create_object_url_with_blob(&blob).unwrap_or_default();
-    let doc = web_sys::window().and_then(|w| w.document()).expect("a document");
-    if let Ok(a) = doc.create_element("a") {
-        let a: web_sys::HtmlAnchorElement = a.unchecked_into();
-        a.set_href(&href);
-        a.set_download(&name);
-        a.click();
-    }
-    let _ = web_sys::Url::revoke_object_url(&href);
-    Ok(())
+    crate::save_text(&text, &name).map_err(|message| api::Fail { status: 0, message })
 }
 
 /// The reports of campaign `id`, refreshed on demand.

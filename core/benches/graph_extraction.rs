@@ -30,6 +30,7 @@ fn bench_clip() -> Clip {
             Frame {
                 t,
                 objects: std::iter::once(ego).chain(others).collect(),
+                image: None,
             }
         })
         .collect();

@@ -4,6 +4,8 @@
 //! positive), `heading` counter-clockwise from +x. Unknown keys are ignored on read so that newer
 //! writers stay readable; fields documented as optional may be `null` or absent.
 
+use std::collections::BTreeMap;
+
 use serde::{Deserialize, Serialize};
 
 /// One lane-change clip: road geometry, per-frame objects and optional labels.
@@ -53,6 +55,19 @@ pub struct Frame {
     pub t: f64,
     /// Every object in the frame, the ego included; ids unique within the frame.
     pub objects: Vec<Object>,
+    /// The camera image of this frame with the detector's boxes, for clips from real video.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image: Option<FrameImage>,
+}
+
+/// A frame's camera image and the pixel box of each object the detector saw in it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FrameImage {
+    /// Where a browser loads the image: an absolute URL, a path on the serving host or a `data:` URL.
+    pub url: String,
+    /// Object id → box `[x, y, w, h]` in image pixels (top-left corner, width, height).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub boxes: BTreeMap<String, [f64; 4]>,
 }
 
 /// A road user at one instant.

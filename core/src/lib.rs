@@ -14,7 +14,7 @@ pub mod sim;
 pub mod validate;
 pub mod vocab;
 
-pub use clip::{Clip, Frame, Lane, Object, ObjectClass};
+pub use clip::{Clip, Frame, FrameImage, Lane, Object, ObjectClass};
 pub use config::{DistanceThresholds, GraphConfig, PairMode};
 pub use graph::{GraphTensors, SceneGraph};
 pub use parse::{ClipError, ClipReader, ReadError, parse_clip_line, parse_clips};

@@ -3,7 +3,7 @@
 use std::collections::HashSet;
 use std::fmt;
 
-use crate::clip::{Clip, Object};
+use crate::clip::{Clip, Frame, Object};
 use crate::parse::NON_FINITE_MARKER;
 
 /// At most this many problems are reported per clip; the rest are summarised.
@@ -122,6 +122,7 @@ pub fn validate_clip(clip: &Clip) -> Vec<Problem> {
             }
             validate_object(&mut p, object, &lane_ids, at);
         }
+        validate_image(&mut p, frame, f);
         if !seen.contains(clip.ego_id.as_str()) {
             p.push(
                 format!("frames[{f}].objects"),
@@ -144,6 +145,22 @@ pub fn validate_clip(clip: &Clip) -> Vec<Problem> {
         }
     }
     p.finish()
+}
+
+/// Checks a frame's image: a URL, and boxes of objects in the frame with finite sizes > 0.
+fn validate_image(p: &mut Problems, frame: &Frame, f: usize) {
+    let Some(image) = &frame.image else { return };
+    p.text(&format!("frames[{f}].image.url"), image.url.trim());
+    for (id, &[x, y, w, h]) in &image.boxes {
+        let at = format!("frames[{f}].image.boxes.{id}");
+        if frame.object(id).is_none() {
+            p.push(at, format!("no object {id:?} in this frame"));
+        } else if ![x, y, w, h].iter().all(|v| v.is_finite()) {
+            p.push(at, "box [x, y, w, h] must be finite numbers");
+        } else if w <= 0.0 || h <= 0.0 {
+            p.push(at, format!("box width and height must be > 0, got {w} × {h}"));
+        }
+    }
 }
 
 /// Checks one object's numbers, sizes and lane reference.

@@ -230,3 +230,38 @@ fn the_reader_reports_every_bad_line_and_keeps_going() {
         message(&results[2])
     );
 }
+
+#[test]
+fn frame_images_round_trip_and_bad_ones_are_named() {
+    let mut clip = sample();
+    clip["frames"][2]["image"] = json!({"url": "frames/000003.jpg", "boxes": {"car-1": [10.0, 20.0, 30.5, 18.0]}});
+    let parsed = parse_clip_line("clips.jsonl", 1, &clip.to_string()).unwrap();
+    let image = parsed.frames[2].image.as_ref().unwrap();
+    assert_eq!(
+        (image.url.as_str(), image.boxes["car-1"]),
+        ("frames/000003.jpg", [10.0, 20.0, 30.5, 18.0])
+    );
+    assert_eq!(parsed.frames[0].image, None, "optional");
+    let again = parse_clip_line("clips.jsonl", 1, &parsed.to_json_line()).unwrap();
+    assert_eq!(again, parsed, "written back unchanged");
+    assert!(
+        !parse_clip_line("c", 1, SAMPLE.trim())
+            .unwrap()
+            .to_json_line()
+            .contains("image")
+    );
+    let found = errors(|c| {
+        c["frames"][2]["image"] = json!({"url": " ", "boxes": {
+            "car-1": [0.0, 0.0, 0.0, 5.0], "ghost": [0.0, 0.0, 1.0, 1.0]}});
+    });
+    assert_eq!(
+        found,
+        [
+            format!("{AT}: frames[2].image.url: must not be empty"),
+            format!("{AT}: frames[2].image.boxes.car-1: box width and height must be > 0, got 0 × 5"),
+            format!("{AT}: frames[2].image.boxes.ghost: no object \"ghost\" in this frame"),
+        ]
+    );
+    let found = errors(|c| c["frames"][1]["image"] = json!({"boxes": {}}));
+    assert_eq!(found, [format!("{AT}: frames[1].image: missing field `url`")]);
+}

@@ -4,6 +4,8 @@ import { chromium } from 'playwright-core';
 import fs from 'node:fs';
 import path from 'node:path';
 import assert from 'node:assert/strict';
+import { execFileSync } from 'node:child_process';
+import os from 'node:os';
 
 const BASE = process.env.BASE_URL ?? 'http://127.0.0.1:8080';
 const ADMIN = process.env.ADMIN_TOKEN ?? 'e2e-admin-token';
@@ -224,6 +226,36 @@ const riskKeys = await page.getByTestId('risk').textContent();
 results.demo_keyboard = { vehicle: other.id, presses: Math.abs(nx) + Math.abs(ny), riskBefore, riskAfter: riskKeys, readout };
 await shot('10-demo-keyboard');
 log('keyboard what-if', results.demo_keyboard);
+
+// Calibration page: load a frame (a screenshot as PNG), click four road points, type their ground
+// points; the TOML must equal what `scenerisk calibrate` writes for the same points.
+await page.goto(BASE + '/calibrate');
+const frame = await page.screenshot({ clip: { x: 0, y: 0, width: 640, height: 360 } });
+await page.getByLabel('Load a frame image').setInputFiles({ name: 'frame.png', mimeType: 'image/png', buffer: frame });
+await page.getByTestId('calibrate-message').filter({ hasText: 'Click the four' }).waitFor();
+const cal = await page.locator('canvas.calibrate').boundingBox();
+const clicks = [[100, 300], [540, 300], [400, 150], [240, 150]];
+const grounds = [[5, 2], [5, -2], [20, -2], [20, 2]];
+for (const [u, v] of clicks) await page.mouse.click(cal.x + u, cal.y + v);
+const cell = (i, name) => page.getByLabel(`Point ${i + 1} ${name}`, { exact: true });
+const imagePoints = [];
+for (const [i, [u, v]] of clicks.entries()) {
+  const got = [Number(await cell(i, 'u (px)').inputValue()), Number(await cell(i, 'v (px)').inputValue())];
+  assert.ok(Math.abs(got[0] - u) <= 2 && Math.abs(got[1] - v) <= 2, `point ${i + 1} clicked at ${u},${v}, stored ${got}`);
+  imagePoints.push(...got);
+  await cell(i, 'X forward (m)').fill(String(grounds[i][0]));
+  await cell(i, 'Y left (m)').fill(String(grounds[i][1]));
+}
+await page.getByRole('button', { name: 'Compute the homography' }).click();
+await page.getByTestId('toml').filter({ hasText: 'model = "homography"' }).waitFor();
+const pageToml = await page.getByTestId('toml').textContent();
+await shot('11-calibrate');
+const camFile = path.join(fs.mkdtempSync(path.join(os.tmpdir(), 'cal-')), 'cam.toml');
+execFileSync(process.env.SCENERISK_BIN, ['calibrate', '--image-points', imagePoints.join(','),
+  '--ground-points', grounds.flat().join(','), '--out', camFile]);
+assert.equal(pageToml, fs.readFileSync(camFile, 'utf8'), 'the page writes the CLI\'s camera TOML');
+results.calibration = { image_points: imagePoints, toml_bytes: pageToml.length };
+log('calibration TOML matches scenerisk calibrate');
 
 assert.deepEqual(errors.filter((e) => !e.includes('net::ERR_FAILED') && !e.includes('Failed to load resource')), [], 'no page errors');
 fs.writeFileSync(path.join(ART, 'e2e-results.json'), JSON.stringify(results, null, 2));

@@ -259,6 +259,7 @@ fn assemble(
         .map(|f| Frame {
             t: f as f64 * dt,
             objects: vec![ego.clone()],
+            image: None,
         })
         .collect();
     let mut max_lane = 1;

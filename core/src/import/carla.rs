@@ -215,6 +215,7 @@ pub fn import_folder(folder: &CarlaFolder, config: &CarlaConfig, rows: &mut Rows
             Frame {
                 t: (n - first) as f64 / config.fps,
                 objects,
+                image: None,
             }
         })
         .collect();

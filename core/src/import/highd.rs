@@ -288,6 +288,7 @@ impl Scene<'_> {
             frames.push(Frame {
                 t: k as f64 / fps,
                 objects,
+                image: None,
             });
         }
         Some(Clip {

@@ -57,7 +57,11 @@ pub fn clip(id: &str, risky: bool, frames: usize, others: usize, seed: u64) -> C
                 };
                 objects.push(car(format!("car-{k}"), ego.x + dx, y, 25.0));
             }
-            Frame { t, objects }
+            Frame {
+                t,
+                objects,
+                image: None,
+            }
         })
         .collect();
     Clip {

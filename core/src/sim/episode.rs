@@ -253,6 +253,7 @@ fn sample_frame(world: &World, radius: f64) -> Frame {
     Frame {
         t: world.t,
         objects: objects.into_iter().map(|(_, o)| o).collect(),
+        image: None,
     }
 }
 
@@ -285,6 +286,7 @@ fn finish(
                     ..o.clone()
                 })
                 .collect(),
+            image: None,
         })
         .collect();
     let mut tags = Vec::new();

@@ -42,7 +42,11 @@ pub fn one_frame(lane_ys: &[f64], objects: Vec<Object>) -> Clip {
         lane_width_m: 3.5,
         lanes,
         ego_id: objects[0].id.clone(),
-        frames: vec![Frame { t: 0.0, objects }],
+        frames: vec![Frame {
+            t: 0.0,
+            objects,
+            image: None,
+        }],
         label: None,
         risk_score: None,
         ratings: None,

@@ -69,7 +69,11 @@ pub fn clip(id: &str, plans: &[Plan]) -> Clip {
                     }
                 })
                 .collect();
-            Frame { t, objects }
+            Frame {
+                t,
+                objects,
+                image: None,
+            }
         })
         .collect();
     Clip {

@@ -1,0 +1,116 @@
+//! The frame's camera image beside the bird's-eye view, each detected vehicle's box outlined in
+//! the same colours as the BEV (class colours blind, light yellow → red by node attention after
+//! the reveal, grey when pooled out). Boxes come from the clip (`frames[i].image.boxes`).
+
+use std::sync::Arc;
+
+use leptos::prelude::*;
+use scenerisk_core::Clip;
+use wasm_bindgen::JsCast;
+use wasm_bindgen::closure::Closure;
+use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement, HtmlImageElement};
+
+use crate::draw;
+use crate::infer::Reveal;
+
+/// Box outline width in image pixels.
+pub const BOX_LINE_PX: f64 = 3.0;
+
+/// Draws `image` (loaded) and the boxes of frame `frame` on `canvas`, sized to the image.
+pub fn draw_boxes(
+    canvas: &HtmlCanvasElement,
+    image: &HtmlImageElement,
+    clip: &Clip,
+    frame: usize,
+    reveal: Option<&Reveal>,
+) {
+    let Some(f) = clip.frames.get(frame) else { return };
+    let Some(img) = &f.image else { return };
+    canvas.set_width(image.natural_width());
+    canvas.set_height(image.natural_height());
+    let Ok(Some(ctx)) = canvas.get_context("2d") else {
+        return;
+    };
+    let ctx: CanvasRenderingContext2d = ctx.unchecked_into();
+    let _ = ctx.draw_image_with_html_image_element(image, 0.0, 0.0);
+    let range = reveal.map_or((0.0, 1.0), |r| r.alpha_range(clip));
+    ctx.set_line_width(BOX_LINE_PX);
+    ctx.set_font("bold 12px sans-serif");
+    for (id, &[x, y, w, h]) in &img.boxes {
+        let Some(o) = f.object(id) else { continue };
+        let colour = draw::fill(clip, frame, o, reveal, range);
+        ctx.set_stroke_style_str(&colour);
+        ctx.stroke_rect(x, y, w, h);
+        ctx.set_fill_style_str(&colour);
+        let _ = ctx.fill_text(id, x, (y - 4.0).max(12.0));
+    }
+}
+
+/// The image panel of the player; renders nothing for frames without an image.
+#[component]
+pub fn ImageView(
+    clip: Signal<Option<Arc<Clip>>>,
+    frame: RwSignal<usize>,
+    reveal: Signal<Option<Arc<Reveal>>>,
+) -> impl IntoView {
+    let canvas = NodeRef::<leptos::html::Canvas>::new();
+    let loaded = RwSignal::new(0_u32);
+    let failed = RwSignal::new(None::<String>);
+    let cache = StoredValue::new_local(std::collections::BTreeMap::<String, HtmlImageElement>::new());
+    let url = move || {
+        clip.with(|c| {
+            c.as_ref()?
+                .frames
+                .get(frame.get())?
+                .image
+                .as_ref()
+                .map(|i| i.url.clone())
+        })
+    };
+    // The loaded image of `src`; starts loading it (once) and returns `None` until it is ready.
+    let image = move |src: &str| -> Option<HtmlImageElement> {
+        if let Some(img) = cache.with_value(|c| c.get(src).cloned()) {
+            return (img.complete() && img.natural_width() > 0).then_some(img);
+        }
+        let img = HtmlImageElement::new().ok()?;
+        let onload = Closure::<dyn FnMut()>::new(move || loaded.update(|n| *n += 1));
+        let owned = src.to_owned();
+        let onerror = Closure::<dyn FnMut()>::new(move || failed.set(Some(owned.clone())));
+        img.set_onload(Some(onload.as_ref().unchecked_ref()));
+        img.set_onerror(Some(onerror.as_ref().unchecked_ref()));
+        onload.forget();
+        onerror.forget();
+        img.set_src(src);
+        cache.update_value(|c| {
+            c.insert(src.to_owned(), img);
+        });
+        None
+    };
+    Effect::new(move |_| {
+        loaded.track();
+        let (Some(src), Some(el)) = (url(), canvas.get()) else {
+            return;
+        };
+        let r = reveal.get();
+        if failed.with_untracked(|f| f.as_deref() != Some(src.as_str())) {
+            failed.set(None);
+        }
+        if let (Some(img), Some(c)) = (image(&src), clip.get()) {
+            draw_boxes(&el, &img, &c, frame.get(), r.as_deref());
+        }
+    });
+    let label = move || {
+        format!(
+            "Camera image of frame {} with the detected vehicles' boxes",
+            frame.get() + 1
+        )
+    };
+    view! {
+        <Show when=move || url().is_some()>
+            <figure class="camera">
+                <canvas node_ref=canvas role="img" aria-label=label data-testid="camera"></canvas>
+                <figcaption class="error">{move || failed.get().map(|u| format!("Cannot load the frame image {u}"))}</figcaption>
+            </figure>
+        </Show>
+    }
+}
