@@ -3,9 +3,9 @@
 
 use leptos::prelude::*;
 use scenerisk_core::image::Camera;
-use wasm_bindgen::JsCast;
-use wasm_bindgen::closure::Closure;
-use web_sys::{CanvasRenderingContext2d, HtmlImageElement};
+use web_sys::HtmlImageElement;
+
+use crate::image_view;
 
 /// Column names of one point row: image `u`, `v` (pixels), ground `X`, `Y` (metres).
 pub const COLUMNS: [&str; 4] = ["u (px)", "v (px)", "X forward (m)", "Y left (m)"];
@@ -33,13 +33,9 @@ pub fn camera_toml(rows: &[[String; 4]; 4]) -> Result<String, String> {
 
 /// Draws `image` and the numbered image points on `canvas` (sized to the image).
 fn draw(canvas: &web_sys::HtmlCanvasElement, image: &HtmlImageElement, points: &[(f64, f64)]) {
-    canvas.set_width(image.natural_width());
-    canvas.set_height(image.natural_height());
-    let Ok(Some(ctx)) = canvas.get_context("2d") else {
+    let Some(ctx) = image_view::paint(canvas, image) else {
         return;
     };
-    let ctx: CanvasRenderingContext2d = ctx.unchecked_into();
-    let _ = ctx.draw_image_with_html_image_element(image, 0.0, 0.0);
     ctx.set_line_width(2.0);
     ctx.set_font("bold 14px sans-serif");
     for (i, &(u, v)) in points.iter().enumerate() {
@@ -79,21 +75,18 @@ pub fn Calibrate() -> impl IntoView {
         let Some(f) = file.get().and_then(|i| i.files()).and_then(|l| l.get(0)) else {
             return;
         };
-        let (Ok(img), Ok(url)) = (HtmlImageElement::new(), web_sys::Url::create_object_url_with_blob(&f)) else {
+        let Ok(url) = web_sys::Url::create_object_url_with_blob(&f) else {
             message.set("Cannot open the image.".into());
             return;
         };
-        let onload = Closure::<dyn FnMut()>::new(move || {
+        let on_load = move || {
             message.set("Click the four road points, in order, then type where they are on the road.".into());
             loaded.update(|n| *n += 1);
-        });
-        let onerror =
-            Closure::<dyn FnMut()>::new(move || message.set("That file is not an image this browser can show.".into()));
-        img.set_onload(Some(onload.as_ref().unchecked_ref()));
-        img.set_onerror(Some(onerror.as_ref().unchecked_ref()));
-        onload.forget();
-        onerror.forget();
-        img.set_src(&url);
+        };
+        let on_error = move || message.set("That file is not an image this browser can show.".into());
+        let Some(img) = image_view::load(&url, on_load, on_error) else {
+            return;
+        };
         image.set_value(Some(img));
     };
     let click = move |ev: web_sys::MouseEvent| {

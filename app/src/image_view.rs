@@ -16,6 +16,29 @@ use crate::infer::Reveal;
 /// Box outline width in image pixels.
 pub const BOX_LINE_PX: f64 = 3.0;
 
+/// Sizes `canvas` to the loaded `image`, draws it and returns the 2-D context for overlays.
+pub fn paint(canvas: &HtmlCanvasElement, image: &HtmlImageElement) -> Option<CanvasRenderingContext2d> {
+    canvas.set_width(image.natural_width());
+    canvas.set_height(image.natural_height());
+    let ctx: CanvasRenderingContext2d = canvas.get_context("2d").ok()??.unchecked_into();
+    let _ = ctx.draw_image_with_html_image_element(image, 0.0, 0.0);
+    Some(ctx)
+}
+
+/// Starts loading `src` into a new image element; `on_load` / `on_error` run when it settles.
+pub fn load(src: &str, on_load: impl FnMut() + 'static, on_error: impl FnMut() + 'static) -> Option<HtmlImageElement> {
+    let img = HtmlImageElement::new().ok()?;
+    let on_load = Closure::<dyn FnMut()>::new(on_load);
+    let on_error = Closure::<dyn FnMut()>::new(on_error);
+    img.set_onload(Some(on_load.as_ref().unchecked_ref()));
+    img.set_onerror(Some(on_error.as_ref().unchecked_ref()));
+    // The element owns the handlers for the page's lifetime (one pair per image loaded).
+    on_load.forget();
+    on_error.forget();
+    img.set_src(src);
+    Some(img)
+}
+
 /// Draws `image` (loaded) and the boxes of frame `frame` on `canvas`, sized to the image.
 pub fn draw_boxes(
     canvas: &HtmlCanvasElement,
@@ -26,13 +49,7 @@ pub fn draw_boxes(
 ) {
     let Some(f) = clip.frames.get(frame) else { return };
     let Some(img) = &f.image else { return };
-    canvas.set_width(image.natural_width());
-    canvas.set_height(image.natural_height());
-    let Ok(Some(ctx)) = canvas.get_context("2d") else {
-        return;
-    };
-    let ctx: CanvasRenderingContext2d = ctx.unchecked_into();
-    let _ = ctx.draw_image_with_html_image_element(image, 0.0, 0.0);
+    let Some(ctx) = paint(canvas, image) else { return };
     let range = reveal.map_or((0.0, 1.0), |r| r.alpha_range(clip));
     ctx.set_line_width(BOX_LINE_PX);
     ctx.set_font("bold 12px sans-serif");
@@ -72,15 +89,12 @@ pub fn ImageView(
         if let Some(img) = cache.with_value(|c| c.get(src).cloned()) {
             return (img.complete() && img.natural_width() > 0).then_some(img);
         }
-        let img = HtmlImageElement::new().ok()?;
-        let onload = Closure::<dyn FnMut()>::new(move || loaded.update(|n| *n += 1));
         let owned = src.to_owned();
-        let onerror = Closure::<dyn FnMut()>::new(move || failed.set(Some(owned.clone())));
-        img.set_onload(Some(onload.as_ref().unchecked_ref()));
-        img.set_onerror(Some(onerror.as_ref().unchecked_ref()));
-        onload.forget();
-        onerror.forget();
-        img.set_src(src);
+        let img = load(
+            src,
+            move || loaded.update(|n| *n += 1),
+            move || failed.set(Some(owned.clone())),
+        )?;
         cache.update_value(|c| {
             c.insert(src.to_owned(), img);
         });

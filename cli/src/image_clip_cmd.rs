@@ -57,6 +57,10 @@ pub struct Args {
     /// Clip id (default: the frames folder's name).
     #[arg(long)]
     clip_id: Option<String>,
+    /// Record each frame's image as `PREFIX<file name>` with the detector's boxes (`frames[i].image`),
+    /// for the web app's player; e.g. `/media/drive-1/` when the frames are served there.
+    #[arg(long)]
+    image_url_prefix: Option<String>,
     /// What to do with a bad detection row.
     #[arg(long, value_enum, default_value = "stop")]
     on_error: OnErrorArg,
@@ -152,6 +156,11 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             gate_m: args.gate_m,
             ..TrackerConfig::default()
         },
+        frame_urls: args
+            .image_url_prefix
+            .as_ref()
+            .map(|prefix| names.iter().map(|n| format!("{prefix}{n}")).collect())
+            .unwrap_or_default(),
         ..ImageClipConfig::default()
     };
     let (clip, stats) = build_clip(frames.len(), &detections, &projector, &config)?;

@@ -174,6 +174,26 @@ fn calibrate_then_image_clip_from_coco_and_yolo() {
         (car["x"].as_f64().unwrap() - 20.0).abs() < 0.1 && car["y"].as_f64().unwrap().abs() < 0.1,
         "{car}"
     );
+    assert!(clip["frames"][0].get("image").is_none(), "no images unless asked");
+    // With --image-url-prefix every frame carries its image and the kept detector boxes.
+    let mut with_images = args(&coco, "coco");
+    with_images.extend(["--image-url-prefix", "/media/drive/"].map(String::from));
+    let run = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
+        .args(with_images)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", text(&run.stderr));
+    let frames_out = lines(&out)[0]["frames"].clone();
+    let id = frames_out[0]["objects"][1]["id"].as_str().unwrap().to_owned();
+    assert_eq!(
+        frames_out[0]["image"],
+        serde_json::json!({"url": "/media/drive/000000.png", "boxes": {id: [590.0, 330.0, 100.0, 74.0]}})
+    );
+    assert_eq!(
+        frames_out[2]["image"],
+        serde_json::json!({"url": "/media/drive/000002.png"}),
+        "the low-score box is not drawn"
+    );
     // The same box as a YOLO line (normalised centre and size), one bad line skipped.
     let yolo = dir.join("labels");
     std::fs::create_dir_all(&yolo).unwrap();

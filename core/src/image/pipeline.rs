@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::clip::{Clip, Frame, Lane, Object, ObjectClass};
+use crate::clip::{Clip, Frame, FrameImage, Lane, Object, ObjectClass};
 use crate::image::Projector;
 use crate::image::detections::Detection;
 use crate::image::tracking::{TrackerConfig, assign_tracks};
@@ -88,6 +88,9 @@ pub struct ImageClipConfig {
     pub max_range_m: f64,
     /// Association settings when the detector gives no track ids.
     pub tracker: TrackerConfig,
+    /// Image URL of each frame: when given, frame `i` carries `image` with this URL and the box of
+    /// every object kept in it (empty: no images).
+    pub frame_urls: Vec<String>,
 }
 
 impl Default for ImageClipConfig {
@@ -102,6 +105,7 @@ impl Default for ImageClipConfig {
             ego_speed_mps: 0.0,
             max_range_m: 80.0,
             tracker: TrackerConfig::default(),
+            frame_urls: Vec::new(),
         }
     }
 }
@@ -130,6 +134,7 @@ struct Point {
     frame: usize,
     class: ObjectClass,
     center: [f64; 2],
+    bbox: [f64; 4],
     score: f64,
     track_id: Option<String>,
 }
@@ -166,6 +171,7 @@ pub fn build_clip(
             frame: d.frame,
             class,
             center,
+            bbox: d.bbox,
             score: d.score,
             track_id: d.track_id.clone(),
         });
@@ -259,7 +265,10 @@ fn assemble(
         .map(|f| Frame {
             t: f as f64 * dt,
             objects: vec![ego.clone()],
-            image: None,
+            image: config.frame_urls.get(f).map(|url| FrameImage {
+                url: url.clone(),
+                boxes: BTreeMap::new(),
+            }),
         })
         .collect();
     let mut max_lane = 1;
@@ -292,6 +301,9 @@ fn assemble(
                 width,
                 lane_id: Some(lane),
             });
+            if let Some(image) = &mut frames[f].image {
+                image.boxes.insert((*name).to_owned(), p.bbox);
+            }
             stats.kept += 1;
         }
     }
