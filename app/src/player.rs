@@ -202,7 +202,7 @@ pub fn Player(
             <div class="views" class:with-image=has_image>
             <canvas
                 node_ref=canvas
-                role="img"
+                role=if on_drag.is_some() { "application" } else { "img" }
                 aria-label=label
                 class:draggable=on_drag.is_some()
                 tabindex=on_drag.map(|_| "0")

@@ -206,6 +206,11 @@ async fn the_keyboard_selects_a_vehicle_moves_it_and_rescores() {
     scenerisk_app::sleep(50).await;
     let canvas: web_sys::HtmlCanvasElement = host.query_selector("canvas").unwrap().unwrap().unchecked_into();
     assert_eq!(canvas.get_attribute("tabindex").as_deref(), Some("0"), "focusable");
+    assert_eq!(
+        canvas.get_attribute("role").as_deref(),
+        Some("application"),
+        "keys go to the view"
+    );
     assert!(canvas.get_attribute("aria-label").unwrap().contains("press n"));
     let status = || {
         host.query_selector("[data-testid=selection]")
