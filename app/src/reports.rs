@@ -4,9 +4,9 @@ use leptos::prelude::*;
 use leptos::task::spawn_local;
 use serde::Deserialize;
 use serde_json::Value;
-use wasm_bindgen::JsCast;
 
 use crate::api;
+use crate::roc::RocChart;
 
 /// One clip's aggregate (GET aggregates).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -23,6 +23,15 @@ pub struct Aggregate {
     pub sd: Option<f64>,
     /// Open leases.
     pub open_leases: i64,
+    /// Crowd label under the campaign's rule (rated clips).
+    #[serde(default)]
+    pub label: Option<u8>,
+    /// The rule's name.
+    #[serde(default)]
+    pub label_rule: String,
+    /// The stored model prediction's risk.
+    #[serde(default)]
+    pub model_risk: Option<f64>,
 }
 
 fn num(v: Option<f64>) -> String {
@@ -32,21 +41,7 @@ fn num(v: Option<f64>) -> String {
 /// Downloads `url` with the bearer token as file `name`.
 async fn download(url: String, token: String, name: String) -> Result<(), api::Fail> {
     let (_, text) = api::send("GET", &url, Some(&token), None).await?;
-    let parts = js_sys::Array::of1(&text.into());
-    let blob = web_sys::Blob::new_with_str_sequence(&parts).map_err(|_| api::Fail {
-        status: 0,
-        message: "blob".into(),
-    })?;
-    let href = web_sys::Url::create_object_url_with_blob(&blob).unwrap_or_default();
-    let doc = web_sys::window().and_then(|w| w.document()).expect("a document");
-    if let Ok(a) = doc.create_element("a") {
-        let a: web_sys::HtmlAnchorElement = a.unchecked_into();
-        a.set_href(&href);
-        a.set_download(&name);
-        a.click();
-    }
-    let _ = web_sys::Url::revoke_object_url(&href);
-    Ok(())
+    crate::save_text(&text, &name).map_err(|message| api::Fail { status: 0, message })
 }
 
 /// The reports of campaign `id`, refreshed on demand.
@@ -138,6 +133,8 @@ pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
             </table>
             <h2>"Highest disagreement"</h2>
             <ol>{disagreement}</ol>
+            <h2>"Model vs crowd"</h2>
+            <RocChart aggregates=aggregates.into() />
             <h2>"Annotators"</h2>
             <table>
                 <thead><tr><th scope="col">"name"</th><th scope="col">"blind ratings"</th><th scope="col">"gold passed"</th><th scope="col">"median time"</th><th scope="col">"state"</th></tr></thead>

@@ -4,6 +4,8 @@ import { chromium } from 'playwright-core';
 import fs from 'node:fs';
 import path from 'node:path';
 import assert from 'node:assert/strict';
+import { execFileSync } from 'node:child_process';
+import os from 'node:os';
 
 const BASE = process.env.BASE_URL ?? 'http://127.0.0.1:8080';
 const ADMIN = process.env.ADMIN_TOKEN ?? 'e2e-admin-token';
@@ -135,6 +137,20 @@ assert.deepEqual(blind.map((r) => r.value).sort(), [1, -1, 0, -2, 2].sort(), 'va
 results.ratings = ratings.length;
 log('server has', ratings.length, 'ratings, each exactly once');
 
+// Model predictions for every clip (made-up risks, as `scenerisk predict` would post them), so the
+// dashboard can draw the model-vs-crowd ROC; the expected AUC and accuracy are computed here.
+const clipIds = clips.trim().split('\n').map((l) => JSON.parse(l).clip_id);
+const predictions = clipIds.map((id, k) => JSON.stringify({ clip_id: id, risk: ((k * 37 + 11) % 100) / 100 })).join('\n');
+await api('POST', `/api/v1/campaigns/${campaign.id}/predictions`, predictions, 'application/x-ndjson');
+const compared = (await api('GET', `/api/v1/campaigns/${campaign.id}/aggregates`))
+  .filter((a) => a.label !== null && a.model_risk !== null);
+const pos = compared.filter((a) => a.label === 1), neg = compared.filter((a) => a.label === 0);
+assert.ok(pos.length > 0 && neg.length > 0, 'the ratings give risky and safe crowd labels');
+const wins = pos.reduce((w, p) => w + neg.reduce((v, n) => v + (p.model_risk > n.model_risk ? 1 : p.model_risk === n.model_risk ? 0.5 : 0), 0), 0);
+const expectedAuc = wins / (pos.length * neg.length);
+const expectedAcc = compared.filter((a) => (a.model_risk >= 0.5 ? 1 : 0) === a.label).length / compared.length;
+results.model_vs_crowd = { clips: compared.length, auc: expectedAuc, accuracy: expectedAcc };
+
 // The admin dashboard shows them.
 await page.goto(BASE + '/admin');
 await page.getByLabel('Admin token', { exact: true }).fill(ADMIN);
@@ -142,6 +158,12 @@ await page.keyboard.press('Enter');
 await page.getByTestId('rating-count').filter({ hasText: `${ratings.length} ratings stored` }).waitFor();
 await page.getByRole('option', { name: /e2e campaign/ }).waitFor({ state: 'attached' });
 await page.waitForTimeout(300);
+const roc = page.getByTestId('roc-auc');
+await roc.filter({ hasText: `ROC AUC ${expectedAuc.toFixed(3)}` }).waitFor({ timeout: 5000 });
+assert.ok((await roc.textContent()).includes(`accuracy at 0.5: ${expectedAcc.toFixed(3)} · ${compared.length} clips`), await roc.textContent());
+const rocPoints = (await page.getByTestId('roc-curve').getAttribute('points')).trim().split(/\s+/);
+assert.equal(rocPoints.length, new Set(compared.map((a) => a.model_risk)).size + 1, 'one ROC point per distinct risk, plus (0, 0)');
+await page.getByTestId('roc-curve').scrollIntoViewIfNeeded();
 await shot('07-admin');
 const download = page.waitForEvent('download');
 await page.getByRole('button', { name: 'Download ratings as CSV' }).click();
@@ -177,6 +199,63 @@ const riskAfter = await page.getByTestId('risk').textContent();
 results.demo_whatif = { vehicle: other.id, riskBefore, riskAfter };
 await shot('09-demo-whatif');
 log('what-if', results.demo_whatif);
+
+// Keyboard what-if: reset, focus the view, select the same vehicle with n, move it with the arrows
+// to about 3 m ahead of the ego; the position readout follows and the model re-scores.
+await page.getByRole('button', { name: 'Reset the clip' }).click();
+await page.getByLabel('Frame', { exact: true }).fill('0');
+await page.getByTestId('risk').filter({ hasText: riskBefore }).waitFor();
+const canvas = page.locator('.player canvas');
+await canvas.focus();
+for (let i = 0; i < 40; i++) {
+  if ((await page.getByTestId('selection').textContent()).startsWith(`Selected ${other.id}:`)) break;
+  await page.keyboard.press('n');
+}
+assert.ok((await page.getByTestId('selection').textContent()).startsWith(`Selected ${other.id}:`), 'n reaches the vehicle');
+const frameBefore = await page.locator('.frame-no').textContent();
+const steps = (d) => Math.round(d / 0.5);
+const nx = steps(ego.x + 3 - other.x), ny = steps(ego.y - other.y);
+for (let i = 0; i < Math.abs(nx); i++) await page.keyboard.press(nx > 0 ? 'ArrowRight' : 'ArrowLeft');
+for (let i = 0; i < Math.abs(ny); i++) await page.keyboard.press(ny > 0 ? 'ArrowUp' : 'ArrowDown');
+const readout = await page.getByTestId('selection').textContent();
+const [, kx, ky] = readout.match(/x (-?[\d.]+) m, y (-?[\d.]+) m/).map(Number);
+assert.ok(Math.abs(kx - (other.x + nx * 0.5)) < 0.051 && Math.abs(ky - (other.y + ny * 0.5)) < 0.051, readout);
+assert.equal(await page.locator('.frame-no').textContent(), frameBefore, 'arrows moved the vehicle, not the frame');
+await page.waitForFunction((before) => document.querySelector('[data-testid=risk]').textContent !== before, riskBefore, { timeout: 5000 });
+const riskKeys = await page.getByTestId('risk').textContent();
+results.demo_keyboard = { vehicle: other.id, presses: Math.abs(nx) + Math.abs(ny), riskBefore, riskAfter: riskKeys, readout };
+await shot('10-demo-keyboard');
+log('keyboard what-if', results.demo_keyboard);
+
+// Calibration page: load a frame (a screenshot as PNG), click four road points, type their ground
+// points; the TOML must equal what `scenerisk calibrate` writes for the same points.
+await page.goto(BASE + '/calibrate');
+const frame = await page.screenshot({ clip: { x: 0, y: 0, width: 640, height: 360 } });
+await page.getByLabel('Load a frame image').setInputFiles({ name: 'frame.png', mimeType: 'image/png', buffer: frame });
+await page.getByTestId('calibrate-message').filter({ hasText: 'Click the four' }).waitFor();
+const cal = await page.locator('canvas.calibrate').boundingBox();
+const clicks = [[100, 300], [540, 300], [400, 150], [240, 150]];
+const grounds = [[5, 2], [5, -2], [20, -2], [20, 2]];
+for (const [u, v] of clicks) await page.mouse.click(cal.x + u, cal.y + v);
+const cell = (i, name) => page.getByLabel(`Point ${i + 1} ${name}`, { exact: true });
+const imagePoints = [];
+for (const [i, [u, v]] of clicks.entries()) {
+  const got = [Number(await cell(i, 'u (px)').inputValue()), Number(await cell(i, 'v (px)').inputValue())];
+  assert.ok(Math.abs(got[0] - u) <= 2 && Math.abs(got[1] - v) <= 2, `point ${i + 1} clicked at ${u},${v}, stored ${got}`);
+  imagePoints.push(...got);
+  await cell(i, 'X forward (m)').fill(String(grounds[i][0]));
+  await cell(i, 'Y left (m)').fill(String(grounds[i][1]));
+}
+await page.getByRole('button', { name: 'Compute the homography' }).click();
+await page.getByTestId('toml').filter({ hasText: 'model = "homography"' }).waitFor();
+const pageToml = await page.getByTestId('toml').textContent();
+await shot('11-calibrate');
+const camFile = path.join(fs.mkdtempSync(path.join(os.tmpdir(), 'cal-')), 'cam.toml');
+execFileSync(process.env.SCENERISK_BIN, ['calibrate', '--image-points', imagePoints.join(','),
+  '--ground-points', grounds.flat().join(','), '--out', camFile]);
+assert.equal(pageToml, fs.readFileSync(camFile, 'utf8'), 'the page writes the CLI\'s camera TOML');
+results.calibration = { image_points: imagePoints, toml_bytes: pageToml.length };
+log('calibration TOML matches scenerisk calibrate');
 
 assert.deepEqual(errors.filter((e) => !e.includes('net::ERR_FAILED') && !e.includes('Failed to load resource')), [], 'no page errors');
 fs.writeFileSync(path.join(ART, 'e2e-results.json'), JSON.stringify(results, null, 2));
