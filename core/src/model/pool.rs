@@ -1,8 +1,9 @@
 //! Node pooling (TopKPool / SAGPool) with per-graph top-k computed by tensor ops, and readouts.
 //!
-//! Top-k per graph: the detached scores are scattered into a padded `[G, n_max]` matrix, sorted
-//! per row, and a node is kept if its score reaches its graph's k-th largest score. Ties are
-//! broken towards lower node indices by subtracting `1e-6 × local index` from the ranking score.
+//! Top-k per graph: the detached scores are scattered into a padded `[G, n_max]` matrix, the
+//! largest `max k` of every row taken in descending order, and a node is kept if its score
+//! reaches its graph's k-th largest score. Ties are broken towards lower node indices by
+//! subtracting `1e-6 × local index` from the ranking score.
 
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
@@ -97,7 +98,8 @@ impl Pool {
             .select_assign(0, batch.node_slot.clone(), rank.clone(), IndexingUpdateOp::Add)
             .reshape([g, n_max])
             .mask_fill(batch.slot_empty.clone(), NEG_LARGE)
-            .sort_descending(1);
+            // `topk` (not a full sort): burn-wgpu 0.22 has no GPU sort, and only the k-th is needed.
+            .topk(k.iter().copied().max().unwrap_or(1).clamp(1, n_max), 1);
         let kth: Vec<i64> = k.iter().map(|&k| k.saturating_sub(1) as i64).collect();
         let kth = Tensor::<2, Int>::from_data(TensorData::new(kth, [g, 1]), &device);
         let threshold = padded.gather(1, kth).reshape([g]).select(0, batch.node_graph.clone());
