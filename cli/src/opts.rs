@@ -32,6 +32,10 @@ pub struct ModelArgs {
     /// Dropout probability.
     #[arg(long, default_value_t = 0.1)]
     pub dropout: f64,
+    /// Add each vehicle's position, speed and heading relative to the ego to its node features
+    /// (off by default, as in the paper).
+    #[arg(long)]
+    pub kinematic: bool,
 }
 
 /// Optimisation options; the defaults are the paper's.
@@ -100,6 +104,7 @@ impl ModelArgs {
             temporal: self.temporal,
             lstm_hidden: self.lstm_hidden,
             dropout: self.dropout,
+            kinematic: self.kinematic,
         };
         config.validate()?;
         Ok(config)

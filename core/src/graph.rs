@@ -57,18 +57,31 @@ pub enum GraphError {
     NoLanes(String),
 }
 
+/// Kinematic features per node: `[Δx / 25 m, Δy / lane width, Δspeed / 10 m/s, Δheading (rad)]`
+/// of the object relative to the ego (zero for the ego itself, the lanes and the road).
+pub const KINEMATIC_FEATURES: usize = 4;
+/// Scale of the longitudinal offset in the kinematic features (the paper's far-distance bound).
+const KINEMATIC_DISTANCE_M: f64 = 25.0;
+/// Scale of the speed difference in the kinematic features.
+const KINEMATIC_SPEED_MS: f64 = 10.0;
+
 /// The scene graph of one frame.
 #[derive(Debug, Clone)]
 pub struct SceneGraph {
     /// The petgraph graph; node weights are [`Node`], edge weights [`Relation`].
     pub graph: DiGraph<Node, Relation>,
+    /// Kinematic features of every node, in node order (see [`KINEMATIC_FEATURES`]).
+    pub kinematics: Vec<[f32; KINEMATIC_FEATURES]>,
 }
 
-/// A tensor-ready view of a scene graph: node type ids and one edge list per relation.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+/// A tensor-ready view of a scene graph: node type ids, kinematic features and one edge list per
+/// relation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GraphTensors {
     /// `NodeType::id()` of every node, in node order.
     pub node_types: Vec<u32>,
+    /// Kinematic features of every node, in node order.
+    pub kinematics: Vec<[f32; KINEMATIC_FEATURES]>,
     /// `edges[r]` lists the (subject, object) node indices of relation id `r`.
     pub edges: Vec<Vec<(u32, u32)>>,
 }
@@ -161,7 +174,11 @@ impl SceneGraph {
         for (s, d, r) in self.edges() {
             edges[r.id()].push((s as u32, d as u32));
         }
-        GraphTensors { node_types, edges }
+        GraphTensors {
+            node_types,
+            kinematics: self.kinematics.clone(),
+            edges,
+        }
     }
 
     /// The JSON shape written by `scenerisk graph`.
@@ -334,7 +351,30 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
     for lane in lane_nodes {
         b.graph.add_edge(lane, road, Relation::IsIn);
     }
-    Some(SceneGraph { graph: b.graph })
+    let mut kinematics = vec![[0.0; KINEMATIC_FEATURES]];
+    kinematics.extend(
+        others
+            .iter()
+            .map(|(o, _)| relative_kinematics(ego, o, clip.lane_width_m)),
+    );
+    kinematics.extend([[0.0; KINEMATIC_FEATURES]; 4]);
+    Some(SceneGraph {
+        graph: b.graph,
+        kinematics,
+    })
+}
+
+/// The kinematic features of `object` relative to `ego` (see [`KINEMATIC_FEATURES`]).
+fn relative_kinematics(ego: &Object, object: &Object, lane_width: f64) -> [f32; KINEMATIC_FEATURES] {
+    use std::f64::consts::{PI, TAU};
+    let heading = (object.heading - ego.heading + PI).rem_euclid(TAU) - PI;
+    [
+        (object.x - ego.x) / KINEMATIC_DISTANCE_M,
+        (object.y - ego.y) / lane_width,
+        (object.speed - ego.speed) / KINEMATIC_SPEED_MS,
+        heading,
+    ]
+    .map(|v| v as f32)
 }
 
 /// 0 (left), 1 (middle) or 2 (right): where a lane centred at `y` lies relative to the ego's lane.

@@ -230,6 +230,37 @@ fn node_order_and_tensor_view_are_fixed() {
 }
 
 #[test]
+fn kinematic_features_are_relative_to_the_ego() {
+    let mut b = car("b", 5.0, 3.5);
+    (b.speed, b.heading) = (25.0, 0.1);
+    let mut a = car("a", -5.0, -3.5);
+    (a.speed, a.heading) = (15.0, -3.0);
+    let mut ego = car("ego", 0.0, 0.0);
+    ego.heading = 0.5;
+    let clip = one_frame(&THREE_LANES, vec![ego, b, a]);
+    let kinematics = SceneGraph::of_frame(&clip, 0, &GraphConfig::paper())
+        .unwrap()
+        .tensors()
+        .kinematics;
+    assert_eq!(kinematics.len(), 7, "ego, b, a, three lanes, road");
+    let expect = [
+        [0.0, 0.0, 0.0, 0.0],
+        [0.2, 1.0, 0.5, -0.4],
+        // -3.0 - 0.5 = -3.5 rad wraps to 2π - 3.5.
+        [-0.2, -1.0, -0.5, (std::f64::consts::TAU - 3.5) as f32],
+    ];
+    for (row, want) in kinematics.iter().zip(&expect) {
+        for (got, want) in row.iter().zip(want) {
+            assert!((got - want).abs() < 1e-6, "{row:?} != {want:?}");
+        }
+    }
+    assert!(
+        kinematics[3..].iter().all(|row| *row == [0.0; 4]),
+        "lanes and road carry none"
+    );
+}
+
+#[test]
 fn missing_frame_and_missing_ego_are_errors() {
     let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 0.0)]);
     let err = SceneGraph::of_frame(&clip, 3, &GraphConfig::paper()).unwrap_err();

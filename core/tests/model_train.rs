@@ -53,6 +53,7 @@ fn every_parameter_changes_after_one_step() {
             .with_layers(1)
             .with_pooling(Pooling::TopK)
             .with_temporal(Temporal::Mean),
+        ModelConfig::new().with_kinematic(true),
     ] {
         let mut trainer = Trainer::new(&config, &TrainConfig::new().with_lr(1e-3), class_weights(&data.labels));
         let before = snapshot(&trainer.model);
@@ -214,4 +215,28 @@ fn block_size_trades_padding_against_blocks() {
     assert_eq!(block_size(&[64, 64, 64]), 64);
     let c = block_size(&[331, 210, 134, 45, 45, 27, 27, 10]);
     assert!((16..=64).contains(&c), "{c}");
+}
+
+#[test]
+fn kinematic_features_reach_the_model_only_when_enabled() {
+    let device = device::inference_device();
+    let data = dataset(1, 5);
+    let mut moved = data.clips[0].clone();
+    for frame in &mut moved {
+        for row in frame.kinematics.iter_mut().skip(1) {
+            row[0] += 0.3;
+        }
+    }
+    for (kinematic, should_change) in [(false, false), (true, true)] {
+        device.seed(2);
+        let model = ModelConfig::new().with_kinematic(kinematic).init(&device).valid();
+        let risk =
+            |clip: &[GraphTensors]| -> f32 { model.forward(&GraphBatch::new(&[clip], &device)).risk.into_scalar() };
+        let (before, after) = (risk(&data.clips[0]), risk(&moved));
+        assert_eq!(
+            (before - after).abs() > 1e-7,
+            should_change,
+            "kinematic {kinematic}: {before} vs {after}"
+        );
+    }
 }

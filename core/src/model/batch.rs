@@ -8,7 +8,7 @@
 
 use burn::prelude::*;
 
-use crate::graph::GraphTensors;
+use crate::graph::{GraphTensors, KINEMATIC_FEATURES};
 use crate::vocab::{NodeType, Relation};
 
 /// Host-side layout of a batch: what the tensors in [`GraphBatch`] were built from.
@@ -35,6 +35,8 @@ pub struct GraphBatch {
     pub layout: BatchLayout,
     /// One-hot node types, `[N, NodeType::COUNT]`.
     pub features: Tensor<2>,
+    /// Kinematic features relative to the ego, `[N, KINEMATIC_FEATURES]`.
+    pub kinematics: Tensor<2>,
     /// Source node of every edge, grouped by relation, `[E]`.
     pub src: Tensor<1, Int>,
     /// `1 / |N_r(dst)|` of every edge, `[E, 1]`.
@@ -72,6 +74,7 @@ pub struct GraphBatch {
 #[derive(Default)]
 struct Host {
     features: Vec<f32>,
+    kinematics: Vec<f32>,
     node_graph: Vec<i64>,
     node_slot: Vec<i64>,
     node_local: Vec<f32>,
@@ -130,6 +133,7 @@ impl GraphBatch {
         let ints = |v: Vec<i64>, len: usize| Tensor::<1, Int>::from_data(TensorData::new(v, [len]), device);
         GraphBatch {
             features: Tensor::from_data(TensorData::new(host.features, [n, NodeType::COUNT]), device),
+            kinematics: Tensor::from_data(TensorData::new(host.kinematics, [n, KINEMATIC_FEATURES]), device),
             src: ints(edges.src, e),
             edge_weight: Tensor::from_data(TensorData::new(edges.weight, [e, 1]), device),
             edge_slot: ints(edges.slot, e),
@@ -177,6 +181,8 @@ impl Host {
     fn add_graph(&mut self, g: usize, n_max: usize, frame: &GraphTensors) {
         let base = self.node_graph.len() as i64;
         let n = frame.node_types.len();
+        assert_eq!(frame.kinematics.len(), n, "one kinematics row per node");
+        self.kinematics.extend(frame.kinematics.iter().flatten());
         for (local, &ty) in frame.node_types.iter().enumerate() {
             assert!((ty as usize) < NodeType::COUNT, "node type id {ty} out of range");
             let mut one_hot = [0.0; NodeType::COUNT];

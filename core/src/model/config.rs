@@ -62,12 +62,26 @@ pub struct ModelConfig {
     /// Dropout probability after every hidden layer (training only).
     #[config(default = 0.1)]
     pub dropout: f64,
+    /// Append the kinematic features relative to the ego to the one-hot node types (off, as in
+    /// the paper).
+    #[config(default = false)]
+    pub kinematic: bool,
 }
 
 impl ModelConfig {
+    /// Width of the node input features: the one-hot type, plus the kinematics if enabled.
+    pub fn input_dim(&self) -> usize {
+        let kinematic = if self.kinematic {
+            crate::graph::KINEMATIC_FEATURES
+        } else {
+            0
+        };
+        crate::vocab::NodeType::COUNT + kinematic
+    }
+
     /// Width of a node embedding: the input features plus every layer (jumping knowledge).
     pub fn embedding_dim(&self) -> usize {
-        crate::vocab::NodeType::COUNT + self.hidden * self.layers.max(1)
+        self.input_dim() + self.hidden * self.layers.max(1)
     }
 
     /// Checks ranges the model relies on.

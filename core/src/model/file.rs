@@ -15,6 +15,23 @@ pub const MAGIC: &[u8] = b"SCENERISK-MODEL\n";
 /// Version of the file layout and of the model's parameter layout.
 pub const FORMAT_VERSION: u32 = 1;
 
+/// Model options added within format version 1; a file written before one existed gets the
+/// option's default (its behaviour at the time).
+const ADDED_OPTIONS: &[&str] = &["kinematic"];
+
+/// Adds the [`ADDED_OPTIONS`] a header's model config lacks, with their default values.
+fn fill_added_options(header: &mut serde_json::Value) {
+    let defaults = serde_json::to_value(ModelConfig::new()).unwrap_or_default();
+    let Some(model) = header.get_mut("model").and_then(|m| m.as_object_mut()) else {
+        return;
+    };
+    for &key in ADDED_OPTIONS {
+        if let Some(value) = defaults.get(key) {
+            model.entry(key).or_insert_with(|| value.clone());
+        }
+    }
+}
+
 /// The JSON header of a model file.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ModelHeader {
@@ -124,11 +141,12 @@ pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<(RiskModel, ModelHead
         return Err(corrupt(&"truncated header"));
     }
     let (json, record) = rest.split_at(len);
-    let version: serde_json::Value = serde_json::from_slice(json).map_err(|e| corrupt(&e))?;
+    let mut version: serde_json::Value = serde_json::from_slice(json).map_err(|e| corrupt(&e))?;
     let found = version.get("format_version").and_then(|v| v.as_u64());
     if let Some(found) = found.filter(|&f| f != u64::from(FORMAT_VERSION)) {
         return Err(ModelFileError::Version { found: found as u32 });
     }
+    fill_added_options(&mut version);
     let header: ModelHeader = serde_json::from_value(version).map_err(|e| corrupt(&e))?;
     header.check()?;
     header.model.validate().map_err(|e| corrupt(&e))?;

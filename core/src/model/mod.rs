@@ -24,8 +24,6 @@ use mrgcn::MrGcnLayer;
 use pool::Pool;
 use temporal::TemporalModel;
 
-use crate::vocab::NodeType;
-
 /// The risk model.
 #[derive(Module, Debug)]
 pub struct RiskModel {
@@ -66,7 +64,7 @@ pub struct RiskOutput {
 impl ModelConfig {
     /// Builds a freshly initialised model on `device`.
     pub fn init(&self, device: &Device) -> RiskModel {
-        let f = NodeType::COUNT;
+        let f = self.input_dim();
         let h = self.hidden;
         let layers = (0..self.layers)
             .map(|i| MrGcnLayer::new(if i == 0 { f } else { h }, h, device))
@@ -89,7 +87,11 @@ impl ModelConfig {
 impl RiskModel {
     /// Node embeddings `[N, embedding_dim]`: the input features and every layer, concatenated.
     pub fn embed(&self, batch: &GraphBatch) -> Tensor<2> {
-        let mut h = batch.features.clone();
+        let mut h = if self.config.kinematic {
+            Tensor::cat(vec![batch.features.clone(), batch.kinematics.clone()], 1)
+        } else {
+            batch.features.clone()
+        };
         let mut all = vec![h.clone()];
         if let Some(mlp) = &self.node_mlp {
             all.push(self.dropout.forward(relu(mlp.forward(h))));
