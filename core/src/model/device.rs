@@ -1,7 +1,7 @@
-//! The one place that picks burn's backend: Flex, burn's pure-Rust CPU backend (also on wasm32).
+//! The one place that picks burn's backend: Flex, burn's pure-Rust CPU backend (also on wasm32),
+//! and, with the `wgpu` feature only (the web app's separately fetched WebGPU module), WebGPU.
 //!
-//! An application that wants WebGPU builds its own `Device` and passes it to the model; nothing
-//! else in the model names a backend.
+//! Nothing else in the model names a backend. On WebGPU read results with `into_data_async`.
 
 use burn::prelude::Device;
 
@@ -14,4 +14,24 @@ pub fn inference_device() -> Device {
 #[cfg(feature = "train")]
 pub fn training_device() -> Device {
     inference_device().autodiff()
+}
+
+#[cfg(feature = "wgpu")]
+thread_local! {
+    /// The page's WebGPU device: burn's wgpu runtime can be initialised only once.
+    static WEBGPU: std::cell::RefCell<Option<Device>> = const { std::cell::RefCell::new(None) };
+}
+
+/// The WebGPU (browser) or wgpu (native) device, initialised on first use; an error without an adapter.
+#[cfg(feature = "wgpu")]
+pub async fn webgpu_device() -> Result<Device, String> {
+    if let Some(device) = WEBGPU.with(|d| d.borrow().clone()) {
+        return Ok(device);
+    }
+    let device = Device::wgpu_options()
+        .init_async()
+        .await
+        .map_err(|e| format!("no WebGPU device: {e}"))?;
+    WEBGPU.with(|d| *d.borrow_mut() = Some(device.clone()));
+    Ok(device)
 }

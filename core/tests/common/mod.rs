@@ -82,16 +82,22 @@ pub fn sample_risks() -> Vec<f32> {
     use scenerisk_core::model::{device, file};
     let device = device::inference_device();
     let (model, header) = file::from_bytes(DEFAULT_MODEL, &device).expect("default model loads");
-    let clips = scenerisk_core::parse_clips("sample.jsonl", SAMPLE).expect("sample is valid");
-    let graphs: Vec<Vec<scenerisk_core::GraphTensors>> = clips
-        .iter()
-        .map(|clip| {
-            let graphs = scenerisk_core::SceneGraph::of_clip(clip, &header.graph).expect("sample has graphs");
-            graphs.iter().map(scenerisk_core::SceneGraph::tensors).collect()
-        })
-        .collect();
+    let graphs = sample_graphs(&header.graph);
     let refs: Vec<&[scenerisk_core::GraphTensors]> = graphs.iter().map(Vec::as_slice).collect();
     model.predict(&refs, 16, &device)
+}
+
+/// The graph tensors of every frame of every sample clip, built with `config`.
+#[cfg(feature = "model")]
+pub fn sample_graphs(config: &scenerisk_core::GraphConfig) -> Vec<Vec<scenerisk_core::GraphTensors>> {
+    let clips = scenerisk_core::parse_clips("sample.jsonl", SAMPLE).expect("sample is valid");
+    clips
+        .iter()
+        .map(|clip| {
+            let graphs = scenerisk_core::SceneGraph::of_clip(clip, config).expect("sample has graphs");
+            graphs.iter().map(scenerisk_core::SceneGraph::tensors).collect()
+        })
+        .collect()
 }
 
 /// The golden risks of [`SAMPLE_RISK`].
