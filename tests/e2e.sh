@@ -13,11 +13,14 @@ if [ "${SKIP_TRUNK:-0}" != 1 ]; then
   cargo fetch --locked
   trunk build --release
 fi
-wasm=$(ls dist/*.wasm)
-raw=$(stat -c %s "$wasm")
-gz=$(gzip -9 -c "$wasm" | wc -c)
-echo "wasm payload: $wasm raw $raw bytes, gzip -9 $gz bytes"
-printf '{"wasm_raw_bytes": %s, "wasm_gzip_bytes": %s}\n' "$raw" "$gz" > "$art/wasm-size.json"
+# The page loads only the CPU module (hashed name); the WebGPU one is fetched on demand.
+size() { printf '%s %s' "$(stat -c %s "$1")" "$(gzip -9 -c "$1" | wc -c)"; }
+read -r raw gz <<< "$(size "$(ls dist/scenerisk-app-*_bg.wasm)")"
+read -r gpu_raw gpu_gz <<< "$(size dist/scenerisk-webgpu_bg.wasm)"
+echo "wasm payload: CPU module raw $raw bytes, gzip -9 $gz bytes; WebGPU module raw $gpu_raw, gzip -9 $gpu_gz"
+printf '{"wasm_raw_bytes": %s, "wasm_gzip_bytes": %s, "webgpu_wasm_raw_bytes": %s, "webgpu_wasm_gzip_bytes": %s}\n' \
+  "$raw" "$gz" "$gpu_raw" "$gpu_gz" > "$art/wasm-size.json"
+[ "$gz" -le 1500000 ] || { echo "the page's CPU wasm module is $gz bytes gzip, over the 1.5 MB budget" >&2; exit 1; }
 
 bin="${SCENERISK_BIN:-}"
 if [ -z "$bin" ]; then
@@ -38,3 +41,4 @@ for _ in $(seq 100); do
 done
 BASE_URL="http://127.0.0.1:$port" ADMIN_TOKEN="$SCENERISK_ADMIN_TOKEN" ARTIFACTS="$art" SCENERISK_BIN="$bin" \
   node tests/e2e/e2e.mjs
+BASE_URL="http://127.0.0.1:$port" ARTIFACTS="$art" node tests/e2e/webgpu.mjs

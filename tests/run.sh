@@ -77,6 +77,11 @@ CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=180 \
   CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
   cargo test --release -p scenerisk-core --features model --target wasm32-unknown-unknown --test wasm_model
 
+step "risk model on WebGPU in headless Chromium (SwiftShader, a software GPU: WebGPU vs CPU risk)"
+CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=300 \
+  CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
+  cargo test --release -p scenerisk-core --features wgpu --target wasm32-unknown-unknown --test wasm_webgpu
+
 step "web app: tools (trunk pinned, playwright-core via npm ci)"
 if [ "$(trunk --version 2>/dev/null | awk '{print $2}')" != "0.21.14" ]; then
   cargo install --locked trunk@0.21.14
@@ -90,8 +95,9 @@ CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=180 \
 
 step "web app: clippy for wasm32"
 cargo clippy --release -p scenerisk-app --target wasm32-unknown-unknown -- -D warnings
+cargo clippy --release -p scenerisk-webgpu --target wasm32-unknown-unknown -- -D warnings
 
-step "web app: end-to-end (trunk build, scenerisk serve, playwright-core + chromium)"
+step "web app: end-to-end (trunk build of both modules, scenerisk serve, playwright-core + chromium, WebGPU on demand)"
 ./tests/e2e.sh
 
 step "all checks passed"

@@ -9,6 +9,7 @@ use scenerisk_core::Clip;
 use crate::infer::{self, Reveal};
 use crate::join::{parse_lines, samples};
 use crate::player::{Drag, Player};
+use crate::webgpu::WebGpuPanel;
 use crate::widgets::{FrameChart, Legend, risk_text};
 
 /// Moves object `id` of frame `frame` to (x, y); with `whole` its whole trajectory by the same shift.
@@ -133,11 +134,12 @@ pub fn Demo() -> impl IntoView {
             <button on:click=move |_| pick(selected.get_untracked()) aria-label="Reset the clip">"Reset"</button>
         </div>
         <dl class="stats">
-            <dt>"Model risk"</dt><dd class="risk" data-testid="risk">{move || reveal.get().map_or("—".into(), |r| risk_text(r.risk))}</dd>
-            <dt>"Backend"</dt><dd>{infer::BACKEND}</dd>
+            <dt>"Model risk"</dt><dd class="risk" data-testid="risk" data-risk=move || reveal.get().map(|r| r.risk.to_string())>{move || reveal.get().map_or("—".into(), |r| risk_text(r.risk))}</dd>
+            <dt>"Backend"</dt><dd data-testid="backend">{infer::BACKEND}</dd>
             <dt>"Inference time"</dt><dd data-testid="ms">{move || millis.get().map_or("—".into(), |m| format!("{m:.1} ms"))}</dd>
             <dt>"Frames"</dt><dd>{move || clip.get().map_or(0, |c| c.frames.len())}</dd>
         </dl>
+        <WebGpuPanel clip=clip.into() />
         <Player clip=clip.into() frame=frame reveal=reveal keys=true on_drag=on_drag />
         <Legend />
         <FrameChart reveal=reveal.into() frame=frame />

@@ -16,6 +16,7 @@ pub mod reports;
 pub mod roc;
 pub mod select;
 pub mod store;
+pub mod webgpu;
 pub mod widgets;
 
 use leptos::prelude::*;
