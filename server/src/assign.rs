@@ -14,6 +14,8 @@ use axum::Json;
 use axum::extract::State;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
+use std::sync::Arc;
+
 use serde::Deserialize;
 use serde_json::json;
 use sqlx::Row;
@@ -75,17 +77,41 @@ pub async fn next(
             Json(json!({"done": true, "message": "no clip needs your rating right now; thank you"})).into_response(),
         );
     };
-    let row = sqlx::query("SELECT public_json, media_url FROM clips WHERE campaign_id = $1 AND clip_id = $2")
-        .bind(campaign_id)
-        .bind(&clip_id)
-        .fetch_one(&state.db().pool)
-        .await?;
-    let (public_json, media_url): (String, Option<String>) = (row.try_get(0)?, row.try_get(1)?);
+    let view = clip_view(&state, campaign_id, clip_id).await?;
     // The stored annotator view is spliced in as is (it was written by `Clip::to_json_line`).
     let head =
-        json!({"done": false, "clip_id": clip_id, "media_url": media_url, "lease_expires_at": expires_at}).to_string();
-    let body = format!("{},\"clip\":{public_json}}}", &head[..head.len() - 1]);
+        json!({"done": false, "clip_id": view.clip_id, "media_url": view.media_url, "lease_expires_at": expires_at})
+            .to_string();
+    let body = format!("{},\"clip\":{}}}", &head[..head.len() - 1], view.public_json);
     Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+}
+
+/// What `next` sends of a clip: the annotator view stored at import, and the media URL.
+#[derive(Clone)]
+pub struct ClipView {
+    clip_id: Arc<str>,
+    public_json: Arc<str>,
+    media_url: Option<Arc<str>>,
+}
+
+/// The clip's annotator view, from [`AppState::clip_views`] or else the database.
+async fn clip_view(state: &AppState, campaign_id: i64, clip_id: String) -> ApiResult<ClipView> {
+    let key = (campaign_id, clip_id);
+    if let Some(view) = state.clip_views().get(&key) {
+        return Ok(view.clone());
+    }
+    let row = sqlx::query("SELECT public_json, media_url FROM clips WHERE campaign_id = $1 AND clip_id = $2")
+        .bind(campaign_id)
+        .bind(&key.1)
+        .fetch_one(&state.db().pool)
+        .await?;
+    let view = ClipView {
+        clip_id: key.1.as_str().into(),
+        public_json: row.try_get::<String, _>(0)?.into(),
+        media_url: row.try_get::<Option<String>, _>(1)?.map(Into::into),
+    };
+    state.clip_views().put(key, view.clone());
+    Ok(view)
 }
 
 /// Chooses and (if new) records the annotator's next clip inside the group-commit transaction;

@@ -1,9 +1,10 @@
 //! The in-memory assignment ledger: per campaign, each clip's completed ratings and open leases and
-//! each annotator's assignments. It mirrors the `assignments` table, is loaded lazily from it, is
-//! only changed under the server's write lock together with the database, and is dropped (to be
+//! each annotator's assignments, plus the set of stored submission ids. It mirrors the
+//! `assignments` table and the `ratings.submission_id` column, is loaded lazily from them, is only
+//! changed under the server's write lock together with the database, and is dropped (to be
 //! reloaded) whenever a commit fails or clips, gold marks or annotators change.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 use sqlx::{AnyPool, Row};
 
@@ -76,10 +77,12 @@ pub enum Choice {
     Done,
 }
 
-/// All loaded campaigns.
+/// All loaded campaigns and the stored submission ids.
 #[derive(Debug, Default)]
 pub struct Ledger {
     campaigns: HashMap<i64, CampaignState>,
+    /// Every stored rating's submission id (≈ 40 bytes each), so a new submission needs no read.
+    submissions: Option<HashSet<uuid::Uuid>>,
 }
 
 impl Ledger {
@@ -99,6 +102,29 @@ impl Ledger {
     /// Drops everything (after a failed commit).
     pub fn clear(&mut self) {
         self.campaigns.clear();
+        self.submissions = None;
+    }
+
+    /// Whether a rating with this submission id is stored (or written earlier in this batch).
+    pub async fn knows_submission(&mut self, pool: &AnyPool, id: &uuid::Uuid) -> ApiResult<bool> {
+        if self.submissions.is_none() {
+            let mut known = HashSet::new();
+            for row in sqlx::query("SELECT submission_id FROM ratings").fetch_all(pool).await? {
+                let text: String = row.try_get(0)?;
+                let id = uuid::Uuid::parse_str(&text)
+                    .map_err(|e| sqlx::Error::Decode(format!("ratings.submission_id {text:?}: {e}").into()))?;
+                known.insert(id);
+            }
+            self.submissions = Some(known);
+        }
+        Ok(self.submissions.as_ref().is_some_and(|known| known.contains(id)))
+    }
+
+    /// Records a submission id written in the current batch (call after [`Self::knows_submission`]).
+    pub fn note_submission(&mut self, id: uuid::Uuid) {
+        if let Some(known) = &mut self.submissions {
+            known.insert(id);
+        }
     }
 }
 

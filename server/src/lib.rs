@@ -38,6 +38,9 @@ pub const BODY_LIMIT: usize = 64 * 1024;
 pub const IMPORT_LIMIT: usize = 256 * 1024 * 1024;
 /// Default number of joins allowed per client IP per minute.
 pub const JOINS_PER_MINUTE: u32 = 20;
+/// Annotator views of clips kept in memory for `next` (the clips in progress: assignment prefers
+/// clips closest to completion, so annotators work on few clips at a time).
+pub const CLIP_VIEW_CACHE: std::num::NonZeroUsize = std::num::NonZeroUsize::new(512).unwrap();
 
 /// Shared state of the handlers.
 #[derive(Clone)]
@@ -48,6 +51,7 @@ struct Inner {
     write_lock: tokio::sync::Mutex<Ledger>,
     queue: std::sync::Mutex<Vec<Pending>>,
     tokens: std::sync::RwLock<HashMap<String, Caller>>,
+    clip_views: std::sync::Mutex<lru::LruCache<(i64, String), assign::ClipView>>,
     joins: RateLimiter,
     public_url: String,
 }
@@ -61,6 +65,7 @@ impl AppState {
             write_lock: tokio::sync::Mutex::new(Ledger::default()),
             queue: std::sync::Mutex::new(Vec::new()),
             tokens: std::sync::RwLock::new(HashMap::new()),
+            clip_views: std::sync::Mutex::new(lru::LruCache::new(CLIP_VIEW_CACHE)),
             joins: RateLimiter::new(joins_per_minute, Duration::from_secs(60)),
             public_url: public_url.into(),
         }))
@@ -84,6 +89,11 @@ impl AppState {
     /// Callers by token hash, filled on first use (tokens never change once issued).
     pub fn token_cache(&self) -> &std::sync::RwLock<HashMap<String, Caller>> {
         &self.0.tokens
+    }
+
+    /// Recently sent annotator views by (campaign, clip id); clip rows never change once imported.
+    pub fn clip_views(&self) -> std::sync::MutexGuard<'_, lru::LruCache<(i64, String), assign::ClipView>> {
+        self.0.clip_views.lock().unwrap_or_else(|p| p.into_inner())
     }
 
     /// The join rate limiter.

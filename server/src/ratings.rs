@@ -155,9 +155,10 @@ pub async fn record(
 ) -> ApiResult<Option<(StatusCode, Rating)>> {
     let Writes { tx, deferred, job } = writes;
     let submission_id = sub.submission_id.hyphenated().to_string();
-    let late = sub.phase == Phase::Blind
+    let replay = ledger.knows_submission(&state.db().pool, &sub.submission_id).await?;
+    let late = !replay
+        && sub.phase == Phase::Blind
         && sub.supersedes.is_none()
-        && !deferred.has_submission(&submission_id)
         && ledger
             .campaign(&state.db().pool, campaign_id)
             .await?
@@ -166,12 +167,9 @@ pub async fn record(
         // Everything below reads what the earlier jobs of the batch wrote.
         deferred.flush(tx).await?;
     }
-    let select = format!("SELECT {RATING_COLUMNS} FROM ratings WHERE submission_id = $1");
-    if let Some(row) = sqlx::query(&select)
-        .bind(&submission_id)
-        .fetch_optional(&mut **tx)
-        .await?
-    {
+    if replay {
+        let select = format!("SELECT {RATING_COLUMNS} FROM ratings WHERE submission_id = $1");
+        let row = sqlx::query(&select).bind(&submission_id).fetch_one(&mut **tx).await?;
         let stored = Rating::from_row(&row)?;
         if stored.annotator_id != annotator {
             return Err(ApiError::conflict("submission_id: already used by another annotator"));
@@ -242,6 +240,7 @@ pub async fn record(
             },
         );
         campaign.complete(annotator, clip);
+        ledger.note_submission(sub.submission_id);
         return Ok(None);
     }
     let row = sqlx::query(&format!(
@@ -282,6 +281,7 @@ pub async fn record(
             a.paused = true;
         }
     }
+    ledger.note_submission(sub.submission_id);
     Ok(Some((StatusCode::CREATED, Rating::from_row(&row)?)))
 }
 

@@ -67,11 +67,6 @@ impl Deferred {
         self.ratings.push((job, row));
     }
 
-    /// Whether a queued rating carries `submission_id`.
-    pub fn has_submission(&self, submission_id: &str) -> bool {
-        self.ratings.iter().any(|(_, r)| r.submission_id == submission_id)
-    }
-
     /// Sends every queued write inside `tx`: leases, then ratings, then the completions.
     pub async fn flush(&mut self, tx: &mut Transaction<'static, Any>) -> Result<(), sqlx::Error> {
         for chunk in std::mem::take(&mut self.leases).chunks(CHUNK) {

@@ -72,9 +72,22 @@ async fn a_rating_is_stored_once_per_submission_id() {
     let body = json!({"submission_id": uuid(), "clip_id": clip, "value": 1, "phase": "blind"});
     let (first, stored) = app.post("/api/v1/ratings", &token, body.clone()).await;
     assert_eq!(first, StatusCode::CREATED, "{stored}");
-    let (again, replay) = app.post("/api/v1/ratings", &token, body).await;
+    let (again, replay) = app.post("/api/v1/ratings", &token, body.clone()).await;
     assert_eq!(again, StatusCode::OK);
     assert_eq!(replay, stored);
+    // The stored submission ids are reloaded from the database (as after a restart).
+    app.state.write_lock().await.clear();
+    let (again, replay) = app.post("/api/v1/ratings", &token, body.clone()).await;
+    assert_eq!((again, &replay), (StatusCode::OK, &stored));
+    assert_eq!(app.rating_rows().await, 1);
+    // Another annotator, even of another campaign, cannot reuse the id.
+    let other_campaign = app.campaign(json!({"gold_rate": 0.0})).await;
+    app.import_clips(other_campaign, 1).await;
+    let other = app.annotator(other_campaign, "other").await;
+    let other_clip = app.next(&other).await.unwrap();
+    let reused = json!({"submission_id": body["submission_id"], "clip_id": other_clip, "value": 0, "phase": "blind"});
+    let (status, err) = app.post("/api/v1/ratings", &other, reused).await;
+    assert_eq!(status, StatusCode::CONFLICT, "{err}");
     assert_eq!(app.rating_rows().await, 1);
     // A second blind rating of the same clip needs `supersedes`; the correction keeps the history.
     let (status, err) = app.rate(&token, &clip, -1).await;
