@@ -85,6 +85,29 @@ pub async fn get<T: DeserializeOwned>(url: &str, token: Option<&str>) -> Result<
     decode(&text)
 }
 
+/// What an annotator's pages need of the campaign it joined.
+#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
+pub struct CampaignInfo {
+    /// The campaign owner's instructions (may be empty).
+    #[serde(default)]
+    pub instructions: String,
+    /// The model file the browser runs when the server has no stored prediction.
+    #[serde(default)]
+    pub model_file: Option<String>,
+}
+
+impl CampaignInfo {
+    /// The model file to load: the campaign's, else the app's default.
+    pub fn model_url(&self) -> &str {
+        self.model_file.as_deref().unwrap_or(crate::infer::DEFAULT_MODEL_URL)
+    }
+}
+
+/// The annotator's campaign.
+pub async fn campaign_info(me: &crate::store::Annotator) -> Result<CampaignInfo, Fail> {
+    get(&format!("/api/v1/campaigns/{}", me.campaign_id), Some(&me.token)).await
+}
+
 /// `POST url` with a JSON body, decoded as JSON.
 pub async fn post<T: DeserializeOwned>(url: &str, token: Option<&str>, body: &serde_json::Value) -> Result<T, Fail> {
     let (_, text) = send("POST", url, token, Some(("application/json", body.to_string()))).await?;

@@ -122,17 +122,22 @@ impl Engine {
 }
 
 thread_local! {
-    static ENGINE: std::cell::RefCell<Option<Rc<Engine>>> = const { std::cell::RefCell::new(None) };
+    static ENGINES: std::cell::RefCell<BTreeMap<String, Rc<Engine>>> = const { std::cell::RefCell::new(BTreeMap::new()) };
 }
 
 /// The default model, fetched and loaded once per page.
 pub async fn engine() -> Result<Rc<Engine>, String> {
-    if let Some(e) = ENGINE.with(|e| e.borrow().clone()) {
+    engine_at(DEFAULT_MODEL_URL).await
+}
+
+/// The model file at `url` (a campaign's `model_file`), fetched and loaded once per page.
+pub async fn engine_at(url: &str) -> Result<Rc<Engine>, String> {
+    if let Some(e) = ENGINES.with(|e| e.borrow().get(url).cloned()) {
         return Ok(e);
     }
-    let bytes = crate::api::bytes(DEFAULT_MODEL_URL).await.map_err(|e| e.to_string())?;
-    let engine = Rc::new(Engine::from_bytes(&bytes)?);
-    ENGINE.with(|e| *e.borrow_mut() = Some(engine.clone()));
+    let bytes = crate::api::bytes(url).await.map_err(|e| e.to_string())?;
+    let engine = Rc::new(Engine::from_bytes(&bytes).map_err(|e| format!("model {url}: {e}"))?);
+    ENGINES.with(|e| e.borrow_mut().insert(url.to_owned(), engine.clone()));
     Ok(engine)
 }
 

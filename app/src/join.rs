@@ -68,6 +68,14 @@ pub fn Join(token: String) -> impl IntoView {
 #[component]
 pub fn Instructions() -> impl IntoView {
     let examples = LocalResource::new(samples);
+    let owner_notes = LocalResource::new(|| async {
+        let me = store::annotator()?;
+        api::campaign_info(&me)
+            .await
+            .ok()
+            .map(|c| c.instructions)
+            .filter(|t| !t.trim().is_empty())
+    });
     let anchors = ANCHORS
         .iter()
         .enumerate()
@@ -80,6 +88,12 @@ pub fn Instructions() -> impl IntoView {
             " vehicle (red, thick outline). Rate how risky the manoeuvre is, on this scale:"
         </p>
         <ol class="anchors">{anchors}</ol>
+        {move || owner_notes.get().flatten().map(|text| view! {
+            <section class="owner-notes">
+                <h2>"From the campaign owner"</h2>
+                <p style="white-space: pre-wrap">{text}</p>
+            </section>
+        })}
         <p>
             "Keys: "<kbd>"space"</kbd>" play/pause, "<kbd>"←"</kbd>" "<kbd>"→"</kbd>" step, "<kbd>"1"</kbd>"–"<kbd>"5"</kbd>
             " choose, "<kbd>"Enter"</kbd>" submit. Rate first on your own; the model's view is shown afterwards."

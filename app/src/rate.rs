@@ -40,23 +40,37 @@ pub async fn fetch_next(token: &str, skip: &[String]) -> Result<Option<Assigned>
 }
 
 /// The server's prediction if it has one (retrying while the blind rating is in flight), else
-/// the model run in the browser; with a caption saying which.
-async fn reveal_of(token: String, a: Assigned) -> Result<(Reveal, String), String> {
+/// the campaign's model run in the browser; with a caption saying which.
+async fn reveal_of(
+    me: store::Annotator,
+    a: Assigned,
+    model: StoredValue<Option<String>>,
+) -> Result<(Reveal, String), String> {
     let url = format!("/api/v1/clips/{}/prediction", js_sys::encode_uri_component(&a.clip_id));
     for _ in 0..3 {
-        match api::get::<Reveal>(&url, Some(&token)).await {
+        match api::get::<Reveal>(&url, Some(&me.token)).await {
             Ok(r) => return Ok((r, "prediction stored on the server".into())),
             Err(f) if f.status == 403 => sleep(400).await,
             Err(_) => break,
         }
     }
-    let engine = infer::engine().await?;
+    let model_url = match model.get_value() {
+        Some(known) => known,
+        None => {
+            let info = api::campaign_info(&me)
+                .await
+                .map_err(|f| format!("cannot read the campaign: {f}"))?;
+            model.set_value(Some(info.model_url().to_owned()));
+            info.model_url().to_owned()
+        }
+    };
+    let engine = infer::engine_at(&model_url).await?;
     let t0 = infer::now_ms();
     let r = engine.explain(&a.clip)?;
     Ok((
         r,
         format!(
-            "computed in your browser, {} in {:.0} ms",
+            "computed in your browser by {model_url}, {} in {:.0} ms",
             infer::BACKEND,
             infer::now_ms() - t0
         ),
@@ -89,6 +103,8 @@ pub fn Rate() -> impl IntoView {
     let frame = RwSignal::new(0_usize);
     let rated = RwSignal::new(0_usize);
     let token = StoredValue::new(me.token.clone());
+    let model = StoredValue::new(None::<String>);
+    let session = StoredValue::new(me.clone());
 
     let skip_list = move |extra: Option<&str>| {
         let mut s = seen.get_value();
@@ -181,7 +197,7 @@ pub fn Rate() -> impl IntoView {
         revealed.set(true);
         caption.set("Computing the model's view…".into());
         spawn_local(async move {
-            match reveal_of(token.get_value(), cur).await {
+            match reveal_of(session.get_value(), cur, model).await {
                 Ok((r, c)) => {
                     reveal.set(Some(Arc::new(r)));
                     caption.set(c);

@@ -122,6 +122,19 @@ pub async fn load_for(state: &AppState, caller: Caller, id: i64) -> ApiResult<Ca
     load(state, id).await
 }
 
+/// A campaign's `model_file` is the URL the annotators' browsers load it from: a path on this
+/// server (such as `/models/default.srm`) or an `http(s)://` URL.
+fn check_model_file(url: &str) -> ApiResult<()> {
+    let well_formed =
+        (url.starts_with('/') && !url.starts_with("//")) || url.starts_with("https://") || url.starts_with("http://");
+    if !well_formed || url.len() > 2048 || url.chars().any(|c| c.is_whitespace() || c.is_control()) {
+        return Err(ApiError::invalid(format!(
+            "model_file: expected a URL path such as \"/models/default.srm\" or an http(s):// URL, got {url:?}"
+        )));
+    }
+    Ok(())
+}
+
 /// `POST /api/v1/campaigns` (admin).
 pub async fn create(
     State(state): State<AppState>,
@@ -146,6 +159,9 @@ pub async fn create(
     }
     if new.lease_seconds <= 0 {
         return Err(ApiError::invalid("lease_seconds: must be > 0"));
+    }
+    if let Some(url) = &new.model_file {
+        check_model_file(url)?;
     }
     let row = sqlx::query(&format!(
         "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, created_at) \

@@ -301,6 +301,36 @@ async fn bad_input_gets_a_json_4xx() {
         .post("/api/v1/campaigns", ADMIN, json!({"name": "x", "label_rule": "median"}))
         .await;
     assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{err}");
+    for model_file in [
+        "models/a.srm",
+        "//evil.example/a.srm",
+        "/models/a b.srm",
+        "ftp://x/a.srm",
+    ] {
+        let (status, err) = app
+            .post(
+                "/api/v1/campaigns",
+                ADMIN,
+                json!({"name": "x", "model_file": model_file}),
+            )
+            .await;
+        assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{model_file}: {err}");
+        assert!(
+            err["error"]["message"].as_str().unwrap().starts_with("model_file:"),
+            "{err}"
+        );
+    }
+    let (status, made) = app
+        .post(
+            "/api/v1/campaigns",
+            ADMIN,
+            json!({"name": "x", "model_file": "/models/default.srm"}),
+        )
+        .await;
+    assert_eq!(
+        (status, made["model_file"].clone()),
+        (StatusCode::CREATED, json!("/models/default.srm"))
+    );
     assert_eq!(app.rating_rows().await, 0);
 }
 

@@ -27,7 +27,10 @@ async function api(method, url, body, type = 'application/json') {
 }
 
 // Campaign, clips and invite through the API.
-const campaign = await api('POST', '/api/v1/campaigns', { name: 'e2e campaign', overlap: 3, gold_rate: 0 });
+const ownerNotes = 'Watch the car behind the ego in the target lane.';
+const campaign = await api('POST', '/api/v1/campaigns', {
+  name: 'e2e campaign', overlap: 3, gold_rate: 0, instructions: ownerNotes, model_file: '/models/default.srm?campaign=e2e',
+});
 const clips = fs.readFileSync(path.join(here, 'clips.jsonl'), 'utf8');
 const imported = await api('POST', `/api/v1/campaigns/${campaign.id}/clips`, clips, 'application/x-ndjson');
 assert.equal(imported.imported, clips.trim().split('\n').length);
@@ -53,6 +56,7 @@ await shot('01-join');
 await page.keyboard.press('Enter');
 await page.getByRole('heading', { name: 'How to rate' }).waitFor();
 await page.locator('.example canvas').first().waitFor();
+await page.locator('.owner-notes').filter({ hasText: ownerNotes }).waitFor();
 await page.waitForTimeout(500);
 await shot('02-instructions');
 const stored = await page.evaluate(() => JSON.parse(localStorage.getItem('scenerisk.annotator')));
@@ -84,6 +88,8 @@ async function rateByKeyboard(key, { second, explains, shotName } = {}) {
 
 const rated = [];
 rated.push(await rateByKeyboard('4', { second: '5', explains: 'y', shotName: '03-rate1' }));
+// No prediction is stored yet: the browser ran the campaign's model file.
+await page.locator('.reveal .muted').filter({ hasText: 'computed in your browser by /models/default.srm?campaign=e2e' }).waitFor();
 await page.locator('.submissions .saved').first().waitFor();
 await page.keyboard.press('Enter');
 await page.locator('.clip-id').filter({ hasNotText: rated[0] }).waitFor();
