@@ -55,7 +55,8 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             if s.selected { " *" } else { "" }
         );
     }
-    let summary = serde_json::json!({
+    // The model file carries everything but the timing, so the same command writes the same bytes.
+    let metadata = serde_json::json!({
         "data": args.data,
         "clips": data.len(),
         "risky": data.labels.iter().filter(|&&y| y == 1).count(),
@@ -65,11 +66,12 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
         "best_epoch": trained.best_epoch,
         "class_weights": trained.class_weights,
-        "seconds": seconds,
-        "clips_per_second": (data.len() * args.train.epochs) as f64 / seconds,
         "history": trained.history,
     });
-    let header = ModelHeader::new(model, graph, summary.clone());
+    let mut summary = metadata.clone();
+    summary["seconds"] = seconds.into();
+    summary["clips_per_second"] = ((data.len() * args.train.epochs) as f64 / seconds).into();
+    let header = ModelHeader::new(model, graph, metadata);
     let bytes = to_bytes(&trained.model, &header).map_err(|e| e.to_string())?;
     std::fs::write(&args.out, bytes).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let summary_path = args.summary.clone().unwrap_or_else(|| {

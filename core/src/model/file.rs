@@ -1,7 +1,7 @@
 //! Model files: a magic line, a JSON header (format version, model config, vocabularies, graph
 //! config, free-form metadata), then burn's burnpack record of the parameters.
 
-use burn::module::Module;
+use burn::module::{Module, Param, ParamId};
 use burn::prelude::*;
 use burn::store::ModuleRecord;
 use serde::{Deserialize, Serialize};
@@ -119,6 +119,7 @@ pub fn to_bytes(model: &RiskModel, header: &ModelHeader) -> Result<Vec<u8>, Mode
     let json = serde_json::to_vec(header).map_err(|e| ModelFileError::Corrupt(e.to_string()))?;
     let record = model
         .clone()
+        .map(&mut NumberParams(0))
         .into_record()
         .into_bytes()
         .map_err(|e| ModelFileError::Corrupt(e.to_string()))?;
@@ -127,6 +128,19 @@ pub fn to_bytes(model: &RiskModel, header: &ModelHeader) -> Result<Vec<u8>, Mode
     out.extend_from_slice(&json);
     out.extend_from_slice(&record);
     Ok(out)
+}
+
+/// Gives the parameters the ids 0, 1, 2, … in module order. burn draws a random id for every new
+/// parameter and stores it in the record; numbering them makes a model file a function of the
+/// weights alone, so the same training command writes the same bytes.
+struct NumberParams(u64);
+
+impl burn::module::ModuleMapper for NumberParams {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+        let (_, value, mapper) = param.consume();
+        self.0 += 1;
+        Param::from_mapped_value(ParamId::from(self.0 - 1), value, mapper)
+    }
 }
 
 /// Reads a model file's bytes onto `device`: the model (in inference mode) and its header.

@@ -1,0 +1,90 @@
+//! `scenerisk train`, `predict` and `explain` end to end on the bundled sample clips.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+const SAMPLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/clips/samples.jsonl");
+
+fn scenerisk(args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
+        .args(args)
+        .output()
+        .expect("the binary runs");
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn scratch(name: &str) -> String {
+    PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// Trains a small model for two epochs into `out`.
+fn train(out: &str) {
+    let small = [
+        "--hidden",
+        "8",
+        "--lstm-hidden",
+        "8",
+        "--epochs",
+        "2",
+        "--batch-size",
+        "4",
+        "--val-frac",
+        "0.34",
+    ];
+    scenerisk(&[&["train", "--data", SAMPLES, "--out", out], &small[..]].concat());
+}
+
+#[test]
+fn training_is_deterministic_and_predict_and_explain_agree() {
+    let (first, second) = (scratch("model-a.srm"), scratch("model-b.srm"));
+    train(&first);
+    train(&second);
+    let same = std::fs::read(&first).unwrap() == std::fs::read(&second).unwrap();
+    assert!(same, "the same command writes the same model file, byte for byte");
+
+    let out = scenerisk(&["predict", "--model", &first, SAMPLES]);
+    let lines: Vec<serde_json::Value> = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 6, "one line per sample clip");
+    let first_clip = &lines[0];
+    let risk = first_clip["risk"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&risk), "{first_clip}");
+    let frames = first_clip["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 36);
+    let beta: f64 = frames.iter().map(|f| f["beta"].as_f64().unwrap()).sum();
+    assert!((beta - 1.0).abs() < 1e-4, "β sums to 1 over the frames, got {beta}");
+
+    let clip_id = first_clip["clip_id"].as_str().unwrap();
+    let svg_path = scratch("explain.svg");
+    scenerisk(&[
+        "explain", "--model", &first, SAMPLES, "--clip", clip_id, "--out", &svg_path,
+    ]);
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+    assert!(
+        svg.contains(&format!("{clip_id} risk {risk:.3}")),
+        "the figure shows predict's risk"
+    );
+    assert_eq!(svg.matches("\">t=").count(), 36, "one panel per frame");
+    assert_eq!(svg.matches("β=").count(), 36, "one bar per frame");
+    for key in [
+        "node attention α",
+        "pooled out",
+        "ego",
+        "lane boundaries",
+        "stroke-dasharray",
+    ] {
+        assert!(svg.contains(key), "the legend or lanes lack {key:?}");
+    }
+}
