@@ -45,9 +45,9 @@ pub fn read_clips(path: &Path) -> Result<Vec<Clip>, CliError> {
     Ok(clips)
 }
 
-/// The labelled clips of `path` as a dataset, with their ids; unlabelled clips are skipped.
-pub fn labelled(path: &Path, config: &GraphConfig) -> Result<(Vec<String>, Dataset), CliError> {
-    let (mut ids, mut data, mut unlabelled) = (Vec::new(), Dataset::default(), 0);
+/// The labelled clips of `path`, and the same clips as a dataset; unlabelled clips are skipped.
+pub fn labelled(path: &Path, config: &GraphConfig) -> Result<(Vec<Clip>, Dataset), CliError> {
+    let (mut kept, mut data, mut unlabelled) = (Vec::new(), Dataset::default(), 0);
     for clip in read_clips(path)? {
         let Some(label) = clip.label else {
             unlabelled += 1;
@@ -56,7 +56,7 @@ pub fn labelled(path: &Path, config: &GraphConfig) -> Result<(Vec<String>, Datas
         let graphs = SceneGraph::of_clip(&clip, config).map_err(|e| e.to_string())?;
         data.clips.push(graphs.iter().map(SceneGraph::tensors).collect());
         data.labels.push(label);
-        ids.push(clip.clip_id);
+        kept.push(clip);
     }
     if unlabelled > 0 {
         eprintln!("warning: {}: skipped {unlabelled} unlabelled clips", path.display());
@@ -64,5 +64,5 @@ pub fn labelled(path: &Path, config: &GraphConfig) -> Result<(Vec<String>, Datas
     if data.is_empty() {
         return Err(format!("{}: no labelled clips", path.display()));
     }
-    Ok((ids, data))
+    Ok((kept, data))
 }

@@ -3,11 +3,12 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use scenerisk_core::GraphTensors;
+use scenerisk_core::baseline::{GapThreshold, min_corridor_gap_m};
 use scenerisk_core::metrics::{Metrics, mean_sd};
 use scenerisk_core::model::train::Dataset;
 use scenerisk_core::model::{ModelConfig, Pooling, Temporal, device};
 use scenerisk_core::split::{Rng, stratified_split};
+use scenerisk_core::{GraphConfig, GraphTensors};
 use serde::Serialize;
 
 use crate::clips::CliError;
@@ -47,13 +48,61 @@ pub struct Args {
     train: TrainArgs,
 }
 
-/// The results of one configuration over every split.
+/// The results of one configuration (or of the baseline) over every split.
 #[derive(Serialize)]
 struct RowResult {
     name: String,
-    model: ModelConfig,
+    /// `None` for the baseline.
+    model: Option<ModelConfig>,
     splits: Vec<Metrics>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
     best_epochs: Vec<usize>,
+    /// The baseline's fitted gap threshold per split.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    gap_thresholds_m: Vec<f64>,
+}
+
+/// Name of the baseline row.
+const BASELINE: &str = "baseline: min corridor gap (no learning)";
+
+/// Labelled clips as a dataset, with each clip's baseline gap.
+struct Labelled {
+    data: Dataset,
+    gaps: Vec<f64>,
+}
+
+impl Labelled {
+    fn load(path: &std::path::Path, graph: &GraphConfig) -> Result<Self, CliError> {
+        let (clips, data) = labelled(path, graph)?;
+        let gaps = clips.iter().map(min_corridor_gap_m).collect();
+        Ok(Self { data, gaps })
+    }
+
+    /// The gaps and labels at `indices`.
+    fn pick(&self, indices: &[usize]) -> (Vec<f64>, Vec<u8>) {
+        indices.iter().map(|&i| (self.gaps[i], self.data.labels[i])).unzip()
+    }
+}
+
+/// The baseline on every split: a gap threshold fitted on the training clips, scored on the test clips.
+fn baseline_row(splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
+    let mut row = RowResult {
+        name: BASELINE.into(),
+        model: None,
+        splits: vec![],
+        best_epochs: vec![],
+        gap_thresholds_m: vec![],
+    };
+    for (split, (train, test)) in splits.iter().enumerate() {
+        let ((train_gaps, train_labels), (test_gaps, test_labels)) = (train_set.pick(train), test_set.pick(test));
+        let threshold = GapThreshold::fit(&train_gaps, &train_labels);
+        let risk: Vec<f32> = test_gaps.iter().map(|&g| threshold.risk(g)).collect();
+        let m = Metrics::of(&test_labels, &risk);
+        print_split(BASELINE, split, &m, &format!("threshold {:.2} m", threshold.metres));
+        row.splits.push(m);
+        row.gap_thresholds_m.push(threshold.metres);
+    }
+    row
 }
 
 /// The paper's ablation rows, built on `best` (the best configuration).
@@ -104,7 +153,24 @@ fn cell(splits: &[Metrics], metric: impl Fn(&Metrics) -> f64) -> String {
     format!("{mean:.3}±{sd:.3}")
 }
 
-/// Runs every requested configuration and prints per-split lines and the summary.
+/// Prints one split's scores.
+fn print_split(name: &str, split: usize, m: &Metrics, note: &str) {
+    println!(
+        "{name} | split {:>2}: acc {:.3} auc {:.3} f1 {:.3} mcc {:.3} bacc {:.3} tp {} fp {} tn {} fn {} ({note})",
+        split + 1,
+        m.accuracy,
+        m.auc,
+        m.f1,
+        m.mcc,
+        m.balanced_accuracy,
+        m.confusion.tp,
+        m.confusion.fp,
+        m.confusion.tn,
+        m.confusion.fn_
+    );
+}
+
+/// Runs the baseline and every requested configuration and prints per-split lines and the summary.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let graph = args.graph.config()?;
     let best = args.model.config()?;
@@ -113,43 +179,40 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     } else {
         vec![("model".into(), best)]
     };
-    let (data, transfer) = match (&args.data, &args.train_on, &args.test_on) {
-        (Some(d), _, _) => (labelled(d, &graph)?.1, None),
-        (None, Some(a), Some(b)) => (labelled(a, &graph)?.1, Some(labelled(b, &graph)?.1)),
+    let (train_set, transfer) = match (&args.data, &args.train_on, &args.test_on) {
+        (Some(d), _, _) => (Labelled::load(d, &graph)?, None),
+        (None, Some(a), Some(b)) => (Labelled::load(a, &graph)?, Some(Labelled::load(b, &graph)?)),
         _ => return Err("give --data, or --train-on and --test-on".into()),
     };
-    let mut results = Vec::new();
+    let data = &train_set.data;
+    // Every split's (train, test) indices (transfer: every training clip, every test clip).
+    let splits: Vec<(Vec<usize>, Vec<usize>)> = (0..args.splits)
+        .map(|split| match &transfer {
+            Some(test) => ((0..data.len()).collect(), (0..test.data.len()).collect()),
+            None => stratified_split(
+                &data.labels,
+                args.test_frac,
+                &mut Rng::new(args.train.seed + split as u64),
+            ),
+        })
+        .collect();
+    let test_set = transfer.as_ref().unwrap_or(&train_set);
+    let test_data = &test_set.data;
+    let mut results = vec![baseline_row(&splits, &train_set, test_set)];
     for (name, config) in rows {
         let mut row = RowResult {
             name: name.clone(),
-            model: config.clone(),
+            model: Some(config.clone()),
             splits: vec![],
             best_epochs: vec![],
+            gap_thresholds_m: vec![],
         };
-        for split in 0..args.splits {
+        for (split, (train, test)) in splits.iter().enumerate() {
             let seed = args.train.seed + split as u64;
-            let (train, test) = match &transfer {
-                Some(test) => (data.clone(), test.clone()),
-                None => {
-                    let (rest, held) = stratified_split(&data.labels, args.test_frac, &mut Rng::new(seed));
-                    (data.subset(&rest), data.subset(&held))
-                }
-            };
+            let (train, test) = (data.subset(train), test_data.subset(test));
             let label = format!("{name} split {}/{}", split + 1, args.splits);
             let (m, epoch) = score(&config, args, seed, &train, &test, &label);
-            println!(
-                "{name} | split {:>2}: acc {:.3} auc {:.3} f1 {:.3} mcc {:.3} bacc {:.3} tp {} fp {} tn {} fn {} (epoch {epoch})",
-                split + 1,
-                m.accuracy,
-                m.auc,
-                m.f1,
-                m.mcc,
-                m.balanced_accuracy,
-                m.confusion.tp,
-                m.confusion.fp,
-                m.confusion.tn,
-                m.confusion.fn_
-            );
+            print_split(&name, split, &m, &format!("epoch {epoch}"));
             row.splits.push(m);
             row.best_epochs.push(epoch);
         }

@@ -56,6 +56,9 @@ pub struct TrainArgs {
     /// Seed of initialisation, dropout, shuffling and splits.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Stop once the validation loss has not improved for this many epochs (default: run every epoch).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub patience: Option<u64>,
     /// Fraction of the training clips held out (stratified) for model selection.
     #[arg(long, default_value_t = 0.15)]
     pub val_frac: f64,
@@ -120,6 +123,7 @@ impl TrainArgs {
             batch_size: self.batch_size,
             epochs: self.epochs,
             seed,
+            patience: self.patience.map(|p| p as usize),
         }
     }
 }

@@ -88,3 +88,51 @@ fn training_is_deterministic_and_predict_and_explain_agree() {
         assert!(svg.contains(key), "the legend or lanes lack {key:?}");
     }
 }
+
+#[test]
+fn eval_reports_the_baseline_next_to_the_model() {
+    let summary = scratch("eval-summary.json");
+    let small = [
+        "--hidden",
+        "8",
+        "--lstm-hidden",
+        "8",
+        "--epochs",
+        "3",
+        "--patience",
+        "1",
+        "--val-frac",
+        "0.34",
+    ];
+    let args = [
+        "eval",
+        "--data",
+        SAMPLES,
+        "--splits",
+        "2",
+        "--test-frac",
+        "0.34",
+        "--summary",
+        &summary,
+    ];
+    let out = scenerisk(&[&args[..], &small[..]].concat());
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        table.contains("| baseline: min corridor gap (no learning) |"),
+        "{table}"
+    );
+    assert!(table.contains("| model |"), "{table}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let rows = summary["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(
+        rows[0]["gap_thresholds_m"].as_array().unwrap().len(),
+        2,
+        "one threshold per split"
+    );
+    assert!(rows[0]["model"].is_null());
+    for epoch in rows[1]["best_epochs"].as_array().unwrap() {
+        assert!((1..=3).contains(&epoch.as_u64().unwrap()), "{epoch}");
+    }
+    assert_eq!(summary["train"]["patience"], 1);
+}

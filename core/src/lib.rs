@@ -3,6 +3,7 @@
 //! `wasm32-unknown-unknown`.
 
 pub mod agreement;
+pub mod baseline;
 pub mod clip;
 pub mod config;
 pub mod graph;

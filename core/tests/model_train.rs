@@ -90,6 +90,26 @@ fn overfits_a_handful_of_clips() {
 }
 
 #[test]
+fn training_stops_after_patience_epochs_without_a_better_selection_loss() {
+    let data = dataset(8, 3);
+    // Selecting on the opposite labels: the better the fit, the worse the selection loss.
+    let flipped = Dataset {
+        clips: data.clips.clone(),
+        labels: data.labels.iter().map(|y| 1 - y).collect(),
+    };
+    let config = TrainConfig::new()
+        .with_lr(5e-3)
+        .with_epochs(40)
+        .with_batch_size(4)
+        .with_patience(Some(3));
+    let trained = train(&ModelConfig::new(), &config, &data, Some(&flipped), &mut |_| {});
+    let ran = trained.history.len();
+    assert!(ran < 40, "ran all {ran} epochs");
+    assert_eq!(ran, trained.best_epoch + 3, "stops 3 epochs after the selected one");
+    assert!(trained.history[trained.best_epoch..].iter().all(|s| !s.selected));
+}
+
+#[test]
 fn batched_forward_matches_one_clip_at_a_time() {
     let data = dataset(5, 9);
     let device = device::inference_device();

@@ -29,6 +29,9 @@ pub struct TrainConfig {
     /// Seed of parameter initialisation, dropout and shuffling.
     #[config(default = 0)]
     pub seed: u64,
+    /// Stop once the selection loss has not improved for this many epochs (`None`: run them all).
+    #[config(default = "None")]
+    pub patience: Option<usize>,
 }
 
 /// Labelled clips as frame-graph sequences.
@@ -183,7 +186,8 @@ impl Trainer {
 }
 
 /// Trains on `train`, selecting the epoch with the lowest loss on `select` (the last epoch when
-/// `select` is `None`); `on_epoch` sees every epoch's losses.
+/// `select` is `None`) and stopping early after `patience` epochs without a better one;
+/// `on_epoch` sees every epoch's losses.
 pub fn train(
     model: &ModelConfig,
     config: &TrainConfig,
@@ -222,6 +226,9 @@ pub fn train(
         };
         on_epoch(&stats);
         history.push(stats);
+        if select.is_some() && config.patience.is_some_and(|p| epoch - best_epoch >= p) {
+            break;
+        }
     }
     Trained {
         model: best,

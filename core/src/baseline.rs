@@ -1,0 +1,109 @@
+//! A hand-made baseline to measure models against: the closest the ego came, bumper to bumper, to
+//! a vehicle in its lane corridor anywhere in the clip, turned into a classifier by one threshold
+//! fitted on training clips. No learning beyond that threshold; it reads only the frames.
+
+use crate::clip::Clip;
+
+/// Half-width of the ego's lane corridor, in lane widths: a vehicle whose centre is laterally
+/// closer than this counts as ahead of or behind the ego (so target-lane vehicles count during the
+/// change). Picked once, from three tried (0.9 lane widths, touching widths, touching + 0.5 m).
+pub const CORRIDOR_LANE_WIDTHS: f64 = 0.9;
+/// Metres over which the baseline's risk falls from about 0.73 to 0.27 around the threshold.
+const SOFTNESS_M: f64 = 1.0;
+
+/// The smallest bumper-to-bumper gap (m, ≥ 0) between the ego and any vehicle in its lane
+/// corridor over the clip's frames; infinite when no vehicle was ever in it.
+pub fn min_corridor_gap_m(clip: &Clip) -> f64 {
+    let corridor = CORRIDOR_LANE_WIDTHS * clip.lane_width_m;
+    let mut min = f64::INFINITY;
+    for frame in &clip.frames {
+        let Some(ego) = frame.object(&clip.ego_id) else {
+            continue;
+        };
+        for other in frame.objects.iter().filter(|o| o.id != ego.id) {
+            if (other.y - ego.y).abs() < corridor {
+                let gap = (other.x - ego.x).abs() - (other.length + ego.length) / 2.0;
+                min = min.min(gap.max(0.0));
+            }
+        }
+    }
+    min
+}
+
+/// The gap below which the baseline calls a clip risky.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GapThreshold {
+    /// Threshold in metres.
+    pub metres: f64,
+}
+
+impl GapThreshold {
+    /// The threshold with the best balanced accuracy on training clips' gaps and labels (the
+    /// midpoint between neighbouring gaps; the smallest such gap on ties).
+    pub fn fit(gaps: &[f64], labels: &[u8]) -> Self {
+        let mut sorted: Vec<f64> = gaps.iter().copied().filter(|g| g.is_finite()).collect();
+        sorted.sort_by(f64::total_cmp);
+        sorted.dedup();
+        let candidates = sorted.windows(2).map(|w| (w[0] + w[1]) / 2.0);
+        let balanced = |t: f64| {
+            let (mut tp, mut pos, mut tn, mut neg) = (0.0, 0.0, 0.0, 0.0);
+            for (&g, &y) in gaps.iter().zip(labels) {
+                if y == 1 {
+                    pos += 1.0;
+                    tp += f64::from(u8::from(g < t));
+                } else {
+                    neg += 1.0;
+                    tn += f64::from(u8::from(g >= t));
+                }
+            }
+            (tp / f64::max(pos, 1.0) + tn / f64::max(neg, 1.0)) / 2.0
+        };
+        let best = candidates.fold((0.0, f64::NEG_INFINITY), |best, t| {
+            let score = balanced(t);
+            if score > best.1 { (t, score) } else { best }
+        });
+        Self { metres: best.0 }
+    }
+
+    /// A risk in (0, 1) that falls as the gap grows and crosses 0.5 at the threshold.
+    pub fn risk(&self, gap: f64) -> f32 {
+        if gap.is_infinite() {
+            return 0.0;
+        }
+        (1.0 / (1.0 + ((gap - self.metres) / SOFTNESS_M).exp())) as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_threshold_separates_close_calls_from_wide_gaps() {
+        let gaps = [0.5, 1.0, 2.0, 8.0, 9.0, 12.0, f64::INFINITY];
+        let labels = [1, 1, 1, 0, 0, 0, 0];
+        let fitted = GapThreshold::fit(&gaps, &labels);
+        assert_eq!(fitted.metres, 5.0);
+        assert!(fitted.risk(2.0) > 0.5 && fitted.risk(8.0) < 0.5);
+        assert!(fitted.risk(0.0) > fitted.risk(1.0), "closer is riskier");
+        assert_eq!(fitted.risk(f64::INFINITY), 0.0);
+    }
+
+    #[test]
+    fn only_vehicles_in_the_corridor_count() {
+        let line = r#"{"clip_id":"c","source":"test","fps":10,"lane_width_m":3.5,"lanes":[{"id":0,"y_center_m":0},{"id":1,"y_center_m":3.5}],"ego_id":"ego","frames":[
+            {"t":0,"objects":[
+                {"id":"ego","class":"car","x":0,"y":0,"heading":0,"speed":20,"length":4,"width":2,"lane_id":0},
+                {"id":"ahead","class":"car","x":14,"y":0.4,"heading":0,"speed":18,"length":4,"width":2,"lane_id":0},
+                {"id":"beside","class":"car","x":5,"y":3.5,"heading":0,"speed":20,"length":4,"width":2,"lane_id":1}]},
+            {"t":0.1,"objects":[
+                {"id":"ego","class":"car","x":2,"y":1.5,"heading":0,"speed":20,"length":4,"width":2,"lane_id":0},
+                {"id":"ahead","class":"car","x":15.8,"y":0.4,"heading":0,"speed":18,"length":4,"width":2,"lane_id":0},
+                {"id":"beside","class":"car","x":7,"y":3.5,"heading":0,"speed":20,"length":4,"width":2,"lane_id":1}]}]}"#
+            .replace('\n', "");
+        let clip = crate::parse_clip_line("test", 1, &line).unwrap();
+        // Frame 0: only "ahead" (gap 10 m) is in the corridor (3.15 m); in frame 1 the ego has moved
+        // to y = 1.5, 2 m from "beside", which joins with a gap of 5 - 4 = 1 m.
+        assert!((min_corridor_gap_m(&clip) - 1.0).abs() < 1e-9);
+    }
+}
