@@ -139,7 +139,7 @@ pub fn Demo() -> impl IntoView {
             <dt>"Inference time"</dt><dd data-testid="ms">{move || millis.get().map_or("—".into(), |m| format!("{m:.1} ms"))}</dd>
             <dt>"Frames"</dt><dd>{move || clip.get().map_or(0, |c| c.frames.len())}</dd>
         </dl>
-        <WebGpuPanel clip=clip.into() />
+        <WebGpuPanel clip=clip.into() reveal=reveal />
         <Player clip=clip.into() frame=frame reveal=reveal keys=true on_drag=on_drag />
         <Legend />
         <FrameChart reveal=reveal.into() frame=frame />

@@ -14,19 +14,7 @@ pub const DEFAULT_MODEL_URL: &str = "/models/default.srm";
 /// The backend name shown to users.
 pub const BACKEND: &str = "CPU (burn Flex, WebAssembly)";
 
-/// Attention of one frame.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct FrameAttention {
-    /// Temporal weight β.
-    #[serde(default)]
-    pub beta: f32,
-    /// Pooling score α by node id (object id, lane or road name).
-    #[serde(default)]
-    pub alpha: BTreeMap<String, f32>,
-    /// Node ids pooling kept.
-    #[serde(default)]
-    pub kept: Vec<String>,
-}
+pub use scenerisk_core::model::explain::FrameAttention;
 
 /// A clip's prediction with its attention.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -95,28 +83,7 @@ impl Engine {
             .explain(&[tensors.as_slice()], &device::inference_device())
             .pop()
             .ok_or("the model returned nothing")?;
-        let frames = graphs
-            .iter()
-            .enumerate()
-            .map(|(t, g)| {
-                let ids: Vec<&String> = g.graph.node_weights().map(|n| &n.id).collect();
-                let alpha = match e.node_scores.get(t) {
-                    Some(s) => ids.iter().map(|id| (*id).clone()).zip(s.iter().copied()).collect(),
-                    None => BTreeMap::new(),
-                };
-                let kept = ids
-                    .iter()
-                    .zip(&e.kept[t])
-                    .filter(|(_, k)| **k)
-                    .map(|(id, _)| (*id).clone())
-                    .collect();
-                FrameAttention {
-                    beta: e.frame_weights[t],
-                    alpha,
-                    kept,
-                }
-            })
-            .collect();
+        let frames = e.by_node_id(&graphs);
         Ok(Reveal { risk: e.risk, frames })
     }
 }

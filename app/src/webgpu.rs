@@ -10,7 +10,7 @@ use scenerisk_core::Clip;
 use wasm_bindgen::JsCast;
 use wasm_bindgen::prelude::*;
 
-use crate::infer::{self, DEFAULT_MODEL_URL};
+use crate::infer::{self, DEFAULT_MODEL_URL, Reveal};
 
 /// Where Trunk puts the WebGPU module's JS glue (`data-type="worker"`: the name is not hashed).
 pub const MODULE_URL: &str = "/scenerisk-webgpu.js";
@@ -35,7 +35,7 @@ extern "C" {
     #[wasm_bindgen(method, catch)]
     async fn load_model(this: &Module, bytes: &[u8]) -> Result<JsValue, JsValue>;
     #[wasm_bindgen(method, catch)]
-    async fn risk(this: &Module, clip: &str) -> Result<JsValue, JsValue>;
+    async fn explain(this: &Module, clip: &str) -> Result<JsValue, JsValue>;
 }
 
 thread_local! {
@@ -69,23 +69,51 @@ async fn module() -> Result<Module, String> {
     Ok(m)
 }
 
-/// The risk of `clip` on WebGPU and the milliseconds inference took (module loading excluded).
-pub async fn run(clip: &Clip) -> Result<(f32, f64), String> {
+/// The risk and attention of `clip` on WebGPU and the milliseconds inference took (module loading
+/// excluded).
+pub async fn run(clip: &Clip) -> Result<(Reveal, f64), String> {
     let m = module().await?;
     let json = serde_json::to_string(clip).map_err(|e| e.to_string())?;
     let t0 = infer::now_ms();
-    let risk = m.risk(&json).await.map_err(|e| message(&e))?;
+    let answer = m.explain(&json).await.map_err(|e| message(&e))?;
     let ms = infer::now_ms() - t0;
-    let risk = risk.as_f64().ok_or("the WebGPU module returned no number")?;
-    Ok((risk as f32, ms))
+    let text = answer.as_string().ok_or("the WebGPU module returned no text")?;
+    let reveal = serde_json::from_str(&text).map_err(|e| format!("bad answer from the WebGPU module: {e}"))?;
+    Ok((reveal, ms))
 }
 
-/// The "Run on WebGPU" button with the backend, risk and time of the last WebGPU run.
+/// The largest differences between two explanations of one clip: (risk, α of kept nodes, β), and
+/// whether pooling kept the same nodes in every frame.
+pub fn largest_differences(a: &Reveal, b: &Reveal) -> (f32, f32, f32, bool) {
+    let mut alpha = 0.0_f32;
+    let mut beta = 0.0_f32;
+    let mut same_kept = a.frames.len() == b.frames.len();
+    for (fa, fb) in a.frames.iter().zip(&b.frames) {
+        beta = beta.max((fa.beta - fb.beta).abs());
+        same_kept &= fa.kept == fb.kept;
+        for id in &fa.kept {
+            if let (Some(x), Some(y)) = (fa.alpha.get(id), fb.alpha.get(id)) {
+                alpha = alpha.max((x - y).abs());
+            }
+        }
+    }
+    ((a.risk - b.risk).abs(), alpha, beta, same_kept)
+}
+
+/// A WebGPU run with the CPU's explanation of the same clip to compare it with.
+struct Compared {
+    risk: f32,
+    ms: f64,
+    differences: (f32, f32, f32, bool),
+}
+
+/// The "Run on WebGPU" button with the backend, risk and time of the last WebGPU run; the run's
+/// node and frame attention replace the CPU's in `reveal`, and the panel says how far they differ.
 #[component]
-pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>) -> impl IntoView {
+pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>, reveal: RwSignal<Option<Arc<Reveal>>>) -> impl IntoView {
     let ready = RwSignal::new(false);
     let busy = RwSignal::new(false);
-    let result = RwSignal::new(None::<(f32, f64)>);
+    let result = RwSignal::new(None::<Arc<Compared>>);
     let status = RwSignal::new("Checking for a WebGPU adapter…".to_owned());
     spawn_local(async move {
         if adapter_available().await {
@@ -107,9 +135,17 @@ pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>) -> impl IntoView {
         busy.set(true);
         status.set("Running on WebGPU (the first run loads the module and compiles shaders)…".into());
         spawn_local(async move {
-            match run(&c).await {
+            let compared = async {
+                let cpu = infer::engine().await?.explain(&c)?;
+                let (gpu, ms) = run(&c).await?;
+                let differences = largest_differences(&gpu, &cpu);
+                let risk = gpu.risk;
+                reveal.set(Some(Arc::new(gpu)));
+                Ok::<_, String>(Compared { risk, ms, differences })
+            };
+            match compared.await {
                 Ok(r) => {
-                    result.set(Some(r));
+                    result.set(Some(Arc::new(r)));
                     status.set(String::new());
                 }
                 Err(e) => status.set(format!("WebGPU failed, staying on CPU: {e}")),
@@ -121,12 +157,22 @@ pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>) -> impl IntoView {
         <section class="webgpu" aria-label="WebGPU">
             <button on:click=go disabled=move || !ready.get() || busy.get()>"Run on WebGPU"</button>
             <span class="message" role="status" data-testid="webgpu-status">{move || status.get()}</span>
-            {move || result.get().map(|(risk, ms)| view! {
-                <dl class="stats">
-                    <dt>"Backend"</dt><dd data-testid="webgpu-backend">{BACKEND}</dd>
-                    <dt>"Model risk"</dt><dd data-testid="webgpu-risk" data-risk=risk.to_string()>{crate::widgets::risk_text(risk)}</dd>
-                    <dt>"Inference time"</dt><dd data-testid="webgpu-ms">{format!("{ms:.1} ms")}</dd>
-                </dl>
+            {move || result.get().map(|r| {
+                let (_, alpha, beta, same_kept) = r.differences;
+                view! {
+                    <dl class="stats">
+                        <dt>"Backend"</dt><dd data-testid="webgpu-backend">{BACKEND}</dd>
+                        <dt>"Model risk"</dt><dd data-testid="webgpu-risk" data-risk=r.risk.to_string()>{crate::widgets::risk_text(r.risk)}</dd>
+                        <dt>"Inference time"</dt><dd data-testid="webgpu-ms">{format!("{:.1} ms", r.ms)}</dd>
+                        <dt>"Attention on screen"</dt>
+                        <dd data-testid="webgpu-attention" data-alpha-diff=alpha.to_string() data-beta-diff=beta.to_string() data-same-kept=same_kept.to_string()>
+                            {format!(
+                                "from WebGPU; largest difference from the CPU: α {alpha:.1e}, β {beta:.1e}, {}",
+                                if same_kept { "same nodes kept" } else { "pooling kept other nodes" }
+                            )}
+                        </dd>
+                    </dl>
+                }
             })}
         </section>
     }

@@ -1,6 +1,5 @@
 //! `scenerisk predict --model M FILE`: risk and attention of every clip, as JSON Lines.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -33,23 +32,11 @@ pub fn load_model(path: &Path) -> Result<(RiskModel, ModelHeader), CliError> {
 
 /// A clip's explanation with node ids, as written by `predict`.
 pub fn explain_json(clip: &Clip, graphs: &[SceneGraph], e: &Explanation) -> serde_json::Value {
-    let frames: Vec<serde_json::Value> = graphs
-        .iter()
+    let frames: Vec<serde_json::Value> = e
+        .by_node_id(graphs)
+        .into_iter()
         .enumerate()
-        .map(|(t, g)| {
-            let ids: Vec<&str> = g.graph.node_weights().map(|n| n.id.as_str()).collect();
-            let alpha: BTreeMap<&str, f32> = match e.node_scores.get(t) {
-                Some(s) => ids.iter().copied().zip(s.iter().copied()).collect(),
-                None => BTreeMap::new(),
-            };
-            let kept: Vec<&str> = ids
-                .iter()
-                .zip(&e.kept[t])
-                .filter(|(_, k)| **k)
-                .map(|(id, _)| *id)
-                .collect();
-            serde_json::json!({ "frame": t, "beta": e.frame_weights[t], "alpha": alpha, "kept": kept })
-        })
+        .map(|(t, f)| serde_json::json!({ "frame": t, "beta": f.beta, "alpha": f.alpha, "kept": f.kept }))
         .collect();
     serde_json::json!({ "clip_id": clip.clip_id, "risk": e.risk, "label": clip.label, "frames": frames })
 }

@@ -1,6 +1,6 @@
 //! The default model on burn's WebGPU backend in headless Chromium (SwiftShader, a software GPU,
 //! offered only with `--enable-unsafe-webgpu`: see core/webdriver.json) gives every sample clip the
-//! CPU backend's risk within 1e-3.
+//! CPU backend's risk within 1e-3, and the same node and frame attention.
 //!
 //! Run with `tests/run.sh` (or `cargo test --release -p scenerisk-core --features wgpu --target
 //! wasm32-unknown-unknown --test wasm_webgpu` with `wasm-bindgen-test-runner` as the runner).
@@ -37,4 +37,35 @@ async fn webgpu_and_cpu_risks_agree_for_the_default_model() {
     for (clip, (g, c)) in risk.iter().zip(&cpu).enumerate() {
         assert!((g - c).abs() < 1e-3, "clip {clip}: WebGPU {g} vs CPU {c}");
     }
+}
+
+#[wasm_bindgen_test]
+async fn webgpu_attention_matches_the_cpu_attention() {
+    let gpu = device::webgpu_device().await.expect("a WebGPU adapter");
+    let cpu = device::inference_device();
+    let (on_gpu, header) = file::from_bytes(common::DEFAULT_MODEL, &gpu).expect("default model loads on WebGPU");
+    let (on_cpu, _) = file::from_bytes(common::DEFAULT_MODEL, &cpu).expect("default model loads on CPU");
+    let graphs = common::sample_graphs(&header.graph);
+    let refs: Vec<&[scenerisk_core::GraphTensors]> = graphs.iter().map(Vec::as_slice).collect();
+    let gpu_explained = on_gpu.explain_async(&refs, &gpu).await.expect("reads back from WebGPU");
+    let cpu_explained = on_cpu.explain(&refs, &cpu);
+    assert_eq!(gpu_explained.len(), cpu_explained.len());
+    for (clip, (g, c)) in gpu_explained.iter().zip(&cpu_explained).enumerate() {
+        assert!(
+            (g.risk - c.risk).abs() < 1e-3,
+            "clip {clip}: risk {} vs {}",
+            g.risk,
+            c.risk
+        );
+        assert_eq!(g.kept, c.kept, "clip {clip}: pooling keeps the same nodes");
+        for (t, (ga, ca)) in g.node_scores.iter().zip(&c.node_scores).enumerate() {
+            for (n, (x, y)) in ga.iter().zip(ca).enumerate() {
+                assert!((x - y).abs() < 1e-3, "clip {clip} frame {t} node {n}: α {x} vs {y}");
+            }
+        }
+        for (t, (x, y)) in g.frame_weights.iter().zip(&c.frame_weights).enumerate() {
+            assert!((x - y).abs() < 1e-4, "clip {clip} frame {t}: β {x} vs {y}");
+        }
+    }
+    console_log!("attention on WebGPU matches the CPU for {} clips", cpu_explained.len());
 }

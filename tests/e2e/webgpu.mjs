@@ -1,6 +1,7 @@
 // WebGPU on the demo page, in headless system Chromium: without an adapter the page stays on CPU,
 // says so and never fetches the WebGPU module; with one (SwiftShader, a software GPU, offered only
-// with --enable-unsafe-webgpu) "Run on WebGPU" gives the CPU risk within 1e-3; a failed module
+// with --enable-unsafe-webgpu) "Run on WebGPU" gives the CPU risk within 1e-3 and the CPU's node and
+// frame attention, which then colour the view; a failed module
 // fetch shows a message and leaves the CPU result. Env: BASE_URL, ARTIFACTS.
 import { chromium } from 'playwright-core';
 import fs from 'node:fs';
@@ -60,6 +61,13 @@ const idle = (page) => page.waitForFunction(() => !document.querySelector('.webg
   results.webgpu_first_ms = parseFloat(await d.page.getByTestId('webgpu-ms').textContent());
   assert.ok(Math.abs(gpu - cpu) < 1e-3, `WebGPU risk ${gpu} vs CPU ${cpu}`);
   assert.match(await d.page.getByTestId('webgpu-backend').textContent(), /^WebGPU/);
+  // The attention on screen is now WebGPU's; the page compares it with the CPU's for the same clip.
+  const attention = d.page.getByTestId('webgpu-attention');
+  assert.match(await attention.textContent(), /^from WebGPU/);
+  assert.equal(await attention.getAttribute('data-same-kept'), 'true', 'pooling keeps the same nodes on WebGPU');
+  assert.ok(Number(await attention.getAttribute('data-alpha-diff')) < 1e-3, 'node attention α agrees within 1e-3');
+  assert.ok(Number(await attention.getAttribute('data-beta-diff')) < 1e-4, 'frame attention β agrees within 1e-4');
+  assert.ok(Math.abs(await dataRisk(d.page, 'risk') - gpu) < 1e-6, 'the page now shows the WebGPU result');
   await d.button.click();
   await idle(d.page);
   results.webgpu_second_ms = parseFloat(await d.page.getByTestId('webgpu-ms').textContent());

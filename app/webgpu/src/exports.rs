@@ -1,9 +1,10 @@
-//! What the web app calls: load the model on the WebGPU device once, then score clips there.
+//! What the web app calls: load the model on the WebGPU device once, then score and explain clips
+//! there.
 
 use std::cell::RefCell;
 
 use scenerisk_core::model::file::from_bytes;
-use scenerisk_core::model::{GraphBatch, RiskModel, device};
+use scenerisk_core::model::{RiskModel, device};
 use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph, parse_clips};
 use wasm_bindgen::prelude::*;
 
@@ -21,9 +22,11 @@ pub async fn load_model(bytes: Vec<u8>) -> Result<(), JsError> {
     Ok(())
 }
 
-/// The risk of one clip (one line of the clip format) on WebGPU, after [`load_model`].
+/// The risk and attention of one clip (one line of the clip format) on WebGPU, after
+/// [`load_model`], as JSON: `{"risk": r, "frames": [{"beta", "alpha", "kept"}, …]}` (the shape
+/// `scenerisk predict` writes, node ids as keys).
 #[wasm_bindgen]
-pub async fn risk(clip_json: String) -> Result<f32, JsError> {
+pub async fn explain(clip_json: String) -> Result<String, JsError> {
     let (model, config) = MODEL
         .with(|m| m.borrow().clone())
         .ok_or_else(|| JsError::new("no model loaded on WebGPU"))?;
@@ -32,16 +35,13 @@ pub async fn risk(clip_json: String) -> Result<f32, JsError> {
     let graphs = SceneGraph::of_clip(clip, &config).map_err(|e| JsError::new(&e.to_string()))?;
     let tensors: Vec<GraphTensors> = graphs.iter().map(SceneGraph::tensors).collect();
     let gpu = device::webgpu_device().await.map_err(|e| JsError::new(&e))?;
-    let risk = model
-        .forward(&GraphBatch::new(&[tensors.as_slice()], &gpu))
-        .risk
-        .into_data_async()
+    let explained = model
+        .explain_async(&[tensors.as_slice()], &gpu)
         .await
-        .map_err(|e| JsError::new(&format!("cannot read the risk back from WebGPU: {e:?}")))?
-        .convert::<f32>()
-        .try_to_vec::<f32>()
-        .map_err(|e| JsError::new(&format!("risk is not a float tensor: {e:?}")))?;
-    risk.first()
-        .copied()
-        .ok_or_else(|| JsError::new("the model returned no risk"))
+        .map_err(|e| JsError::new(&format!("WebGPU: {e}")))?;
+    let e = explained
+        .first()
+        .ok_or_else(|| JsError::new("the model returned nothing"))?;
+    let json = serde_json::json!({ "risk": e.risk, "frames": e.by_node_id(&graphs) });
+    Ok(json.to_string())
 }

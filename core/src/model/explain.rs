@@ -1,10 +1,13 @@
 //! Per-clip predictions with the attention that explains them, split out of a batch's tensors.
 
-use burn::prelude::*;
-use serde::Serialize;
+use std::collections::BTreeMap;
 
-use super::{GraphBatch, RiskModel};
-use crate::graph::GraphTensors;
+use burn::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::batch::BatchLayout;
+use super::{GraphBatch, RiskModel, RiskOutput};
+use crate::graph::{GraphTensors, SceneGraph};
 
 /// One clip's prediction and attention.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -19,13 +22,98 @@ pub struct Explanation {
     pub frame_weights: Vec<f32>,
 }
 
+/// One frame's attention keyed by node id (object id, lane or road name), as `scenerisk predict`
+/// writes it and the web app draws it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct FrameAttention {
+    /// Temporal weight β.
+    #[serde(default)]
+    pub beta: f32,
+    /// Pooling score α by node id (empty without pooling).
+    #[serde(default)]
+    pub alpha: BTreeMap<String, f32>,
+    /// Ids of the nodes pooling kept.
+    #[serde(default)]
+    pub kept: Vec<String>,
+}
+
+impl Explanation {
+    /// Every frame's attention keyed by the node ids of the clip's `graphs`.
+    pub fn by_node_id(&self, graphs: &[SceneGraph]) -> Vec<FrameAttention> {
+        graphs
+            .iter()
+            .zip(&self.frame_weights)
+            .enumerate()
+            .map(|(t, (g, &beta))| {
+                let ids: Vec<&String> = g.graph.node_weights().map(|n| &n.id).collect();
+                let alpha = match self.node_scores.get(t) {
+                    Some(s) => ids.iter().map(|id| (*id).clone()).zip(s.iter().copied()).collect(),
+                    None => BTreeMap::new(),
+                };
+                let kept = ids
+                    .iter()
+                    .zip(self.kept.get(t).into_iter().flatten())
+                    .filter(|(_, k)| **k)
+                    .map(|(id, _)| (*id).clone())
+                    .collect();
+                FrameAttention { beta, alpha, kept }
+            })
+            .collect()
+    }
+}
+
 /// Reads a float tensor back to the host.
 fn host<const D: usize>(tensor: Tensor<D>) -> Vec<f32> {
-    tensor
-        .into_data()
-        .convert::<f32>()
-        .try_to_vec::<f32>()
-        .expect("float tensor")
+    floats(tensor.into_data())
+}
+
+/// Reads a float tensor back to the host without blocking (WebGPU in a browser).
+async fn host_async<const D: usize>(tensor: Tensor<D>) -> Result<Vec<f32>, String> {
+    let data = tensor
+        .into_data_async()
+        .await
+        .map_err(|e| format!("cannot read a tensor back: {e:?}"))?;
+    Ok(floats(data))
+}
+
+fn floats(data: TensorData) -> Vec<f32> {
+    data.convert::<f32>().try_to_vec::<f32>().expect("float tensor")
+}
+
+/// A forward pass read back to the host: risk, node scores, kept flags, frame weights.
+struct HostOutput {
+    risk: Vec<f32>,
+    scores: Option<Vec<f32>>,
+    kept: Vec<f32>,
+    beta: Vec<f32>,
+}
+
+impl HostOutput {
+    /// Splits the batch's outputs into one explanation per clip.
+    fn split(self, layout: &BatchLayout) -> Vec<Explanation> {
+        (0..layout.clips)
+            .map(|b| {
+                let frames: Vec<_> = (0..layout.lengths[b])
+                    .map(|t| {
+                        let g = b * layout.t_max + t;
+                        layout.node_offsets[g]..layout.node_offsets[g] + layout.node_counts[g]
+                    })
+                    .collect();
+                Explanation {
+                    risk: self.risk[b],
+                    node_scores: match &self.scores {
+                        Some(s) => frames.iter().map(|r| s[r.clone()].to_vec()).collect(),
+                        None => Vec::new(),
+                    },
+                    kept: frames
+                        .iter()
+                        .map(|r| self.kept[r.clone()].iter().map(|&k| k > 0.5).collect())
+                        .collect(),
+                    frame_weights: self.beta[b * layout.t_max..b * layout.t_max + layout.lengths[b]].to_vec(),
+                }
+            })
+            .collect()
+    }
 }
 
 impl RiskModel {
@@ -40,32 +128,42 @@ impl RiskModel {
     /// The prediction and attention of every clip of one batch, on `device`.
     pub fn explain(&self, clips: &[&[GraphTensors]], device: &Device) -> Vec<Explanation> {
         let batch = GraphBatch::new(clips, device);
-        let out = self.forward(&batch);
-        let risk = host(out.risk);
-        let scores = out.node_scores.map(host);
-        let kept = host(out.kept);
-        let beta = host(out.frame_weights);
-        let layout = &batch.layout;
-        (0..layout.clips)
-            .map(|b| {
-                let frames = (0..layout.lengths[b]).map(|t| {
-                    let g = b * layout.t_max + t;
-                    layout.node_offsets[g]..layout.node_offsets[g] + layout.node_counts[g]
-                });
-                let frames: Vec<_> = frames.collect();
-                Explanation {
-                    risk: risk[b],
-                    node_scores: match &scores {
-                        Some(s) => frames.iter().map(|r| s[r.clone()].to_vec()).collect(),
-                        None => Vec::new(),
-                    },
-                    kept: frames
-                        .iter()
-                        .map(|r| kept[r.clone()].iter().map(|&k| k > 0.5).collect())
-                        .collect(),
-                    frame_weights: beta[b * layout.t_max..b * layout.t_max + layout.lengths[b]].to_vec(),
-                }
-            })
-            .collect()
+        let RiskOutput {
+            risk,
+            node_scores,
+            kept,
+            frame_weights,
+            ..
+        } = self.forward(&batch);
+        let out = HostOutput {
+            risk: host(risk),
+            scores: node_scores.map(host),
+            kept: host(kept),
+            beta: host(frame_weights),
+        };
+        out.split(&batch.layout)
+    }
+
+    /// [`Self::explain`] reading the results back without blocking, as WebGPU in a browser needs.
+    pub async fn explain_async(&self, clips: &[&[GraphTensors]], device: &Device) -> Result<Vec<Explanation>, String> {
+        let batch = GraphBatch::new(clips, device);
+        let RiskOutput {
+            risk,
+            node_scores,
+            kept,
+            frame_weights,
+            ..
+        } = self.forward(&batch);
+        let scores = match node_scores {
+            Some(s) => Some(host_async(s).await?),
+            None => None,
+        };
+        let out = HostOutput {
+            risk: host_async(risk).await?,
+            scores,
+            kept: host_async(kept).await?,
+            beta: host_async(frame_weights).await?,
+        };
+        Ok(out.split(&batch.layout))
     }
 }
