@@ -15,6 +15,23 @@ pub fn open(path: &Path) -> Result<ClipReader<BufReader<File>>, CliError> {
     Ok(ClipReader::new(path.display().to_string(), BufReader::new(file)))
 }
 
+/// One clip of a clip file, as `render`, `graph` and `explain` take it.
+#[derive(clap::Args)]
+pub struct ClipChoice {
+    /// Clip file in JSON Lines format.
+    file: std::path::PathBuf,
+    /// Id of the clip.
+    #[arg(long)]
+    clip: String,
+}
+
+impl ClipChoice {
+    /// The chosen clip (see [`find`]).
+    pub fn load(&self) -> Result<Clip, CliError> {
+        find(&self.file, &self.clip)
+    }
+}
+
 /// Finds clip `id` in `path`; bad lines of other clips are reported as warnings and skipped.
 pub fn find(path: &Path, id: &str) -> Result<Clip, CliError> {
     for item in open(path)? {

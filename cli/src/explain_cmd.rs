@@ -8,7 +8,7 @@ use std::process::ExitCode;
 use scenerisk_core::model::explain::Explanation;
 use scenerisk_core::{Clip, SceneGraph};
 
-use crate::clips::{CliError, find};
+use crate::clips::{CliError, ClipChoice};
 use crate::predict_cmd::{explain_clips, load_model};
 
 /// Arguments of `scenerisk explain`.
@@ -17,11 +17,8 @@ pub struct Args {
     /// Model file written by `scenerisk train`.
     #[arg(long)]
     model: PathBuf,
-    /// Clip file in JSON Lines format.
-    file: PathBuf,
-    /// Id of the clip to explain.
-    #[arg(long)]
-    clip: String,
+    #[command(flatten)]
+    chosen: ClipChoice,
     /// Where to write the SVG figure.
     #[arg(long)]
     out: PathBuf,
@@ -47,7 +44,7 @@ fn mix(a: (u8, u8, u8), b: (u8, u8, u8), t: f64) -> String {
 /// Writes the figure.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let (model, header) = load_model(&args.model)?;
-    let clip = find(&args.file, &args.clip)?;
+    let clip = args.chosen.load()?;
     let (graphs, e) = explain_clips(&model, &header, std::slice::from_ref(&clip), 1)?
         .pop()
         .ok_or("no explanation")?;

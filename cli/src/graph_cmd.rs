@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use scenerisk_core::{GraphConfig, SceneGraph};
 
-use crate::clips::{CliError, find};
+use crate::clips::{CliError, ClipChoice};
 
 /// Output format of `scenerisk graph`.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -19,11 +19,8 @@ enum Format {
 /// Arguments of `scenerisk graph`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Clip file in JSON Lines format.
-    file: PathBuf,
-    /// Id of the clip to draw.
-    #[arg(long)]
-    clip: String,
+    #[command(flatten)]
+    chosen: ClipChoice,
     /// Only this frame (0-based); all frames when absent.
     #[arg(long)]
     frame: Option<usize>,
@@ -47,7 +44,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         }
         None => GraphConfig::preset(&args.preset).map_err(|e| e.to_string())?,
     };
-    let clip = find(&args.file, &args.clip)?;
+    let clip = args.chosen.load()?;
     let frames = match args.frame {
         Some(f) => f..f + 1,
         None => 0..clip.frames.len(),

@@ -5,16 +5,13 @@ use std::process::ExitCode;
 
 use scenerisk_core::sim::render::render_svg;
 
-use crate::clips::{CliError, find};
+use crate::clips::{CliError, ClipChoice};
 
 /// Arguments of `scenerisk render`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Clip file in JSON Lines format.
-    file: PathBuf,
-    /// Id of the clip to draw.
-    #[arg(long)]
-    clip: String,
+    #[command(flatten)]
+    chosen: ClipChoice,
     /// Output SVG file.
     #[arg(long)]
     out: PathBuf,
@@ -28,7 +25,7 @@ pub struct Args {
 
 /// Writes the SVG.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
-    let clip = find(&args.file, &args.clip)?;
+    let clip = args.chosen.load()?;
     let svg = render_svg(&clip, args.every, args.span);
     std::fs::write(&args.out, svg).map_err(|e| format!("{}: cannot write: {e}", args.out.display()))?;
     Ok(ExitCode::SUCCESS)
