@@ -81,7 +81,7 @@ pub enum Choice {
 #[derive(Debug, Default)]
 pub struct Ledger {
     campaigns: HashMap<i64, CampaignState>,
-    /// Every stored rating's submission id (≈ 40 bytes each), so a new submission needs no read.
+    /// Every stored rating's submission id (16 bytes each plus table overhead), so a new submission needs no read.
     submissions: Option<HashSet<uuid::Uuid>>,
 }
 
