@@ -25,21 +25,23 @@ fn scratch(name: &str) -> String {
         .into_owned()
 }
 
+/// A small model, with a third of the six sample clips held out for selection.
+const SMALL: [&str; 6] = ["--hidden", "8", "--lstm-hidden", "8", "--val-frac", "0.34"];
+
 /// Trains a small model for two epochs into `out`.
 fn train(out: &str) {
-    let small = [
-        "--hidden",
-        "8",
-        "--lstm-hidden",
-        "8",
+    let run = [
+        "train",
+        "--data",
+        SAMPLES,
+        "--out",
+        out,
         "--epochs",
         "2",
         "--batch-size",
         "4",
-        "--val-frac",
-        "0.34",
     ];
-    scenerisk(&[&["train", "--data", SAMPLES, "--out", out], &small[..]].concat());
+    scenerisk(&[&run[..], &SMALL[..]].concat());
 }
 
 #[test]
@@ -92,18 +94,7 @@ fn training_is_deterministic_and_predict_and_explain_agree() {
 #[test]
 fn eval_reports_the_baseline_next_to_the_model() {
     let summary = scratch("eval-summary.json");
-    let small = [
-        "--hidden",
-        "8",
-        "--lstm-hidden",
-        "8",
-        "--epochs",
-        "3",
-        "--patience",
-        "1",
-        "--val-frac",
-        "0.34",
-    ];
+    let small = [&SMALL[..], &["--epochs", "3", "--patience", "1"]].concat();
     let args = [
         "eval",
         "--data",

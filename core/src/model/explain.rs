@@ -6,7 +6,7 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::batch::BatchLayout;
-use super::{GraphBatch, RiskModel, RiskOutput};
+use super::{GraphBatch, RiskModel};
 use crate::graph::{GraphTensors, SceneGraph};
 
 /// One clip's prediction and attention.
@@ -128,42 +128,30 @@ impl RiskModel {
     /// The prediction and attention of every clip of one batch, on `device`.
     pub fn explain(&self, clips: &[&[GraphTensors]], device: &Device) -> Vec<Explanation> {
         let batch = GraphBatch::new(clips, device);
-        let RiskOutput {
-            risk,
-            node_scores,
-            kept,
-            frame_weights,
-            ..
-        } = self.forward(&batch);
-        let out = HostOutput {
-            risk: host(risk),
-            scores: node_scores.map(host),
-            kept: host(kept),
-            beta: host(frame_weights),
+        let out = self.forward(&batch);
+        let host_output = HostOutput {
+            risk: host(out.risk),
+            scores: out.node_scores.map(host),
+            kept: host(out.kept),
+            beta: host(out.frame_weights),
         };
-        out.split(&batch.layout)
+        host_output.split(&batch.layout)
     }
 
     /// [`Self::explain`] reading the results back without blocking, as WebGPU in a browser needs.
     pub async fn explain_async(&self, clips: &[&[GraphTensors]], device: &Device) -> Result<Vec<Explanation>, String> {
         let batch = GraphBatch::new(clips, device);
-        let RiskOutput {
-            risk,
-            node_scores,
-            kept,
-            frame_weights,
-            ..
-        } = self.forward(&batch);
-        let scores = match node_scores {
+        let out = self.forward(&batch);
+        let scores = match out.node_scores {
             Some(s) => Some(host_async(s).await?),
             None => None,
         };
-        let out = HostOutput {
-            risk: host_async(risk).await?,
+        let host_output = HostOutput {
+            risk: host_async(out.risk).await?,
             scores,
-            kept: host_async(kept).await?,
-            beta: host_async(frame_weights).await?,
+            kept: host_async(out.kept).await?,
+            beta: host_async(out.frame_weights).await?,
         };
-        Ok(out.split(&batch.layout))
+        Ok(host_output.split(&batch.layout))
     }
 }
