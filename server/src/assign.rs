@@ -10,12 +10,12 @@
 //!    ratings plus open leases are below the overlap k; the clip closest to completion wins, ties
 //!    in the annotator's seeded random order.
 
+use std::sync::Arc;
+
 use axum::Json;
 use axum::extract::State;
 use axum::http::header;
 use axum::response::{IntoResponse, Response};
-use std::sync::Arc;
-
 use serde::Deserialize;
 use serde_json::json;
 use sqlx::Row;
