@@ -3,6 +3,7 @@
 //! fitted on training clips. No learning beyond that threshold; it reads only the frames.
 
 use crate::clip::Clip;
+use crate::metrics::Confusion;
 
 /// Half-width of the ego's lane corridor, in lane widths: a vehicle whose centre is laterally
 /// closer than this counts as ahead of or behind the ego (so target-lane vehicles count during the
@@ -45,19 +46,7 @@ impl GapThreshold {
         sorted.sort_by(f64::total_cmp);
         sorted.dedup();
         let candidates = sorted.windows(2).map(|w| (w[0] + w[1]) / 2.0);
-        let balanced = |t: f64| {
-            let (mut tp, mut pos, mut tn, mut neg) = (0.0, 0.0, 0.0, 0.0);
-            for (&g, &y) in gaps.iter().zip(labels) {
-                if y == 1 {
-                    pos += 1.0;
-                    tp += f64::from(u8::from(g < t));
-                } else {
-                    neg += 1.0;
-                    tn += f64::from(u8::from(g >= t));
-                }
-            }
-            (tp / f64::max(pos, 1.0) + tn / f64::max(neg, 1.0)) / 2.0
-        };
+        let balanced = |t: f64| Confusion::of_predictions(labels, gaps.iter().map(|&g| g < t)).balanced_accuracy();
         let best = candidates.fold((0.0, f64::NEG_INFINITY), |best, t| {
             let score = balanced(t);
             if score > best.1 { (t, score) } else { best }

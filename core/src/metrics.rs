@@ -36,9 +36,14 @@ pub struct Metrics {
 impl Confusion {
     /// The confusion matrix of `scores >= threshold` against `labels`.
     pub fn of(labels: &[u8], scores: &[f32], threshold: f32) -> Self {
+        Self::of_predictions(labels, scores.iter().map(|&s| s >= threshold))
+    }
+
+    /// The confusion matrix of `predicted` (true = positive) against `labels`.
+    pub fn of_predictions(labels: &[u8], predicted: impl IntoIterator<Item = bool>) -> Self {
         let mut c = Self::default();
-        for (&y, &s) in labels.iter().zip(scores) {
-            match (y == 1, s >= threshold) {
+        for (&y, p) in labels.iter().zip(predicted) {
+            match (y == 1, p) {
                 (true, true) => c.tp += 1,
                 (false, true) => c.fp += 1,
                 (false, false) => c.tn += 1,
@@ -46,6 +51,12 @@ impl Confusion {
             }
         }
         c
+    }
+
+    /// Mean of sensitivity and specificity (each 0 when its class is absent).
+    pub fn balanced_accuracy(&self) -> f64 {
+        let (tp, fp, tn, fn_) = (self.tp as f64, self.fp as f64, self.tn as f64, self.fn_ as f64);
+        (ratio(tp, tp + fn_) + ratio(tn, tn + fp)) / 2.0
     }
 }
 
@@ -114,7 +125,7 @@ impl Metrics {
             auc: roc_auc(labels, scores),
             f1: ratio(2.0 * tp, 2.0 * tp + fp + fn_),
             mcc: ratio(tp * tn - fp * fn_, mcc_den),
-            balanced_accuracy: (ratio(tp, tp + fn_) + ratio(tn, tn + fp)) / 2.0,
+            balanced_accuracy: c.balanced_accuracy(),
             confusion: c,
         }
     }
