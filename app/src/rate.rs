@@ -60,8 +60,9 @@ async fn reveal_of(
             let info = api::campaign_info(&me)
                 .await
                 .map_err(|f| format!("cannot read the campaign: {f}"))?;
-            model.set_value(Some(info.model_url().to_owned()));
-            info.model_url().to_owned()
+            let url = info.model_url().to_owned();
+            model.set_value(Some(url.clone()));
+            url
         }
     };
     let engine = infer::engine_at(&model_url).await?;

@@ -82,9 +82,9 @@ pub async fn run(clip: &Clip) -> Result<(Reveal, f64), String> {
     Ok((reveal, ms))
 }
 
-/// The largest differences between two explanations of one clip: (risk, α of kept nodes, β), and
+/// The largest differences between two explanations of one clip: (α of kept nodes, β), and
 /// whether pooling kept the same nodes in every frame.
-pub fn largest_differences(a: &Reveal, b: &Reveal) -> (f32, f32, f32, bool) {
+pub fn largest_differences(a: &Reveal, b: &Reveal) -> (f32, f32, bool) {
     let mut alpha = 0.0_f32;
     let mut beta = 0.0_f32;
     let mut same_kept = a.frames.len() == b.frames.len();
@@ -97,14 +97,14 @@ pub fn largest_differences(a: &Reveal, b: &Reveal) -> (f32, f32, f32, bool) {
             }
         }
     }
-    ((a.risk - b.risk).abs(), alpha, beta, same_kept)
+    (alpha, beta, same_kept)
 }
 
 /// A WebGPU run with the CPU's explanation of the same clip to compare it with.
 struct Compared {
     risk: f32,
     ms: f64,
-    differences: (f32, f32, f32, bool),
+    differences: (f32, f32, bool),
 }
 
 /// The "Run on WebGPU" button with the backend, risk and time of the last WebGPU run; the run's
@@ -158,7 +158,7 @@ pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>, reveal: RwSignal<Option<Arc<
             <button on:click=go disabled=move || !ready.get() || busy.get()>"Run on WebGPU"</button>
             <span class="message" role="status" data-testid="webgpu-status">{move || status.get()}</span>
             {move || result.get().map(|r| {
-                let (_, alpha, beta, same_kept) = r.differences;
+                let (alpha, beta, same_kept) = r.differences;
                 view! {
                     <dl class="stats">
                         <dt>"Backend"</dt><dd data-testid="webgpu-backend">{BACKEND}</dd>
