@@ -45,6 +45,18 @@ pub enum PairMode {
     All,
 }
 
+/// Which lanes the three lane nodes (`Left Lane`, `Middle Lane`, `Right Lane`) stand for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LaneMode {
+    /// Every lane left of the ego's lane is `Left Lane`, every lane right of it `Right Lane`, as
+    /// in the paper (on a road of four lanes, vehicles two lanes apart share a lane node).
+    #[default]
+    Relative,
+    /// Only the lanes next to the ego's lane; vehicles further out get no lane.
+    Adjacent,
+}
+
 /// All settings of scene-graph extraction.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -54,6 +66,9 @@ pub struct GraphConfig {
     /// Which pairs are related.
     #[serde(default)]
     pub pairs: PairMode,
+    /// Which lanes the lane nodes stand for.
+    #[serde(default)]
+    pub lanes: LaneMode,
 }
 
 /// A graph configuration that cannot be used.
@@ -89,6 +104,7 @@ impl GraphConfig {
         Self {
             thresholds,
             pairs: PairMode::Ego,
+            lanes: LaneMode::Relative,
         }
     }
 
@@ -105,6 +121,7 @@ impl GraphConfig {
         Self {
             thresholds,
             pairs: PairMode::Ego,
+            lanes: LaneMode::Relative,
         }
     }
 
@@ -117,7 +134,8 @@ impl GraphConfig {
         }
     }
 
-    /// Parses and checks a TOML configuration (`pairs = "all"`, `[thresholds]` table).
+    /// Parses and checks a TOML configuration (`pairs = "all"`, `lanes = "adjacent"`,
+    /// `[thresholds]` table).
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
         let config: Self = toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?;
         config.checked()
@@ -144,6 +162,9 @@ mod tests {
         let text = "pairs = \"all\"\n[thresholds]\nnear_collision = 1.0\nsuper_near = 2.0\nvery_near = 3.0\nnear = 4.0\nvisible = 5.0\n";
         let config = GraphConfig::from_toml_str(text).unwrap();
         assert_eq!(config.pairs, PairMode::All);
+        assert_eq!(config.lanes, LaneMode::Relative, "the paper's lanes unless asked");
+        let adjacent = GraphConfig::from_toml_str(&format!("lanes = \"adjacent\"\n{text}")).unwrap();
+        assert_eq!(adjacent.lanes, LaneMode::Adjacent);
         assert_eq!(config.thresholds.visible, 5.0);
         let bad = text.replace("near = 4.0", "near = 2.5");
         assert!(matches!(

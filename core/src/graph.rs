@@ -7,7 +7,7 @@ use petgraph::graph::{DiGraph, NodeIndex};
 use serde::Serialize;
 
 use crate::clip::{Clip, Frame, Object};
-use crate::config::{GraphConfig, PairMode};
+use crate::config::{GraphConfig, LaneMode, PairMode};
 use crate::vocab::{NodeType, Relation};
 
 /// Names of the three lane nodes, left to right, relative to the ego's lane.
@@ -340,8 +340,11 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
         for lane in &clip.lanes {
             let overlaps = object.y - object.width / 2.0 < lane.y_center_m + half_lane
                 && object.y + object.width / 2.0 > lane.y_center_m - half_lane;
-            if overlaps {
-                in_lane[relative_lane(lane.y_center_m, ego_lane_y)] = true;
+            if let Some(slot) = overlaps
+                .then(|| relative_lane(lane.y_center_m, ego_lane_y, clip.lane_width_m, config.lanes))
+                .flatten()
+            {
+                in_lane[slot] = true;
             }
         }
         for (slot, _) in in_lane.iter().enumerate().filter(|(_, inside)| **inside) {
@@ -377,11 +380,15 @@ fn relative_kinematics(ego: &Object, object: &Object, lane_width: f64) -> [f32; 
     .map(|v| v as f32)
 }
 
-/// 0 (left), 1 (middle) or 2 (right): where a lane centred at `y` lies relative to the ego's lane.
-fn relative_lane(y: f64, ego_lane_y: f64) -> usize {
-    match y.total_cmp(&ego_lane_y) {
+/// 0 (left), 1 (middle) or 2 (right): where a lane centred at `y` lies relative to the ego's lane;
+/// `None` for a lane beyond the adjacent ones in [`LaneMode::Adjacent`].
+fn relative_lane(y: f64, ego_lane_y: f64, lane_width: f64, mode: LaneMode) -> Option<usize> {
+    if mode == LaneMode::Adjacent && (y - ego_lane_y).abs() > 1.5 * lane_width {
+        return None;
+    }
+    Some(match y.total_cmp(&ego_lane_y) {
         std::cmp::Ordering::Greater => 0,
         std::cmp::Ordering::Equal => 1,
         std::cmp::Ordering::Less => 2,
-    }
+    })
 }

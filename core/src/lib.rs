@@ -16,7 +16,7 @@ pub mod validate;
 pub mod vocab;
 
 pub use clip::{Clip, Frame, FrameImage, Lane, Object, ObjectClass};
-pub use config::{DistanceThresholds, GraphConfig, PairMode};
+pub use config::{DistanceThresholds, GraphConfig, LaneMode, PairMode};
 pub use graph::{GraphTensors, SceneGraph};
 pub use parse::{ClipError, ClipReader, ReadError, parse_clip_line, parse_clips};
 pub use vocab::{NodeType, Relation};

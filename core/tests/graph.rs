@@ -6,7 +6,7 @@ use std::collections::BTreeSet;
 use std::f64::consts::FRAC_PI_2;
 
 use common::{car, one_frame};
-use scenerisk_core::{Clip, GraphConfig, PairMode, SceneGraph};
+use scenerisk_core::{Clip, GraphConfig, LaneMode, PairMode, SceneGraph};
 
 const THREE_LANES: [f64; 3] = [3.5, 0.0, -3.5];
 
@@ -122,8 +122,17 @@ fn distance_is_two_dimensional() {
 
 /// The lane nodes a car at lateral `y` (width 1.8 m) is in, ego in the middle lane at y = 0.
 fn lanes_of(lane_ys: &[f64], y: f64) -> BTreeSet<String> {
+    lanes_with(lane_ys, y, LaneMode::Relative)
+}
+
+/// [`lanes_of`] under lane mode `lanes`.
+fn lanes_with(lane_ys: &[f64], y: f64, lanes: LaneMode) -> BTreeSet<String> {
     let clip = one_frame(lane_ys, vec![car("ego", 0.0, 0.0), car("c", -20.0, y)]);
-    edges(&clip)
+    let config = GraphConfig {
+        lanes,
+        ..GraphConfig::paper()
+    };
+    edges_with(&clip, &config)
         .into_iter()
         .filter(|(s, r, _)| s == "c" && *r == "is_in")
         .map(|(_, _, o)| o)
@@ -150,6 +159,19 @@ fn lanes_beyond_the_adjacent_ones_map_to_left_and_right() {
     assert_eq!(lanes_of(&five, 7.0), names(&["Left Lane"]));
     assert_eq!(lanes_of(&five, -7.0), names(&["Right Lane"]));
     assert_eq!(lanes_of(&five, 5.25), names(&["Left Lane"]));
+}
+
+#[test]
+fn adjacent_lane_mode_leaves_the_far_lanes_out() {
+    let five = [7.0, 3.5, 0.0, -3.5, -7.0];
+    let adjacent = |y| lanes_with(&five, y, LaneMode::Adjacent);
+    assert_eq!(adjacent(7.0), names(&[]));
+    assert_eq!(adjacent(-7.0), names(&[]));
+    assert_eq!(adjacent(3.5), names(&["Left Lane"]));
+    assert_eq!(adjacent(-3.5), names(&["Right Lane"]));
+    // Straddling the left lane and the one beyond it: only the adjacent one counts.
+    assert_eq!(adjacent(5.25), names(&["Left Lane"]));
+    assert_eq!(adjacent(0.0), names(&["Middle Lane"]));
 }
 
 #[test]
