@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use scenerisk_core::baseline::{GapThreshold, min_corridor_gap_m};
+use scenerisk_core::baseline::{GapThreshold, closest_shared_lane_relation_m, min_corridor_gap_m};
 use scenerisk_core::metrics::{Metrics, mean_sd};
 use scenerisk_core::model::train::Dataset;
 use scenerisk_core::model::{ModelConfig, Pooling, Temporal, device};
@@ -57,48 +57,64 @@ struct RowResult {
     splits: Vec<Metrics>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     best_epochs: Vec<usize>,
-    /// The baseline's fitted gap threshold per split.
+    /// A baseline's fitted threshold (m) per split.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     gap_thresholds_m: Vec<f64>,
 }
 
-/// Name of the baseline row.
-const BASELINE: &str = "baseline: min corridor gap (no learning)";
+/// Names of the baseline rows, in [`Labelled::baselines`] order.
+const BASELINES: [&str; 2] = [
+    "baseline: min corridor gap (no learning)",
+    "baseline: closest distance relation in the ego's lanes, from the graphs (no learning)",
+];
 
-/// Labelled clips as a dataset, with each clip's baseline gap.
+/// Labelled clips as a dataset, with each clip's value of every baseline.
 struct Labelled {
     data: Dataset,
-    gaps: Vec<f64>,
+    baselines: [Vec<f64>; 2],
 }
 
 impl Labelled {
     fn load(path: &std::path::Path, graph: &GraphConfig) -> Result<Self, CliError> {
         let (clips, data) = labelled(path, graph)?;
         let gaps = clips.iter().map(min_corridor_gap_m).collect();
-        Ok(Self { data, gaps })
+        let relations = data
+            .clips
+            .iter()
+            .map(|g| closest_shared_lane_relation_m(g, graph))
+            .collect();
+        Ok(Self {
+            data,
+            baselines: [gaps, relations],
+        })
     }
 
-    /// The gaps and labels at `indices`.
-    fn pick(&self, indices: &[usize]) -> (Vec<f64>, Vec<u8>) {
-        indices.iter().map(|&i| (self.gaps[i], self.data.labels[i])).unzip()
+    /// Baseline `b`'s values and the labels at `indices`.
+    fn pick(&self, b: usize, indices: &[usize]) -> (Vec<f64>, Vec<u8>) {
+        indices
+            .iter()
+            .map(|&i| (self.baselines[b][i], self.data.labels[i]))
+            .unzip()
     }
 }
 
-/// The baseline on every split: a gap threshold fitted on the training clips, scored on the test clips.
-fn baseline_row(splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
+/// Baseline `b` on every split: a threshold fitted on the training clips, scored on the test clips.
+fn baseline_row(b: usize, splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
+    let name = BASELINES[b];
     let mut row = RowResult {
-        name: BASELINE.into(),
+        name: name.into(),
         model: None,
         splits: vec![],
         best_epochs: vec![],
         gap_thresholds_m: vec![],
     };
     for (split, (train, test)) in splits.iter().enumerate() {
-        let ((train_gaps, train_labels), (test_gaps, test_labels)) = (train_set.pick(train), test_set.pick(test));
-        let threshold = GapThreshold::fit(&train_gaps, &train_labels);
-        let risk: Vec<f32> = test_gaps.iter().map(|&g| threshold.risk(g)).collect();
+        let ((train_values, train_labels), (test_values, test_labels)) =
+            (train_set.pick(b, train), test_set.pick(b, test));
+        let threshold = GapThreshold::fit(&train_values, &train_labels);
+        let risk: Vec<f32> = test_values.iter().map(|&v| threshold.risk(v)).collect();
         let m = Metrics::of(&test_labels, &risk);
-        print_split(BASELINE, split, &m, &format!("threshold {:.2} m", threshold.metres));
+        print_split(name, split, &m, &format!("threshold {:.2} m", threshold.metres));
         row.splits.push(m);
         row.gap_thresholds_m.push(threshold.metres);
     }
@@ -198,7 +214,9 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         .collect();
     let test_set = transfer.as_ref().unwrap_or(&train_set);
     let test_data = &test_set.data;
-    let mut results = vec![baseline_row(&splits, &train_set, test_set)];
+    let mut results: Vec<RowResult> = (0..BASELINES.len())
+        .map(|b| baseline_row(b, &splits, &train_set, test_set))
+        .collect();
     for (name, config) in rows {
         let mut row = RowResult {
             name: name.clone(),

@@ -92,7 +92,7 @@ fn training_is_deterministic_and_predict_and_explain_agree() {
 }
 
 #[test]
-fn eval_reports_the_baseline_next_to_the_model() {
+fn eval_reports_the_baselines_next_to_the_model() {
     let summary = scratch("eval-summary.json");
     let small = [&SMALL[..], &["--epochs", "3", "--patience", "1"]].concat();
     let args = [
@@ -112,17 +112,31 @@ fn eval_reports_the_baseline_next_to_the_model() {
         table.contains("| baseline: min corridor gap (no learning) |"),
         "{table}"
     );
+    assert!(table.contains("from the graphs (no learning) |"), "{table}");
     assert!(table.contains("| model |"), "{table}");
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     let rows = summary["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 2);
-    assert_eq!(
-        rows[0]["gap_thresholds_m"].as_array().unwrap().len(),
-        2,
-        "one threshold per split"
-    );
-    assert!(rows[0]["model"].is_null());
-    for epoch in rows[1]["best_epochs"].as_array().unwrap() {
+    assert_eq!(rows.len(), 3);
+    for baseline in &rows[..2] {
+        assert_eq!(
+            baseline["gap_thresholds_m"].as_array().unwrap().len(),
+            2,
+            "one threshold per split"
+        );
+        assert!(baseline["model"].is_null());
+    }
+    // The graph baseline's values are the distance bounds (4, 7, 10, 16, 25 m): its thresholds lie
+    // halfway between two of them.
+    let bounds = [4.0, 7.0, 10.0, 16.0, 25.0];
+    let midpoints: Vec<f64> = bounds
+        .iter()
+        .flat_map(|a| bounds.iter().filter(move |b| *b > a).map(move |b| (a + b) / 2.0))
+        .collect();
+    for t in rows[1]["gap_thresholds_m"].as_array().unwrap() {
+        let t = t.as_f64().unwrap();
+        assert!(midpoints.contains(&t), "graph threshold {t}");
+    }
+    for epoch in rows[2]["best_epochs"].as_array().unwrap() {
         assert!((1..=3).contains(&epoch.as_u64().unwrap()), "{epoch}");
     }
     assert_eq!(summary["train"]["patience"], 1);

@@ -1,9 +1,14 @@
-//! A hand-made baseline to measure models against: the closest the ego came, bumper to bumper, to
-//! a vehicle in its lane corridor anywhere in the clip, turned into a classifier by one threshold
-//! fitted on training clips. No learning beyond that threshold; it reads only the frames.
+//! Hand-made baselines to measure models against, each one number per clip turned into a
+//! classifier by one threshold fitted on training clips (no learning beyond that threshold):
+//! - from the frames: the closest the ego came, bumper to bumper, to a vehicle in its lane corridor;
+//! - from the scene graphs (what the model sees): the closest distance relation between the ego
+//!   and a vehicle that shares one of its lanes.
 
 use crate::clip::Clip;
+use crate::config::GraphConfig;
+use crate::graph::GraphTensors;
 use crate::metrics::Confusion;
+use crate::vocab::{NodeType, Relation};
 
 /// Half-width of the ego's lane corridor, in lane widths: a vehicle whose centre is laterally
 /// closer than this counts as ahead of or behind the ego (so target-lane vehicles count during the
@@ -31,7 +36,37 @@ pub fn min_corridor_gap_m(clip: &Clip) -> f64 {
     min
 }
 
-/// The gap below which the baseline calls a clip risky.
+/// The upper bound (m, centre to centre) of the closest distance relation between the ego (node 0)
+/// and a vehicle that `is_in` one of the ego's lanes, over the clip's graphs; infinite when no
+/// vehicle ever shared a lane with the ego within `visible`.
+///
+/// Only what the scene graphs say: distance bins and lane membership, no positions.
+pub fn closest_shared_lane_relation_m(graphs: &[GraphTensors], config: &GraphConfig) -> f64 {
+    let bounds = config.thresholds.as_array();
+    let mut min = f64::INFINITY;
+    for graph in graphs {
+        let lane_edges = &graph.edges[Relation::IsIn.id()];
+        let is_lane = |n: u32| graph.node_types[n as usize] == NodeType::Lane.id() as u32;
+        let ego_lanes: Vec<u32> = lane_edges
+            .iter()
+            .filter(|&&(s, d)| s == 0 && is_lane(d))
+            .map(|&(_, d)| d)
+            .collect();
+        let shares_lane = |v: u32| lane_edges.iter().any(|&(s, d)| s == v && ego_lanes.contains(&d));
+        for (relation, bound) in Relation::DISTANCE.into_iter().zip(bounds) {
+            if graph.edges[relation.id()]
+                .iter()
+                .any(|&(s, d)| d == 0 && s != 0 && shares_lane(s))
+            {
+                min = min.min(bound);
+                break;
+            }
+        }
+    }
+    min
+}
+
+/// The value (gap or distance, m) below which a baseline calls a clip risky.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GapThreshold {
     /// Threshold in metres.
@@ -39,8 +74,8 @@ pub struct GapThreshold {
 }
 
 impl GapThreshold {
-    /// The threshold with the best balanced accuracy on training clips' gaps and labels (the
-    /// midpoint between neighbouring gaps; the smallest such gap on ties).
+    /// The threshold with the best balanced accuracy on training clips' values and labels (the
+    /// midpoint between neighbouring values; the smallest such value on ties).
     pub fn fit(gaps: &[f64], labels: &[u8]) -> Self {
         let mut sorted: Vec<f64> = gaps.iter().copied().filter(|g| g.is_finite()).collect();
         sorted.sort_by(f64::total_cmp);
@@ -54,7 +89,7 @@ impl GapThreshold {
         Self { metres: best.0 }
     }
 
-    /// A risk in (0, 1) that falls as the gap grows and crosses 0.5 at the threshold.
+    /// A risk in (0, 1) that falls as the value grows and crosses 0.5 at the threshold.
     pub fn risk(&self, gap: f64) -> f32 {
         if gap.is_infinite() {
             return 0.0;
@@ -94,5 +129,39 @@ mod tests {
         // Frame 0: only "ahead" (gap 10 m) is in the corridor (3.15 m); in frame 1 the ego has moved
         // to y = 1.5, 2 m from "beside", which joins with a gap of 5 - 4 = 1 m.
         assert!((min_corridor_gap_m(&clip) - 1.0).abs() < 1e-9);
+    }
+
+    /// The ego (node 0), a car in its lane (1), a closer car in the next lane (2), lanes 3 and 4.
+    fn two_lane_graph(car_lane: u32) -> GraphTensors {
+        let mut edges = vec![Vec::new(); Relation::COUNT];
+        edges[Relation::Near.id()] = vec![(1, 0), (0, 1)];
+        edges[Relation::SuperNear.id()] = vec![(2, 0), (0, 2)];
+        edges[Relation::IsIn.id()] = vec![(0, 3), (1, 3), (2, car_lane)];
+        let (car, lane) = (NodeType::Car.id() as u32, NodeType::Lane.id() as u32);
+        GraphTensors {
+            node_types: vec![NodeType::Ego.id() as u32, car, car, lane, lane],
+            kinematics: vec![[0.0; 4]; 5],
+            edges,
+        }
+    }
+
+    #[test]
+    fn only_vehicles_sharing_a_lane_with_the_ego_count() {
+        let config = GraphConfig::paper();
+        let t = config.thresholds;
+        let beside = two_lane_graph(4);
+        assert_eq!(
+            closest_shared_lane_relation_m(std::slice::from_ref(&beside), &config),
+            t.near
+        );
+        let both = [beside, two_lane_graph(3)];
+        assert_eq!(
+            closest_shared_lane_relation_m(&both, &config),
+            t.super_near,
+            "the closest frame wins"
+        );
+        let mut alone = two_lane_graph(4);
+        alone.edges[Relation::IsIn.id()].retain(|&(s, _)| s != 1);
+        assert_eq!(closest_shared_lane_relation_m(&[alone], &config), f64::INFINITY);
     }
 }
