@@ -9,7 +9,7 @@ use scenerisk_core::Clip;
 use crate::infer::{self, Reveal};
 use crate::join::{parse_lines, samples};
 use crate::player::{Drag, Player};
-use crate::webgpu::WebGpuPanel;
+use crate::webgpu::{self, WebGpuPanel};
 use crate::widgets::{FrameChart, Legend, risk_text};
 
 /// Moves object `id` of frame `frame` to (x, y); with `whole` its whole trajectory by the same shift.
@@ -41,6 +41,7 @@ pub fn Demo() -> impl IntoView {
     let reveal = RwSignal::new(None::<Arc<Reveal>>);
     let frame = RwSignal::new(0_usize);
     let millis = RwSignal::new(None::<f64>);
+    let backend = RwSignal::new(infer::BACKEND);
     let status = RwSignal::new("Loading the model and the sample clips…".to_owned());
     let whole = RwSignal::new(false);
     let last = StoredValue::new(0.0_f64);
@@ -58,6 +59,7 @@ pub fn Demo() -> impl IntoView {
                 Ok((r, ms)) => {
                     reveal.set(Some(Arc::new(r)));
                     millis.set(Some(ms));
+                    backend.set(infer::BACKEND);
                     status.set(String::new());
                 }
                 Err(e) => status.set(format!("Cannot run the model: {e}")),
@@ -118,6 +120,11 @@ pub fn Demo() -> impl IntoView {
             }
         });
     };
+    let on_webgpu_run = Callback::new(move |(r, ms): (Arc<Reveal>, f64)| {
+        reveal.set(Some(r));
+        millis.set(Some(ms));
+        backend.set(webgpu::BACKEND);
+    });
     let options = move || {
         clips.get()
             .iter()
@@ -135,11 +142,11 @@ pub fn Demo() -> impl IntoView {
         </div>
         <dl class="stats">
             <dt>"Model risk"</dt><dd class="risk" data-testid="risk" data-risk=move || reveal.get().map(|r| r.risk.to_string())>{move || reveal.get().map_or("—".into(), |r| risk_text(r.risk))}</dd>
-            <dt>"Backend"</dt><dd data-testid="backend">{infer::BACKEND}</dd>
+            <dt>"Backend"</dt><dd data-testid="backend">{move || backend.get()}</dd>
             <dt>"Inference time"</dt><dd data-testid="ms">{move || millis.get().map_or("—".into(), |m| format!("{m:.1} ms"))}</dd>
             <dt>"Frames"</dt><dd>{move || clip.get().map_or(0, |c| c.frames.len())}</dd>
         </dl>
-        <WebGpuPanel clip=clip.into() reveal=reveal />
+        <WebGpuPanel clip=clip.into() on_run=on_webgpu_run />
         <Player clip=clip.into() frame=frame reveal=reveal keys=true on_drag=on_drag />
         <Legend />
         <FrameChart reveal=reveal.into() frame=frame />

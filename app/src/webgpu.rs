@@ -107,10 +107,11 @@ struct Compared {
     differences: (f32, f32, bool),
 }
 
-/// The "Run on WebGPU" button with the backend, risk and time of the last WebGPU run; the run's
-/// node and frame attention replace the CPU's in `reveal`, and the panel says how far they differ.
+/// The "Run on WebGPU" button with the backend, risk and time of the last WebGPU run; `on_run`
+/// gets each run's explanation and milliseconds (so the page can show WebGPU's attention), and the
+/// panel says how far that attention differs from the CPU's.
 #[component]
-pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>, reveal: RwSignal<Option<Arc<Reveal>>>) -> impl IntoView {
+pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>, on_run: Callback<(Arc<Reveal>, f64)>) -> impl IntoView {
     let ready = RwSignal::new(false);
     let busy = RwSignal::new(false);
     let result = RwSignal::new(None::<Arc<Compared>>);
@@ -140,7 +141,7 @@ pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>, reveal: RwSignal<Option<Arc<
                 let (gpu, ms) = run(&c).await?;
                 let differences = largest_differences(&gpu, &cpu);
                 let risk = gpu.risk;
-                reveal.set(Some(Arc::new(gpu)));
+                on_run.run((Arc::new(gpu), ms));
                 Ok::<_, String>(Compared { risk, ms, differences })
             };
             match compared.await {

@@ -68,6 +68,7 @@ const idle = (page) => page.waitForFunction(() => !document.querySelector('.webg
   assert.ok(Number(await attention.getAttribute('data-alpha-diff')) < 1e-3, 'node attention α agrees within 1e-3');
   assert.ok(Number(await attention.getAttribute('data-beta-diff')) < 1e-4, 'frame attention β agrees within 1e-4');
   assert.ok(Math.abs(await dataRisk(d.page, 'risk') - gpu) < 1e-6, 'the page now shows the WebGPU result');
+  assert.match(await d.page.getByTestId('backend').textContent(), /^WebGPU/, 'the stats name the backend on screen');
   await d.button.click();
   await idle(d.page);
   results.webgpu_second_ms = parseFloat(await d.page.getByTestId('webgpu-ms').textContent());
