@@ -69,6 +69,10 @@ pub struct GraphConfig {
     /// Which lanes the lane nodes stand for.
     #[serde(default)]
     pub lanes: LaneMode,
+    /// Also add every `is_in` edge reversed (lane → vehicle, road → lane), so that messages reach
+    /// a vehicle from its lane; the paper's edges run only vehicle → lane → road.
+    #[serde(default)]
+    pub is_in_both_ways: bool,
 }
 
 /// A graph configuration that cannot be used.
@@ -105,6 +109,7 @@ impl GraphConfig {
             thresholds,
             pairs: PairMode::Ego,
             lanes: LaneMode::Relative,
+            is_in_both_ways: false,
         }
     }
 
@@ -122,6 +127,7 @@ impl GraphConfig {
             thresholds,
             pairs: PairMode::Ego,
             lanes: LaneMode::Relative,
+            is_in_both_ways: false,
         }
     }
 
@@ -163,8 +169,11 @@ mod tests {
         let config = GraphConfig::from_toml_str(text).unwrap();
         assert_eq!(config.pairs, PairMode::All);
         assert_eq!(config.lanes, LaneMode::Relative, "the paper's lanes unless asked");
-        let adjacent = GraphConfig::from_toml_str(&format!("lanes = \"adjacent\"\n{text}")).unwrap();
+        assert!(!config.is_in_both_ways);
+        let adjacent =
+            GraphConfig::from_toml_str(&format!("lanes = \"adjacent\"\nis_in_both_ways = true\n{text}")).unwrap();
         assert_eq!(adjacent.lanes, LaneMode::Adjacent);
+        assert!(adjacent.is_in_both_ways);
         assert_eq!(config.thresholds.visible, 5.0);
         let bad = text.replace("near = 4.0", "near = 2.5");
         assert!(matches!(

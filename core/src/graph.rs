@@ -260,6 +260,14 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
+    /// Adds `part is_in whole` (and its reverse with `is_in_both_ways`).
+    fn is_in(&mut self, part: NodeIndex, whole: NodeIndex) {
+        self.graph.add_edge(part, whole, Relation::IsIn);
+        if self.config.is_in_both_ways {
+            self.graph.add_edge(whole, part, Relation::IsIn);
+        }
+    }
+
     /// Adds distance and (within `near`) directional relations in both directions.
     fn relate_pair(&mut self, (ai, a): (NodeIndex, &Object), (bi, b): (NodeIndex, &Object), distance: f64) {
         let Some(near_rel) = distance_relation(distance, self.config) else {
@@ -348,11 +356,11 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
             }
         }
         for (slot, _) in in_lane.iter().enumerate().filter(|(_, inside)| **inside) {
-            b.graph.add_edge(index, lane_nodes[slot], Relation::IsIn);
+            b.is_in(index, lane_nodes[slot]);
         }
     }
     for lane in lane_nodes {
-        b.graph.add_edge(lane, road, Relation::IsIn);
+        b.is_in(lane, road);
     }
     let mut kinematics = vec![[0.0; KINEMATIC_FEATURES]];
     kinematics.extend(

@@ -190,6 +190,23 @@ fn ego_lane_is_the_nearest_centre_and_the_ego_can_straddle() {
 }
 
 #[test]
+fn is_in_edges_run_both_ways_on_request() {
+    let clip = one_frame(&THREE_LANES, vec![car("ego", 0.0, 0.0), car("c", -20.0, 3.5)]);
+    let forward =
+        |e: &BTreeSet<Triple>| -> BTreeSet<Triple> { e.iter().filter(|(_, r, _)| *r == "is_in").cloned().collect() };
+    let one_way = forward(&edges(&clip));
+    let mut expected = set(&[("ego", "is_in", "Middle Lane"), ("c", "is_in", "Left Lane")]);
+    expected.extend(set(&LANES_IN_ROAD));
+    assert_eq!(one_way, expected);
+    let both = GraphConfig {
+        is_in_both_ways: true,
+        ..GraphConfig::paper()
+    };
+    let reversed: BTreeSet<Triple> = expected.iter().map(|(s, r, o)| (o.clone(), *r, s.clone())).collect();
+    assert_eq!(forward(&edges_with(&clip, &both)), &expected | &reversed);
+}
+
+#[test]
 fn ego_pairs_only_by_default_all_pairs_on_request() {
     let objects = vec![car("ego", 0.0, 0.0), car("a", 10.0, 0.0), car("b", 14.0, 0.0)];
     let clip = one_frame(&THREE_LANES, objects);
