@@ -37,6 +37,11 @@ pub struct Args {
     /// Test on these clips (transfer mode).
     #[arg(long, requires = "train_on")]
     test_on: Option<PathBuf>,
+    /// Learnability check: replace every label by the rule "a vehicle sharing a lane with the ego
+    /// came within this many metres (a distance-relation bound) in some frame", read off the
+    /// scene graphs. The graph baseline then scores 1.0; a model that learns the rule does too.
+    #[arg(long, value_name = "METRES")]
+    rule_labels: Option<f64>,
     /// Where to write the run summary (JSON).
     #[arg(long, default_value = "eval-summary.json")]
     summary: PathBuf,
@@ -75,14 +80,30 @@ struct Labelled {
 }
 
 impl Labelled {
-    fn load(path: &std::path::Path, graph: &GraphConfig) -> Result<Self, CliError> {
-        let (clips, data) = labelled(path, graph)?;
+    /// The labelled clips of `path`; with `rule_labels`, labelled by that rule instead.
+    fn load(path: &std::path::Path, graph: &GraphConfig, rule_labels: Option<f64>) -> Result<Self, CliError> {
+        let (clips, mut data) = labelled(path, graph)?;
         let gaps = clips.iter().map(min_corridor_gap_m).collect();
-        let relations = data
+        let relations: Vec<f64> = data
             .clips
             .iter()
             .map(|g| closest_shared_lane_relation_m(g, graph))
             .collect();
+        if let Some(metres) = rule_labels {
+            data.labels = relations.iter().map(|&v| u8::from(v <= metres)).collect();
+            let risky = data.labels.iter().filter(|&&l| l == 1).count();
+            if risky == 0 || risky == data.labels.len() {
+                return Err(format!(
+                    "{}: --rule-labels {metres} gives every clip the same label",
+                    path.display()
+                ));
+            }
+            eprintln!(
+                "{}: rule labels: {risky} of {} clips risky",
+                path.display(),
+                data.labels.len()
+            );
+        }
         Ok(Self {
             data,
             baselines: [gaps, relations],
@@ -196,8 +217,11 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         vec![("model".into(), best)]
     };
     let (train_set, transfer) = match (&args.data, &args.train_on, &args.test_on) {
-        (Some(d), _, _) => (Labelled::load(d, &graph)?, None),
-        (None, Some(a), Some(b)) => (Labelled::load(a, &graph)?, Some(Labelled::load(b, &graph)?)),
+        (Some(d), _, _) => (Labelled::load(d, &graph, args.rule_labels)?, None),
+        (None, Some(a), Some(b)) => (
+            Labelled::load(a, &graph, args.rule_labels)?,
+            Some(Labelled::load(b, &graph, args.rule_labels)?),
+        ),
         _ => return Err("give --data, or --train-on and --test-on".into()),
     };
     let data = &train_set.data;
@@ -253,6 +277,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "splits": args.splits,
         "test_frac": args.test_frac,
         "transfer": transfer.is_some(),
+        "rule_labels_m": args.rule_labels,
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
         "train": args.train.config(args.train.seed),
         "rows": results,
