@@ -1,7 +1,7 @@
 //! Model and training options shared by `train` and `eval`.
 
 use scenerisk_core::model::train::TrainConfig;
-use scenerisk_core::model::{ModelConfig, Pooling, Readout, Temporal};
+use scenerisk_core::model::{Aggregation, ModelConfig, Pooling, Readout, Temporal};
 
 use crate::clips::CliError;
 
@@ -36,6 +36,9 @@ pub struct ModelArgs {
     /// (off by default, as in the paper).
     #[arg(long)]
     pub kinematic: bool,
+    /// How each MR-GCN layer combines a relation's sources: mean (the paper) or sum.
+    #[arg(long, default_value = "mean", value_parser = parse_aggregation)]
+    pub aggregation: Aggregation,
 }
 
 /// Optimisation options; the defaults are the paper's.
@@ -77,6 +80,14 @@ fn parse_pooling(s: &str) -> Result<Pooling, String> {
     }
 }
 
+fn parse_aggregation(s: &str) -> Result<Aggregation, String> {
+    match s {
+        "mean" => Ok(Aggregation::Mean),
+        "sum" => Ok(Aggregation::Sum),
+        _ => Err("expected mean or sum".into()),
+    }
+}
+
 fn parse_readout(s: &str) -> Result<Readout, String> {
     match s {
         "sum" => Ok(Readout::Sum),
@@ -108,6 +119,7 @@ impl ModelArgs {
             lstm_hidden: self.lstm_hidden,
             dropout: self.dropout,
             kinematic: self.kinematic,
+            aggregation: self.aggregation,
         };
         config.validate()?;
         Ok(config)

@@ -6,7 +6,7 @@ use burn::module::{Module, ModuleVisitor, Param, ParamId};
 use burn::prelude::*;
 use scenerisk_core::model::file::{self, ModelFileError, ModelHeader};
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trainer, class_weights, train};
-use scenerisk_core::model::{GraphBatch, ModelConfig, Pooling, Readout, Temporal, device, synthetic};
+use scenerisk_core::model::{Aggregation, GraphBatch, ModelConfig, Pooling, Readout, Temporal, device, synthetic};
 use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
 
 /// `count` clips, alternating safe and risky, of 8..=11 frames and 2..=5 other cars.
@@ -177,7 +177,7 @@ fn mrgcn_layer_matches_the_per_edge_formula() {
     let device = device::inference_device();
     device.seed(2);
     let (d_in, d_out) = (scenerisk_core::vocab::NodeType::COUNT, 3);
-    let layer = MrGcnLayer::new(d_in, d_out, &device);
+    let layer = MrGcnLayer::new(d_in, d_out, Aggregation::Mean, &device);
     let batch = GraphBatch::new(&refs(&data), &device);
     let got = layer
         .forward(batch.features.clone(), &batch)

@@ -24,6 +24,16 @@ pub enum Readout {
     Max,
 }
 
+/// How an MR-GCN layer combines the sources of one (node, relation) pair.
+#[derive(Config, Debug, Copy, PartialEq, Eq)]
+pub enum Aggregation {
+    /// Their mean, as in the paper (`1 / |N_r(v)|`).
+    Mean,
+    /// Their sum: a count survives, so "the ego is among this lane's vehicles" stays as strong in
+    /// a busy lane as in an empty one.
+    Sum,
+}
+
 /// How the sequence of frame embeddings becomes one clip embedding.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
 pub enum Temporal {
@@ -66,6 +76,9 @@ pub struct ModelConfig {
     /// the paper).
     #[config(default = false)]
     pub kinematic: bool,
+    /// How every MR-GCN layer (SAGPool's score included) combines each relation's sources.
+    #[config(default = "Aggregation::Mean")]
+    pub aggregation: Aggregation,
 }
 
 impl ModelConfig {

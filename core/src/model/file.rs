@@ -17,7 +17,7 @@ pub const FORMAT_VERSION: u32 = 1;
 
 /// Model options added within format version 1; a file written before one existed gets the
 /// option's default (its behaviour at the time).
-const ADDED_OPTIONS: &[&str] = &["kinematic"];
+const ADDED_OPTIONS: &[&str] = &["kinematic", "aggregation"];
 
 /// Adds the [`ADDED_OPTIONS`] a header's model config lacks, with their default values.
 fn fill_added_options(header: &mut serde_json::Value) {

@@ -19,7 +19,7 @@ use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
 
 pub use batch::GraphBatch;
-pub use config::{ModelConfig, Pooling, Readout, Temporal};
+pub use config::{Aggregation, ModelConfig, Pooling, Readout, Temporal};
 use mrgcn::MrGcnLayer;
 use pool::Pool;
 use temporal::TemporalModel;
@@ -67,7 +67,7 @@ impl ModelConfig {
         let f = self.input_dim();
         let h = self.hidden;
         let layers = (0..self.layers)
-            .map(|i| MrGcnLayer::new(if i == 0 { f } else { h }, h, device))
+            .map(|i| MrGcnLayer::new(if i == 0 { f } else { h }, h, self.aggregation, device))
             .collect();
         let dim = self.embedding_dim();
         let clip_dim = TemporalModel::output_dim(self, dim);

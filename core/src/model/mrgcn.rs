@@ -7,6 +7,7 @@ use burn::prelude::*;
 use burn::tensor::{Distribution, IndexingUpdateOp};
 
 use super::batch::GraphBatch;
+use super::config::Aggregation;
 use crate::vocab::Relation;
 
 /// One MR-GCN layer: a self transform `Φ0` (with bias) and one weight matrix per relation.
@@ -17,11 +18,14 @@ pub struct MrGcnLayer {
     /// `Φ_r` for every relation, `[Relation::COUNT, d_in, d_out]`, in one parameter so that the
     /// optimizer (and weight decay) sees every relation even when a batch lacks some.
     pub relations: Param<Tensor<3>>,
+    /// Sum each relation's sources instead of averaging them (a constant, not a parameter).
+    pub sum: bool,
 }
 
 impl MrGcnLayer {
-    /// A layer from `d_in` to `d_out` features, Glorot-uniform initialised.
-    pub fn new(d_in: usize, d_out: usize, device: &Device) -> Self {
+    /// A layer from `d_in` to `d_out` features, Glorot-uniform initialised, combining each
+    /// relation's sources by `aggregation`.
+    pub fn new(d_in: usize, d_out: usize, aggregation: Aggregation, device: &Device) -> Self {
         let bound = (6.0 / (d_in + d_out) as f64).sqrt();
         let relations = Tensor::random(
             [Relation::COUNT, d_in, d_out],
@@ -31,6 +35,7 @@ impl MrGcnLayer {
         Self {
             root: LinearConfig::new(d_in, d_out).init(device),
             relations: Param::from_tensor(relations),
+            sum: aggregation == Aggregation::Sum,
         }
     }
 
@@ -54,13 +59,22 @@ impl MrGcnLayer {
         }
     }
 
+    /// Per-edge rows `[E, d]` weighted for the aggregation: by `1 / |N_r(v)|` for the mean.
+    fn weigh(&self, rows: Tensor<2>, batch: &GraphBatch) -> Tensor<2> {
+        if self.sum {
+            rows
+        } else {
+            rows * batch.edge_weight.clone()
+        }
+    }
+
     /// Adds `Σ_r Σ_u Φ_r·h_u / |N_r(v)|` to every node's row of `acc`, transforming every node
     /// under every relation.
     fn transform_first(&self, x: Tensor<2>, batch: &GraphBatch, acc: Tensor<2>) -> Tensor<2> {
         let [relations, d_in, d_out] = self.relations.dims();
         let all = self.relations.val().swap_dims(0, 1).reshape([d_in, relations * d_out]);
         let per_relation = x.matmul(all).reshape([-1, d_out as i32]);
-        let messages = per_relation.select(0, batch.edge_src_relation.clone()) * batch.edge_weight.clone();
+        let messages = self.weigh(per_relation.select(0, batch.edge_src_relation.clone()), batch);
         acc.select_assign(0, batch.edge_dst.clone(), messages, IndexingUpdateOp::Add)
     }
 
@@ -70,7 +84,7 @@ impl MrGcnLayer {
         let [_, d_in, d_out] = self.relations.dims();
         let (blocks, c) = (batch.edge_blocks, batch.block_size);
         let device = x.device();
-        let sources = x.select(0, batch.src.clone()) * batch.edge_weight.clone();
+        let sources = self.weigh(x.select(0, batch.src.clone()), batch);
         let means = Tensor::<2>::zeros([blocks * c, d_in], &device)
             .select_assign(0, batch.edge_slot.clone(), sources, IndexingUpdateOp::Add)
             .reshape([blocks, c, d_in]);
@@ -99,7 +113,7 @@ mod tests {
             .collect();
         let batch = GraphBatch::new(&[graphs.as_slice()], &device);
         for (d_in, d_out) in [(40, 1), (8, 30)] {
-            let layer = MrGcnLayer::new(d_in, d_out, &device);
+            let layer = MrGcnLayer::new(d_in, d_out, Aggregation::Mean, &device);
             let x = Tensor::<2>::random([batch.num_nodes(), d_in], Distribution::Normal(0.0, 1.0), &device);
             let zeros = || Tensor::<2>::zeros([batch.num_nodes(), d_out], &device);
             let a = layer
@@ -111,6 +125,39 @@ mod tests {
             assert!(a.iter().any(|v| v.abs() > 1e-3), "the messages are not all zero");
             let worst = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0.0, f32::max);
             assert!(worst < 1e-4, "d_in {d_in}, d_out {d_out}: differ by {worst}");
+        }
+    }
+
+    /// Node 0 hears from nodes 1..=3 under one relation: the sum is three times the mean, in
+    /// both aggregation orders.
+    #[test]
+    fn sum_aggregation_keeps_the_count() {
+        let device = device::inference_device();
+        device.seed(5);
+        let mut edges = vec![Vec::new(); Relation::COUNT];
+        edges[Relation::IsIn.id()] = vec![(1, 0), (2, 0), (3, 0)];
+        let graph = GraphTensors {
+            node_types: vec![0, 1, 1, 1],
+            kinematics: vec![[0.0; 4]; 4],
+            edges,
+        };
+        let batch = GraphBatch::new(&[std::slice::from_ref(&graph)], &device);
+        for (d_in, d_out) in [(40, 1), (8, 30)] {
+            let mean = MrGcnLayer::new(d_in, d_out, Aggregation::Mean, &device);
+            let sum = MrGcnLayer {
+                sum: true,
+                ..mean.clone()
+            };
+            let x = Tensor::<2>::random([4, d_in], Distribution::Normal(0.0, 1.0), &device);
+            let message = |layer: &MrGcnLayer| {
+                let out = layer.forward(x.clone(), &batch) - layer.root.forward(x.clone());
+                out.slice(s![0..1, ..]).into_data().try_to_vec::<f32>().expect("floats")
+            };
+            let (m, s) = (message(&mean), message(&sum));
+            assert!(m.iter().any(|v| v.abs() > 1e-3), "the message is not zero");
+            for (m, s) in m.iter().zip(&s) {
+                assert!((3.0 * m - s).abs() < 1e-4, "sum {s} vs 3 × mean {m}");
+            }
         }
     }
 }
