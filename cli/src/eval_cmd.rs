@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use scenerisk_core::baseline::{GapThreshold, closest_shared_lane_relation_m, min_corridor_gap_m};
+use scenerisk_core::baseline::{GapThreshold, Vehicles, closest_relation_m, min_corridor_gap_m};
 use scenerisk_core::metrics::{Metrics, mean_sd};
 use scenerisk_core::model::train::Dataset;
 use scenerisk_core::model::{ModelConfig, Pooling, Temporal, device};
@@ -42,6 +42,10 @@ pub struct Args {
     /// scene graphs. The graph baseline then scores 1.0; a model that learns the rule does too.
     #[arg(long, value_name = "METRES")]
     rule_labels: Option<f64>,
+    /// With `--rule-labels`: count every vehicle, not only those sharing a lane with the ego (a
+    /// rule the ego's own edges state, with no lanes to join).
+    #[arg(long, requires = "rule_labels")]
+    rule_any_lane: bool,
     /// Where to write the run summary (JSON).
     #[arg(long, default_value = "eval-summary.json")]
     summary: PathBuf,
@@ -80,17 +84,24 @@ struct Labelled {
 }
 
 impl Labelled {
-    /// The labelled clips of `path`; with `rule_labels`, labelled by that rule instead.
-    fn load(path: &std::path::Path, graph: &GraphConfig, rule_labels: Option<f64>) -> Result<Self, CliError> {
+    /// The labelled clips of `path`; with `--rule-labels`, labelled by that rule instead.
+    fn load(path: &std::path::Path, graph: &GraphConfig, args: &Args) -> Result<Self, CliError> {
         let (clips, mut data) = labelled(path, graph)?;
         let gaps = clips.iter().map(min_corridor_gap_m).collect();
-        let relations: Vec<f64> = data
-            .clips
-            .iter()
-            .map(|g| closest_shared_lane_relation_m(g, graph))
-            .collect();
-        if let Some(metres) = rule_labels {
-            data.labels = relations.iter().map(|&v| u8::from(v <= metres)).collect();
+        let closest = |vehicles| -> Vec<f64> {
+            data.clips
+                .iter()
+                .map(|g| closest_relation_m(g, graph, vehicles))
+                .collect()
+        };
+        let relations = closest(Vehicles::SharingALane);
+        if let Some(metres) = args.rule_labels {
+            let rule = if args.rule_any_lane {
+                closest(Vehicles::All)
+            } else {
+                relations.clone()
+            };
+            data.labels = rule.iter().map(|&v| u8::from(v <= metres)).collect();
             let risky = data.labels.iter().filter(|&&l| l == 1).count();
             if risky == 0 || risky == data.labels.len() {
                 return Err(format!(
@@ -217,11 +228,8 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         vec![("model".into(), best)]
     };
     let (train_set, transfer) = match (&args.data, &args.train_on, &args.test_on) {
-        (Some(d), _, _) => (Labelled::load(d, &graph, args.rule_labels)?, None),
-        (None, Some(a), Some(b)) => (
-            Labelled::load(a, &graph, args.rule_labels)?,
-            Some(Labelled::load(b, &graph, args.rule_labels)?),
-        ),
+        (Some(d), _, _) => (Labelled::load(d, &graph, args)?, None),
+        (None, Some(a), Some(b)) => (Labelled::load(a, &graph, args)?, Some(Labelled::load(b, &graph, args)?)),
         _ => return Err("give --data, or --train-on and --test-on".into()),
     };
     let data = &train_set.data;
@@ -278,6 +286,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "test_frac": args.test_frac,
         "transfer": transfer.is_some(),
         "rule_labels_m": args.rule_labels,
+        "rule_any_lane": args.rule_any_lane,
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
         "train": args.train.config(args.train.seed),
         "rows": results,

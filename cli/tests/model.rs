@@ -145,13 +145,11 @@ fn eval_reports_the_baselines_next_to_the_model() {
 #[test]
 fn rule_labels_relabel_the_clips_by_the_graph_rule() {
     let summary = scratch("rule-summary.json");
-    let eval = |metres: &str| {
+    let eval = |rule: &[&str]| {
         let args = [
             "eval",
             "--data",
             SAMPLES,
-            "--rule-labels",
-            metres,
             "--splits",
             "2",
             "--test-frac",
@@ -162,11 +160,11 @@ fn rule_labels_relabel_the_clips_by_the_graph_rule() {
             &summary,
         ];
         Command::new(env!("CARGO_BIN_EXE_scenerisk"))
-            .args(args.iter().chain(&SMALL))
+            .args(args.iter().chain(rule).chain(&SMALL))
             .output()
             .expect("the binary runs")
     };
-    let out = eval("7");
+    let out = eval(&["--rule-labels", "7"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stderr).contains("rule labels: 1 of 6 clips risky"));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
@@ -175,7 +173,10 @@ fn rule_labels_relabel_the_clips_by_the_graph_rule() {
         assert_eq!(split["accuracy"], 1.0, "the graph baseline follows its own rule");
     }
     // No sample clip has a vehicle in its lane within 4 m: one class only is refused.
-    let out = eval("4");
+    let out = eval(&["--rule-labels", "4"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--rule-labels 4 gives every clip the same label"));
+    // Counting every vehicle, not only those in the ego's lanes, one more clip is risky.
+    let out = eval(&["--rule-labels", "7", "--rule-any-lane"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("rule labels: 2 of 6 clips risky"));
 }

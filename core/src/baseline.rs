@@ -36,12 +36,20 @@ pub fn min_corridor_gap_m(clip: &Clip) -> f64 {
     min
 }
 
+/// Which vehicles [`closest_relation_m`] looks at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Vehicles {
+    /// Only those that `is_in` one of the ego's lanes.
+    SharingALane,
+    /// Every vehicle related to the ego.
+    All,
+}
+
 /// The upper bound (m, centre to centre) of the closest distance relation between the ego (node 0)
-/// and a vehicle that `is_in` one of the ego's lanes, over the clip's graphs; infinite when no
-/// vehicle ever shared a lane with the ego within `visible`.
+/// and one of `vehicles`, over the clip's graphs; infinite when there was none within `visible`.
 ///
 /// Only what the scene graphs say: distance bins and lane membership, no positions.
-pub fn closest_shared_lane_relation_m(graphs: &[GraphTensors], config: &GraphConfig) -> f64 {
+pub fn closest_relation_m(graphs: &[GraphTensors], config: &GraphConfig, vehicles: Vehicles) -> f64 {
     let bounds = config.thresholds.as_array();
     let mut min = f64::INFINITY;
     for graph in graphs {
@@ -52,11 +60,12 @@ pub fn closest_shared_lane_relation_m(graphs: &[GraphTensors], config: &GraphCon
             .filter(|&&(s, d)| s == 0 && is_lane(d))
             .map(|&(_, d)| d)
             .collect();
-        let shares_lane = |v: u32| lane_edges.iter().any(|&(s, d)| s == v && ego_lanes.contains(&d));
+        let counts =
+            |v: u32| vehicles == Vehicles::All || lane_edges.iter().any(|&(s, d)| s == v && ego_lanes.contains(&d));
         for (relation, bound) in Relation::DISTANCE.into_iter().zip(bounds) {
             if graph.edges[relation.id()]
                 .iter()
-                .any(|&(s, d)| d == 0 && s != 0 && shares_lane(s))
+                .any(|&(s, d)| d == 0 && s != 0 && counts(s))
             {
                 min = min.min(bound);
                 break;
@@ -149,19 +158,18 @@ mod tests {
     fn only_vehicles_sharing_a_lane_with_the_ego_count() {
         let config = GraphConfig::paper();
         let t = config.thresholds;
+        let closest = |graphs: &[GraphTensors]| closest_relation_m(graphs, &config, Vehicles::SharingALane);
         let beside = two_lane_graph(4);
+        assert_eq!(closest(std::slice::from_ref(&beside)), t.near);
         assert_eq!(
-            closest_shared_lane_relation_m(std::slice::from_ref(&beside), &config),
-            t.near
+            closest_relation_m(std::slice::from_ref(&beside), &config, Vehicles::All),
+            t.super_near,
+            "every vehicle counts with `All`"
         );
         let both = [beside, two_lane_graph(3)];
-        assert_eq!(
-            closest_shared_lane_relation_m(&both, &config),
-            t.super_near,
-            "the closest frame wins"
-        );
+        assert_eq!(closest(&both), t.super_near, "the closest frame wins");
         let mut alone = two_lane_graph(4);
         alone.edges[Relation::IsIn.id()].retain(|&(s, _)| s != 1);
-        assert_eq!(closest_shared_lane_relation_m(&[alone], &config), f64::INFINITY);
+        assert_eq!(closest(&[alone]), f64::INFINITY);
     }
 }
