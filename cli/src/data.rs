@@ -13,7 +13,7 @@ pub struct GraphArgs {
     /// Distance-threshold preset: `paper` (metres) or `paper-ft` (feet).
     #[arg(long, default_value = "paper", conflicts_with = "graph_config")]
     pub preset: String,
-    /// A TOML graph configuration (thresholds and pair mode) instead of a preset.
+    /// A TOML graph configuration (thresholds, pairs, lanes, is_in_both_ways) instead of a preset.
     #[arg(long)]
     pub graph_config: Option<PathBuf>,
 }

@@ -30,7 +30,7 @@ pub struct Args {
     /// Distance-threshold preset: `paper` (metres) or `paper-ft` (feet).
     #[arg(long, default_value = "paper", conflicts_with = "config")]
     preset: String,
-    /// A TOML graph configuration (thresholds and pair mode) instead of a preset.
+    /// A TOML graph configuration (thresholds, pairs, lanes, is_in_both_ways) instead of a preset.
     #[arg(long)]
     config: Option<PathBuf>,
 }
