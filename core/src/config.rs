@@ -125,9 +125,7 @@ impl GraphConfig {
         };
         Self {
             thresholds,
-            pairs: PairMode::Ego,
-            lanes: LaneMode::Relative,
-            is_in_both_ways: false,
+            ..Self::paper()
         }
     }
 
@@ -141,7 +139,7 @@ impl GraphConfig {
     }
 
     /// Parses and checks a TOML configuration (`pairs = "all"`, `lanes = "adjacent"`,
-    /// `[thresholds]` table).
+    /// `is_in_both_ways = true`, `[thresholds]` table).
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
         let config: Self = toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?;
         config.checked()

@@ -348,9 +348,7 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
         for lane in &clip.lanes {
             let overlaps = object.y - object.width / 2.0 < lane.y_center_m + half_lane
                 && object.y + object.width / 2.0 > lane.y_center_m - half_lane;
-            if let Some(slot) = overlaps
-                .then(|| relative_lane(lane.y_center_m, ego_lane_y, clip.lane_width_m, config.lanes))
-                .flatten()
+            if overlaps && let Some(slot) = relative_lane(lane.y_center_m, ego_lane_y, clip.lane_width_m, config.lanes)
             {
                 in_lane[slot] = true;
             }
