@@ -1,5 +1,6 @@
 //! Multi-relational graph convolution (R-GCN style, mean aggregation per relation):
-//! `h_v' = Φ0·h_v + Σ_r Σ_{u ∈ N_r(v)} Φ_r·h_u / |N_r(v)|`.
+//! `h_v' = Φ0·h_v + Σ_r Σ_{u ∈ N_r(v)} Φ_r·h_u / |N_r(v)|`; with [`Aggregation::Sum`] without the
+//! `1 / |N_r(v)|`.
 
 use burn::module::Param;
 use burn::nn::{Linear, LinearConfig};
