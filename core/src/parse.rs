@@ -2,7 +2,7 @@
 //!
 //! JSON itself has no NaN or infinity, but common writers (Python's `json.dumps`) emit `NaN`,
 //! `Infinity` and `-Infinity`, and a literal such as `1e999` overflows `f64`. Before decoding, such
-//! tokens outside strings are replaced by a marker string, which [`finite`] turns into the error
+//! tokens outside strings are replaced by a marker string, which `finite` turns into the error
 //! "not a finite number" at the right field path.
 
 use std::borrow::Cow;
