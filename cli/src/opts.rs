@@ -120,6 +120,7 @@ impl ModelArgs {
             dropout: self.dropout,
             kinematic: self.kinematic,
             aggregation: self.aggregation,
+            relations: scenerisk_core::Relation::COUNT,
         };
         config.validate()?;
         Ok(config)

@@ -73,6 +73,10 @@ pub struct GraphConfig {
     /// a vehicle from its lane; the paper's edges run only vehicle → lane → road.
     #[serde(default)]
     pub is_in_both_ways: bool,
+    /// Also relate the ego and every vehicle that shares one of its lanes by `same_lane`, both
+    /// ways, so that the ego hears directly which vehicles are in its lanes.
+    #[serde(default)]
+    pub same_lane_relation: bool,
 }
 
 /// A graph configuration that cannot be used.
@@ -110,6 +114,7 @@ impl GraphConfig {
             pairs: PairMode::Ego,
             lanes: LaneMode::Relative,
             is_in_both_ways: false,
+            same_lane_relation: false,
         }
     }
 
@@ -139,7 +144,7 @@ impl GraphConfig {
     }
 
     /// Parses and checks a TOML configuration (`pairs = "all"`, `lanes = "adjacent"`,
-    /// `is_in_both_ways = true`, `[thresholds]` table).
+    /// `is_in_both_ways = true`, `same_lane_relation = true`, `[thresholds]` table).
     pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
         let config: Self = toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?;
         config.checked()
@@ -167,11 +172,11 @@ mod tests {
         let config = GraphConfig::from_toml_str(text).unwrap();
         assert_eq!(config.pairs, PairMode::All);
         assert_eq!(config.lanes, LaneMode::Relative, "the paper's lanes unless asked");
-        assert!(!config.is_in_both_ways);
-        let adjacent =
-            GraphConfig::from_toml_str(&format!("lanes = \"adjacent\"\nis_in_both_ways = true\n{text}")).unwrap();
+        assert!(!config.is_in_both_ways && !config.same_lane_relation);
+        let options = "lanes = \"adjacent\"\nis_in_both_ways = true\nsame_lane_relation = true\n";
+        let adjacent = GraphConfig::from_toml_str(&format!("{options}{text}")).unwrap();
         assert_eq!(adjacent.lanes, LaneMode::Adjacent);
-        assert!(adjacent.is_in_both_ways);
+        assert!(adjacent.is_in_both_ways && adjacent.same_lane_relation);
         assert_eq!(config.thresholds.visible, 5.0);
         let bad = text.replace("near = 4.0", "near = 2.5");
         assert!(matches!(

@@ -342,8 +342,7 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
         }
     }
     let half_lane = clip.lane_width_m / 2.0;
-    let vehicles = std::iter::once((ego, ego_index)).chain(others.iter().map(|(o, _)| *o).zip(other_indices));
-    for (object, index) in vehicles {
+    let in_lanes = |object: &Object| {
         let mut in_lane = [false; 3];
         for lane in &clip.lanes {
             let overlaps = object.y - object.width / 2.0 < lane.y_center_m + half_lane
@@ -353,12 +352,29 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
                 in_lane[slot] = true;
             }
         }
+        in_lane
+    };
+    let ego_lanes = in_lanes(ego);
+    let vehicles =
+        std::iter::once((ego, ego_index)).chain(others.iter().map(|(o, _)| *o).zip(other_indices.iter().copied()));
+    let mut sharing = Vec::new();
+    for (object, index) in vehicles {
+        let in_lane = in_lanes(object);
         for (slot, _) in in_lane.iter().enumerate().filter(|(_, inside)| **inside) {
             b.is_in(index, lane_nodes[slot]);
+        }
+        if index != ego_index && in_lane.iter().zip(&ego_lanes).any(|(a, b)| *a && *b) {
+            sharing.push(index);
         }
     }
     for lane in lane_nodes {
         b.is_in(lane, road);
+    }
+    if config.same_lane_relation {
+        for other in sharing {
+            b.graph.add_edge(other, ego_index, Relation::SameLane);
+            b.graph.add_edge(ego_index, other, Relation::SameLane);
+        }
     }
     let mut kinematics = vec![[0.0; KINEMATIC_FEATURES]];
     kinematics.extend(

@@ -107,11 +107,14 @@ pub enum Relation {
     FrontRight,
     /// Vehicle is in a lane, or lane is in the road (id 13).
     IsIn,
+    /// Subject shares a lane with the object, between the ego and a vehicle, both ways; only with
+    /// the graph option `same_lane_relation` (id 14).
+    SameLane,
 }
 
 impl Relation {
     /// Every relation in id order.
-    pub const ALL: [Relation; 14] = [
+    pub const ALL: [Relation; 15] = [
         Self::NearCollision,
         Self::SuperNear,
         Self::VeryNear,
@@ -126,6 +129,7 @@ impl Relation {
         Self::RightFront,
         Self::FrontRight,
         Self::IsIn,
+        Self::SameLane,
     ];
 
     /// Number of relations.
@@ -174,6 +178,7 @@ impl Relation {
             Self::RightFront => "right_front",
             Self::FrontRight => "front_right",
             Self::IsIn => "is_in",
+            Self::SameLane => "same_lane",
         }
     }
 }
@@ -205,6 +210,7 @@ mod tests {
             assert_eq!(r.id(), i);
         }
         assert_eq!(Relation::IsIn.id(), 13);
+        assert_eq!(Relation::SameLane.id(), 14);
         assert_eq!(Relation::FrontRight.name(), "front_right");
     }
 }

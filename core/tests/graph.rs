@@ -207,6 +207,45 @@ fn is_in_edges_run_both_ways_on_request() {
 }
 
 #[test]
+fn same_lane_relates_the_ego_to_the_vehicles_in_its_lanes_on_request() {
+    // "ahead" shares the ego's lane, "beside" is one lane left, "far" two lanes left.
+    let five = [7.0, 3.5, 0.0, -3.5, -7.0];
+    let objects = vec![
+        car("ego", 0.0, 1.5),
+        car("ahead", 12.0, 0.0),
+        car("beside", -6.0, 3.5),
+        car("far", 5.0, 7.0),
+    ];
+    let clip = one_frame(&five, objects);
+    let same_lane = |config: &GraphConfig| -> BTreeSet<Triple> {
+        edges_with(&clip, config)
+            .into_iter()
+            .filter(|(_, r, _)| *r == "same_lane")
+            .collect()
+    };
+    assert_eq!(same_lane(&GraphConfig::paper()), BTreeSet::new(), "off by default");
+    let on = GraphConfig {
+        same_lane_relation: true,
+        ..GraphConfig::paper()
+    };
+    // The ego straddles into the left lane (footprint up to 2.45 m), which "beside" is in; with
+    // the paper's relative lanes "far" is in `Left Lane` too, with adjacent lanes it is in none.
+    let ego_and = |ids: &[&str]| {
+        let pairs: Vec<(&str, &'static str, &str)> = ids
+            .iter()
+            .flat_map(|id| [(*id, "same_lane", "ego"), ("ego", "same_lane", *id)])
+            .collect();
+        set(&pairs)
+    };
+    assert_eq!(same_lane(&on), ego_and(&["ahead", "beside", "far"]));
+    let adjacent = GraphConfig {
+        lanes: LaneMode::Adjacent,
+        ..on
+    };
+    assert_eq!(same_lane(&adjacent), ego_and(&["ahead", "beside"]));
+}
+
+#[test]
 fn ego_pairs_only_by_default_all_pairs_on_request() {
     let objects = vec![car("ego", 0.0, 0.0), car("a", 10.0, 0.0), car("b", 14.0, 0.0)];
     let clip = one_frame(&THREE_LANES, objects);
@@ -256,7 +295,7 @@ fn node_order_and_tensor_view_are_fixed() {
     assert_eq!(ids, ["ego", "b", "a", "Left Lane", "Middle Lane", "Right Lane", "Road"]);
     let tensors = graph.tensors();
     assert_eq!(tensors.node_types, [0, 1, 1, 6, 6, 6, 7]);
-    assert_eq!(tensors.edges.len(), 14);
+    assert_eq!(tensors.edges.len(), scenerisk_core::Relation::COUNT);
     assert_eq!(
         tensors.edges[13].len(),
         3 + 3,

@@ -24,3 +24,22 @@ fn default_model_risk_of_the_sample_matches_the_golden_file() {
         );
     }
 }
+
+/// The default model was written when there were 14 relations; it loads with a matrix for every
+/// relation of this build, the appended ones zero.
+#[test]
+fn default_model_from_before_same_lane_loads_with_zero_matrices_for_it() {
+    use scenerisk_core::Relation;
+    use scenerisk_core::model::{device, file};
+    let (model, header) = file::from_bytes(common::DEFAULT_MODEL, &device::inference_device()).unwrap();
+    assert_eq!(header.relations.len(), 14);
+    assert_eq!(header.model.relations, 14);
+    assert_eq!(model.config.relations, Relation::COUNT);
+    for layer in model.layers.iter().chain(&model.pool.sag) {
+        let weights = layer.relations.val();
+        assert_eq!(weights.dims()[0], Relation::COUNT);
+        let appended = weights.slice(burn::prelude::s![14.., .., ..]);
+        let values = appended.into_data().try_to_vec::<f32>().unwrap();
+        assert!(values.iter().all(|v| *v == 0.0), "the appended relations hear nothing");
+    }
+}

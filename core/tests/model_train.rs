@@ -177,7 +177,7 @@ fn mrgcn_layer_matches_the_per_edge_formula() {
     let device = device::inference_device();
     device.seed(2);
     let (d_in, d_out) = (scenerisk_core::vocab::NodeType::COUNT, 3);
-    let layer = MrGcnLayer::new(d_in, d_out, Aggregation::Mean, &device);
+    let layer = MrGcnLayer::new(d_in, d_out, scenerisk_core::Relation::COUNT, Aggregation::Mean, &device);
     let batch = GraphBatch::new(&refs(&data), &device);
     let got = layer
         .forward(batch.features.clone(), &batch)

@@ -79,6 +79,11 @@ pub struct ModelConfig {
     /// How every MR-GCN layer (SAGPool's score included) combines each relation's sources.
     #[config(default = "Aggregation::Mean")]
     pub aggregation: Aggregation,
+    /// Relations the MR-GCN layers hold a matrix for: the relation vocabulary's length when the
+    /// model was made. Files from before a relation was appended know fewer; loading one gives its
+    /// layers zero matrices for the rest.
+    #[config(default = "crate::vocab::Relation::COUNT")]
+    pub relations: usize,
 }
 
 impl ModelConfig {
@@ -107,6 +112,13 @@ impl ModelConfig {
         }
         if !(self.pool_ratio > 0.0 && self.pool_ratio <= 1.0) {
             return Err(format!("pool_ratio must be in (0, 1], got {}", self.pool_ratio));
+        }
+        if self.relations == 0 || self.relations > crate::vocab::Relation::COUNT {
+            return Err(format!(
+                "relations must be 1..={}, got {}",
+                crate::vocab::Relation::COUNT,
+                self.relations
+            ));
         }
         if !(0.0..1.0).contains(&self.dropout) {
             return Err(format!("dropout must be in [0, 1), got {}", self.dropout));

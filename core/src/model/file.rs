@@ -19,9 +19,11 @@ pub const FORMAT_VERSION: u32 = 1;
 /// option's default (its behaviour at the time).
 const ADDED_OPTIONS: &[&str] = &["kinematic", "aggregation"];
 
-/// Adds the [`ADDED_OPTIONS`] a header's model config lacks, with their default values.
+/// Adds the [`ADDED_OPTIONS`] a header's model config lacks, with their default values, and the
+/// relation count, which files from before it was an option take from their relation vocabulary.
 fn fill_added_options(header: &mut serde_json::Value) {
     let defaults = serde_json::to_value(ModelConfig::new()).unwrap_or_default();
+    let relations = header.get("relations").and_then(|r| r.as_array()).map(Vec::len);
     let Some(model) = header.get_mut("model").and_then(|m| m.as_object_mut()) else {
         return;
     };
@@ -29,6 +31,9 @@ fn fill_added_options(header: &mut serde_json::Value) {
         if let Some(value) = defaults.get(key) {
             model.entry(key).or_insert_with(|| value.clone());
         }
+    }
+    if let Some(count) = relations {
+        model.entry("relations").or_insert_with(|| count.into());
     }
 }
 
@@ -77,14 +82,20 @@ pub enum ModelFileError {
     Corrupt(String),
 }
 
+/// This build's relation names in id order.
+fn relation_names() -> Vec<String> {
+    Relation::ALL.iter().map(|r| r.name().to_owned()).collect()
+}
+
 impl ModelHeader {
-    /// A header for `model` with this build's vocabularies.
+    /// A header for `model` with this build's vocabularies (the first `model.relations` relations).
     pub fn new(model: ModelConfig, graph: GraphConfig, metadata: serde_json::Value) -> Self {
+        let known_relations = model.relations;
         Self {
             format_version: FORMAT_VERSION,
             model,
             node_types: NodeType::ALL.iter().map(|t| t.name().to_owned()).collect(),
-            relations: Relation::ALL.iter().map(|r| r.name().to_owned()).collect(),
+            relations: relation_names().into_iter().take(known_relations).collect(),
             graph,
             metadata,
         }
@@ -98,17 +109,19 @@ impl ModelHeader {
             });
         }
         let expected = Self::new(self.model.clone(), self.graph, serde_json::Value::Null);
-        for (what, found, expected) in [
-            ("node type", &self.node_types, expected.node_types),
-            ("relation", &self.relations, expected.relations),
-        ] {
-            if *found != expected {
-                return Err(ModelFileError::Vocabulary {
-                    what,
-                    found: found.clone(),
-                    expected,
-                });
-            }
+        let all_relations = relation_names();
+        let mismatch = |what, found: &Vec<String>, expected| ModelFileError::Vocabulary {
+            what,
+            found: found.clone(),
+            expected,
+        };
+        if self.node_types != expected.node_types {
+            return Err(mismatch("node type", &self.node_types, expected.node_types));
+        }
+        // Relations are only ever appended: a file may know the first `model.relations` of them.
+        let known = self.relations.len() == self.model.relations && all_relations.starts_with(&self.relations);
+        if !known {
+            return Err(mismatch("relation", &self.relations, all_relations));
         }
         Ok(())
     }
@@ -171,5 +184,5 @@ pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<(RiskModel, ModelHead
         .init(device)
         .try_load_record(record)
         .map_err(|e| corrupt(&e))?;
-    Ok((model.valid(), header))
+    Ok((model.with_all_relations().valid(), header))
 }

@@ -67,7 +67,7 @@ impl ModelConfig {
         let f = self.input_dim();
         let h = self.hidden;
         let layers = (0..self.layers)
-            .map(|i| MrGcnLayer::new(if i == 0 { f } else { h }, h, self.aggregation, device))
+            .map(|i| MrGcnLayer::new(if i == 0 { f } else { h }, h, self.relations, self.aggregation, device))
             .collect();
         let dim = self.embedding_dim();
         let clip_dim = TemporalModel::output_dim(self, dim);
@@ -85,6 +85,24 @@ impl ModelConfig {
 }
 
 impl RiskModel {
+    /// The model with every MR-GCN layer (SAGPool's score included) knowing every relation of this
+    /// build; a model from an older file hears nothing over the relations appended since.
+    pub fn with_all_relations(self) -> Self {
+        let config = ModelConfig {
+            relations: crate::vocab::Relation::COUNT,
+            ..self.config.clone()
+        };
+        Self {
+            layers: self.layers.into_iter().map(MrGcnLayer::with_all_relations).collect(),
+            pool: Pool {
+                sag: self.pool.sag.map(MrGcnLayer::with_all_relations),
+                ..self.pool
+            },
+            config,
+            ..self
+        }
+    }
+
     /// Node embeddings `[N, embedding_dim]`: the input features and every layer, concatenated.
     pub fn embed(&self, batch: &GraphBatch) -> Tensor<2> {
         let mut h = if self.config.kinematic {

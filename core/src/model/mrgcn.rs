@@ -16,23 +16,19 @@ use crate::vocab::Relation;
 pub struct MrGcnLayer {
     /// `Φ0`, applied to the node itself.
     pub root: Linear,
-    /// `Φ_r` for every relation, `[Relation::COUNT, d_in, d_out]`, in one parameter so that the
-    /// optimizer (and weight decay) sees every relation even when a batch lacks some.
+    /// `Φ_r` for every relation the model knows, `[relations, d_in, d_out]`, in one parameter so
+    /// that the optimizer (and weight decay) sees every relation even when a batch lacks some.
     pub relations: Param<Tensor<3>>,
     /// Sum each relation's sources instead of averaging them (a constant, not a parameter).
     pub sum: bool,
 }
 
 impl MrGcnLayer {
-    /// A layer from `d_in` to `d_out` features, Glorot-uniform initialised, combining each
-    /// relation's sources by `aggregation`.
-    pub fn new(d_in: usize, d_out: usize, aggregation: Aggregation, device: &Device) -> Self {
+    /// A layer from `d_in` to `d_out` features with matrices for the first `relations` relations,
+    /// Glorot-uniform initialised, combining each relation's sources by `aggregation`.
+    pub fn new(d_in: usize, d_out: usize, relations: usize, aggregation: Aggregation, device: &Device) -> Self {
         let bound = (6.0 / (d_in + d_out) as f64).sqrt();
-        let relations = Tensor::random(
-            [Relation::COUNT, d_in, d_out],
-            Distribution::Uniform(-bound, bound),
-            device,
-        );
+        let relations = Tensor::random([relations, d_in, d_out], Distribution::Uniform(-bound, bound), device);
         Self {
             root: LinearConfig::new(d_in, d_out).init(device),
             relations: Param::from_tensor(relations),
@@ -41,6 +37,8 @@ impl MrGcnLayer {
     }
 
     /// Applies the layer to node features `x` (`[N, d_in]`) of `batch`; no activation.
+    ///
+    /// The layer must know every relation of this build (see [`Self::with_all_relations`]).
     ///
     /// Narrow outputs (`Relation::COUNT * d_out <= d_in`, e.g. SAGPool's score) transform first:
     /// one matmul gives every node's message under every relation, and each edge adds its row.
@@ -53,10 +51,30 @@ impl MrGcnLayer {
             return out;
         }
         let [relations, d_in, d_out] = self.relations.dims();
+        debug_assert_eq!(
+            relations,
+            Relation::COUNT,
+            "an older layer needs `with_all_relations` first"
+        );
         if relations * d_out <= d_in {
             self.transform_first(x, batch, out)
         } else {
             self.mean_first(x, batch, out)
+        }
+    }
+
+    /// This layer with a zero matrix for every relation of this build that it lacks: a layer from
+    /// a model file written before a relation was appended then hears nothing over it.
+    pub fn with_all_relations(self) -> Self {
+        let [known, d_in, d_out] = self.relations.dims();
+        if known == Relation::COUNT {
+            return self;
+        }
+        let weights = self.relations.val();
+        let missing = Tensor::<3>::zeros([Relation::COUNT - known, d_in, d_out], &weights.device());
+        Self {
+            relations: Param::from_tensor(Tensor::cat(vec![weights, missing], 0)),
+            ..self
         }
     }
 
@@ -114,7 +132,7 @@ mod tests {
             .collect();
         let batch = GraphBatch::new(&[graphs.as_slice()], &device);
         for (d_in, d_out) in [(40, 1), (8, 30)] {
-            let layer = MrGcnLayer::new(d_in, d_out, Aggregation::Mean, &device);
+            let layer = MrGcnLayer::new(d_in, d_out, Relation::COUNT, Aggregation::Mean, &device);
             let x = Tensor::<2>::random([batch.num_nodes(), d_in], Distribution::Normal(0.0, 1.0), &device);
             let zeros = || Tensor::<2>::zeros([batch.num_nodes(), d_out], &device);
             let a = layer
@@ -144,7 +162,7 @@ mod tests {
         };
         let batch = GraphBatch::new(&[std::slice::from_ref(&graph)], &device);
         for (d_in, d_out) in [(40, 1), (8, 30)] {
-            let mean = MrGcnLayer::new(d_in, d_out, Aggregation::Mean, &device);
+            let mean = MrGcnLayer::new(d_in, d_out, Relation::COUNT, Aggregation::Mean, &device);
             let sum = MrGcnLayer {
                 sum: true,
                 ..mean.clone()
@@ -159,6 +177,41 @@ mod tests {
             for (m, s) in m.iter().zip(&s) {
                 assert!((3.0 * m - s).abs() < 1e-4, "sum {s} vs 3 × mean {m}");
             }
+        }
+    }
+
+    /// A layer from before `same_lane` was appended hears nothing over it once given the missing
+    /// matrix, in both aggregation orders; a current layer does hear it.
+    #[test]
+    fn relations_a_layer_did_not_know_carry_nothing() {
+        let device = device::inference_device();
+        device.seed(7);
+        let mut edges = vec![Vec::new(); Relation::COUNT];
+        edges[Relation::SuperNear.id()] = vec![(1, 0), (0, 1)];
+        let without = GraphTensors {
+            node_types: vec![0, 1, 1],
+            kinematics: vec![[0.0; 4]; 3],
+            edges,
+        };
+        let mut with = without.clone();
+        with.edges[Relation::SameLane.id()] = vec![(2, 0), (0, 2)];
+        let batch = |g: &GraphTensors| GraphBatch::new(&[std::slice::from_ref(g)], &device);
+        for (d_in, d_out) in [(40, 1), (8, 30)] {
+            let x = Tensor::<2>::random([3, d_in], Distribution::Normal(0.0, 1.0), &device);
+            let out = |layer: &MrGcnLayer, g| {
+                let y = layer.forward(x.clone(), &batch(g));
+                y.into_data().try_to_vec::<f32>().expect("floats")
+            };
+            let old = MrGcnLayer::new(d_in, d_out, Relation::SameLane.id(), Aggregation::Mean, &device);
+            let old = old.with_all_relations();
+            assert_eq!(old.relations.dims()[0], Relation::COUNT);
+            assert_eq!(out(&old, &with), out(&old, &without), "d_in {d_in}, d_out {d_out}");
+            let current = MrGcnLayer::new(d_in, d_out, Relation::COUNT, Aggregation::Mean, &device);
+            assert_ne!(
+                out(&current, &with),
+                out(&current, &without),
+                "a current layer hears same_lane"
+            );
         }
     }
 }

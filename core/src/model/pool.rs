@@ -47,7 +47,8 @@ impl Pool {
     pub fn new(config: &ModelConfig, dim: usize, device: &Device) -> Self {
         Self {
             topk: (config.pooling == Pooling::TopK).then(|| LinearConfig::new(dim, 1).with_bias(false).init(device)),
-            sag: (config.pooling == Pooling::SagPool).then(|| MrGcnLayer::new(dim, 1, config.aggregation, device)),
+            sag: (config.pooling == Pooling::SagPool)
+                .then(|| MrGcnLayer::new(dim, 1, config.relations, config.aggregation, device)),
             ratio: config.pool_ratio,
         }
     }
