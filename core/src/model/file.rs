@@ -82,6 +82,11 @@ pub enum ModelFileError {
     Corrupt(String),
 }
 
+/// This build's node-type names in one-hot order.
+fn node_type_names() -> Vec<String> {
+    NodeType::ALL.iter().map(|t| t.name().to_owned()).collect()
+}
+
 /// This build's relation names in id order.
 fn relation_names() -> Vec<String> {
     Relation::ALL.iter().map(|r| r.name().to_owned()).collect()
@@ -94,7 +99,7 @@ impl ModelHeader {
         Self {
             format_version: FORMAT_VERSION,
             model,
-            node_types: NodeType::ALL.iter().map(|t| t.name().to_owned()).collect(),
+            node_types: node_type_names(),
             relations: relation_names().into_iter().take(known_relations).collect(),
             graph,
             metadata,
@@ -108,15 +113,14 @@ impl ModelHeader {
                 found: self.format_version,
             });
         }
-        let expected = Self::new(self.model.clone(), self.graph, serde_json::Value::Null);
-        let all_relations = relation_names();
+        let (node_types, all_relations) = (node_type_names(), relation_names());
         let mismatch = |what, found: &Vec<String>, expected| ModelFileError::Vocabulary {
             what,
             found: found.clone(),
             expected,
         };
-        if self.node_types != expected.node_types {
-            return Err(mismatch("node type", &self.node_types, expected.node_types));
+        if self.node_types != node_types {
+            return Err(mismatch("node type", &self.node_types, node_types));
         }
         // Relations are only ever appended: a file may know the first `model.relations` of them.
         let known = self.relations.len() == self.model.relations && all_relations.starts_with(&self.relations);
