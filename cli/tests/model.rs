@@ -91,10 +91,9 @@ fn training_is_deterministic_and_predict_and_explain_agree() {
     }
 }
 
-#[test]
-fn eval_reports_the_baselines_next_to_the_model() {
-    let summary = scratch("eval-summary.json");
-    let small = [&SMALL[..], &["--epochs", "3", "--patience", "1"]].concat();
+/// `scenerisk eval` of the small model on the sample clips (2 splits, a third held out for
+/// testing) with `extra` arguments, its summary written to `summary`; the caller checks the status.
+fn eval_samples(summary: &str, extra: &[&str]) -> Output {
     let args = [
         "eval",
         "--data",
@@ -104,9 +103,19 @@ fn eval_reports_the_baselines_next_to_the_model() {
         "--test-frac",
         "0.34",
         "--summary",
-        &summary,
+        summary,
     ];
-    let out = scenerisk(&[&args[..], &small[..]].concat());
+    Command::new(env!("CARGO_BIN_EXE_scenerisk"))
+        .args(args.iter().chain(extra).chain(&SMALL))
+        .output()
+        .expect("the binary runs")
+}
+
+#[test]
+fn eval_reports_the_baselines_next_to_the_model() {
+    let summary = scratch("eval-summary.json");
+    let out = eval_samples(&summary, &["--epochs", "3", "--patience", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let table = String::from_utf8(out.stdout).unwrap();
     assert!(
         table.contains("| baseline: min corridor gap (no learning) |"),
@@ -145,25 +154,7 @@ fn eval_reports_the_baselines_next_to_the_model() {
 #[test]
 fn rule_labels_relabel_the_clips_by_the_graph_rule() {
     let summary = scratch("rule-summary.json");
-    let eval = |rule: &[&str]| {
-        let args = [
-            "eval",
-            "--data",
-            SAMPLES,
-            "--splits",
-            "2",
-            "--test-frac",
-            "0.34",
-            "--epochs",
-            "1",
-            "--summary",
-            &summary,
-        ];
-        Command::new(env!("CARGO_BIN_EXE_scenerisk"))
-            .args(args.iter().chain(rule).chain(&SMALL))
-            .output()
-            .expect("the binary runs")
-    };
+    let eval = |rule: &[&str]| eval_samples(&summary, &[&["--epochs", "1"], rule].concat());
     let out = eval(&["--rule-labels", "7"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stderr).contains("rule labels: 1 of 6 clips risky"));
