@@ -5,6 +5,7 @@
 pub mod batch;
 pub mod config;
 pub mod device;
+pub mod dropout;
 pub mod explain;
 pub mod file;
 pub mod mrgcn;
@@ -14,12 +15,13 @@ pub mod temporal;
 #[cfg(feature = "train")]
 pub mod train;
 
-use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig};
+use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
 
 pub use batch::GraphBatch;
 pub use config::{Aggregation, ModelConfig, Pooling, Readout, Temporal};
+use dropout::Dropout;
 use mrgcn::MrGcnLayer;
 use pool::Pool;
 use temporal::TemporalModel;
@@ -78,7 +80,7 @@ impl ModelConfig {
             temporal: TemporalModel::new(self, dim, device),
             head: LinearConfig::new(clip_dim, h).init(device),
             out: LinearConfig::new(h, 2).init(device),
-            dropout: DropoutConfig::new(self.dropout).init(),
+            dropout: Dropout::new(self.dropout),
             config: self.clone(),
         }
     }

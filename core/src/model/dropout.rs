@@ -1,0 +1,118 @@
+//! Dropout whose mask is drawn on the host.
+//!
+//! burn 0.22's `nn::Dropout` draws its mask through a generic per-element sampler
+//! (`Tensor::random_like` with a Bernoulli distribution); at batch 16 that took about a quarter
+//! of a training step. This one draws the whole mask from one ChaCha8 stream, seeded by a single
+//! draw from the device's RNG, so a seeded device still gives the same masks run after run.
+
+use burn::prelude::*;
+use burn::tensor::Distribution;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// Zeroes each element with probability `prob` and scales the kept ones by `1 / (1 - prob)`;
+/// active only on an autodiff device (training), the identity otherwise.
+#[derive(Module, Debug)]
+pub struct Dropout {
+    /// Probability of zeroing an element, in `[0, 1)`.
+    pub prob: f64,
+}
+
+impl Dropout {
+    /// Dropout with probability `prob`, which must lie in `[0, 1)`.
+    pub fn new(prob: f64) -> Self {
+        assert!(
+            (0.0..1.0).contains(&prob),
+            "dropout probability {prob} is not in [0, 1)"
+        );
+        Self { prob }
+    }
+
+    /// Applies dropout to `x` when training.
+    pub fn forward<const D: usize>(&self, x: Tensor<D>) -> Tensor<D> {
+        let device = x.device();
+        if self.prob == 0.0 || !device.is_autodiff() {
+            return x;
+        }
+        let shape = x.shape();
+        let mask = scaled_mask(shape.num_elements(), 1.0 - self.prob, draw_seed(&device));
+        x * Tensor::from_data(TensorData::new(mask, shape), &device)
+    }
+}
+
+/// A 60-bit seed from two 30-bit draws of the device's RNG (the CPU backend's integers are 32-bit).
+fn draw_seed(device: &Device) -> u64 {
+    let halves = Tensor::<1, Int>::random([2], Distribution::Uniform(0.0, f64::from(1u32 << 30)), device);
+    let halves = halves
+        .into_data()
+        .convert::<i64>()
+        .try_to_vec::<i64>()
+        .unwrap_or_default();
+    halves.iter().fold(0, |seed, &half| (seed << 30) | half as u64)
+}
+
+/// `len` mask values from the ChaCha8 stream of `seed`: `1 / keep` with probability `keep`, else 0.
+fn scaled_mask(len: usize, keep: f64, seed: u64) -> Vec<f32> {
+    // A uniform `u32` lies below `keep * 2^32` with probability `keep` (to within 2^-32).
+    let threshold = (keep * 4_294_967_296.0) as u64;
+    let scale = (1.0 / keep) as f32;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..len)
+        .map(|_| {
+            if u64::from(rng.next_u32()) < threshold {
+                scale
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::device;
+
+    /// About `keep` of the mask is kept, each kept value is `1 / keep`, and a seed gives one mask.
+    #[test]
+    fn the_mask_keeps_the_asked_fraction() {
+        let mask = scaled_mask(100_000, 0.9, 7);
+        let kept = mask.iter().filter(|&&m| m != 0.0).count();
+        assert!((89_400..=90_600).contains(&kept), "kept {kept} of 100000");
+        assert!(mask.iter().all(|&m| m == 0.0 || (m - 1.0 / 0.9).abs() < 1e-6));
+        assert_eq!(mask, scaled_mask(100_000, 0.9, 7));
+        assert_ne!(mask, scaled_mask(100_000, 0.9, 8));
+    }
+
+    /// Inference leaves the input alone.
+    #[test]
+    fn inference_is_the_identity() {
+        let device = device::inference_device();
+        let x = Tensor::<2>::ones([4, 5], &device);
+        let y = Dropout::new(0.5).forward(x.clone());
+        assert_eq!(y.into_data(), x.into_data());
+    }
+
+    /// On the training device the mask zeroes some elements, scales the rest, and repeats
+    /// itself after reseeding the device.
+    #[cfg(feature = "train")]
+    #[test]
+    fn training_drops_and_rescales_reproducibly() {
+        let device = device::training_device();
+        let draw = |seed| {
+            device.seed(seed);
+            let x = Tensor::<2>::ones([50, 40], &device);
+            Dropout::new(0.25)
+                .forward(x)
+                .into_data()
+                .try_to_vec::<f32>()
+                .expect("floats")
+        };
+        let first = draw(3);
+        let dropped = first.iter().filter(|&&v| v == 0.0).count();
+        assert!((350..=650).contains(&dropped), "dropped {dropped} of 2000");
+        assert!(first.iter().all(|&v| v == 0.0 || (v - 1.0 / 0.75).abs() < 1e-6));
+        assert_eq!(first, draw(3));
+        assert_ne!(first, draw(4));
+    }
+}
