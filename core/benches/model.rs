@@ -1,6 +1,7 @@
 //! Risk-model speed on the CPU backend: forward of one 36-frame clip with 10 nodes per frame
 //! (batch 1, inference device), and one training step at batch 16 (reported per clip), with
-//! the `scenerisk` binary's allocator (mimalloc).
+//! the `scenerisk` binary's allocator (mimalloc). The `stages` group times the parts of that
+//! forward pass and a few single Flex ops, to show where the time goes.
 
 use std::hint::black_box;
 
@@ -9,9 +10,11 @@ use std::hint::black_box;
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 use burn::module::Module;
+use burn::prelude::*;
+use burn::tensor::activation::sigmoid;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scenerisk_core::model::train::{TrainConfig, Trainer};
-use scenerisk_core::model::{GraphBatch, ModelConfig, device, synthetic};
+use scenerisk_core::model::{GraphBatch, ModelConfig, device, pool, synthetic};
 use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
 
 /// The frame graphs of a 36-frame synthetic clip with 5 other cars (10 nodes per frame).
@@ -49,5 +52,49 @@ fn forward(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, forward);
+/// The forward pass of [`forward`] stage by stage, and single ops at the LSTM step's sizes.
+fn stages(c: &mut Criterion) {
+    let device = device::inference_device();
+    device.seed(0);
+    let model = ModelConfig::new().init(&device).valid();
+    let graphs = clip_graphs(1, true);
+    let batch = GraphBatch::new(&[graphs.as_slice()], &device);
+    let embedded = model.embed(&batch);
+    let pooled = model.pool.forward(embedded.clone(), &batch);
+    let frames = pool::readout(model.config.readout, &pooled, &batch).reshape([1, 36, -1]);
+    let lstm = model.temporal.lstm.as_ref().expect("lstm_attn has an LSTM");
+    let gates = lstm
+        .input
+        .forward(frames.clone())
+        .slice(s![.., 0..1, ..])
+        .reshape([1, -1]);
+    let state = Tensor::<2>::zeros([1, model.config.lstm_hidden], &device);
+    let wide = Tensor::<2>::ones([1, 4 * model.config.lstm_hidden], &device);
+    // Reading one value back makes every timed call finish its work.
+    let first = |t: Tensor<2>| -> f32 { t.slice(s![0..1, 0..1]).into_scalar() };
+    let mut group = c.benchmark_group("stages");
+    group.bench_function("embed (2 MR-GCN layers)", |b| b.iter(|| first(model.embed(&batch))));
+    group.bench_function("mrgcn layer 2", |b| {
+        let h = model.layers[0].forward(batch.features.clone(), &batch);
+        b.iter(|| first(model.layers[1].forward(h.clone(), &batch)))
+    });
+    group.bench_function("sagpool", |b| {
+        b.iter(|| first(model.pool.forward(embedded.clone(), &batch).x))
+    });
+    group.bench_function("temporal (lstm_attn)", |b| {
+        b.iter(|| first(model.temporal.forward(frames.clone(), &batch).0))
+    });
+    group.bench_function("lstm step", |b| {
+        b.iter(|| first(lstm.step(gates.clone(), state.clone(), state.clone()).0))
+    });
+    group.bench_function("op: matmul 1x100x400", |b| {
+        b.iter(|| first(state.clone().matmul(lstm.hidden.weight.val())))
+    });
+    group.bench_function("op: add 400", |b| b.iter(|| first(wide.clone() + wide.clone())));
+    group.bench_function("op: sigmoid 400", |b| b.iter(|| first(sigmoid(wide.clone()))));
+    group.bench_function("op: tanh 400", |b| b.iter(|| first(wide.clone().tanh())));
+    group.finish();
+}
+
+criterion_group!(benches, forward, stages);
 criterion_main!(benches);
