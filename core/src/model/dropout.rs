@@ -1,8 +1,8 @@
 //! Dropout whose mask is drawn on the host.
 //!
 //! burn 0.22's `nn::Dropout` draws its mask through a generic per-element sampler
-//! (`Tensor::random_like` with a Bernoulli distribution); at batch 16 that took about a quarter
-//! of a training step. This one draws the whole mask from one ChaCha8 stream, seeded by a single
+//! (`Tensor::random_like` with a Bernoulli distribution); at batch 16 that took 15–16 % of a
+//! training step. This one draws the whole mask from one ChaCha8 stream, seeded by a single
 //! draw from the device's RNG, so a seeded device still gives the same masks run after run.
 
 use burn::prelude::*;
@@ -47,7 +47,7 @@ fn draw_seed(device: &Device) -> u64 {
         .into_data()
         .convert::<i64>()
         .try_to_vec::<i64>()
-        .unwrap_or_default();
+        .expect("an integer tensor converts to i64");
     halves.iter().fold(0, |seed, &half| (seed << 30) | half as u64)
 }
 
