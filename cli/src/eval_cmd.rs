@@ -15,6 +15,7 @@ use crate::clips::CliError;
 use crate::data::{GraphArgs, labelled};
 use crate::fit::fit;
 use crate::opts::{ModelArgs, TrainArgs};
+use crate::workers::{RunResult, run_in_workers, write_worker_results};
 
 /// Arguments of `scenerisk eval`.
 #[derive(clap::Args)]
@@ -49,6 +50,16 @@ pub struct Args {
     /// Where to write the run summary (JSON).
     #[arg(long, default_value = "eval-summary.json")]
     summary: PathBuf,
+    /// Worker processes to share the training runs (each takes every N-th run; burn's autodiff is
+    /// not safe to drive from two threads). The results and the output do not depend on it.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    jobs: u64,
+    /// Internal: run as worker K of `--jobs`, training only the runs `i` with `i % jobs == K`.
+    #[arg(long, hide = true, requires = "worker_out")]
+    worker: Option<u64>,
+    /// Internal: where a worker writes its results (JSON).
+    #[arg(long, hide = true, requires = "worker")]
+    worker_out: Option<PathBuf>,
     #[command(flatten)]
     graph: GraphArgs,
     #[command(flatten)]
@@ -178,21 +189,24 @@ fn ablation_rows(best: &ModelConfig) -> Vec<(String, ModelConfig)> {
     ]
 }
 
-/// Trains on `train` and scores `test`.
-fn score(
+/// Trains on `train` and predicts `test`.
+fn train_and_predict(
     config: &ModelConfig,
     args: &Args,
     seed: u64,
     train: &Dataset,
     test: &Dataset,
     label: &str,
-) -> (Metrics, usize) {
+) -> RunResult {
     let trained = fit(config, &args.train, seed, train, Some(test), label);
     let clips: Vec<&[GraphTensors]> = test.clips.iter().map(Vec::as_slice).collect();
     let risk = trained
         .model
         .predict(&clips, args.train.batch_size, &device::inference_device());
-    (Metrics::of(&test.labels, &risk), trained.best_epoch)
+    RunResult {
+        risk,
+        best_epoch: trained.best_epoch,
+    }
 }
 
 /// `mean±sd` of one metric over the splits.
@@ -246,10 +260,33 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         .collect();
     let test_set = transfer.as_ref().unwrap_or(&train_set);
     let test_data = &test_set.data;
+    // Every training run: model row `r` on split `split` is run `r * splits + split`.
+    let runs: Vec<(usize, usize)> = (0..rows.len())
+        .flat_map(|r| (0..args.splits).map(move |split| (r, split)))
+        .collect();
+    let run = |i: usize| {
+        let (r, split) = runs[i];
+        let (name, config) = &rows[r];
+        let (train, test) = &splits[split];
+        let label = format!("{name} split {}/{}", split + 1, args.splits);
+        let seed = args.train.seed + split as u64;
+        train_and_predict(config, args, seed, &data.subset(train), &test_data.subset(test), &label)
+    };
+    let jobs = args.jobs as usize;
+    if let (Some(worker), Some(out)) = (args.worker, &args.worker_out) {
+        let mine: Vec<RunResult> = (worker as usize..runs.len()).step_by(jobs).map(run).collect();
+        write_worker_results(out, &mine)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let mut results: Vec<RowResult> = (0..BASELINES.len())
         .map(|b| baseline_row(b, &splits, &train_set, test_set))
         .collect();
-    for (name, config) in rows {
+    // With workers every run is done before the first line prints; alone, each prints as it ends.
+    let mut from_workers = match jobs {
+        1 => None,
+        _ => Some(run_in_workers(jobs, runs.len())?.into_iter()),
+    };
+    for (r, (name, config)) in rows.iter().enumerate() {
         let mut row = RowResult {
             name: name.clone(),
             model: Some(config.clone()),
@@ -257,14 +294,16 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             best_epochs: vec![],
             gap_thresholds_m: vec![],
         };
-        for (split, (train, test)) in splits.iter().enumerate() {
-            let seed = args.train.seed + split as u64;
-            let (train, test) = (data.subset(train), test_data.subset(test));
-            let label = format!("{name} split {}/{}", split + 1, args.splits);
-            let (m, epoch) = score(&config, args, seed, &train, &test, &label);
-            print_split(&name, split, &m, &format!("epoch {epoch}"));
+        for (split, (_, test)) in splits.iter().enumerate() {
+            let outcome = match &mut from_workers {
+                Some(results) => results.next().expect("run_in_workers returns one result per run"),
+                None => run(r * args.splits + split),
+            };
+            let labels: Vec<u8> = test.iter().map(|&i| test_data.labels[i]).collect();
+            let m = Metrics::of(&labels, &outcome.risk);
+            print_split(name, split, &m, &format!("epoch {}", outcome.best_epoch));
             row.splits.push(m);
-            row.best_epochs.push(epoch);
+            row.best_epochs.push(outcome.best_epoch);
         }
         results.push(row);
     }

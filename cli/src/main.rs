@@ -25,6 +25,7 @@ mod simulate_cmd;
 mod stats_cmd;
 mod train_cmd;
 mod validate_cmd;
+mod workers;
 
 use std::process::ExitCode;
 

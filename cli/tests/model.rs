@@ -171,3 +171,24 @@ fn rule_labels_relabel_the_clips_by_the_graph_rule() {
     let out = eval(&["--rule-labels", "7", "--rule-any-lane"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("rule labels: 2 of 6 clips risky"));
 }
+
+/// Training runs in worker processes give the same output and summary as in one process, for
+/// the ablation's nine rows too (18 runs over 3 workers).
+#[test]
+fn eval_in_worker_processes_matches_one_process() {
+    let run = |jobs: &str| {
+        let summary = scratch(&format!("jobs-{jobs}-summary.json"));
+        let out = eval_samples(&summary, &["--epochs", "2", "--ablation", "--jobs", jobs]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let summary = std::fs::read_to_string(&summary).unwrap();
+        let stderr = String::from_utf8(out.stderr).unwrap();
+        ((String::from_utf8(out.stdout).unwrap(), summary), stderr)
+    };
+    let ((alone, _), (workers, stderr)) = (run("1"), run("3"));
+    assert!(
+        stderr.contains("eval: 18 training runs in 3 worker processes"),
+        "{stderr}"
+    );
+    assert!(alone.0.contains("| best config |"), "{}", alone.0);
+    assert_eq!(alone, workers);
+}

@@ -1,0 +1,90 @@
+//! `scenerisk eval --jobs N`: training runs in worker processes of this binary. burn's autodiff
+//! is not safe to drive from two threads (tracel-ai/burn#5573: one thread's backward pass can
+//! free the graph steps another is building), so the runs go to processes instead.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use serde::{Deserialize, Serialize};
+
+use crate::clips::CliError;
+
+/// What one training run gives: the test clips' risks and the selected epoch.
+#[derive(Serialize, Deserialize)]
+pub struct RunResult {
+    /// Risk of every test clip, in test order.
+    pub risk: Vec<f32>,
+    /// The epoch that model selection picked.
+    pub best_epoch: usize,
+}
+
+/// Runs the training runs `0..runs` in `jobs` worker processes of this binary (worker `k` takes
+/// every run `i` with `i % jobs == k`, as `eval --worker k`); their results in run order.
+pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliError> {
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find the scenerisk binary: {e}"))?;
+    let out = |k: usize| std::env::temp_dir().join(format!("scenerisk-eval-{}-{k}.json", std::process::id()));
+    eprintln!("eval: {runs} training runs in {jobs} worker processes; the results print when all are done");
+    let mut children = Vec::with_capacity(jobs);
+    for k in 0..jobs {
+        let child = Command::new(&exe)
+            .args(std::env::args_os().skip(1))
+            .arg("--worker")
+            .arg(k.to_string())
+            .arg("--worker-out")
+            .arg(out(k))
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| format!("cannot start eval worker {k}: {e}"))?;
+        children.push(child);
+    }
+    let mut per_worker = Vec::with_capacity(jobs);
+    let mut failure = None;
+    for (k, mut child) in children.into_iter().enumerate() {
+        if failure.is_some() {
+            // Best effort: a worker that already exited cannot be killed, and that is fine.
+            let _ = child.kill();
+            let _ = child.wait();
+            continue;
+        }
+        let result = child
+            .wait_with_output()
+            .map_err(|e| format!("eval worker {k}: {e}"))
+            .and_then(|o| match o.status.success() {
+                true => read_worker_results(&out(k)),
+                false => Err(format!(
+                    "eval worker {k} failed ({}): {}",
+                    o.status,
+                    String::from_utf8_lossy(&o.stderr).trim()
+                )),
+            });
+        match result {
+            Ok(results) => per_worker.push(results.into_iter()),
+            Err(e) => failure = Some(e),
+        }
+    }
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    (0..runs)
+        .map(|i| {
+            per_worker[i % jobs]
+                .next()
+                .ok_or_else(|| format!("eval worker {} returned too few runs", i % jobs))
+        })
+        .collect()
+}
+
+/// A worker's results, read from `path` and the file removed.
+fn read_worker_results(path: &Path) -> Result<Vec<RunResult>, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    std::fs::remove_file(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Writes a worker's results to `path`.
+pub fn write_worker_results(path: &Path, results: &[RunResult]) -> Result<(), CliError> {
+    let text = serde_json::to_string(results).map_err(|e| e.to_string())?;
+    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+}
