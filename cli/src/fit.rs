@@ -8,7 +8,8 @@ use scenerisk_core::split::{Rng, stratified_split};
 use crate::opts::TrainArgs;
 
 /// Trains on `data`, selecting on a stratified validation split of it, or on `test` with
-/// `--paper-selection`. `label` prefixes the progress bar.
+/// `--paper-selection`. With `bar`, progress shows as a bar prefixed by `label`; without, as one
+/// line on stderr when the run ends (for worker processes, whose bars would garble one another).
 pub fn fit(
     model: &ModelConfig,
     args: &TrainArgs,
@@ -16,6 +17,7 @@ pub fn fit(
     data: &Dataset,
     test: Option<&Dataset>,
     label: &str,
+    bar: bool,
 ) -> Trained {
     let (train_set, select) = if args.paper_selection {
         (data.clone(), test.cloned())
@@ -25,7 +27,12 @@ pub fn fit(
     } else {
         (data.clone(), None)
     };
-    let bar = ProgressBar::new(args.epochs as u64);
+    let show = bar;
+    let bar = if show {
+        ProgressBar::new(args.epochs as u64)
+    } else {
+        ProgressBar::hidden()
+    };
     bar.set_style(
         ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} epochs {msg} ({elapsed})")
             .expect("valid template")
@@ -43,5 +50,8 @@ pub fn fit(
         bar.inc(1);
     });
     bar.finish_and_clear();
+    if !show {
+        eprintln!("{label}: done, epoch {} selected", trained.best_epoch);
+    }
     trained
 }

@@ -23,7 +23,9 @@ pub struct RunResult {
 pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliError> {
     let exe = std::env::current_exe().map_err(|e| format!("cannot find the scenerisk binary: {e}"))?;
     let out = |k: usize| std::env::temp_dir().join(format!("scenerisk-eval-{}-{k}.json", std::process::id()));
-    eprintln!("eval: {runs} training runs in {jobs} worker processes; the results print when all are done");
+    eprintln!(
+        "eval: {runs} training runs in {jobs} worker processes; each reports the runs it ends, the results print when all are done"
+    );
     let mut children = Vec::with_capacity(jobs);
     for k in 0..jobs {
         let child = Command::new(&exe)
@@ -34,39 +36,38 @@ pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliErr
             .arg(out(k))
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| format!("cannot start eval worker {k}: {e}"))?;
         children.push(child);
     }
-    let mut per_worker = Vec::with_capacity(jobs);
-    let mut failure = None;
-    for (k, mut child) in children.into_iter().enumerate() {
-        if failure.is_some() {
-            // Best effort: a worker that already exited cannot be killed, and that is fine.
-            let _ = child.kill();
-            let _ = child.wait();
-            continue;
+    // Poll rather than wait in order, so the first worker to fail stops the others at once.
+    let mut finished: Vec<Option<std::vec::IntoIter<RunResult>>> = (0..jobs).map(|_| None).collect();
+    while finished.iter().any(Option::is_none) {
+        for (k, child) in children.iter_mut().enumerate() {
+            if finished[k].is_some() {
+                continue;
+            }
+            let outcome = match child.try_wait() {
+                Ok(None) => continue,
+                Ok(Some(status)) if status.success() => read_worker_results(&out(k)),
+                Ok(Some(status)) => Err(format!("eval worker {k} failed ({status}); its messages are above")),
+                Err(e) => Err(format!("eval worker {k}: {e}")),
+            };
+            match outcome {
+                Ok(results) => finished[k] = Some(results.into_iter()),
+                Err(e) => {
+                    for other in &mut children {
+                        // Best effort: a worker that has already exited cannot be killed.
+                        let _ = other.kill();
+                        let _ = other.wait();
+                    }
+                    return Err(e);
+                }
+            }
         }
-        let result = child
-            .wait_with_output()
-            .map_err(|e| format!("eval worker {k}: {e}"))
-            .and_then(|o| match o.status.success() {
-                true => read_worker_results(&out(k)),
-                false => Err(format!(
-                    "eval worker {k} failed ({}): {}",
-                    o.status,
-                    String::from_utf8_lossy(&o.stderr).trim()
-                )),
-            });
-        match result {
-            Ok(results) => per_worker.push(results.into_iter()),
-            Err(e) => failure = Some(e),
-        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
     }
-    if let Some(e) = failure {
-        return Err(e);
-    }
+    let mut per_worker: Vec<_> = finished.into_iter().flatten().collect();
     (0..runs)
         .map(|i| {
             per_worker[i % jobs]

@@ -189,6 +189,28 @@ fn eval_in_worker_processes_matches_one_process() {
         stderr.contains("eval: 18 training runs in 3 worker processes"),
         "{stderr}"
     );
+    assert_eq!(stderr.matches(": done, epoch ").count(), 18, "a line per run: {stderr}");
+    assert!(stderr.contains("best config split 2/2: done, epoch "), "{stderr}");
     assert!(alone.0.contains("| best config |"), "{}", alone.0);
     assert_eq!(alone, workers);
+}
+
+/// A worker that cannot write its results fails the evaluation with a message naming it.
+#[test]
+fn a_failing_worker_fails_the_evaluation() {
+    let summary = scratch("failing-worker-summary.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
+        .args(["eval", "--data", SAMPLES, "--splits", "2", "--test-frac", "0.34"])
+        .args(["--summary", &summary, "--epochs", "1", "--jobs", "2"])
+        .args(SMALL)
+        .env("TMPDIR", scratch("no-such-dir/inside"))
+        .output()
+        .expect("the binary runs");
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("eval worker") && stderr.contains("failed"), "{stderr}");
+    assert!(
+        !std::path::Path::new(&summary).exists(),
+        "no summary from a failed evaluation"
+    );
 }
