@@ -198,8 +198,8 @@ fn train_and_predict(
     test: &Dataset,
     label: &str,
 ) -> RunResult {
-    let bar = args.worker.is_none();
-    let trained = fit(config, &args.train, seed, train, Some(test), label, bar);
+    let show_bar = args.worker.is_none();
+    let trained = fit(config, &args.train, seed, train, Some(test), label, show_bar);
     let clips: Vec<&[GraphTensors]> = test.clips.iter().map(Vec::as_slice).collect();
     let risk = trained
         .model

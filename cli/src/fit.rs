@@ -1,4 +1,4 @@
-//! One training run with a progress bar: carve the validation split, train, select.
+//! One training run with its progress report: carve the validation split, train, select.
 
 use indicatif::{ProgressBar, ProgressStyle};
 use scenerisk_core::model::ModelConfig;
@@ -8,7 +8,7 @@ use scenerisk_core::split::{Rng, stratified_split};
 use crate::opts::TrainArgs;
 
 /// Trains on `data`, selecting on a stratified validation split of it, or on `test` with
-/// `--paper-selection`. With `bar`, progress shows as a bar prefixed by `label`; without, as one
+/// `--paper-selection`. With `show_bar`, progress shows as a bar prefixed by `label`; without, as one
 /// line on stderr when the run ends (for worker processes, whose bars would garble one another).
 pub fn fit(
     model: &ModelConfig,
@@ -17,7 +17,7 @@ pub fn fit(
     data: &Dataset,
     test: Option<&Dataset>,
     label: &str,
-    bar: bool,
+    show_bar: bool,
 ) -> Trained {
     let (train_set, select) = if args.paper_selection {
         (data.clone(), test.cloned())
@@ -27,8 +27,7 @@ pub fn fit(
     } else {
         (data.clone(), None)
     };
-    let show = bar;
-    let bar = if show {
+    let bar = if show_bar {
         ProgressBar::new(args.epochs as u64)
     } else {
         ProgressBar::hidden()
@@ -50,7 +49,7 @@ pub fn fit(
         bar.inc(1);
     });
     bar.finish_and_clear();
-    if !show {
+    if !show_bar {
         eprintln!("{label}: done, epoch {} selected", trained.best_epoch);
     }
     trained
