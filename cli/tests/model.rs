@@ -94,6 +94,11 @@ fn training_is_deterministic_and_predict_and_explain_agree() {
 /// `scenerisk eval` of the small model on the sample clips (2 splits, a third held out for
 /// testing) with `extra` arguments, its summary written to `summary`; the caller checks the status.
 fn eval_samples(summary: &str, extra: &[&str]) -> Output {
+    eval_samples_command(summary, extra).output().expect("the binary runs")
+}
+
+/// The command [`eval_samples`] runs, to adjust before running it.
+fn eval_samples_command(summary: &str, extra: &[&str]) -> Command {
     let args = [
         "eval",
         "--data",
@@ -105,10 +110,9 @@ fn eval_samples(summary: &str, extra: &[&str]) -> Output {
         "--summary",
         summary,
     ];
-    Command::new(env!("CARGO_BIN_EXE_scenerisk"))
-        .args(args.iter().chain(extra).chain(&SMALL))
-        .output()
-        .expect("the binary runs")
+    let mut command = Command::new(env!("CARGO_BIN_EXE_scenerisk"));
+    command.args(args.iter().chain(extra).chain(&SMALL));
+    command
 }
 
 #[test]
@@ -199,10 +203,7 @@ fn eval_in_worker_processes_matches_one_process() {
 #[test]
 fn a_failing_worker_fails_the_evaluation() {
     let summary = scratch("failing-worker-summary.json");
-    let out = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
-        .args(["eval", "--data", SAMPLES, "--splits", "2", "--test-frac", "0.34"])
-        .args(["--summary", &summary, "--epochs", "1", "--jobs", "2"])
-        .args(SMALL)
+    let out = eval_samples_command(&summary, &["--epochs", "1", "--jobs", "2"])
         .env("TMPDIR", scratch("no-such-dir/inside"))
         .output()
         .expect("the binary runs");
