@@ -13,7 +13,8 @@ pub struct GraphArgs {
     /// Distance-threshold preset: `paper` (metres) or `paper-ft` (feet).
     #[arg(long, default_value = "paper", conflicts_with = "graph_config")]
     pub preset: String,
-    /// A TOML graph configuration (thresholds, pairs, lanes, is_in_both_ways) instead of a preset.
+    /// A TOML graph configuration (thresholds, pairs, lanes, is_in_both_ways, same_lane_relation)
+    /// instead of a preset.
     #[arg(long)]
     pub graph_config: Option<PathBuf>,
 }
@@ -21,14 +22,18 @@ pub struct GraphArgs {
 impl GraphArgs {
     /// The graph configuration these arguments name.
     pub fn config(&self) -> Result<GraphConfig, CliError> {
-        match &self.graph_config {
-            Some(path) => {
-                let text =
-                    std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-                GraphConfig::from_toml_str(&text).map_err(|e| format!("{}: {e}", path.display()))
-            }
-            None => GraphConfig::preset(&self.preset).map_err(|e| e.to_string()),
+        graph_config(&self.preset, self.graph_config.as_deref())
+    }
+}
+
+/// The graph configuration of the TOML file `path`, or else of the preset named `preset`.
+pub fn graph_config(preset: &str, path: Option<&Path>) -> Result<GraphConfig, CliError> {
+    match path {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+            GraphConfig::from_toml_str(&text).map_err(|e| format!("{}: {e}", path.display()))
         }
+        None => GraphConfig::preset(preset).map_err(|e| e.to_string()),
     }
 }
 

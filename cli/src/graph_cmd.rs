@@ -3,9 +3,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use scenerisk_core::{GraphConfig, SceneGraph};
+use scenerisk_core::SceneGraph;
 
 use crate::clips::{CliError, ClipChoice};
+use crate::data::graph_config;
 
 /// Output format of `scenerisk graph`.
 #[derive(Clone, Copy, clap::ValueEnum)]
@@ -30,20 +31,15 @@ pub struct Args {
     /// Distance-threshold preset: `paper` (metres) or `paper-ft` (feet).
     #[arg(long, default_value = "paper", conflicts_with = "config")]
     preset: String,
-    /// A TOML graph configuration (thresholds, pairs, lanes, is_in_both_ways) instead of a preset.
+    /// A TOML graph configuration (thresholds, pairs, lanes, is_in_both_ways, same_lane_relation)
+    /// instead of a preset.
     #[arg(long)]
     config: Option<PathBuf>,
 }
 
 /// Prints the requested graphs to stdout.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
-    let config = match &args.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-            GraphConfig::from_toml_str(&text).map_err(|e| format!("{}: {e}", path.display()))?
-        }
-        None => GraphConfig::preset(&args.preset).map_err(|e| e.to_string())?,
-    };
+    let config = graph_config(&args.preset, args.config.as_deref())?;
     let clip = args.chosen.load()?;
     let frames = match args.frame {
         Some(f) => f..f + 1,
