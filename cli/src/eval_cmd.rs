@@ -15,7 +15,7 @@ use crate::clips::CliError;
 use crate::data::{GraphArgs, labelled};
 use crate::fit::fit;
 use crate::opts::{ModelArgs, TrainArgs};
-use crate::workers::{RunResult, run_in_workers, write_worker_results};
+use crate::workers::{RunResult, run_in_workers, runs_of, write_worker_results};
 
 /// Arguments of `scenerisk eval`.
 #[derive(clap::Args)]
@@ -275,7 +275,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     };
     let jobs = args.jobs as usize;
     if let (Some(worker), Some(out)) = (args.worker, &args.worker_out) {
-        let mine: Vec<RunResult> = (worker as usize..runs.len()).step_by(jobs).map(run).collect();
+        let mine: Vec<RunResult> = runs_of(worker as usize, jobs, runs.len()).map(run).collect();
         write_worker_results(out, &mine)?;
         return Ok(ExitCode::SUCCESS);
     }

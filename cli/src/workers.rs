@@ -18,8 +18,14 @@ pub struct RunResult {
     pub best_epoch: usize,
 }
 
-/// Runs the training runs `0..runs` in `jobs` worker processes of this binary (worker `k` takes
-/// every run `i` with `i % jobs == k`, as `eval --worker k`); their results in run order.
+/// The runs of `0..runs` that worker `worker` of `jobs` trains: every run `i` with
+/// `i % jobs == worker`, in order.
+pub fn runs_of(worker: usize, jobs: usize, runs: usize) -> impl Iterator<Item = usize> {
+    (worker..runs).step_by(jobs)
+}
+
+/// Runs the training runs `0..runs` in `jobs` worker processes of this binary (worker `k` trains
+/// [`runs_of`] `k`, as `eval --worker k`); their results in run order.
 pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliError> {
     let exe = std::env::current_exe().map_err(|e| format!("cannot find the scenerisk binary: {e}"))?;
     let out = |k: usize| std::env::temp_dir().join(format!("scenerisk-eval-{}-{k}.json", std::process::id()));
@@ -41,7 +47,7 @@ pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliErr
         children.push(child);
     }
     // Poll rather than wait in order, so the first worker to fail stops the others at once.
-    let mut finished: Vec<Option<std::vec::IntoIter<RunResult>>> = (0..jobs).map(|_| None).collect();
+    let mut finished: Vec<Option<Vec<RunResult>>> = (0..jobs).map(|_| None).collect();
     while finished.iter().any(Option::is_none) {
         for (k, child) in children.iter_mut().enumerate() {
             if finished[k].is_some() {
@@ -54,7 +60,7 @@ pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliErr
                 Err(e) => Err(format!("eval worker {k}: {e}")),
             };
             match outcome {
-                Ok(results) => finished[k] = Some(results.into_iter()),
+                Ok(results) => finished[k] = Some(results),
                 Err(e) => {
                     for other in &mut children {
                         // Best effort: a worker that has already exited cannot be killed.
@@ -67,13 +73,16 @@ pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliErr
         }
         std::thread::sleep(std::time::Duration::from_millis(100));
     }
-    let mut per_worker: Vec<_> = finished.into_iter().flatten().collect();
-    (0..runs)
-        .map(|i| {
-            per_worker[i % jobs]
-                .next()
-                .ok_or_else(|| format!("eval worker {} returned too few runs", i % jobs))
-        })
+    let mut by_run: Vec<Option<RunResult>> = (0..runs).map(|_| None).collect();
+    for (k, results) in finished.into_iter().flatten().enumerate() {
+        for (i, result) in runs_of(k, jobs, runs).zip(results) {
+            by_run[i] = Some(result);
+        }
+    }
+    by_run
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| r.ok_or_else(|| format!("eval worker {} returned too few runs", i % jobs)))
         .collect()
 }
 
