@@ -26,8 +26,7 @@ fn clip_graphs(seed: u64, risky: bool) -> Vec<GraphTensors> {
 
 fn forward(c: &mut Criterion) {
     let device = device::inference_device();
-    device.seed(0);
-    let model = ModelConfig::new().init(&device).valid();
+    let model = ModelConfig::new().init(&device::seeded(device.clone(), 0)).valid();
     let graphs = clip_graphs(1, true);
     let nodes: usize = graphs.iter().map(|g| g.node_types.len()).sum();
     assert_eq!(nodes, 36 * 10, "10 nodes per frame");
@@ -55,8 +54,7 @@ fn forward(c: &mut Criterion) {
 /// The forward pass of [`forward`] stage by stage, and single ops at the LSTM step's sizes.
 fn stages(c: &mut Criterion) {
     let device = device::inference_device();
-    device.seed(0);
-    let model = ModelConfig::new().init(&device).valid();
+    let model = ModelConfig::new().init(&device::seeded(device.clone(), 0)).valid();
     let graphs = clip_graphs(1, true);
     let batch = GraphBatch::new(&[graphs.as_slice()], &device);
     let embedded = model.embed(&batch);

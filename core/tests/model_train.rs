@@ -90,6 +90,29 @@ fn overfits_a_handful_of_clips() {
 }
 
 #[test]
+fn trainings_on_two_threads_match_trainings_one_after_the_other() {
+    let data = dataset(4, 7);
+    let run = |seed| {
+        let config = TrainConfig::new()
+            .with_lr(1e-3)
+            .with_epochs(3)
+            .with_batch_size(2)
+            .with_seed(seed);
+        let trained = train(&ModelConfig::new(), &config, &data, None, &mut |_| {});
+        snapshot(&trained.model)
+            .into_iter()
+            .map(|(_, values)| values)
+            .collect::<Vec<_>>()
+    };
+    let alone = [run(1), run(2)];
+    let together = std::thread::scope(|s| {
+        let threads = [s.spawn(|| run(1)), s.spawn(|| run(2))];
+        threads.map(|t| t.join().expect("training thread"))
+    });
+    assert_eq!(alone, together);
+}
+
+#[test]
 fn training_stops_after_patience_epochs_without_a_better_selection_loss() {
     let data = dataset(8, 3);
     // Selecting on the opposite labels: the better the fit, the worse the selection loss.
@@ -112,8 +135,7 @@ fn training_stops_after_patience_epochs_without_a_better_selection_loss() {
 #[test]
 fn batched_forward_matches_one_clip_at_a_time() {
     let data = dataset(5, 9);
-    let device = device::inference_device();
-    device.seed(4);
+    let device = device::seeded(device::inference_device(), 4);
     let model = ModelConfig::new().init(&device).valid();
     let all = model.forward(&GraphBatch::new(&refs(&data), &device));
     let risk = all.risk.to_data().try_to_vec::<f32>().unwrap();
@@ -139,7 +161,7 @@ fn batched_forward_matches_one_clip_at_a_time() {
 #[test]
 fn model_files_round_trip_and_reject_mismatches() {
     let data = dataset(3, 5);
-    let device = device::inference_device();
+    let device = device::seeded(device::inference_device(), 1);
     let config = ModelConfig::new().with_layers(1);
     let model = config.init(&device).valid();
     let header = ModelHeader::new(config, GraphConfig::paper(), serde_json::json!({"seed": 1}));
@@ -174,8 +196,7 @@ fn model_files_round_trip_and_reject_mismatches() {
 fn mrgcn_layer_matches_the_per_edge_formula() {
     use scenerisk_core::model::mrgcn::MrGcnLayer;
     let data = dataset(3, 11);
-    let device = device::inference_device();
-    device.seed(2);
+    let device = device::seeded(device::inference_device(), 2);
     let (d_in, d_out) = (scenerisk_core::vocab::NodeType::COUNT, 3);
     let layer = MrGcnLayer::new(d_in, d_out, scenerisk_core::Relation::COUNT, Aggregation::Mean, &device);
     let batch = GraphBatch::new(&refs(&data), &device);
@@ -239,7 +260,6 @@ fn block_size_trades_padding_against_blocks() {
 
 #[test]
 fn kinematic_features_reach_the_model_only_when_enabled() {
-    let device = device::inference_device();
     let data = dataset(1, 5);
     let mut moved = data.clips[0].clone();
     for frame in &mut moved {
@@ -248,7 +268,7 @@ fn kinematic_features_reach_the_model_only_when_enabled() {
         }
     }
     for (kinematic, should_change) in [(false, false), (true, true)] {
-        device.seed(2);
+        let device = device::seeded(device::inference_device(), 2);
         let model = ModelConfig::new().with_kinematic(kinematic).init(&device).valid();
         let risk =
             |clip: &[GraphTensors]| -> f32 { model.forward(&GraphBatch::new(&[clip], &device)).risk.into_scalar() };

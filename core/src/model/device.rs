@@ -3,7 +3,63 @@
 //!
 //! Nothing else in the model names a backend. On WebGPU read results with `into_data_async`.
 
+use std::cell::Cell;
+use std::sync::{Mutex, MutexGuard, PoisonError};
+
 use burn::prelude::Device;
+
+/// Held by the thread that has seeded burn's RNG and is drawing from it (see [`Seeded`]).
+static RNG_HOLDER: Mutex<()> = Mutex::new(());
+
+thread_local! {
+    /// How many [`Seeded`] values this thread has alive (the outermost one holds `RNG_HOLDER`).
+    static HELD_HERE: Cell<usize> = const { Cell::new(0) };
+}
+
+/// A device whose RNG this thread holds until the value is dropped.
+///
+/// burn's CPU backend keeps one RNG for the whole process, and burn-autodiff 0.22 can lose a
+/// gradient when two threads train at once (tracel-ai/burn#5573). Every draw from that RNG (model
+/// initialisation, a training run with its dropout masks, loading a model file) happens while
+/// holding a `Seeded`, so two seeded computations in one process (tests run on threads) take
+/// turns and each gives the numbers it gives alone. A thread may hold several at once.
+pub struct Seeded {
+    device: Device,
+    _outermost: Option<MutexGuard<'static, ()>>,
+}
+
+impl std::ops::Deref for Seeded {
+    type Target = Device;
+
+    fn deref(&self) -> &Device {
+        &self.device
+    }
+}
+
+impl Drop for Seeded {
+    fn drop(&mut self) {
+        HELD_HERE.with(|n| n.set(n.get() - 1));
+    }
+}
+
+/// `device`'s RNG, held by this thread (waiting for another thread to let go of it), unseeded.
+pub fn held(device: Device) -> Seeded {
+    let outermost = (HELD_HERE.with(Cell::get) == 0)
+        // A thread that panicked while holding the RNG left nothing that a reseed does not reset.
+        .then(|| RNG_HOLDER.lock().unwrap_or_else(PoisonError::into_inner));
+    HELD_HERE.with(|n| n.set(n.get() + 1));
+    Seeded {
+        device,
+        _outermost: outermost,
+    }
+}
+
+/// `device`'s RNG, held by this thread and seeded with `seed`.
+pub fn seeded(device: Device, seed: u64) -> Seeded {
+    let held = held(device);
+    held.seed(seed);
+    held
+}
 
 /// The device inference runs on by default.
 pub fn inference_device() -> Device {

@@ -98,10 +98,9 @@ mod tests {
     #[cfg(feature = "train")]
     #[test]
     fn training_drops_and_rescales_reproducibly() {
-        let device = device::training_device();
         let draw = |seed| {
-            device.seed(seed);
-            let x = Tensor::<2>::ones([50, 40], &device);
+            let device = device::seeded(device::training_device(), seed);
+            let x = Tensor::<2>::ones([50, 40], &*device);
             Dropout::new(0.25)
                 .forward(x)
                 .into_data()

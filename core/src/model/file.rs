@@ -6,7 +6,7 @@ use burn::prelude::*;
 use burn::store::ModuleRecord;
 use serde::{Deserialize, Serialize};
 
-use super::{ModelConfig, RiskModel};
+use super::{ModelConfig, RiskModel, device};
 use crate::config::GraphConfig;
 use crate::vocab::{NodeType, Relation};
 
@@ -183,9 +183,11 @@ pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<(RiskModel, ModelHead
     header.model.validate().map_err(|e| corrupt(&e))?;
     let record =
         ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(record.to_vec())).map_err(|e| corrupt(&e))?;
+    // The file's weights replace the initial ones; holding the RNG keeps their draws out of the
+    // stream of a training on another thread.
     let model = header
         .model
-        .init(device)
+        .init(&device::held(device.clone()))
         .try_load_record(record)
         .map_err(|e| corrupt(&e))?;
     Ok((model.with_all_relations().valid(), header))

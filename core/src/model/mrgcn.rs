@@ -122,8 +122,7 @@ mod tests {
     /// Both aggregation orders give the same messages, for narrow and wide outputs.
     #[test]
     fn transform_first_and_mean_first_agree() {
-        let device = device::inference_device();
-        device.seed(3);
+        let device = device::seeded(device::inference_device(), 3);
         let clip = synthetic::clip("t", true, 6, 4, 11);
         let graphs: Vec<GraphTensors> = SceneGraph::of_clip(&clip, &GraphConfig::paper())
             .expect("synthetic clip")
@@ -133,8 +132,8 @@ mod tests {
         let batch = GraphBatch::new(&[graphs.as_slice()], &device);
         for (d_in, d_out) in [(40, 1), (8, 30)] {
             let layer = MrGcnLayer::new(d_in, d_out, Relation::COUNT, Aggregation::Mean, &device);
-            let x = Tensor::<2>::random([batch.num_nodes(), d_in], Distribution::Normal(0.0, 1.0), &device);
-            let zeros = || Tensor::<2>::zeros([batch.num_nodes(), d_out], &device);
+            let x = Tensor::<2>::random([batch.num_nodes(), d_in], Distribution::Normal(0.0, 1.0), &*device);
+            let zeros = || Tensor::<2>::zeros([batch.num_nodes(), d_out], &*device);
             let a = layer
                 .transform_first(x.clone(), &batch, zeros())
                 .into_data()
@@ -151,8 +150,7 @@ mod tests {
     /// both aggregation orders.
     #[test]
     fn sum_aggregation_keeps_the_count() {
-        let device = device::inference_device();
-        device.seed(5);
+        let device = device::seeded(device::inference_device(), 5);
         let mut edges = vec![Vec::new(); Relation::COUNT];
         edges[Relation::IsIn.id()] = vec![(1, 0), (2, 0), (3, 0)];
         let graph = GraphTensors {
@@ -167,7 +165,7 @@ mod tests {
                 sum: true,
                 ..mean.clone()
             };
-            let x = Tensor::<2>::random([4, d_in], Distribution::Normal(0.0, 1.0), &device);
+            let x = Tensor::<2>::random([4, d_in], Distribution::Normal(0.0, 1.0), &*device);
             let message = |layer: &MrGcnLayer| {
                 let out = layer.forward(x.clone(), &batch) - layer.root.forward(x.clone());
                 out.slice(s![0..1, ..]).into_data().try_to_vec::<f32>().expect("floats")
@@ -184,8 +182,7 @@ mod tests {
     /// matrix, in both aggregation orders; a current layer does hear it.
     #[test]
     fn relations_a_layer_did_not_know_carry_nothing() {
-        let device = device::inference_device();
-        device.seed(7);
+        let device = device::seeded(device::inference_device(), 7);
         let mut edges = vec![Vec::new(); Relation::COUNT];
         edges[Relation::SuperNear.id()] = vec![(1, 0), (0, 1)];
         let without = GraphTensors {
@@ -197,7 +194,7 @@ mod tests {
         with.edges[Relation::SameLane.id()] = vec![(2, 0), (0, 2)];
         let batch = |g: &GraphTensors| GraphBatch::new(&[std::slice::from_ref(g)], &device);
         for (d_in, d_out) in [(40, 1), (8, 30)] {
-            let x = Tensor::<2>::random([3, d_in], Distribution::Normal(0.0, 1.0), &device);
+            let x = Tensor::<2>::random([3, d_in], Distribution::Normal(0.0, 1.0), &*device);
             let out = |layer: &MrGcnLayer, g| {
                 let y = layer.forward(x.clone(), &batch(g));
                 y.into_data().try_to_vec::<f32>().expect("floats")

@@ -149,10 +149,12 @@ pub fn dataset_loss(model: &RiskModel, data: &Dataset, weights: [f32; 2], batch_
     Batches::new(data, batch_size).loss(model, weights)
 }
 
-/// One optimiser over one model: what a training run steps.
+/// One optimiser over one model: what a training run steps. It holds the seeded training device
+/// (see [`device::Seeded`]) for its lifetime, so trainings in one process run one at a time.
 pub struct Trainer {
     /// The model being trained (autodiff device, training mode).
     pub model: RiskModel,
+    device: device::Seeded,
     optim: burn::optim::ModuleOptimizer,
     lr: f64,
     weights: [f32; 2],
@@ -161,11 +163,11 @@ pub struct Trainer {
 impl Trainer {
     /// A fresh model of `model` on the training device, seeded with `train.seed`.
     pub fn new(model: &ModelConfig, train: &TrainConfig, weights: [f32; 2]) -> Self {
-        let device = device::training_device();
-        device.seed(train.seed);
+        let device = device::seeded(device::training_device(), train.seed);
         let decay = WeightDecayConfig::new(train.weight_decay);
         Self {
             model: model.init(&device),
+            device,
             optim: AdamConfig::new().with_weight_decay(Some(decay)).init(),
             lr: train.lr,
             weights,
@@ -174,7 +176,7 @@ impl Trainer {
 
     /// One optimiser step on one mini-batch; returns its loss.
     pub fn step(&mut self, clips: &[&[GraphTensors]], labels: &[u8]) -> f32 {
-        let batch = GraphBatch::new(clips, &device::training_device());
+        let batch = GraphBatch::new(clips, &self.device);
         let out = self.model.forward(&batch);
         let loss = weighted_cross_entropy(out.logits, labels, self.weights);
         let grads = loss.backward();
