@@ -102,7 +102,13 @@ await page.keyboard.press('Enter');
 log('rated online', rated);
 
 // Offline: ratings are aborted; then an ack is lost (stored, but the client sees a failure).
-await page.route('**/api/v1/ratings', (route) => route.abort());
+// One route whose mode is switched, so no retry slips through between an unroute and a route.
+let ratingsRoute = 'offline';
+await page.route('**/api/v1/ratings', async (route) => {
+  if (ratingsRoute === 'online') return route.continue();
+  if (ratingsRoute === 'ack-lost') await route.fetch();
+  return route.abort();
+});
 await page.locator('.clip-id').filter({ hasNotText: rated[2] }).waitFor();
 rated.push(await rateByKeyboard('1'));
 await page.locator('.submissions .pending').first().waitFor();
@@ -110,19 +116,22 @@ await page.locator('.outbox').filter({ hasText: 'waiting' }).waitFor();
 await shot('04-offline-pending');
 await page.keyboard.press('Enter');
 await page.locator('.clip-id').filter({ hasNotText: rated[3] }).waitFor();
-await page.unroute('**/api/v1/ratings');
-await page.route('**/api/v1/ratings', async (route) => { await route.fetch(); await route.abort(); });
+ratingsRoute = 'ack-lost';
 rated.push(await rateByKeyboard('5'));
 await page.waitForTimeout(800);
 // Reload while offline: the queue lives in localStorage.
-await page.unroute('**/api/v1/ratings');
-await page.route('**/api/v1/ratings', (route) => route.abort());
+ratingsRoute = 'offline';
 await page.reload();
-await page.locator('.outbox').filter({ hasText: '2 rating(s) waiting' }).waitFor();
+await page.locator('.outbox').filter({ hasText: '2 rating(s) waiting' }).waitFor().catch(async (error) => {
+  await shot('05-reloaded-offline-failed');
+  const outbox = await page.locator('.outbox').textContent({ timeout: 1000 }).catch(() => 'no .outbox');
+  log('after the reload: outbox', outbox, 'queue', await page.evaluate(() => localStorage.getItem('scenerisk.queue')));
+  throw error;
+});
 await shot('05-reloaded-offline');
 const queued = await page.evaluate(() => JSON.parse(localStorage.getItem('scenerisk.queue')).length);
 assert.equal(queued, 2, 'two submissions queued across the reload');
-await page.unroute('**/api/v1/ratings');
+ratingsRoute = 'online';
 await page.locator('.outbox').filter({ hasText: 'waiting' }).waitFor({ state: 'detached', timeout: 20000 }).catch(() => {});
 await page.waitForFunction(() => JSON.parse(localStorage.getItem('scenerisk.queue') || '[]').length === 0, null, { timeout: 20000 });
 await page.locator('.clip-id').waitFor({ timeout: 20000 });
