@@ -50,16 +50,23 @@ pub fn read_clips(path: &Path) -> Result<Vec<Clip>, CliError> {
     Ok(clips)
 }
 
-/// The labelled clips of `path`, and the same clips as a dataset; unlabelled clips are skipped.
-pub fn labelled(path: &Path, config: &GraphConfig) -> Result<(Vec<Clip>, Dataset), CliError> {
+/// The labelled clips of `path`, and the same clips as a dataset (with their mirror images when
+/// `mirror`); unlabelled clips are skipped.
+pub fn labelled(path: &Path, config: &GraphConfig, mirror: bool) -> Result<(Vec<Clip>, Dataset), CliError> {
     let (mut kept, mut data, mut unlabelled) = (Vec::new(), Dataset::default(), 0);
     for clip in read_clips(path)? {
         let Some(label) = clip.label else {
             unlabelled += 1;
             continue;
         };
-        let graphs = SceneGraph::of_clip(&clip, config).map_err(|e| e.to_string())?;
-        data.clips.push(graphs.iter().map(SceneGraph::tensors).collect());
+        let tensors = |clip: &Clip| -> Result<Vec<_>, CliError> {
+            let graphs = SceneGraph::of_clip(clip, config).map_err(|e| e.to_string())?;
+            Ok(graphs.iter().map(SceneGraph::tensors).collect())
+        };
+        data.clips.push(tensors(&clip)?);
+        if mirror {
+            data.mirrored.push(tensors(&clip.mirrored())?);
+        }
         data.labels.push(label);
         kept.push(clip);
     }

@@ -97,7 +97,7 @@ struct Labelled {
 impl Labelled {
     /// The labelled clips of `path`; with `--rule-labels`, labelled by that rule instead.
     fn load(path: &std::path::Path, graph: &GraphConfig, args: &Args) -> Result<Self, CliError> {
-        let (clips, mut data) = labelled(path, graph)?;
+        let (clips, mut data) = labelled(path, graph, args.train.mirror)?;
         let gaps = clips.iter().map(min_corridor_gap_m).collect();
         let closest = |vehicles| -> Vec<f64> {
             data.clips

@@ -69,6 +69,10 @@ pub struct TrainArgs {
     /// comparison with the paper only).
     #[arg(long)]
     pub paper_selection: bool,
+    /// Train on each clip or its mirror image (left and right swapped), drawn anew every epoch
+    /// (data augmentation; not in the paper). Validation and test clips are never mirrored.
+    #[arg(long)]
+    pub mirror: bool,
 }
 
 fn parse_pooling(s: &str) -> Result<Pooling, String> {
@@ -137,6 +141,7 @@ impl TrainArgs {
             epochs: self.epochs,
             seed,
             patience: self.patience.map(|p| p as usize),
+            mirror: self.mirror,
         }
     }
 }

@@ -37,9 +37,9 @@ pub struct Args {
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let graph = args.graph.config()?;
     let model = args.model.config()?;
-    let (_, data) = labelled(&args.data, &graph)?;
+    let (_, data) = labelled(&args.data, &graph, args.train.mirror)?;
     let test = match (&args.test, args.train.paper_selection) {
-        (Some(path), _) => Some(labelled(path, &graph)?.1),
+        (Some(path), _) => Some(labelled(path, &graph, false)?.1),
         (None, true) => return Err("--paper-selection needs --test".into()),
         (None, false) => None,
     };

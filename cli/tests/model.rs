@@ -28,8 +28,8 @@ fn scratch(name: &str) -> String {
 /// A small model, with a third of the six sample clips held out for selection.
 const SMALL: [&str; 6] = ["--hidden", "8", "--lstm-hidden", "8", "--val-frac", "0.34"];
 
-/// Trains a small model for two epochs into `out`.
-fn train(out: &str) {
+/// Trains a small model for two epochs into `out`, with the options `extra`.
+fn train(out: &str, extra: &[&str]) {
     let run = [
         "train",
         "--data",
@@ -41,14 +41,27 @@ fn train(out: &str) {
         "--batch-size",
         "4",
     ];
-    scenerisk(&[&run[..], &SMALL[..]].concat());
+    scenerisk(&[&run[..], &SMALL[..], extra].concat());
+}
+
+#[test]
+fn mirror_training_is_recorded_and_trains_another_model() {
+    let (plain, mirror) = (scratch("plain.srm"), scratch("mirror.srm"));
+    train(&plain, &[]);
+    train(&mirror, &["--mirror"]);
+    assert_ne!(std::fs::read(&plain).unwrap(), std::fs::read(&mirror).unwrap());
+    let summary = |path: &str| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(format!("{path}.json")).unwrap()).unwrap()
+    };
+    assert_eq!(summary(&plain)["train"]["mirror"], false);
+    assert_eq!(summary(&mirror)["train"]["mirror"], true);
 }
 
 #[test]
 fn training_is_deterministic_and_predict_and_explain_agree() {
     let (first, second) = (scratch("model-a.srm"), scratch("model-b.srm"));
-    train(&first);
-    train(&second);
+    train(&first, &[]);
+    train(&second, &[]);
     let same = std::fs::read(&first).unwrap() == std::fs::read(&second).unwrap();
     assert!(same, "the same command writes the same model file, byte for byte");
 

@@ -129,6 +129,25 @@ impl Clip {
         self.frames.get(index)?.object(&self.ego_id)
     }
 
+    /// The clip seen in a mirror: left and right swap (every lateral position and heading changes
+    /// sign, lanes keep their ids and are listed in reverse). Camera frames are dropped, since their
+    /// boxes would no longer match.
+    pub fn mirrored(&self) -> Clip {
+        let mut clip = self.clone();
+        clip.lanes.reverse();
+        for lane in &mut clip.lanes {
+            lane.y_center_m = -lane.y_center_m;
+        }
+        for frame in &mut clip.frames {
+            frame.image = None;
+            for object in &mut frame.objects {
+                object.y = -object.y;
+                object.heading = -object.heading;
+            }
+        }
+        clip
+    }
+
     /// Writes the clip as one compact JSON line (no trailing newline).
     pub fn to_json_line(&self) -> String {
         serde_json::to_string(self).expect("a clip always serialises: keys are strings")

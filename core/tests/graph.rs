@@ -371,3 +371,49 @@ fn sample_graphs_match_the_golden_file() {
         );
     }
 }
+
+#[test]
+fn a_mirrored_clip_has_the_mirrored_graph() {
+    let mut turned = car("c", 8.0, 2.0);
+    turned.heading = 0.1;
+    let objects = vec![
+        car("ego", 0.0, 0.0),
+        turned,
+        car("d", -6.0, -3.4),
+        car("e", 3.0, 5.0),
+        car("ahead", 12.0, 0.0),
+    ];
+    let clip = one_frame(&THREE_LANES, objects);
+    let mirror = clip.mirrored();
+    assert_eq!(mirror.mirrored(), clip, "mirroring twice gives the clip back");
+    let side = |relation: &'static str| match relation {
+        "front_left" => "front_right",
+        "left_front" => "right_front",
+        "left_rear" => "right_rear",
+        "rear_left" => "rear_right",
+        "rear_right" => "rear_left",
+        "right_rear" => "left_rear",
+        "right_front" => "left_front",
+        "front_right" => "front_left",
+        other => other,
+    };
+    let lane = |node: String| match node.as_str() {
+        "Left Lane" => "Right Lane".to_owned(),
+        "Right Lane" => "Left Lane".to_owned(),
+        _ => node,
+    };
+    // The car straight ahead lies on the mirror's axis: its sectors (front_left / rear_right, the
+    // boundary's side) stay.
+    let on_axis = |s: &str, o: &str| matches!((s, o), ("ego", "ahead") | ("ahead", "ego"));
+    let expected: BTreeSet<Triple> = edges(&clip)
+        .into_iter()
+        .map(|(s, r, o)| {
+            let r = if on_axis(&s, &o) { r } else { side(r) };
+            (lane(s), r, lane(o))
+        })
+        .collect();
+    let got = edges(&mirror);
+    assert!(got.contains(&("ahead".into(), "front_left", "ego".into())), "{got:?}");
+    assert!(got.contains(&("c".into(), "is_in", "Right Lane".into())), "{got:?}");
+    assert_eq!(got, expected);
+}

@@ -7,17 +7,22 @@ use burn::prelude::*;
 use scenerisk_core::model::file::{self, ModelFileError, ModelHeader};
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trainer, class_weights, train};
 use scenerisk_core::model::{Aggregation, GraphBatch, ModelConfig, Pooling, Readout, Temporal, device, synthetic};
-use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
+use scenerisk_core::{Clip, GraphConfig, GraphTensors, SceneGraph};
 
-/// `count` clips, alternating safe and risky, of 8..=11 frames and 2..=5 other cars.
+/// `count` clips, alternating safe and risky, of 8..=11 frames and 2..=5 other cars, with their
+/// mirror images.
 fn dataset(count: usize, seed: u64) -> Dataset {
     let config = GraphConfig::paper();
+    let tensors = |clip: &Clip| -> Vec<GraphTensors> {
+        let graphs = SceneGraph::of_clip(clip, &config).unwrap();
+        graphs.iter().map(SceneGraph::tensors).collect()
+    };
     let mut data = Dataset::default();
     for i in 0..count {
         let risky = i % 2 == 1;
         let clip = synthetic::clip(&format!("c{i}"), risky, 8 + i % 4, 2 + i % 4, seed + i as u64);
-        let graphs = SceneGraph::of_clip(&clip, &config).unwrap();
-        data.clips.push(graphs.iter().map(SceneGraph::tensors).collect());
+        data.clips.push(tensors(&clip));
+        data.mirrored.push(tensors(&clip.mirrored()));
         data.labels.push(u8::from(risky));
     }
     data
@@ -89,21 +94,35 @@ fn overfits_a_handful_of_clips() {
     }
 }
 
+/// The trained weights of a short run (3 epochs, batches of 2).
+fn trained_weights(data: &Dataset, config: TrainConfig) -> Vec<Vec<f32>> {
+    let config = config.with_lr(1e-3).with_epochs(3).with_batch_size(2);
+    let trained = train(&ModelConfig::new(), &config, data, None, &mut |_| {});
+    snapshot(&trained.model).into_iter().map(|(_, values)| values).collect()
+}
+
+#[test]
+fn mirror_training_draws_from_the_mirror_images() {
+    let data = dataset(4, 7);
+    assert_ne!(data.mirrored, data.clips, "the mirror images differ from the clips");
+    let plain = trained_weights(&data, TrainConfig::new());
+    let mirror = TrainConfig::new().with_mirror(true);
+    let unmirrored = Dataset {
+        mirrored: data.clips.clone(),
+        ..data.clone()
+    };
+    assert_eq!(
+        trained_weights(&unmirrored, mirror.clone()),
+        plain,
+        "the same batches when the mirror images are the clips"
+    );
+    assert_ne!(trained_weights(&data, mirror), plain);
+}
+
 #[test]
 fn trainings_on_two_threads_match_trainings_one_after_the_other() {
     let data = dataset(4, 7);
-    let run = |seed| {
-        let config = TrainConfig::new()
-            .with_lr(1e-3)
-            .with_epochs(3)
-            .with_batch_size(2)
-            .with_seed(seed);
-        let trained = train(&ModelConfig::new(), &config, &data, None, &mut |_| {});
-        snapshot(&trained.model)
-            .into_iter()
-            .map(|(_, values)| values)
-            .collect::<Vec<_>>()
-    };
+    let run = |seed| trained_weights(&data, TrainConfig::new().with_seed(seed));
     let alone = [run(1), run(2)];
     let together = std::thread::scope(|s| {
         let threads = [s.spawn(|| run(1)), s.spawn(|| run(2))];
@@ -119,6 +138,7 @@ fn training_stops_after_patience_epochs_without_a_better_selection_loss() {
     let flipped = Dataset {
         clips: data.clips.clone(),
         labels: data.labels.iter().map(|y| 1 - y).collect(),
+        mirrored: Vec::new(),
     };
     let config = TrainConfig::new()
         .with_lr(5e-3)

@@ -32,6 +32,10 @@ pub struct TrainConfig {
     /// Stop once the selection loss has not improved for this many epochs (`None`: run them all).
     #[config(default = "None")]
     pub patience: Option<usize>,
+    /// Train on each clip or its mirror image (left and right swapped), drawn anew for every clip
+    /// in every epoch; needs [`Dataset::mirrored`]. Not in the paper.
+    #[config(default = false)]
+    pub mirror: bool,
 }
 
 /// Labelled clips as frame-graph sequences.
@@ -41,14 +45,19 @@ pub struct Dataset {
     pub clips: Vec<Vec<GraphTensors>>,
     /// The label of every clip (0 safe, 1 risky).
     pub labels: Vec<u8>,
+    /// The frame graphs of every clip's mirror image ([`crate::Clip::mirrored`]), for training with
+    /// [`TrainConfig::mirror`]; empty otherwise.
+    pub mirrored: Vec<Vec<GraphTensors>>,
 }
 
 impl Dataset {
     /// The clips at `indices`.
     pub fn subset(&self, indices: &[usize]) -> Self {
+        let pick = |clips: &[Vec<GraphTensors>]| indices.iter().filter_map(|&i| clips.get(i).cloned()).collect();
         Self {
-            clips: indices.iter().map(|&i| self.clips[i].clone()).collect(),
+            clips: pick(&self.clips),
             labels: indices.iter().map(|&i| self.labels[i]).collect(),
+            mirrored: pick(&self.mirrored),
         }
     }
 
@@ -198,9 +207,15 @@ pub fn train(
     on_epoch: &mut dyn FnMut(&EpochStats),
 ) -> Trained {
     assert!(!train.is_empty(), "no training clips");
+    assert!(
+        !config.mirror || train.mirrored.len() == train.len(),
+        "training with `mirror` needs the mirror image of every clip"
+    );
     let weights = class_weights(&train.labels);
     let mut trainer = Trainer::new(model, config, weights);
     let mut rng = Rng::new(config.seed ^ 0x5EED);
+    // Its own stream, so that the shuffle is the same with and without `mirror`.
+    let mut mirror_rng = Rng::new(config.seed ^ 0x3141_5926);
     let mut order: Vec<usize> = (0..train.len()).collect();
     let (mut best, mut best_loss, mut best_epoch) = (trainer.model.valid(), f64::INFINITY, 0);
     let mut history = Vec::with_capacity(config.epochs);
@@ -209,7 +224,13 @@ pub fn train(
         rng.shuffle(&mut order);
         let mut total = 0.0;
         for chunk in order.chunks(config.batch_size.max(1)) {
-            let clips: Vec<&[GraphTensors]> = chunk.iter().map(|&i| train.clips[i].as_slice()).collect();
+            let clips: Vec<&[GraphTensors]> = chunk
+                .iter()
+                .map(|&i| {
+                    let mirrored = config.mirror && mirror_rng.below(2) == 1;
+                    if mirrored { &train.mirrored[i] } else { &train.clips[i] }.as_slice()
+                })
+                .collect();
             let labels: Vec<u8> = chunk.iter().map(|&i| train.labels[i]).collect();
             total += f64::from(trainer.step(&clips, &labels)) * chunk.len() as f64;
         }
