@@ -53,11 +53,15 @@ pub struct Dataset {
 impl Dataset {
     /// The clips at `indices`.
     pub fn subset(&self, indices: &[usize]) -> Self {
-        let pick = |clips: &[Vec<GraphTensors>]| indices.iter().filter_map(|&i| clips.get(i).cloned()).collect();
+        let pick = |clips: &[Vec<GraphTensors>]| indices.iter().map(|&i| clips[i].clone()).collect();
         Self {
             clips: pick(&self.clips),
             labels: indices.iter().map(|&i| self.labels[i]).collect(),
-            mirrored: pick(&self.mirrored),
+            mirrored: if self.mirrored.is_empty() {
+                Vec::new()
+            } else {
+                pick(&self.mirrored)
+            },
         }
     }
 
