@@ -130,8 +130,8 @@ impl Clip {
     }
 
     /// The clip seen in a mirror: left and right swap (every lateral position and heading changes
-    /// sign, lanes keep their ids and are listed in reverse). Camera frames are dropped, since their
-    /// boxes would no longer match.
+    /// sign, lanes keep their ids and are listed in reverse, a simulated `lane_change_direction`
+    /// turns to the other side). Camera frames are dropped, since their boxes would no longer match.
     pub fn mirrored(&self) -> Clip {
         let mut clip = self.clone();
         clip.lanes.reverse();
@@ -143,6 +143,16 @@ impl Clip {
             for object in &mut frame.objects {
                 object.y = -object.y;
                 object.heading = -object.heading;
+            }
+        }
+        if let Some(direction) = clip.metrics.as_mut().and_then(|m| m.get_mut("lane_change_direction")) {
+            let other = match direction.as_str() {
+                Some("left") => Some("right"),
+                Some("right") => Some("left"),
+                _ => None,
+            };
+            if let Some(other) = other {
+                *direction = other.into();
             }
         }
         clip

@@ -386,6 +386,12 @@ fn a_mirrored_clip_has_the_mirrored_graph() {
     let clip = one_frame(&THREE_LANES, objects);
     let mirror = clip.mirrored();
     assert_eq!(mirror.mirrored(), clip, "mirroring twice gives the clip back");
+    let mut simulated = clip.clone();
+    simulated.metrics = Some(serde_json::Map::from_iter([(
+        "lane_change_direction".to_owned(),
+        "left".into(),
+    )]));
+    assert_eq!(simulated.mirrored().metrics.unwrap()["lane_change_direction"], "right");
     let side = |relation: &'static str| match relation {
         "front_left" => "front_right",
         "left_front" => "right_front",

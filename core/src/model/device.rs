@@ -8,11 +8,11 @@ use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use burn::prelude::Device;
 
-/// Held by the thread that has seeded burn's RNG and is drawing from it (see [`Seeded`]).
+/// Held by the thread that has seeded burn's RNG and is drawing from it (see [`HeldDevice`]).
 static RNG_HOLDER: Mutex<()> = Mutex::new(());
 
 thread_local! {
-    /// How many [`Seeded`] values this thread has alive (the outermost one holds `RNG_HOLDER`).
+    /// How many [`HeldDevice`] values this thread has alive (the outermost one holds `RNG_HOLDER`).
     static HELD_HERE: Cell<usize> = const { Cell::new(0) };
 }
 
@@ -21,14 +21,14 @@ thread_local! {
 /// burn's CPU backend keeps one RNG for the whole process, and burn-autodiff 0.22 can lose a
 /// gradient when two threads train at once (tracel-ai/burn#5573). Every draw from that RNG (model
 /// initialisation, a training run with its dropout masks, loading a model file) happens while
-/// holding a `Seeded`, so two seeded computations in one process (tests run on threads) take
+/// holding a `HeldDevice`, so two seeded computations in one process (tests run on threads) take
 /// turns and each gives the numbers it gives alone. A thread may hold several at once.
-pub struct Seeded {
+pub struct HeldDevice {
     device: Device,
     _outermost: Option<MutexGuard<'static, ()>>,
 }
 
-impl std::ops::Deref for Seeded {
+impl std::ops::Deref for HeldDevice {
     type Target = Device;
 
     fn deref(&self) -> &Device {
@@ -36,26 +36,26 @@ impl std::ops::Deref for Seeded {
     }
 }
 
-impl Drop for Seeded {
+impl Drop for HeldDevice {
     fn drop(&mut self) {
         HELD_HERE.with(|n| n.set(n.get() - 1));
     }
 }
 
 /// `device`'s RNG, held by this thread (waiting for another thread to let go of it), unseeded.
-pub fn held(device: Device) -> Seeded {
+pub fn held(device: Device) -> HeldDevice {
     let outermost = (HELD_HERE.with(Cell::get) == 0)
         // A thread that panicked while holding the RNG left nothing that a reseed does not reset.
         .then(|| RNG_HOLDER.lock().unwrap_or_else(PoisonError::into_inner));
     HELD_HERE.with(|n| n.set(n.get() + 1));
-    Seeded {
+    HeldDevice {
         device,
         _outermost: outermost,
     }
 }
 
 /// `device`'s RNG, held by this thread and seeded with `seed`.
-pub fn seeded(device: Device, seed: u64) -> Seeded {
+pub fn seeded(device: Device, seed: u64) -> HeldDevice {
     let held = held(device);
     held.seed(seed);
     held

@@ -163,11 +163,11 @@ pub fn dataset_loss(model: &RiskModel, data: &Dataset, weights: [f32; 2], batch_
 }
 
 /// One optimiser over one model: what a training run steps. It holds the seeded training device
-/// (see [`device::Seeded`]) for its lifetime, so trainings in one process run one at a time.
+/// (see [`device::HeldDevice`]) for its lifetime, so trainings in one process run one at a time.
 pub struct Trainer {
     /// The model being trained (autodiff device, training mode).
     pub model: RiskModel,
-    device: device::Seeded,
+    device: device::HeldDevice,
     optim: burn::optim::ModuleOptimizer,
     lr: f64,
     weights: [f32; 2],
