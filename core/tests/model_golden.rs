@@ -1,5 +1,5 @@
 //! The shipped default model loads and gives the sample clip the golden risk (the value the
-//! browser test in `wasm_model.rs` must reproduce).
+//! browser test in `wasm_model.rs` must reproduce), and a model file of an older build still loads.
 #![cfg(feature = "model")]
 
 mod common;
@@ -25,13 +25,19 @@ fn default_model_risk_of_the_sample_matches_the_golden_file() {
     }
 }
 
-/// The default model was written when there were 14 relations; it loads with a matrix for every
-/// relation of this build, the appended ones zero.
+/// The default model of commit `2b97ec1`, written when there were 14 relations.
+const MODEL_14_RELATIONS: &[u8] = include_bytes!("fixtures/model-14-relations.srm");
+
+/// The risk that build gave the sample clip with that file (its `sample.risk.json` then).
+const MODEL_14_RELATIONS_SAMPLE_RISK: f32 = 0.832_399_55;
+
+/// A file from before `same_lane` loads with a matrix for every relation of this build, the
+/// appended ones zero, and still gives the sample clip the risk it gave when it was written.
 #[test]
-fn default_model_from_before_same_lane_loads_with_zero_matrices_for_it() {
+fn a_model_from_before_same_lane_loads_with_zero_matrices_for_it_and_keeps_its_risk() {
     use scenerisk_core::Relation;
     use scenerisk_core::model::{device, file};
-    let (model, header) = file::from_bytes(common::DEFAULT_MODEL, &device::inference_device()).unwrap();
+    let (model, header) = file::from_bytes(MODEL_14_RELATIONS, &device::inference_device()).unwrap();
     assert_eq!(header.relations.len(), 14);
     assert_eq!(header.model.relations, 14);
     assert_eq!(model.config.relations, Relation::COUNT);
@@ -42,4 +48,11 @@ fn default_model_from_before_same_lane_loads_with_zero_matrices_for_it() {
         let values = appended.into_data().try_to_vec::<f32>().unwrap();
         assert!(values.iter().all(|v| *v == 0.0), "the appended relations hear nothing");
     }
+    let risk = common::sample_risks_of(MODEL_14_RELATIONS);
+    assert_eq!(risk.len(), 1, "the sample holds one clip");
+    assert!(
+        (risk[0] - MODEL_14_RELATIONS_SAMPLE_RISK).abs() < 1e-5,
+        "risk {} vs {MODEL_14_RELATIONS_SAMPLE_RISK} when the file was written",
+        risk[0]
+    );
 }

@@ -79,9 +79,15 @@ pub const SAMPLE_RISK: &str = include_str!("../fixtures/sample.risk.json");
 /// The risk the default model gives every clip of the sample, on the inference device.
 #[cfg(feature = "model")]
 pub fn sample_risks() -> Vec<f32> {
+    sample_risks_of(DEFAULT_MODEL)
+}
+
+/// The risk the model file `bytes` gives every clip of the sample, on the inference device.
+#[cfg(feature = "model")]
+pub fn sample_risks_of(bytes: &[u8]) -> Vec<f32> {
     use scenerisk_core::model::{device, file};
     let device = device::inference_device();
-    let (model, header) = file::from_bytes(DEFAULT_MODEL, &device).expect("default model loads");
+    let (model, header) = file::from_bytes(bytes, &device).expect("model loads");
     let graphs = sample_graphs(&header.graph);
     let refs: Vec<&[scenerisk_core::GraphTensors]> = graphs.iter().map(Vec::as_slice).collect();
     model.predict(&refs, 16, &device)
