@@ -54,6 +54,15 @@ impl Reveal {
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(id, _)| id.to_owned())
     }
+
+    /// The reveal's question about the highlighted vehicle, or about there being none (pooling
+    /// may keep only the ego and lane nodes of a calm clip).
+    pub fn explains_question(&self, clip: &Clip) -> String {
+        match self.top_vehicle(clip) {
+            Some(id) => format!("Does the highlighted vehicle ({id}) explain the risk? "),
+            None => "The model's pooling kept no other vehicle in any frame. Does that fit the risk? ".to_owned(),
+        }
+    }
 }
 
 /// A loaded model and the graph settings it was trained with.

@@ -275,7 +275,7 @@ pub fn Rate() -> impl IntoView {
                     <h3>"Optional: your rating after seeing the model"</h3>
                     <RatingScale value=after name="Risk rating after seeing the model" />
                     <p>
-                        {move || format!("Does the highlighted vehicle ({}) explain the risk? ", reveal.get().and_then(|r| current.get().and_then(|c| r.top_vehicle(&c.clip))).unwrap_or_else(|| "none".into()))}
+                        {move || reveal.get().and_then(|r| current.get().map(|c| r.explains_question(&c.clip)))}
                         <button class:selected=move || explains.get() == Some(true) aria-pressed=move || (explains.get() == Some(true)).to_string() on:click=move |_| explains.set(Some(true)) aria-label="Yes, it explains the risk (key y)">"Yes (y)"</button>
                         <button class:selected=move || explains.get() == Some(false) aria-pressed=move || (explains.get() == Some(false)).to_string() on:click=move |_| explains.set(Some(false)) aria-label="No, it does not explain the risk (key n)">"No (n)"</button>
                         <span class="muted">" (sent with the second rating)"</span>

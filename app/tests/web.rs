@@ -32,6 +32,7 @@ fn the_bundled_model_explains_every_sample_clip() {
     let t0 = scenerisk_app::infer::now_ms();
     let engine = Engine::from_bytes(MODEL).expect("model loads");
     console_log!("model load: {:.1} ms", scenerisk_app::infer::now_ms() - t0);
+    let mut highlighted = 0;
     for clip in samples() {
         let t0 = scenerisk_app::infer::now_ms();
         let r = engine.explain(&clip).expect("explains");
@@ -47,10 +48,40 @@ fn the_bundled_model_explains_every_sample_clip() {
         assert!((beta - 1.0).abs() < 1e-3, "β sums to {beta}");
         assert!(r.frames.iter().all(|f| f.alpha.contains_key(&clip.ego_id)));
         assert!(r.frames.iter().all(|f| !f.kept.is_empty()));
-        assert!(r.top_vehicle(&clip).is_some());
+        let kept_a_vehicle = clip.frames.iter().zip(&r.frames).any(|(frame, att)| {
+            frame
+                .objects
+                .iter()
+                .any(|o| o.id != clip.ego_id && att.kept.contains(&o.id))
+        });
+        match r.top_vehicle(&clip) {
+            Some(id) => {
+                highlighted += 1;
+                assert!(
+                    r.frames.iter().any(|f| f.kept.contains(&id)),
+                    "{id} was kept in a frame"
+                );
+                assert!(r.explains_question(&clip).contains(&format!("vehicle ({id})")));
+            }
+            None => {
+                assert!(
+                    !kept_a_vehicle,
+                    "{}: a vehicle was kept, so one is highlighted",
+                    clip.clip_id
+                );
+                assert!(
+                    r.explains_question(&clip)
+                        .contains("kept no other vehicle in any frame")
+                );
+            }
+        }
         let (lo, hi) = r.alpha_range(&clip);
         assert!(lo <= hi);
     }
+    assert!(
+        highlighted > 0,
+        "the bundled model highlights a vehicle in some sample clip"
+    );
 }
 
 #[wasm_bindgen_test]
