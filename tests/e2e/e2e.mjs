@@ -216,10 +216,12 @@ await shot('09-demo-whatif');
 log('what-if', results.demo_whatif);
 
 // Keyboard what-if: reset, focus the view, select the same vehicle with n, move it with the arrows
-// to about 3 m ahead of the ego; the position readout follows and the model re-scores.
+// (its whole trajectory: one frame of 36 barely moves the model) to about 3 m ahead of the ego;
+// the position readout follows and the model re-scores.
 await page.getByRole('button', { name: 'Reset the clip' }).click();
 await page.getByLabel('Frame', { exact: true }).fill('0');
 await page.getByTestId('risk').filter({ hasText: riskBefore }).waitFor();
+await page.getByLabel('shift its whole trajectory').check();
 const canvas = page.locator('.player canvas');
 await canvas.focus();
 for (let i = 0; i < 40; i++) {
