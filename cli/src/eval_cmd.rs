@@ -189,7 +189,7 @@ fn ablation_rows(best: &ModelConfig) -> Vec<(String, ModelConfig)> {
     ]
 }
 
-/// Trains on `train` and predicts `test`.
+/// Trains on `train` and predicts `test`; a worker process reports the run on stderr as it ends.
 fn train_and_predict(
     config: &ModelConfig,
     args: &Args,
@@ -204,6 +204,13 @@ fn train_and_predict(
     let risk = trained
         .model
         .predict(&clips, args.train.batch_size, &device::inference_device());
+    if !show_bar {
+        let m = Metrics::of(&test.labels, &risk);
+        eprintln!(
+            "{label}: done, epoch {} selected, test acc {:.3} auc {:.3}",
+            trained.best_epoch, m.accuracy, m.auc
+        );
+    }
     RunResult {
         risk,
         best_epoch: trained.best_epoch,

@@ -8,8 +8,8 @@ use scenerisk_core::split::{Rng, stratified_split};
 use crate::opts::TrainArgs;
 
 /// Trains on `data`, selecting on a stratified validation split of it, or on `test` with
-/// `--paper-selection`. With `show_bar`, progress shows as a bar prefixed by `label`; without, as one
-/// line on stderr when the run ends (for worker processes, whose bars would garble one another).
+/// `--paper-selection`. With `show_bar`, progress shows as a bar prefixed by `label`; without, not
+/// at all (for worker processes, whose bars would garble one another).
 pub fn fit(
     model: &ModelConfig,
     args: &TrainArgs,
@@ -49,8 +49,5 @@ pub fn fit(
         bar.inc(1);
     });
     bar.finish_and_clear();
-    if !show_bar {
-        eprintln!("{label}: done, epoch {} selected", trained.best_epoch);
-    }
     trained
 }

@@ -208,6 +208,20 @@ fn eval_in_worker_processes_matches_one_process() {
     );
     assert_eq!(stderr.matches(": done, epoch ").count(), 18, "a line per run: {stderr}");
     assert!(stderr.contains("best config split 2/2: done, epoch "), "{stderr}");
+    // A worker's line carries the run's test scores: those of its line on stdout.
+    let line = alone
+        .0
+        .lines()
+        .find(|l| l.starts_with("best config | split  2:"))
+        .unwrap();
+    let after = |key: &str| line.split(key).nth(1).unwrap().split([' ', ')']).next().unwrap();
+    let report = format!(
+        "best config split 2/2: done, epoch {} selected, test acc {} auc {}\n",
+        after("(epoch "),
+        after(" acc "),
+        after(" auc ")
+    );
+    assert!(stderr.contains(&report), "{report:?} in {stderr}");
     assert!(alone.0.contains("| best config |"), "{}", alone.0);
     assert_eq!(alone, workers);
 }
