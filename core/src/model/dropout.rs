@@ -56,14 +56,14 @@ fn scaled_mask(len: usize, keep: f64, seed: u64) -> Vec<f32> {
     // A uniform `u32` lies below `keep * 2^32` with probability `keep` (to within 2^-32).
     let threshold = (keep * 4_294_967_296.0) as u64;
     let scale = (1.0 / keep) as f32;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..len)
-        .map(|_| {
-            if u64::from(rng.next_u32()) < threshold {
-                scale
-            } else {
-                0.0
-            }
+    let mut stream = vec![0u8; 4 * len];
+    // The stream's bytes in one call: the words `next_u32` would give, in little-endian order.
+    ChaCha8Rng::seed_from_u64(seed).fill_bytes(&mut stream);
+    stream
+        .chunks_exact(4)
+        .map(|word| {
+            let word = u32::from_le_bytes([word[0], word[1], word[2], word[3]]);
+            if u64::from(word) < threshold { scale } else { 0.0 }
         })
         .collect()
 }
@@ -82,6 +82,27 @@ mod tests {
         assert!(mask.iter().all(|&m| m == 0.0 || (m - 1.0 / 0.9).abs() < 1e-6));
         assert_eq!(mask, scaled_mask(100_000, 0.9, 7));
         assert_ne!(mask, scaled_mask(100_000, 0.9, 8));
+    }
+
+    /// The bulk draw gives the masks that drawing one word at a time gave (so models trained
+    /// before it came in train the same), also for lengths that end inside a ChaCha block.
+    #[test]
+    fn the_mask_is_the_word_by_word_stream() {
+        for len in [1, 15, 16, 17, 1000, 1601] {
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let threshold = (0.9 * 4_294_967_296.0) as u64;
+            let scale = (1.0 / 0.9_f64) as f32;
+            let one_by_one: Vec<f32> = (0..len)
+                .map(|_| {
+                    if u64::from(rng.next_u32()) < threshold {
+                        scale
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            assert_eq!(scaled_mask(len, 0.9, 5), one_by_one, "length {len}");
+        }
     }
 
     /// Inference leaves the input alone.

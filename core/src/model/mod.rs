@@ -8,6 +8,7 @@ pub mod device;
 pub mod dropout;
 pub mod explain;
 pub mod file;
+pub mod fused;
 pub mod mrgcn;
 pub mod pool;
 pub mod synthetic;

@@ -2,10 +2,11 @@
 
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
-use burn::tensor::activation::{sigmoid, softmax};
+use burn::tensor::activation::softmax;
 
 use super::batch::GraphBatch;
 use super::config::{ModelConfig, Temporal};
+use super::fused;
 
 /// Stands for minus infinity in masked softmaxes.
 const NEG_LARGE: f32 = -1e9;
@@ -30,15 +31,7 @@ impl LstmCell {
 
     /// One step from the projected input `gx` (`[B, 4H]`) and state `(h, c)`.
     pub fn step(&self, gx: Tensor<2>, h: Tensor<2>, c: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
-        let d = h.dims()[1];
-        let gates = gx + h.matmul(self.hidden.weight.val());
-        let ifo = sigmoid(gates.clone().slice(s![.., 0..3 * d]));
-        let g = gates.slice(s![.., 3 * d..4 * d]).tanh();
-        let i = ifo.clone().slice(s![.., 0..d]);
-        let f = ifo.clone().slice(s![.., d..2 * d]);
-        let o = ifo.slice(s![.., 2 * d..3 * d]);
-        let c = f * c + i * g;
-        (o * c.clone().tanh(), c)
+        fused::lstm_cell(gx, h.matmul(self.hidden.weight.val()), c)
     }
 
     /// Runs over `x` (`[B, T, I]`) from a zero state: all hidden and all cell states `[B, T, H]`.
