@@ -88,10 +88,6 @@ fn stages(c: &mut Criterion) {
     group.bench_function("op: matmul 1x100x400", |b| {
         b.iter(|| first(state.clone().matmul(lstm.hidden.weight.val())))
     });
-    group.bench_function("op: matmul 400x100x1 (the same, transposed)", |b| {
-        let weight_t = lstm.hidden.weight.val().transpose();
-        b.iter(|| first(weight_t.clone().matmul(state.clone().transpose())))
-    });
     group.bench_function("op: add 400", |b| b.iter(|| first(wide.clone() + wide.clone())));
     group.bench_function("op: sigmoid 400", |b| b.iter(|| first(sigmoid(wide.clone()))));
     group.bench_function("op: tanh 400", |b| b.iter(|| first(wide.clone().tanh())));
