@@ -1,11 +1,12 @@
-//! The LSTM cell update as one burn backend extension operation: on Flex (burn's CPU backend,
-//! also in the browser's CPU module) one pass over the gates, eight lanes at a time with `wide`'s
-//! vectorised `exp` and `tanh`, instead of a dozen tensor operations with their own output
-//! buffers and burn-flex's scalar `tanh` (34 ns a value on an AMD EPYC); on every other backend,
-//! and under autodiff (training), the tensor operations (the trait's default body).
+//! The LSTM cell update as one burn backend extension operation. On Flex (burn's CPU backend,
+//! also in the browser's CPU module) it is one pass over the gates, eight lanes at a time with
+//! `wide`'s vectorised `exp` and `tanh`, instead of a dozen tensor operations with their own
+//! output buffers and burn-flex's scalar `tanh` (34 ns a value on an AMD EPYC); under autodiff on
+//! Flex (training) one node whose backward pass is a second such loop (`fused/autodiff.rs`). On
+//! every other backend it runs the tensor operations (the trait's default body).
 //!
-//! The two agree to float rounding (a test checks 1e-6); the fused loop is deterministic for a
-//! build, as `wide` picks its instructions when compiling, not at run time.
+//! The two agree to float rounding (the tests check 1e-6, gradients 1e-5); the fused loops are
+//! deterministic for a build, as `wide` picks its instructions when compiling, not at run time.
 
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Backend, DType, Dispatch, Flex, TensorMetadata, backend_extension, tensor::FloatTensor};
@@ -54,7 +55,7 @@ impl LstmCellBackend for Flex {
             return composed::<Flex>(gx, gh, c);
         }
         let d = c.shape()[1];
-        let (joint, _) = flex_forward(gx, gh, c);
+        let (joint, _) = flex_forward(gx, gh, c, false);
         (joint.narrow(1, 0, d), joint.narrow(1, d, d))
     }
 }
@@ -68,13 +69,14 @@ impl<C: burn::backend::autodiff::checkpoint::strategy::CheckpointStrategy> LstmC
 {
 }
 
-/// `[h' | c']` (`[B, 2H]`) and the tape `[i | f | o | g | tanh c']` (`[B, 5H]`) of `f32`
-/// Flex tensors, by the fused loop.
-fn flex_forward(gx: FlexTensor, gh: FlexTensor, c: FlexTensor) -> (FlexTensor, FlexTensor) {
+/// `[h' | c']` (`[B, 2H]`) of `f32` Flex tensors by the fused loop, and if `taped` the tape
+/// `[i | f | o | g | tanh c']` (`[B, 5H]`) for the backward pass.
+fn flex_forward(gx: FlexTensor, gh: FlexTensor, c: FlexTensor, taped: bool) -> (FlexTensor, Option<FlexTensor>) {
     let [b, d] = [c.shape()[0], c.shape()[1]];
     let (gx, gh, c) = (contiguous(gx), contiguous(gh), contiguous(c));
-    let rows = kernels::forward(floats(&gx), floats(&gh), floats(&c), b, d);
-    (flex_tensor(rows.joint, [b, 2 * d]), flex_tensor(rows.tape, [b, 5 * d]))
+    let rows = kernels::forward(floats(&gx), floats(&gh), floats(&c), b, d, taped);
+    let tape = taped.then(|| flex_tensor(rows.tape, [b, 5 * d]));
+    (flex_tensor(rows.joint, [b, 2 * d]), tape)
 }
 
 /// A Flex tensor of `values` in row-major order.
@@ -164,6 +166,7 @@ mod tests {
                 want.iter().any(|v| v.abs() > 0.1),
                 "{name}: the gradient is not all near zero"
             );
+            assert_eq!(got.len(), want.len(), "{name}");
             for (g, w) in got.iter().zip(&want) {
                 assert!(
                     (g - w).abs() <= 1e-5 * w.abs().max(1.0),

@@ -26,10 +26,10 @@ impl<C: CheckpointStrategy> LstmCellBackend for Autodiff<Flex, C> {
         let c = contiguous(c.into_primitive());
         let joint = match CellBackward.prepare::<C>(nodes).compute_bound().stateful() {
             OpsKind::Tracked(prep) => {
-                let (joint, tape) = flex_forward(gx, gh, c.clone());
-                prep.finish((tape, c), joint)
+                let (joint, tape) = flex_forward(gx, gh, c.clone(), true);
+                prep.finish((tape.expect("a taped forward pass"), c), joint)
             }
-            OpsKind::UnTracked(prep) => prep.finish(flex_forward(gx, gh, c).0),
+            OpsKind::UnTracked(prep) => prep.finish(flex_forward(gx, gh, c, false).0),
         };
         let h = Self::float_slice(joint.clone(), &columns(0, d));
         (h, Self::float_slice(joint, &columns(d, 2 * d)))

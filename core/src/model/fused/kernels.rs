@@ -11,16 +11,17 @@ const LANES: usize = 8;
 pub struct CellRows {
     /// `[h' | c']` of every row, `[b, 2d]`.
     pub joint: Vec<f32>,
-    /// `[i | f | o | g | tanh c']` of every row, `[b, 5d]`: what the backward pass needs.
+    /// `[i | f | o | g | tanh c']` of every row, `[b, 5d]`: what the backward pass needs (empty
+    /// when not asked for).
     pub tape: Vec<f32>,
 }
 
 /// The cell update from the gate pre-activations `gx + gh` (`[b, 4d]`, gates i, f, o, g) and
-/// the cell state `c` (`[b, d]`).
-pub fn forward(gx: &[f32], gh: &[f32], c: &[f32], b: usize, d: usize) -> CellRows {
+/// the cell state `c` (`[b, d]`), with the tape if `taped`.
+pub fn forward(gx: &[f32], gh: &[f32], c: &[f32], b: usize, d: usize, taped: bool) -> CellRows {
     let mut rows = CellRows {
         joint: vec![0.0; b * 2 * d],
-        tape: vec![0.0; b * 5 * d],
+        tape: if taped { vec![0.0; b * 5 * d] } else { Vec::new() },
     };
     for row in 0..b {
         let z = |gate: usize, lanes: &Lanes| {
@@ -37,8 +38,10 @@ pub fn forward(gx: &[f32], gh: &[f32], c: &[f32], b: usize, d: usize) -> CellRow
             let tanh_cell = cell.tanh();
             store(o * tanh_cell, &mut rows.joint[lanes.at(row * 2 * d)]);
             store(cell, &mut rows.joint[lanes.at(row * 2 * d + d)]);
-            for (k, value) in [i, f, o, g, tanh_cell].into_iter().enumerate() {
-                store(value, &mut rows.tape[lanes.at(row * 5 * d + k * d)]);
+            if taped {
+                for (k, value) in [i, f, o, g, tanh_cell].into_iter().enumerate() {
+                    store(value, &mut rows.tape[lanes.at(row * 5 * d + k * d)]);
+                }
             }
         }
     }
