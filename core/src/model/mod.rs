@@ -11,6 +11,7 @@ pub mod file;
 pub mod fused;
 pub mod mrgcn;
 pub mod pool;
+pub mod scatter;
 pub mod synthetic;
 pub mod temporal;
 #[cfg(feature = "train")]

@@ -9,6 +9,7 @@ use burn::tensor::{Distribution, IndexingUpdateOp};
 
 use super::batch::GraphBatch;
 use super::config::Aggregation;
+use super::scatter::gather_scatter;
 use crate::vocab::Relation;
 
 /// One MR-GCN layer: a self transform `Φ0` (with bias) and one weight matrix per relation.
@@ -78,13 +79,9 @@ impl MrGcnLayer {
         }
     }
 
-    /// Per-edge rows `[E, d]` weighted for the aggregation: by `1 / |N_r(v)|` for the mean.
-    fn weigh(&self, rows: Tensor<2>, batch: &GraphBatch) -> Tensor<2> {
-        if self.sum {
-            rows
-        } else {
-            rows * batch.edge_weight.clone()
-        }
+    /// The per-edge weights of the aggregation: `1 / |N_r(v)|` for the mean, none for the sum.
+    fn edge_weight(&self, batch: &GraphBatch) -> Option<Tensor<2>> {
+        (!self.sum).then(|| batch.edge_weight.clone())
     }
 
     /// Adds `Σ_r Σ_u Φ_r·h_u / |N_r(v)|` to every node's row of `acc`, transforming every node
@@ -93,7 +90,10 @@ impl MrGcnLayer {
         let [relations, d_in, d_out] = self.relations.dims();
         let all = self.relations.val().swap_dims(0, 1).reshape([d_in, relations * d_out]);
         let per_relation = x.matmul(all).reshape([-1, d_out as i32]);
-        let messages = self.weigh(per_relation.select(0, batch.edge_src_relation.clone()), batch);
+        let mut messages = per_relation.select(0, batch.edge_src_relation.clone());
+        if let Some(weight) = self.edge_weight(batch) {
+            messages = messages * weight;
+        }
         acc.select_assign(0, batch.edge_dst.clone(), messages, IndexingUpdateOp::Add)
     }
 
@@ -102,11 +102,8 @@ impl MrGcnLayer {
     fn mean_first(&self, x: Tensor<2>, batch: &GraphBatch, acc: Tensor<2>) -> Tensor<2> {
         let [_, d_in, d_out] = self.relations.dims();
         let (blocks, c) = (batch.edge_blocks, batch.block_size);
-        let device = x.device();
-        let sources = self.weigh(x.select(0, batch.src.clone()), batch);
-        let means = Tensor::<2>::zeros([blocks * c, d_in], &device)
-            .select_assign(0, batch.edge_slot.clone(), sources, IndexingUpdateOp::Add)
-            .reshape([blocks, c, d_in]);
+        let (src, slot) = (batch.src.clone(), batch.edge_slot.clone());
+        let means = gather_scatter(x, src, slot, self.edge_weight(batch), blocks * c).reshape([blocks, c, d_in]);
         let weights = self.relations.val().select(0, batch.block_relation.clone());
         let messages = means.matmul(weights).reshape([blocks * c, d_out]);
         acc.select_assign(0, batch.slot_dst.clone(), messages, IndexingUpdateOp::Add)
