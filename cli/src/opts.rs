@@ -73,6 +73,11 @@ pub struct TrainArgs {
     /// (data augmentation; not in the paper). Validation and test clips are never mirrored.
     #[arg(long)]
     pub mirror: bool,
+    /// Split every mini-batch into this many shards, trained at once on threads of their own
+    /// (faster on several cores; with `eval --jobs`, jobs × shards threads). The trained model
+    /// depends on the shard count, not on the machine.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
+    pub shards: u64,
 }
 
 fn parse_pooling(s: &str) -> Result<Pooling, String> {
@@ -142,6 +147,7 @@ impl TrainArgs {
             seed,
             patience: self.patience.map(|p| p as usize),
             mirror: self.mirror,
+            shards: self.shards as usize,
         }
     }
 }

@@ -58,6 +58,30 @@ fn mirror_training_is_recorded_and_trains_another_model() {
 }
 
 #[test]
+fn sharded_training_is_recorded_and_repeats_itself() {
+    let (first, second) = (scratch("sharded-1.srm"), scratch("sharded-2.srm"));
+    train(&first, &["--shards", "2"]);
+    train(&second, &["--shards", "2"]);
+    assert_eq!(std::fs::read(&first).unwrap(), std::fs::read(&second).unwrap());
+    let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(format!("{first}.json")).unwrap()).unwrap();
+    assert_eq!(summary["train"]["shards"], 2);
+    let refused = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
+        .args([
+            "train",
+            "--data",
+            SAMPLES,
+            "--out",
+            &scratch("none.srm"),
+            "--shards",
+            "0",
+        ])
+        .output()
+        .expect("the binary runs");
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--shards"));
+}
+
+#[test]
 fn training_is_deterministic_and_predict_and_explain_agree() {
     let (first, second) = (scratch("model-a.srm"), scratch("model-b.srm"));
     train(&first, &[]);

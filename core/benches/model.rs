@@ -1,5 +1,6 @@
 //! Risk-model speed on the CPU backend: forward of one 36-frame clip with 10 nodes per frame
-//! (batch 1, inference device), and one training step at batch 16 (reported per clip), with
+//! (batch 1, inference device), and one training step at batch 16 (reported per clip; also
+//! with the batch in two shards on two threads), with
 //! the `scenerisk` binary's allocator (mimalloc). The `stages` group times the parts of that
 //! forward pass and a few single Flex ops, to show where the time goes.
 
@@ -47,6 +48,10 @@ fn forward(c: &mut Criterion) {
     group.sample_size(20);
     group.bench_function("train_step_batch_16", |b| {
         b.iter(|| black_box(trainer.step(&clips, &labels)))
+    });
+    let mut sharded = Trainer::new(&ModelConfig::new(), &TrainConfig::new().with_shards(2), [1.0, 1.0]);
+    group.bench_function("train_step_batch_16_2_shards", |b| {
+        b.iter(|| black_box(sharded.step(&clips, &labels)))
     });
     group.finish();
 }

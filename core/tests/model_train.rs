@@ -3,6 +3,7 @@
 #![cfg(feature = "train")]
 
 use burn::module::{Module, ModuleVisitor, Param, ParamId};
+use burn::optim::GradientsParams;
 use burn::prelude::*;
 use scenerisk_core::model::file::{self, ModelFileError, ModelHeader};
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trainer, class_weights, train};
@@ -129,6 +130,59 @@ fn trainings_on_two_threads_match_trainings_one_after_the_other() {
         threads.map(|t| t.join().expect("training thread"))
     });
     assert_eq!(alone, together);
+}
+
+/// Every float parameter's gradient in `grads`, in visiting order.
+struct GradientValues<'a>(&'a GradientsParams, Vec<Vec<f32>>);
+
+impl ModuleVisitor for GradientValues<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let grad = self.0.get::<D>(param.id).expect("every parameter has a gradient");
+        self.1.push(grad.into_data().try_to_vec::<f32>().unwrap());
+    }
+}
+
+#[test]
+fn sharded_gradients_are_the_whole_batch_gradients() {
+    let data = dataset(7, 5);
+    let config = ModelConfig::new().with_dropout(0.0);
+    let weights = class_weights(&data.labels);
+    let trainer = Trainer::new(&config, &TrainConfig::new().with_shards(2), weights);
+    let gradients = |shards| {
+        let (loss, grads) = trainer.gradients(&refs(&data), &data.labels, shards);
+        let mut values = GradientValues(&grads, Vec::new());
+        trainer.model.visit(&mut values);
+        (loss, values.1)
+    };
+    let (whole_loss, whole) = gradients(1);
+    assert!(whole.len() >= 8, "too few parameters: {}", whole.len());
+    // 7 clips in 2 shards (4 + 3) and in 3 (3 + 3 + 1).
+    for shards in [2, 3] {
+        let (loss, sharded) = gradients(shards);
+        assert!(
+            (loss - whole_loss).abs() <= 1e-6,
+            "{shards} shards: loss {loss} against {whole_loss}"
+        );
+        for (k, (got, want)) in sharded.iter().zip(&whole).enumerate() {
+            let scale = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+            assert!(scale > 0.0, "parameter {k} has a zero gradient");
+            for (g, w) in got.iter().zip(want) {
+                assert!(
+                    (g - w).abs() <= 1e-4 * scale,
+                    "{shards} shards, parameter {k}: {g} against {w}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn sharded_training_is_deterministic_and_draws_its_own_dropout() {
+    let data = dataset(6, 9);
+    let sharded = || trained_weights(&data, TrainConfig::new().with_shards(2));
+    let first = sharded();
+    assert_eq!(first, sharded());
+    assert_ne!(first, trained_weights(&data, TrainConfig::new()));
 }
 
 #[test]

@@ -4,11 +4,35 @@
 //! (`Tensor::random_like` with a Bernoulli distribution); at batch 16 that took 15–16 % of a
 //! training step. This one draws the whole mask from one ChaCha8 stream, seeded by a single
 //! draw from the device's RNG, so a seeded device still gives the same masks run after run.
+//! Inside [`with_seeds`] the seeds come from a stream of this thread instead, so that the shards
+//! of a batch, trained on threads of their own, draw their masks in no race for the device's RNG.
+
+use std::cell::RefCell;
 
 use burn::prelude::*;
 use burn::tensor::Distribution;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+thread_local! {
+    /// The mask seeds of this thread while inside [`with_seeds`].
+    static SEEDS: RefCell<Option<ChaCha8Rng>> = const { RefCell::new(None) };
+}
+
+/// Runs `f` with every dropout mask on this thread seeded from the ChaCha8 stream of `seed`
+/// rather than from the device's RNG.
+pub fn with_seeds<T>(seed: u64, f: impl FnOnce() -> T) -> T {
+    /// Clears the stream when `f` returns or panics.
+    struct Reset;
+    impl Drop for Reset {
+        fn drop(&mut self) {
+            SEEDS.with(|s| s.borrow_mut().take());
+        }
+    }
+    SEEDS.with(|s| *s.borrow_mut() = Some(ChaCha8Rng::seed_from_u64(seed)));
+    let _reset = Reset;
+    f()
+}
 
 /// Zeroes each element with probability `prob` and scales the kept ones by `1 / (1 - prob)`;
 /// active only on an autodiff device (training), the identity otherwise.
@@ -35,13 +59,15 @@ impl Dropout {
             return x;
         }
         let shape = x.shape();
-        let mask = scaled_mask(shape.num_elements(), 1.0 - self.prob, draw_seed(&device));
+        let seed = SEEDS.with(|s| s.borrow_mut().as_mut().map(Rng::next_u64));
+        let seed = seed.unwrap_or_else(|| draw_seed(&device));
+        let mask = scaled_mask(shape.num_elements(), 1.0 - self.prob, seed);
         x * Tensor::from_data(TensorData::new(mask, shape), &device)
     }
 }
 
 /// A 60-bit seed from two 30-bit draws of the device's RNG (the CPU backend's integers are 32-bit).
-fn draw_seed(device: &Device) -> u64 {
+pub fn draw_seed(device: &Device) -> u64 {
     let halves = Tensor::<1, Int>::random([2], Distribution::Uniform(0.0, f64::from(1u32 << 30)), device);
     let halves = halves
         .into_data()

@@ -1,8 +1,9 @@
 //! Training: Adam with weight decay, class-weighted cross-entropy, mini-batches of clips, and
 //! model selection on the lowest loss of a held-out selection set.
 
+use burn::module::{ModuleVisitor, Param};
 use burn::optim::decay::WeightDecayConfig;
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::{AdamConfig, GradientsAccumulator, GradientsParams};
 use burn::prelude::*;
 use burn::tensor::activation::log_softmax;
 use serde::Serialize;
@@ -36,6 +37,11 @@ pub struct TrainConfig {
     /// in every epoch; needs [`Dataset::mirrored`]. Not in the paper.
     #[config(default = false)]
     pub mirror: bool,
+    /// Split every mini-batch into this many shards, each run forward and backward on a thread
+    /// of its own (their gradients summed in shard order). The result depends on the shard count,
+    /// not on the machine's cores; 1 (the default) runs the whole batch on the calling thread.
+    #[config(default = 1)]
+    pub shards: usize,
 }
 
 /// Labelled clips as frame-graph sequences.
@@ -111,11 +117,21 @@ pub fn class_weights(labels: &[u8]) -> [f32; 2] {
 
 /// Weighted cross-entropy of `logits` (`[B, 2]`), normalised by the summed weights.
 pub fn weighted_cross_entropy(logits: Tensor<2>, labels: &[u8], weights: [f32; 2]) -> Tensor<1> {
+    weighted_cross_entropy_over(logits, labels, weights, summed_weight(labels, weights))
+}
+
+/// The summed class weights of `labels`.
+fn summed_weight(labels: &[u8], weights: [f32; 2]) -> f32 {
+    labels.iter().map(|&y| weights[usize::from(y)]).sum()
+}
+
+/// Weighted cross-entropy of `logits` (`[B, 2]`), normalised by `total` (a whole batch's summed
+/// weights when these rows are one shard of it).
+fn weighted_cross_entropy_over(logits: Tensor<2>, labels: &[u8], weights: [f32; 2], total: f32) -> Tensor<1> {
     let device = logits.device();
     let b = labels.len();
     let targets: Vec<i64> = labels.iter().map(|&y| i64::from(y)).collect();
     let w: Vec<f32> = labels.iter().map(|&y| weights[usize::from(y)]).collect();
-    let total: f32 = w.iter().sum();
     let targets = Tensor::<2, Int>::from_data(TensorData::new(targets, [b, 1]), &device);
     let w = Tensor::<2>::from_data(TensorData::new(w, [b, 1]), &device);
     let picked = log_softmax(logits, 1).gather(1, targets);
@@ -171,6 +187,7 @@ pub struct Trainer {
     optim: burn::optim::ModuleOptimizer,
     lr: f64,
     weights: [f32; 2],
+    shards: usize,
 }
 
 impl Trainer {
@@ -178,25 +195,101 @@ impl Trainer {
     pub fn new(model: &ModelConfig, train: &TrainConfig, weights: [f32; 2]) -> Self {
         let device = device::seeded(device::training_device(), train.seed);
         let decay = WeightDecayConfig::new(train.weight_decay);
+        let model = model.init(&device);
+        if train.shards > 1 {
+            // Initialised here, as the shards' copies would each initialise a lazy parameter anew.
+            model.visit(&mut Initialise);
+        }
         Self {
-            model: model.init(&device),
+            model,
             device,
             optim: AdamConfig::new().with_weight_decay(Some(decay)).init(),
             lr: train.lr,
             weights,
+            shards: train.shards.max(1),
         }
     }
 
     /// One optimiser step on one mini-batch; returns its loss.
     pub fn step(&mut self, clips: &[&[GraphTensors]], labels: &[u8]) -> f32 {
-        let batch = GraphBatch::new(clips, &self.device);
-        let out = self.model.forward(&batch);
-        let loss = weighted_cross_entropy(out.logits, labels, self.weights);
-        let grads = loss.backward();
-        let value: f32 = loss.into_scalar();
-        let grads = GradientsParams::from_grads(grads, &self.model);
+        let (value, grads) = self.gradients(clips, labels, self.shards);
         self.model = self.optim.step(self.lr, self.model.clone(), grads);
         value
+    }
+
+    /// The loss of one mini-batch and the gradients of the model's parameters, computed in
+    /// `shards` shards (as [`TrainConfig::shards`]).
+    pub fn gradients(&self, clips: &[&[GraphTensors]], labels: &[u8], shards: usize) -> (f32, GradientsParams) {
+        if shards <= 1 || clips.len() < 2 {
+            let total = summed_weight(labels, self.weights);
+            self.batch_gradients(&self.model, clips, labels, total)
+        } else {
+            self.sharded_gradients(clips, labels, shards)
+        }
+    }
+
+    /// The loss of `clips` under `model`, normalised by `total`, and its gradients.
+    fn batch_gradients(
+        &self,
+        model: &RiskModel,
+        clips: &[&[GraphTensors]],
+        labels: &[u8],
+        total: f32,
+    ) -> (f32, GradientsParams) {
+        let batch = GraphBatch::new(clips, &self.device);
+        let out = model.forward(&batch);
+        let loss = weighted_cross_entropy_over(out.logits, labels, self.weights, total);
+        let grads = loss.backward();
+        let value: f32 = loss.into_scalar();
+        (value, GradientsParams::from_grads(grads, model))
+    }
+
+    /// The loss and gradients of one mini-batch, its shards run on threads of their own.
+    ///
+    /// Every shard gets its own copy of the model ([`Module::fork`]: fresh autodiff leaves, so
+    /// no autodiff graph is shared between threads, which burn-autodiff 0.22 does not survive,
+    /// tracel-ai/burn#5573) and its own dropout seeds, drawn here from the seeded device.
+    fn sharded_gradients(&self, clips: &[&[GraphTensors]], labels: &[u8], shards: usize) -> (f32, GradientsParams) {
+        let total = summed_weight(labels, self.weights);
+        let seed = super::dropout::draw_seed(&self.device);
+        let per_shard = clips.len().div_ceil(shards);
+        let run = |k: usize, clips: &[&[GraphTensors]], labels: &[u8]| {
+            let model = self.model.clone().fork(&self.device);
+            let seed = seed.wrapping_add(k as u64);
+            super::dropout::with_seeds(seed, || self.batch_gradients(&model, clips, labels, total))
+        };
+        let parts: Vec<_> = clips.chunks(per_shard).zip(labels.chunks(per_shard)).collect();
+        let shards: Vec<(f32, GradientsParams)> = std::thread::scope(|scope| {
+            let running: Vec<_> = parts[1..]
+                .iter()
+                .enumerate()
+                .map(|(k, &(clips, labels))| scope.spawn(move || run(k + 1, clips, labels)))
+                .collect();
+            let first = run(0, parts[0].0, parts[0].1);
+            std::iter::once(first)
+                .chain(
+                    running
+                        .into_iter()
+                        .map(|shard| shard.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))),
+                )
+                .collect()
+        });
+        let mut sum = GradientsAccumulator::new();
+        let mut value = 0.0;
+        for (loss, grads) in shards {
+            value += loss;
+            sum.accumulate(&self.model, grads);
+        }
+        (value, sum.grads())
+    }
+}
+
+/// Initialises every lazily initialised parameter it visits (in visiting order).
+struct Initialise;
+
+impl ModuleVisitor for Initialise {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        param.val();
     }
 }
 
