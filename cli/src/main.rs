@@ -5,6 +5,26 @@
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// mimalloc's `mi_option_purge_delay`: its index in `mimalloc.h` of the mimalloc 3 that
+/// `libmimalloc-sys` 0.1.49 builds and links.
+const PURGE_DELAY: std::ffi::c_int = 15;
+
+unsafe extern "C" {
+    /// mimalloc's `mi_option_set` (in the library the `mimalloc` crate links).
+    fn mi_option_set(option: std::ffi::c_int, value: std::ffi::c_long);
+    /// mimalloc's `mi_option_get`.
+    #[cfg(test)]
+    fn mi_option_get(option: std::ffi::c_int) -> std::ffi::c_long;
+}
+
+/// Keeps the memory that training frees committed instead of handing it back to the OS after
+/// mimalloc's purge delay: every training step frees and allocates the same large tensor buffers
+/// again, and faulting their pages back in cost 5–15 % of a step (README, Speed).
+fn keep_freed_memory() {
+    // SAFETY: mimalloc's options are atomics that may be set at any time, to any value.
+    unsafe { mi_option_set(PURGE_DELAY, -1) }
+}
+
 mod calibrate_cmd;
 mod campaign_cmd;
 mod clips;
@@ -73,6 +93,9 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Train(_) | Command::Eval(_)) {
+        keep_freed_memory();
+    }
     let result = match cli.command {
         Command::Validate(args) => validate_cmd::run(&args),
         Command::Graph(args) => graph_cmd::run(&args),
@@ -95,5 +118,23 @@ fn main() -> ExitCode {
             eprintln!("error: {err}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The index set is mimalloc's purge delay: it reads mimalloc 3's default (1000 ms) until
+    /// set, then the value set.
+    #[test]
+    fn keep_freed_memory_sets_the_purge_delay() {
+        // SAFETY: reading an option is always allowed.
+        let read = || unsafe { mi_option_get(PURGE_DELAY) };
+        if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
+            assert_eq!(read(), 1000);
+        }
+        keep_freed_memory();
+        assert_eq!(read(), -1);
     }
 }

@@ -1,7 +1,7 @@
 //! Risk-model speed on the CPU backend: forward of one 36-frame clip with 10 nodes per frame
 //! (batch 1, inference device), and one training step at batch 16 (reported per clip; also
 //! with the batch in two shards on two threads), with
-//! the `scenerisk` binary's allocator (mimalloc). The `stages` group times the parts of that
+//! the `scenerisk` binary's allocator (mimalloc, with its training commands' purge delay). The `stages` group times the parts of that
 //! forward pass and a few single Flex ops, to show where the time goes.
 
 use std::hint::black_box;
@@ -9,6 +9,17 @@ use std::hint::black_box;
 /// The allocator of the `scenerisk` binary, so the figures are the ones the CLI gets.
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+unsafe extern "C" {
+    /// mimalloc's `mi_option_set` (in the library the `mimalloc` crate links).
+    fn mi_option_set(option: std::ffi::c_int, value: std::ffi::c_long);
+}
+
+/// Sets mimalloc's purge delay (option 15 of mimalloc 3) to -1, as `scenerisk train` and `eval` do.
+fn keep_freed_memory() {
+    // SAFETY: mimalloc's options are atomics that may be set at any time, to any value.
+    unsafe { mi_option_set(15, -1) }
+}
 
 use burn::module::Module;
 use burn::prelude::*;
@@ -26,6 +37,7 @@ fn clip_graphs(seed: u64, risky: bool) -> Vec<GraphTensors> {
 }
 
 fn forward(c: &mut Criterion) {
+    keep_freed_memory();
     let device = device::inference_device();
     let model = ModelConfig::new().init(&device::seeded(device.clone(), 0)).valid();
     let graphs = clip_graphs(1, true);
