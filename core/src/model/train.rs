@@ -195,13 +195,8 @@ impl Trainer {
     pub fn new(model: &ModelConfig, train: &TrainConfig, weights: [f32; 2]) -> Self {
         let device = device::seeded(device::training_device(), train.seed);
         let decay = WeightDecayConfig::new(train.weight_decay);
-        let model = model.init(&device);
-        if train.shards > 1 {
-            // Initialised here, as the shards' copies would each initialise a lazy parameter anew.
-            model.visit(&mut Initialise);
-        }
         Self {
-            model,
+            model: model.init(&device),
             device,
             optim: AdamConfig::new().with_weight_decay(Some(decay)).init(),
             lr: train.lr,
@@ -250,6 +245,9 @@ impl Trainer {
     /// no autodiff graph is shared between threads, which burn-autodiff 0.22 does not survive,
     /// tracel-ai/burn#5573) and its own dropout seeds, drawn here from the seeded device.
     fn sharded_gradients(&self, clips: &[&[GraphTensors]], labels: &[u8], shards: usize) -> (f32, GradientsParams) {
+        // Initialised here (once, in visiting order), as every fork would initialise a lazily
+        // initialised parameter anew.
+        self.model.visit(&mut Initialise);
         let total = summed_weight(labels, self.weights);
         let seed = super::dropout::draw_seed(&self.device);
         let per_shard = clips.len().div_ceil(shards);
