@@ -3,6 +3,7 @@
 //! logits. One code path for every burn backend; see [`device`] for the backend choice.
 
 pub mod batch;
+pub mod block_matmul;
 pub mod config;
 pub mod device;
 pub mod dropout;

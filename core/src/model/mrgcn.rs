@@ -8,6 +8,7 @@ use burn::prelude::*;
 use burn::tensor::{Distribution, IndexingUpdateOp};
 
 use super::batch::GraphBatch;
+use super::block_matmul::block_matmul;
 use super::config::Aggregation;
 use super::scatter::gather_scatter;
 use crate::vocab::Relation;
@@ -100,12 +101,10 @@ impl MrGcnLayer {
     /// Adds the same sum, averaging every (destination, relation) slot's sources before
     /// transforming.
     fn mean_first(&self, x: Tensor<2>, batch: &GraphBatch, acc: Tensor<2>) -> Tensor<2> {
-        let [_, d_in, d_out] = self.relations.dims();
         let (blocks, c) = (batch.edge_blocks, batch.block_size);
         let (src, slot) = (batch.src.clone(), batch.edge_slot.clone());
-        let means = gather_scatter(x, src, slot, self.edge_weight(batch), blocks * c).reshape([blocks, c, d_in]);
-        let weights = self.relations.val().select(0, batch.block_relation.clone());
-        let messages = means.matmul(weights).reshape([blocks * c, d_out]);
+        let means = gather_scatter(x, src, slot, self.edge_weight(batch), blocks * c);
+        let messages = block_matmul(means, self.relations.val(), batch.block_relation.clone(), c);
         acc.select_assign(0, batch.slot_dst.clone(), messages, IndexingUpdateOp::Add)
     }
 }
