@@ -5,6 +5,11 @@
 //! Flex (training) one node whose backward pass is a second such loop (`fused/autodiff.rs`). On
 //! every other backend it runs the tensor operations (the trait's default body).
 //!
+//! The second operation runs a whole sequence: on Flex every step's hidden-state product is a
+//! gemm call on the previous step's rows and the cell update the same loop, with no tensor or
+//! autodiff node per step; under autodiff on Flex one node whose backward pass runs back through
+//! time (`fused/sequence.rs`).
+//!
 //! The two agree to float rounding (the tests check 1e-6, gradients 1e-5); the fused loops are
 //! deterministic for a build, as `wide` picks its instructions when compiling, not at run time.
 
@@ -16,6 +21,7 @@ use burn::tensor::Slice;
 #[cfg(feature = "train")]
 mod autodiff;
 mod kernels;
+mod sequence;
 
 /// Backends that can update an LSTM cell.
 #[backend_extension(Flex, Cube: cfg(feature = "wgpu"), Autodiff: cfg(feature = "train"))]
@@ -29,6 +35,32 @@ pub trait LstmCellBackend: Backend {
     ) -> (FloatTensor<Self>, FloatTensor<Self>) {
         composed::<Self>(gx, gh, c)
     }
+
+    /// `[h_t | c_t]` of every step (`[B, T, 2H]`) of an LSTM run from a zero state over the input
+    /// gate pre-activations `gx` (`[B, T, 4H]`) with the hidden-to-gates matrix `w` (`[H, 4H]`).
+    fn lstm_sequence(gx: FloatTensor<Self>, w: FloatTensor<Self>) -> FloatTensor<Self> {
+        composed_sequence::<Self>(gx, w)
+    }
+}
+
+/// The sequence step by step from tensor operations and the backend's cell update: the
+/// reference, and every non-Flex backend.
+fn composed_sequence<B: LstmCellBackend>(gx: FloatTensor<B>, w: FloatTensor<B>) -> FloatTensor<B> {
+    let ([b, t, _], d) = (gx.shape().dims::<3>(), w.shape()[0]);
+    let mut h = B::float_zeros([b, d].into(), &gx.device(), gx.dtype().into());
+    let mut c = h.clone();
+    let mut joints = Vec::with_capacity(t);
+    for step in 0..t {
+        let gates = B::float_slice(
+            gx.clone(),
+            &[Slice::from(..), Slice::from(step..step + 1), Slice::from(..)],
+        );
+        let gh = B::float_matmul(h, w.clone());
+        (h, c) = B::lstm_cell(B::float_reshape(gates, [b, 4 * d].into()), gh, c);
+        let joint = B::float_cat(vec![h.clone(), c.clone()], 1);
+        joints.push(B::float_reshape(joint, [b, 1, 2 * d].into()));
+    }
+    B::float_cat(joints, 1)
 }
 
 /// The cell update from burn's tensor operations: the reference, and every non-Flex backend.
@@ -58,6 +90,16 @@ impl LstmCellBackend for Flex {
         let (joint, _) = flex_forward(gx, gh, c, false);
         (joint.narrow(1, 0, d), joint.narrow(1, d, d))
     }
+
+    fn lstm_sequence(gx: FlexTensor, w: FlexTensor) -> FlexTensor {
+        if [&gx, &w].iter().any(|t| t.dtype() != DType::F32) {
+            return composed_sequence::<Flex>(gx, w);
+        }
+        let ([b, t, _], d) = (gx.shape().dims::<3>(), w.shape()[0]);
+        let (gx, w) = (contiguous(gx), contiguous(w));
+        let rows = sequence::forward(floats(&gx), floats(&w), [b, t, d], false);
+        flex_tensor(rows.joint(), [b, t, 2 * d])
+    }
 }
 
 #[cfg(feature = "wgpu")]
@@ -80,7 +122,7 @@ fn flex_forward(gx: FlexTensor, gh: FlexTensor, c: FlexTensor, taped: bool) -> (
 }
 
 /// A Flex tensor of `values` in row-major order.
-fn flex_tensor(values: Vec<f32>, shape: [usize; 2]) -> FlexTensor {
+fn flex_tensor<const N: usize>(values: Vec<f32>, shape: [usize; N]) -> FlexTensor {
     FlexTensor::from_data(TensorData::new(values, shape))
 }
 
@@ -96,6 +138,15 @@ fn contiguous(t: FlexTensor) -> FlexTensor {
 /// The values of a contiguous `f32` Flex tensor.
 fn floats(t: &FlexTensor) -> &[f32] {
     t.as_slice::<f32>().expect("an f32 tensor made contiguous")
+}
+
+/// `[h_t | c_t]` of every step of an LSTM sequence (see [`LstmCellBackend::lstm_sequence`]) on
+/// any device.
+pub fn lstm_sequence(gx: Tensor<3>, w: Tensor<2>) -> Tensor<3> {
+    Tensor::from_dispatch(<Dispatch as LstmCellBackend>::lstm_sequence(
+        gx.into_dispatch(),
+        w.into_dispatch(),
+    ))
 }
 
 /// `(h', c')` of an LSTM cell (see [`LstmCellBackend::lstm_cell`]) on any device.
@@ -176,8 +227,73 @@ mod tests {
         }
     }
 
+    /// The sequence op agrees with the composed steps to float rounding, one step or several, for
+    /// two rows of a width that is not a multiple of the vector width.
+    #[test]
+    fn the_sequence_matches_the_composed_steps() {
+        let device = device::seeded(device::inference_device(), 17);
+        let (b, d) = (2, 13);
+        for t in [1, 6] {
+            let gx = Tensor::<3>::random([b, t, 4 * d], Distribution::Normal(0.0, 2.0), &*device);
+            let w = Tensor::<2>::random([d, 4 * d], Distribution::Normal(0.0, 0.5), &*device);
+            let got = lstm_sequence(gx.clone(), w.clone()).into_data().try_to_vec::<f32>();
+            let want = composed_sequence::<Flex>(flex(gx), flex(w))
+                .into_data()
+                .try_to_vec::<f32>();
+            assert_close(
+                &got.expect("floats"),
+                &want.expect("floats"),
+                1e-5,
+                &format!("{t} steps"),
+            );
+        }
+    }
+
+    /// On the training device, the backward pass through time gives the composed steps'
+    /// gradients of the gates and of the hidden-to-gates matrix, through both outputs.
+    #[cfg(feature = "train")]
+    #[test]
+    fn the_sequence_backward_gives_the_composed_gradients() {
+        let device = device::seeded(device::training_device(), 19);
+        let (b, d) = (2, 13);
+        for t in [1, 6] {
+            let gx = Tensor::<3>::random([b, t, 4 * d], Distribution::Normal(0.0, 2.0), &*device).require_grad();
+            let w = Tensor::<2>::random([d, 4 * d], Distribution::Normal(0.0, 0.5), &*device).require_grad();
+            let probe = Tensor::<3>::random([b, t, 2 * d], Distribution::Normal(0.0, 1.0), &*device);
+            let fused = (lstm_sequence(gx.clone(), w.clone()) * probe.clone()).sum().backward();
+            let composed = composed_sequence::<Dispatch>(gx.clone().into_dispatch(), w.clone().into_dispatch());
+            let reference = (Tensor::<3>::from_dispatch(composed) * probe).sum().backward();
+            let grad = |grads, input: &dyn Fn(&_) -> Option<Vec<f32>>| input(grads).expect("a gradient");
+            let of_gx = |g: &_| gx.grad(g).map(|t| t.into_data().try_to_vec::<f32>().expect("floats"));
+            let of_w = |g: &_| w.grad(g).map(|t| t.into_data().try_to_vec::<f32>().expect("floats"));
+            assert_close(
+                &grad(&fused, &of_gx),
+                &grad(&reference, &of_gx),
+                1e-5,
+                &format!("gx, {t} steps"),
+            );
+            if t > 1 {
+                assert_close(
+                    &grad(&fused, &of_w),
+                    &grad(&reference, &of_w),
+                    1e-5,
+                    &format!("w, {t} steps"),
+                );
+            }
+        }
+    }
+
+    /// `got` equals `want` within `tolerance` (relative above 1), and `want` is not all near zero.
+    fn assert_close(got: &[f32], want: &[f32], tolerance: f32, what: &str) {
+        assert_eq!(got.len(), want.len(), "{what}");
+        assert!(want.iter().any(|v| v.abs() > 0.1), "{what}: not all near zero");
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() <= tolerance * w.abs().max(1.0), "{what}: {g} against {w}");
+        }
+    }
+
     /// The Flex primitive of a tensor on the CPU device.
-    fn flex(t: Tensor<2>) -> FlexTensor {
+    fn flex<const D: usize>(t: Tensor<D>) -> FlexTensor {
         FlexTensor::from_data(t.into_data())
     }
 }

@@ -10,6 +10,7 @@ pub mod dropout;
 pub mod explain;
 pub mod file;
 pub mod fused;
+mod gemm;
 pub mod mrgcn;
 pub mod pool;
 pub mod scatter;

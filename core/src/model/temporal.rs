@@ -36,34 +36,10 @@ impl LstmCell {
 
     /// Runs over `x` (`[B, T, I]`) from a zero state: all hidden and all cell states `[B, T, H]`.
     pub fn forward(&self, x: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
-        let [b, t, _] = x.dims();
         let d = self.hidden.weight.dims()[0];
-        let gx = self.input.forward(x);
-        let mut h = Tensor::<2>::zeros([b, d], &gx.device());
-        let mut c = h.clone();
-        let (mut hs, mut cs) = (Vec::with_capacity(t), Vec::with_capacity(t));
-        for g in time_steps(gx) {
-            (h, c) = self.step(g, h, c);
-            hs.push(h.clone());
-            cs.push(c.clone());
-        }
-        (Tensor::stack(hs, 1), Tensor::stack(cs, 1))
+        let joint = fused::lstm_sequence(self.input.forward(x), self.hidden.weight.val());
+        (joint.clone().slice(s![.., .., 0..d]), joint.slice(s![.., .., d..2 * d]))
     }
-}
-
-/// The `T` steps `[B, F]` of `x` (`[B, T, F]`), sliced through chunks of about `√T` steps: the
-/// backward pass of a slice zero-fills a gradient of its input's size, so this fills `O(√T)`
-/// full-size gradients instead of `O(T)`.
-fn time_steps(x: Tensor<3>) -> Vec<Tensor<2>> {
-    let [b, t, f] = x.dims();
-    let chunk = t.isqrt().max(1);
-    let mut steps = Vec::with_capacity(t);
-    for start in (0..t).step_by(chunk) {
-        let end = (start + chunk).min(t);
-        let part = x.clone().slice(s![.., start..end, ..]);
-        steps.extend((0..end - start).map(|i| part.clone().slice(s![.., i..i + 1, ..]).reshape([b, f])));
-    }
-    steps
 }
 
 /// The temporal part of the model.

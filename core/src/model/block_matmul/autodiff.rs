@@ -9,7 +9,8 @@ use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, Flex, TensorMetadata, tensor::FloatTensor, tensor::IntTensor};
 use burn::prelude::TensorData;
 
-use super::{BlockMatmulBackend, FlexOperands, Strided, composed, contiguous_f32, gemm_into};
+use super::{BlockMatmulBackend, FlexOperands, composed, contiguous_f32};
+use crate::model::gemm::{Strided, gemm_into};
 
 impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
     fn block_matmul(

@@ -8,7 +8,10 @@ use burn::backend::autodiff::ops::{Backward, Ops, OpsKind};
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, DType, Flex, TensorMetadata, ops::FloatTensorOps, tensor::FloatTensor};
 
-use super::{LstmCellBackend, columns, composed, contiguous, flex_forward, flex_tensor, floats, kernels};
+use super::sequence::{self, SequenceRows};
+use super::{
+    LstmCellBackend, columns, composed, composed_sequence, contiguous, flex_forward, flex_tensor, floats, kernels,
+};
 
 impl<C: CheckpointStrategy> LstmCellBackend for Autodiff<Flex, C> {
     fn lstm_cell(
@@ -33,6 +36,54 @@ impl<C: CheckpointStrategy> LstmCellBackend for Autodiff<Flex, C> {
         };
         let h = Self::float_slice(joint.clone(), &columns(0, d));
         (h, Self::float_slice(joint, &columns(d, 2 * d)))
+    }
+
+    fn lstm_sequence(gx: FloatTensor<Self>, w: FloatTensor<Self>) -> FloatTensor<Self> {
+        if [&gx, &w].iter().any(|t| t.primitive().dtype() != DType::F32) {
+            return composed_sequence::<Self>(gx, w);
+        }
+        let dims = [
+            gx.primitive().shape()[0],
+            gx.primitive().shape()[1],
+            w.primitive().shape()[0],
+        ];
+        let nodes = [gx.node(), w.node()];
+        let (gx, w) = (contiguous(gx.into_primitive()), contiguous(w.into_primitive()));
+        let [b, t, d] = dims;
+        match SequenceBackward.prepare::<C>(nodes).compute_bound().stateful() {
+            OpsKind::Tracked(prep) => {
+                let rows = sequence::forward(floats(&gx), floats(&w), dims, true);
+                let joint = flex_tensor(rows.joint(), [b, t, 2 * d]);
+                prep.finish((rows, w), joint)
+            }
+            OpsKind::UnTracked(prep) => {
+                let rows = sequence::forward(floats(&gx), floats(&w), dims, false);
+                prep.finish(flex_tensor(rows.joint(), [b, t, 2 * d]))
+            }
+        }
+    }
+}
+
+/// The backward pass of one sequence, through time.
+#[derive(Debug)]
+struct SequenceBackward;
+
+impl Backward<Flex, 2> for SequenceBackward {
+    /// The forward pass's states and tapes, and the hidden-to-gates matrix.
+    type State = (SequenceRows, FlexTensor);
+
+    fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let (rows, w) = ops.state;
+        let grad = contiguous(grads.consume::<Flex>(&ops.node));
+        let (dgx, dw) = rows.backward(floats(&w), floats(&grad));
+        let [b, t, d] = rows.dims;
+        let [gx_parent, w_parent] = ops.parents;
+        if let Some(parent) = gx_parent {
+            grads.register::<Flex>(parent.id, flex_tensor(dgx, [b, t, 4 * d]));
+        }
+        if let Some(parent) = w_parent {
+            grads.register::<Flex>(parent.id, flex_tensor(dw, [d, 4 * d]));
+        }
     }
 }
 
