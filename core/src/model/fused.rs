@@ -10,8 +10,9 @@
 //! autodiff node per step; under autodiff on Flex one node whose backward pass runs back through
 //! time (`fused/sequence.rs`).
 //!
-//! The two agree to float rounding (the tests check 1e-6, gradients 1e-5); the fused loops are
-//! deterministic for a build, as `wide` picks its instructions when compiling, not at run time.
+//! The Flex paths agree with the tensor operations to float rounding (the tests check the cell
+//! to 1e-6, the sequence and every gradient to 1e-5); the fused loops are deterministic for a
+//! build, as `wide` picks its instructions when compiling, not at run time.
 
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Backend, DType, Dispatch, Flex, TensorMetadata, backend_extension, tensor::FloatTensor};
