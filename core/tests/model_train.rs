@@ -332,6 +332,35 @@ fn block_size_trades_padding_against_blocks() {
     assert!((16..=64).contains(&c), "{c}");
 }
 
+/// Every block's fill counts the slots that edges land in: the slots past it are padding that
+/// no edge reaches, and the fills add up to the batch's (destination, relation) pairs.
+#[test]
+fn block_fills_mark_the_slots_that_edges_reach() {
+    let data = dataset(3, 9);
+    let clips: Vec<&[GraphTensors]> = data.clips.iter().map(Vec::as_slice).collect();
+    let batch = GraphBatch::new(&clips, &device::inference_device());
+    let ints = |t: &Tensor<1, Int>| {
+        t.clone()
+            .into_data()
+            .convert::<i64>()
+            .try_into_vec::<i64>()
+            .expect("ints")
+    };
+    let (fill, slots, c) = (ints(&batch.block_fill), ints(&batch.edge_slot), batch.block_size as i64);
+    assert_eq!(fill.len(), batch.edge_blocks);
+    assert!(fill.iter().all(|&f| (1..=c).contains(&f)), "{fill:?}");
+    let reached: std::collections::BTreeSet<i64> = slots.into_iter().collect();
+    let filled = fill
+        .iter()
+        .enumerate()
+        .flat_map(|(b, &f)| (0..f).map(move |k| b as i64 * c + k));
+    assert_eq!(reached, filled.collect(), "edges reach exactly the filled slots");
+    assert!(
+        batch.edge_blocks > 1 && fill.iter().any(|&f| f < c),
+        "several blocks, some padded"
+    );
+}
+
 #[test]
 fn kinematic_features_reach_the_model_only_when_enabled() {
     let data = dataset(1, 5);

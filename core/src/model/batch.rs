@@ -52,6 +52,9 @@ pub struct GraphBatch {
     pub slot_dst: Tensor<1, Int>,
     /// Relation id of every block, `[edge_blocks]`.
     pub block_relation: Tensor<1, Int>,
+    /// Slots of every block that hold a pair, `[edge_blocks]`: `block_size` but in a relation's
+    /// last block, whose remaining slots are padding.
+    pub block_fill: Tensor<1, Int>,
     /// Number of slot blocks (0 without edges).
     pub edge_blocks: usize,
     /// Slots per block.
@@ -141,6 +144,7 @@ impl GraphBatch {
             edge_src_relation: ints(edges.src_relation, e),
             slot_dst: ints(edges.slot_dst, slots),
             block_relation: ints(edges.relation, blocks),
+            block_fill: ints(edges.fill, blocks),
             edge_blocks: blocks,
             block_size: edges.block_size,
             node_graph: ints(host.node_graph, n),
@@ -247,6 +251,7 @@ impl Host {
             out.slot_dst.extend(dsts);
             out.slot_dst.extend(std::iter::repeat_n(0, blocks * c - dsts.len()));
             out.relation.extend(std::iter::repeat_n(r as i64, blocks));
+            out.fill.extend((0..blocks).map(|k| (dsts.len() - k * c).min(c) as i64));
         }
         out
     }
@@ -262,6 +267,7 @@ struct EdgeBlocks {
     slot: Vec<i64>,
     slot_dst: Vec<i64>,
     relation: Vec<i64>,
+    fill: Vec<i64>,
     block_size: usize,
 }
 

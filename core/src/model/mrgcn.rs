@@ -104,7 +104,8 @@ impl MrGcnLayer {
         let (blocks, c) = (batch.edge_blocks, batch.block_size);
         let (src, slot) = (batch.src.clone(), batch.edge_slot.clone());
         let means = gather_scatter(x, src, slot, self.edge_weight(batch), blocks * c);
-        let messages = block_matmul(means, self.relations.val(), batch.block_relation.clone(), c);
+        let blocks_of = (batch.block_relation.clone(), batch.block_fill.clone());
+        let messages = block_matmul(means, self.relations.val(), blocks_of, c);
         acc.select_assign(0, batch.slot_dst.clone(), messages, IndexingUpdateOp::Add)
     }
 }

@@ -17,13 +17,15 @@ impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
         x: FloatTensor<Self>,
         weights: FloatTensor<Self>,
         relation: IntTensor<Self>,
+        fill: IntTensor<Self>,
         block_size: usize,
     ) -> FloatTensor<Self> {
         let inputs = contiguous_f32(x.primitive().clone()).zip(contiguous_f32(weights.primitive().clone()));
         let Some((values, matrices)) = inputs else {
             return composed::<Self>(x, weights, relation, block_size);
         };
-        let Some(out) = FlexOperands::new(&values, &matrices, &relation, block_size).map(|op| op.forward()) else {
+        let Some(out) = FlexOperands::new(&values, &matrices, (&relation, &fill), block_size).map(|op| op.forward())
+        else {
             return composed::<Self>(x, weights, relation, block_size);
         };
         match BlockMatmulBackward
@@ -31,7 +33,7 @@ impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
             .compute_bound()
             .stateful()
         {
-            OpsKind::Tracked(prep) => prep.finish((values, matrices, relation, block_size), out),
+            OpsKind::Tracked(prep) => prep.finish((values, matrices, [relation, fill], block_size), out),
             OpsKind::UnTracked(prep) => prep.finish(out),
         }
     }
@@ -42,13 +44,14 @@ impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
 struct BlockMatmulBackward;
 
 impl Backward<Flex, 2> for BlockMatmulBackward {
-    /// The contiguous rows and matrices, the blocks' relations and the block size.
-    type State = (FlexTensor, FlexTensor, FlexTensor, usize);
+    /// The contiguous rows and matrices, the blocks' relations and fills, and the block size.
+    type State = (FlexTensor, FlexTensor, [FlexTensor; 2], usize);
 
     fn backward(self, ops: Ops<Self::State, 2>, grads: &mut Gradients, _: &mut Checkpointer) {
-        let (x, weights, relation, block_size) = ops.state;
+        let (x, weights, [relation, fill], block_size) = ops.state;
         let grad = contiguous_f32(grads.consume::<Flex>(&ops.node)).expect("an f32 gradient");
-        let operands = FlexOperands::new(&x, &weights, &relation, block_size).expect("the forward pass's operands");
+        let blocks = (&relation, &fill);
+        let operands = FlexOperands::new(&x, &weights, blocks, block_size).expect("the forward pass's operands");
         let dy = grad.as_slice::<f32>().expect("contiguous");
         let [x_parent, weights_parent] = ops.parents;
         if let Some(parent) = x_parent {
@@ -61,10 +64,9 @@ impl Backward<Flex, 2> for BlockMatmulBackward {
 }
 
 impl FlexOperands<'_> {
-    /// `dx = dy · W_rᵀ`, run by run, `[rows, d_in]`.
+    /// `dx = dy · W_rᵀ`, run by run, `[rows, d_in]` (zero in the padding rows).
     fn input_gradient(&self, dy: &[f32]) -> FlexTensor {
-        let (d_in, d_out) = (self.d_in, self.d_out);
-        let rows = self.x.len() / d_in.max(1);
+        let (rows, d_in, d_out) = (self.rows, self.d_in, self.d_out);
         let mut dx = vec![0.0; rows * d_in];
         for run in &self.runs {
             gemm_into(
