@@ -34,6 +34,7 @@ pub trait BlockMatmulBackend: Backend {
         fill: IntTensor<Self>,
         block_size: usize,
     ) -> FloatTensor<Self> {
+        // The tensor operations multiply the zero padding rows too, so they need no fill.
         let _ = fill;
         composed::<Self>(x, weights, relation, block_size)
     }
