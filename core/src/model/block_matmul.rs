@@ -15,6 +15,7 @@ use burn::backend::{
 };
 use burn::prelude::*;
 
+use super::fused::contiguous;
 use super::gemm::{Strided, gemm_into};
 
 #[cfg(feature = "train")]
@@ -153,11 +154,7 @@ impl<'a> FlexOperands<'a> {
 /// `t` as contiguous `f32` values (copied into row-major order if it is a strided view), or
 /// `None` if it holds another type.
 fn contiguous_f32(t: FlexTensor) -> Option<FlexTensor> {
-    match t.dtype() {
-        DType::F32 if t.as_slice::<f32>().is_some() => Some(t),
-        DType::F32 => Some(t.to_contiguous()),
-        _ => None,
-    }
+    (t.dtype() == DType::F32).then(|| contiguous(t))
 }
 
 /// The values of an `i64` or `i32` index tensor; `None` for another type or a negative value.

@@ -128,7 +128,7 @@ fn flex_tensor<const N: usize>(values: Vec<f32>, shape: [usize; N]) -> FlexTenso
 }
 
 /// `t`, copied into row-major order if it is a strided view (a time step of a batch).
-fn contiguous(t: FlexTensor) -> FlexTensor {
+pub(super) fn contiguous(t: FlexTensor) -> FlexTensor {
     if t.as_slice::<f32>().is_some() {
         t
     } else {
