@@ -48,6 +48,13 @@ pub fn gemm_into(
     if m == 0 || n == 0 {
         return;
     }
+    if k == 0 {
+        // An empty sum: gemm is not asked to decide what that writes.
+        if !accumulate {
+            dst.chunks_mut(dst_width).take(m).for_each(|row| row[..n].fill(0.0));
+        }
+        return;
+    }
     assert!(
         lhs.fits([m, k]) && rhs.fits([k, n]) && Strided::rows(dst, dst_width).fits([m, n]),
         "gemm operands out of bounds"
@@ -77,5 +84,62 @@ pub fn gemm_into(
             false,
             gemm::Parallelism::None,
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A strided product into a slice of a wider output, accumulated, and an empty sum.
+    #[test]
+    fn products_land_in_their_rows() {
+        let lhs = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]; // [2, 3]
+        let rhs = [1.0, 0.0, 0.0, 1.0, 1.0, 1.0]; // [3, 2]
+        let mut dst = [9.0; 6]; // [2, 3], the product in its first two columns
+        gemm_into(
+            [2, 2, 3],
+            (&mut dst, 3, false),
+            Strided::rows(&lhs, 3),
+            Strided::rows(&rhs, 2),
+        );
+        assert_eq!(dst, [4.0, 5.0, 9.0, 10.0, 11.0, 9.0]);
+        gemm_into(
+            [2, 2, 3],
+            (&mut dst, 3, true),
+            Strided::rows(&lhs, 3),
+            Strided::rows(&rhs, 2),
+        );
+        assert_eq!(dst, [8.0, 10.0, 9.0, 20.0, 22.0, 9.0]);
+        gemm_into(
+            [2, 2, 0],
+            (&mut dst, 3, false),
+            Strided::rows(&[], 0),
+            Strided::rows(&[], 2),
+        );
+        assert_eq!(dst, [0.0, 0.0, 9.0, 0.0, 0.0, 9.0]);
+    }
+
+    /// A transposed operand reads the same matrix as its row-major twin.
+    #[cfg(feature = "train")]
+    #[test]
+    fn a_transposed_operand_is_read_in_place() {
+        let (lhs, lhs_t) = ([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [1.0, 4.0, 2.0, 5.0, 3.0, 6.0]);
+        let rhs = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let (mut want, mut got) = ([0.0; 4], [0.0; 4]);
+        gemm_into(
+            [2, 2, 3],
+            (&mut want, 2, false),
+            Strided::rows(&lhs, 3),
+            Strided::rows(&rhs, 2),
+        );
+        gemm_into(
+            [2, 2, 3],
+            (&mut got, 2, false),
+            Strided::transposed(&lhs_t, 2),
+            Strided::rows(&rhs, 2),
+        );
+        assert_eq!(got, want);
+        assert_eq!(want, [22.0, 28.0, 49.0, 64.0]);
     }
 }
