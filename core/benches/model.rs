@@ -1,5 +1,6 @@
 //! Risk-model speed on the CPU backend: forward of one 36-frame clip with 10 nodes per frame
-//! (batch 1, inference device), and one training step at batch 16 (reported per clip; also
+//! (batch 1, inference device; as inference batches it, repeated frames sharing their graph, and
+//! with every frame encoded), and one training step at batch 16 (reported per clip; also
 //! with the batch in two shards on two threads), with
 //! the `scenerisk` binary's allocator (mimalloc, with its training commands' purge delay). The `stages` group times the parts of that
 //! forward pass and a few single Flex ops, to show where the time goes.
@@ -43,9 +44,19 @@ fn forward(c: &mut Criterion) {
     let graphs = clip_graphs(1, true);
     let nodes: usize = graphs.iter().map(|g| g.node_types.len()).sum();
     assert_eq!(nodes, 36 * 10, "10 nodes per frame");
+    let shared = model.batch(&[graphs.as_slice()], &device).num_graphs();
+    eprintln!("the benchmark clip: 36 frames, {shared} graphs once repeats are shared");
     let mut group = c.benchmark_group("model");
     group.throughput(Throughput::Elements(1));
     group.bench_function("forward_1_clip_36_frames", |b| {
+        b.iter(|| {
+            let batch = model.batch(&[graphs.as_slice()], &device);
+            let risk: f32 = model.forward(black_box(&batch)).risk.into_scalar();
+            black_box(risk)
+        })
+    });
+    // The worst case of a clip whose 36 frames all differ: every frame encoded.
+    group.bench_function("forward_1_clip_36_frames_every_frame", |b| {
         b.iter(|| {
             let batch = GraphBatch::new(&[graphs.as_slice()], &device);
             let risk: f32 = model.forward(black_box(&batch)).risk.into_scalar();
@@ -68,7 +79,7 @@ fn forward(c: &mut Criterion) {
     group.finish();
 }
 
-/// The forward pass of [`forward`] stage by stage, and single ops at the LSTM step's sizes.
+/// The forward pass of [`forward`] stage by stage (every frame encoded), and single ops at the LSTM step's sizes.
 fn stages(c: &mut Criterion) {
     let device = device::inference_device();
     let model = ModelConfig::new().init(&device::seeded(device.clone(), 0)).valid();
@@ -76,13 +87,9 @@ fn stages(c: &mut Criterion) {
     let batch = GraphBatch::new(&[graphs.as_slice()], &device);
     let embedded = model.embed(&batch);
     let pooled = model.pool.forward(embedded.clone(), &batch);
-    let frames = pool::readout(model.config.readout, &pooled, &batch).reshape([1, 36, -1]);
+    let frames = pool::readout(model.config.readout, &pooled, &batch);
     let lstm = model.temporal.lstm.as_ref().expect("lstm_attn has an LSTM");
-    let gates = lstm
-        .input
-        .forward(frames.clone())
-        .slice(s![.., 0..1, ..])
-        .reshape([1, -1]);
+    let gates = lstm.input.forward(frames.clone()).slice(s![0..1, ..]);
     let state = Tensor::<2>::zeros([1, model.config.lstm_hidden], &device);
     let wide = Tensor::<2>::ones([1, 4 * model.config.lstm_hidden], &device);
     // Reading one value back makes every timed call finish its work.
@@ -98,6 +105,15 @@ fn stages(c: &mut Criterion) {
     });
     group.bench_function("temporal (lstm_attn)", |b| {
         b.iter(|| first(model.temporal.forward(frames.clone(), &batch).0))
+    });
+    let shared = model.batch(&[graphs.as_slice()], &device);
+    let shared_pooled = model.pool.forward(model.embed(&shared), &shared);
+    let shared_frames = pool::readout(model.config.readout, &shared_pooled, &shared);
+    group.bench_function("temporal (lstm_attn), repeats shared", |b| {
+        b.iter(|| first(model.temporal.forward(shared_frames.clone(), &shared).0))
+    });
+    group.bench_function("input projection of 36 frames", |b| {
+        b.iter(|| first(lstm.input.forward(frames.clone())))
     });
     group.bench_function("lstm step", |b| {
         b.iter(|| first(lstm.step(gates.clone(), state.clone(), state.clone()).0))

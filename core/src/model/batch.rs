@@ -1,10 +1,17 @@
 //! A mini-batch of clips as one block-diagonal graph, plus the masks for ragged clips and frames.
 //!
-//! Graph `g = b * t_max + t` is frame `t` of clip `b`; padded frames are empty graphs. Edges are
+//! Every frame slot `f = b * t_max + t` (frame `t` of clip `b`) has a graph `frame_graph[f]`.
+//! [`GraphBatch::new`] gives every slot its own graph `g = f`, padded frames empty graphs (as
+//! training needs: every frame draws its own dropout masks). [`GraphBatch::sharing_repeats`] lays
+//! out a frame equal to its clip's previous frame only once and gives all padded slots one empty
+//! graph: consecutive frames of a clip often have the same scene graph, and in inference a graph's
+//! embedding depends on nothing else. Edges are
 //! grouped by relation; every (destination, relation) pair gets a *slot*, and the slots are cut
 //! into equal-sized blocks of one relation each (the last block of a relation padded with empty
 //! slots). An MR-GCN layer averages each slot's sources and then applies every relation's matrix
 //! with one batched matmul over the blocks: one row per pair rather than per edge.
+
+use std::ops::Range;
 
 use burn::prelude::*;
 
@@ -22,10 +29,28 @@ pub struct BatchLayout {
     pub n_max: usize,
     /// Frames of every clip.
     pub lengths: Vec<usize>,
-    /// Nodes of every graph (`clips * t_max`, zero for padding).
+    /// Nodes of every graph (zero for padding).
     pub node_counts: Vec<usize>,
     /// First node of every graph in the block-diagonal node order.
     pub node_offsets: Vec<usize>,
+    /// Graph of every frame slot `b * t_max + t`.
+    pub frame_graph: Vec<usize>,
+}
+
+impl BatchLayout {
+    /// The nodes of every frame slot in the model's per-node outputs, which list every frame's
+    /// nodes, frames in slot order (empty for padded slots).
+    pub fn frame_nodes(&self) -> Vec<Range<usize>> {
+        let mut start = 0;
+        self.frame_graph
+            .iter()
+            .map(|&g| {
+                let range = start..start + self.node_counts[g];
+                start = range.end;
+                range
+            })
+            .collect()
+    }
 }
 
 /// The tensors of one batch.
@@ -71,6 +96,11 @@ pub struct GraphBatch {
     pub frame_mask: Tensor<2>,
     /// Index of every clip's last frame, `[B]`.
     pub last_frame: Tensor<1, Int>,
+    /// `layout.frame_graph` as a tensor, `[B * T_max]`; `None` where every slot has its own graph.
+    pub frame_graph: Option<Tensor<1, Int>>,
+    /// Batch node of every per-node output (see [`BatchLayout::frame_nodes`]); `None` where they
+    /// are the batch's nodes.
+    pub output_node: Option<Tensor<1, Int>>,
 }
 
 /// Host-side arrays gathered while walking the graphs.
@@ -85,10 +115,26 @@ struct Host {
 }
 
 impl GraphBatch {
-    /// Builds the batch of `clips` (each a sequence of frame graphs) on `device`.
+    /// Builds the batch of `clips` (each a sequence of frame graphs) on `device`, one graph per
+    /// frame slot.
     ///
     /// Panics if a clip has no frames or a graph refers to a node or relation that does not exist.
     pub fn new(clips: &[&[GraphTensors]], device: &Device) -> Self {
+        Self::build(clips, None, device)
+    }
+
+    /// Builds the batch of `clips` for inference: a frame equal to its clip's previous frame
+    /// (node types and edges, and kinematics where `kinematics` says the model reads them) shares
+    /// that frame's graph, and all padded slots share one empty graph. The model's outputs are
+    /// those of [`Self::new`]'s batch up to float rounding.
+    ///
+    /// Panics as [`Self::new`] does.
+    pub fn sharing_repeats(clips: &[&[GraphTensors]], kinematics: bool, device: &Device) -> Self {
+        Self::build(clips, Some(kinematics), device)
+    }
+
+    /// Builds the batch; `share` is `Some(kinematics)` for [`Self::sharing_repeats`].
+    fn build(clips: &[&[GraphTensors]], share: Option<bool>, device: &Device) -> Self {
         assert!(!clips.is_empty(), "a batch needs at least one clip");
         let lengths: Vec<usize> = clips.iter().map(|c| c.len()).collect();
         assert!(lengths.iter().all(|&t| t > 0), "every clip needs a frame");
@@ -99,28 +145,52 @@ impl GraphBatch {
             .max()
             .unwrap_or(0)
             .max(1);
-        let graphs = clips.len() * t_max;
         let mut host = Host {
             edges: vec![Vec::new(); Relation::COUNT],
             ..Host::default()
         };
-        let (mut node_counts, mut node_offsets) = (vec![0; graphs], vec![0; graphs]);
-        for (b, clip) in clips.iter().enumerate() {
-            for (t, frame) in clip.iter().enumerate() {
-                let g = b * t_max + t;
-                node_offsets[g] = host.node_graph.len();
-                node_counts[g] = frame.node_types.len();
+        let (mut node_counts, mut node_offsets) = (Vec::new(), Vec::new());
+        let mut new_graph = |host: &mut Host, frame: Option<&GraphTensors>| {
+            let g = node_counts.len();
+            node_offsets.push(host.node_graph.len());
+            node_counts.push(frame.map_or(0, |f| f.node_types.len()));
+            if let Some(frame) = frame {
                 host.add_graph(g, n_max, frame);
             }
-        }
-        let n = host.node_graph.len();
-        let mut offset = 0;
-        for g in 0..graphs {
-            if node_counts[g] == 0 {
-                node_offsets[g] = offset;
+            g
+        };
+        let mut frame_graph = Vec::with_capacity(clips.len() * t_max);
+        let mut padded = Vec::new();
+        for clip in clips {
+            for t in 0..t_max {
+                let Some(frame) = clip.get(t) else {
+                    let g = match share {
+                        Some(_) => {
+                            padded.push(frame_graph.len());
+                            usize::MAX
+                        }
+                        None => new_graph(&mut host, None),
+                    };
+                    frame_graph.push(g);
+                    continue;
+                };
+                let repeat = match share {
+                    Some(kinematics) => t > 0 && same_graph(&clip[t - 1], frame, kinematics),
+                    None => false,
+                };
+                let g = match frame_graph.last() {
+                    Some(&previous) if repeat => previous,
+                    _ => new_graph(&mut host, Some(frame)),
+                };
+                frame_graph.push(g);
             }
-            offset = node_offsets[g] + node_counts[g];
         }
+        if !padded.is_empty() {
+            let g = new_graph(&mut host, None);
+            padded.iter().for_each(|&f| frame_graph[f] = g);
+        }
+        let graphs = node_counts.len();
+        let n = host.node_graph.len();
         let edges = host.edge_blocks(n);
         let (e, blocks) = (edges.src.len(), edges.relation.len());
         let slots = edges.slot_dst.len();
@@ -134,6 +204,24 @@ impl GraphBatch {
             .collect();
         let last: Vec<i64> = lengths.iter().map(|&len| len as i64 - 1).collect();
         let ints = |v: Vec<i64>, len: usize| Tensor::<1, Int>::from_data(TensorData::new(v, [len]), device);
+        let layout = BatchLayout {
+            clips: clips.len(),
+            t_max,
+            n_max,
+            lengths,
+            node_counts,
+            node_offsets,
+            frame_graph,
+        };
+        let own_graphs = layout.frame_graph.iter().enumerate().all(|(f, &g)| f == g);
+        let output_node: Vec<i64> = layout
+            .frame_graph
+            .iter()
+            .flat_map(|&g| {
+                let start = layout.node_offsets[g] as i64;
+                start..start + layout.node_counts[g] as i64
+            })
+            .collect();
         GraphBatch {
             features: Tensor::from_data(TensorData::new(host.features, [n, NodeType::COUNT]), device),
             kinematics: Tensor::from_data(TensorData::new(host.kinematics, [n, KINEMATIC_FEATURES]), device),
@@ -153,14 +241,31 @@ impl GraphBatch {
             slot_empty: Tensor::from_data(TensorData::new(slot_empty, [graphs, n_max]), device),
             frame_mask: Tensor::from_data(TensorData::new(frame_mask, [clips.len(), t_max]), device),
             last_frame: ints(last, clips.len()),
-            layout: BatchLayout {
-                clips: clips.len(),
-                t_max,
-                n_max,
-                lengths,
-                node_counts,
-                node_offsets,
-            },
+            frame_graph: (!own_graphs).then(|| {
+                let slots = layout.frame_graph.len();
+                ints(layout.frame_graph.iter().map(|&g| g as i64).collect(), slots)
+            }),
+            output_node: (!own_graphs).then(|| {
+                let len = output_node.len();
+                ints(output_node, len)
+            }),
+            layout,
+        }
+    }
+
+    /// The row of per-graph `x` (`[G, D]`) for every frame slot: `[B * T_max, D]`.
+    pub fn per_frame(&self, x: Tensor<2>) -> Tensor<2> {
+        match &self.frame_graph {
+            Some(graph) => x.select(0, graph.clone()),
+            None => x,
+        }
+    }
+
+    /// Per-node `x` (`[N]`) as the model outputs it, every frame's nodes in slot order.
+    pub fn per_output_node(&self, x: Tensor<1>) -> Tensor<1> {
+        match &self.output_node {
+            Some(node) => x.select(0, node.clone()),
+            None => x,
         }
     }
 
@@ -169,7 +274,7 @@ impl GraphBatch {
         self.features.dims()[0]
     }
 
-    /// Number of graphs (`clips * t_max`).
+    /// Number of graphs (`clips * t_max`, or fewer where repeats are shared).
     pub fn num_graphs(&self) -> usize {
         self.layout.node_counts.len()
     }
@@ -269,6 +374,11 @@ struct EdgeBlocks {
     relation: Vec<i64>,
     fill: Vec<i64>,
     block_size: usize,
+}
+
+/// Whether frame `b` has the graph of frame `a` as the model sees it (kinematics only if read).
+fn same_graph(a: &GraphTensors, b: &GraphTensors, kinematics: bool) -> bool {
+    a.node_types == b.node_types && a.edges == b.edges && (!kinematics || a.kinematics == b.kinematics)
 }
 
 /// Cost of one block's weight copy, in padded slot rows (both scale with `d_in * d_out`).

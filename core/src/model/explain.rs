@@ -91,14 +91,10 @@ struct HostOutput {
 impl HostOutput {
     /// Splits the batch's outputs into one explanation per clip.
     fn split(self, layout: &BatchLayout) -> Vec<Explanation> {
+        let nodes = layout.frame_nodes();
         (0..layout.clips)
             .map(|b| {
-                let frames: Vec<_> = (0..layout.lengths[b])
-                    .map(|t| {
-                        let g = b * layout.t_max + t;
-                        layout.node_offsets[g]..layout.node_offsets[g] + layout.node_counts[g]
-                    })
-                    .collect();
+                let frames = &nodes[b * layout.t_max..b * layout.t_max + layout.lengths[b]];
                 Explanation {
                     risk: self.risk[b],
                     node_scores: match &self.scores {
@@ -117,17 +113,23 @@ impl HostOutput {
 }
 
 impl RiskModel {
+    /// The inference batch of `clips` on `device`: repeated frames share their graph
+    /// ([`GraphBatch::sharing_repeats`], comparing kinematics where the model reads them).
+    pub fn batch(&self, clips: &[&[GraphTensors]], device: &Device) -> GraphBatch {
+        GraphBatch::sharing_repeats(clips, self.config.kinematic, device)
+    }
+
     /// The risk of every clip, in batches of `batch_size`, on `device`.
     pub fn predict(&self, clips: &[&[GraphTensors]], batch_size: usize, device: &Device) -> Vec<f32> {
         clips
             .chunks(batch_size.max(1))
-            .flat_map(|chunk| host(self.forward(&GraphBatch::new(chunk, device)).risk))
+            .flat_map(|chunk| host(self.forward(&self.batch(chunk, device)).risk))
             .collect()
     }
 
     /// The prediction and attention of every clip of one batch, on `device`.
     pub fn explain(&self, clips: &[&[GraphTensors]], device: &Device) -> Vec<Explanation> {
-        let batch = GraphBatch::new(clips, device);
+        let batch = self.batch(clips, device);
         let out = self.forward(&batch);
         let host_output = HostOutput {
             risk: host(out.risk),
@@ -140,7 +142,7 @@ impl RiskModel {
 
     /// [`Self::explain`] reading the results back without blocking, as WebGPU in a browser needs.
     pub async fn explain_async(&self, clips: &[&[GraphTensors]], device: &Device) -> Result<Vec<Explanation>, String> {
-        let batch = GraphBatch::new(clips, device);
+        let batch = self.batch(clips, device);
         let out = self.forward(&batch);
         let scores = match out.node_scores {
             Some(s) => Some(host_async(s).await?),

@@ -59,9 +59,10 @@ pub struct RiskOutput {
     pub logits: Tensor<2>,
     /// Probability of "risky", `[B]`.
     pub risk: Tensor<1>,
-    /// Node scores α of the pooling layer, `[N]` in batch node order; `None` without pooling.
+    /// Node scores α of the pooling layer, every frame's nodes in frame slot order
+    /// ([`batch::BatchLayout::frame_nodes`]); `None` without pooling.
     pub node_scores: Option<Tensor<1>>,
-    /// 1 where pooling kept the node, `[N]`.
+    /// 1 where pooling kept the node, in the order of `node_scores`.
     pub kept: Tensor<1>,
     /// Temporal weights β `[B, T_max]` (attention; uniform for `mean`, one-hot for `lstm_last`).
     pub frame_weights: Tensor<2>,
@@ -130,11 +131,10 @@ impl RiskModel {
 
     /// The forward pass over `batch`.
     pub fn forward(&self, batch: &GraphBatch) -> RiskOutput {
-        let (b, t) = (batch.layout.clips, batch.layout.t_max);
+        let b = batch.layout.clips;
         let pooled = self.pool.forward(self.embed(batch), batch);
-        let frames = pool::readout(self.config.readout, &pooled, batch);
-        let frames = frames.reshape([b as i32, t as i32, -1]);
-        let (clip, beta) = self.temporal.forward(frames, batch);
+        let graphs = pool::readout(self.config.readout, &pooled, batch);
+        let (clip, beta) = self.temporal.forward(graphs, batch);
         let hidden = self.dropout.forward(relu(self.head.forward(clip)));
         let logits = self.out.forward(hidden);
         let risk = softmax(logits.clone(), 1).slice(s![.., 1..2]).reshape([b]);
@@ -142,8 +142,8 @@ impl RiskModel {
         RiskOutput {
             logits,
             risk,
-            node_scores: pooled.scores,
-            kept: pooled.keep.reshape([n]),
+            node_scores: pooled.scores.map(|s| batch.per_output_node(s)),
+            kept: batch.per_output_node(pooled.keep.reshape([n])),
             frame_weights: beta,
         }
     }

@@ -34,10 +34,11 @@ impl LstmCell {
         fused::lstm_cell(gx, h.matmul(self.hidden.weight.val()), c)
     }
 
-    /// Runs over `x` (`[B, T, I]`) from a zero state: all hidden and all cell states `[B, T, H]`.
-    pub fn forward(&self, x: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
+    /// Runs over the projected inputs `gx` (`[B, T, 4H]`, from [`Self::input`]) from a zero
+    /// state: all hidden and all cell states `[B, T, H]`.
+    pub fn run(&self, gx: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
         let d = self.hidden.weight.dims()[0];
-        let joint = fused::lstm_sequence(self.input.forward(x), self.hidden.weight.val());
+        let joint = fused::lstm_sequence(gx, self.hidden.weight.val());
         (joint.clone().slice(s![.., .., 0..d]), joint.slice(s![.., .., d..2 * d]))
     }
 }
@@ -74,17 +75,26 @@ impl TemporalModel {
         }
     }
 
-    /// Clip embeddings `[B, out]` and frame weights β `[B, T]` from frames `x` (`[B, T, D]`).
-    pub fn forward(&self, x: Tensor<3>, batch: &GraphBatch) -> (Tensor<2>, Tensor<2>) {
-        let [b, t, _] = x.dims();
+    /// Clip embeddings `[B, out]` and frame weights β `[B, T]` from the embeddings of the
+    /// batch's graphs `x` (`[G, D]`).
+    pub fn forward(&self, x: Tensor<2>, batch: &GraphBatch) -> (Tensor<2>, Tensor<2>) {
+        let (b, t) = (batch.layout.clips, batch.layout.t_max);
+        let frames = |x: Tensor<2>| batch.per_frame(x).reshape([b as i32, t as i32, -1]);
         let mask = batch.frame_mask.clone();
         let Some(lstm) = &self.lstm else {
+            let x = frames(x);
             let lengths = mask.clone().sum_dim(1);
             let beta = mask / lengths;
             let pooled = (x * beta.clone().reshape([b, t, 1])).sum_dim(1);
             return (pooled.reshape([b as i32, -1]), beta);
         };
-        let (hs, cs) = lstm.forward(x);
+        // Where frames share graphs, the input projection runs once per graph; otherwise on the
+        // frames' layout, whose rounding training has always had.
+        let gx = match batch.frame_graph {
+            Some(_) => frames(lstm.input.forward(x)),
+            None => lstm.input.forward(frames(x)),
+        };
+        let (hs, cs) = lstm.run(gx);
         let d = hs.dims()[2];
         let last = batch.last_frame.clone().reshape([b, 1, 1]).expand([b, 1, d]);
         let h_last = hs.clone().gather(1, last.clone()).reshape([b, d]);
