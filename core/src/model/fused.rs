@@ -229,12 +229,13 @@ mod tests {
     }
 
     /// The sequence op agrees with the composed steps to float rounding, one step or several, for
-    /// two rows of a width that is not a multiple of the vector width.
+    /// one row (the one-row product) and two, of a width that is not a multiple of the vector
+    /// width.
     #[test]
     fn the_sequence_matches_the_composed_steps() {
         let device = device::seeded(device::inference_device(), 17);
-        let (b, d) = (2, 13);
-        for t in [1, 6] {
+        let d = 13;
+        for (b, t) in [(2, 1), (2, 6), (1, 1), (1, 6)] {
             let gx = Tensor::<3>::random([b, t, 4 * d], Distribution::Normal(0.0, 2.0), &*device);
             let w = Tensor::<2>::random([d, 4 * d], Distribution::Normal(0.0, 0.5), &*device);
             let got = lstm_sequence(gx.clone(), w.clone()).into_data().try_to_vec::<f32>();
@@ -245,7 +246,7 @@ mod tests {
                 &got.expect("floats"),
                 &want.expect("floats"),
                 1e-5,
-                &format!("{t} steps"),
+                &format!("{b} rows, {t} steps"),
             );
         }
     }
