@@ -1,5 +1,6 @@
 //! `scenerisk calibrate`: write a camera TOML from four image/ground point pairs or a pinhole.
 
+use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -78,6 +79,6 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         Camera::from_points(image, ground).map_err(|e| e.to_string())?
     };
     write_atomic(&args.out, &camera.to_toml_string())?;
-    println!("wrote {}", args.out.display());
+    outln!("wrote {}", args.out.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -1,5 +1,6 @@
 //! `scenerisk campaign …`: talk to a running server's admin API.
 
+use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -87,7 +88,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         let body: Value = response.json().await.map_err(|e| format!("unreadable answer: {e}"))?;
         Ok::<_, CliError>((status, body))
     })?;
-    println!("{}", serde_json::to_string_pretty(&body).unwrap_or_default());
+    outln!("{}", serde_json::to_string_pretty(&body).unwrap_or_default());
     Ok(if status.is_success() {
         ExitCode::SUCCESS
     } else {

@@ -1,6 +1,7 @@
 //! `scenerisk serve --demo`: seeds a ready demo campaign (sample clips) through the running
 //! server's own API and prints the dashboard and annotator invite URLs.
 
+use crate::output::outln;
 use std::net::SocketAddr;
 use std::path::Path;
 
@@ -42,14 +43,14 @@ pub async fn seed(addr: SocketAddr, admin_token: &str, clips: &Path) -> Result<(
             let text = std::fs::read_to_string(clips).map_err(|e| format!("{}: cannot read: {e}", clips.display()))?;
             let url = format!("{api}/campaigns/{id}/clips?mode=skip");
             let imported = call(auth(client.post(url)).body(text)).await?;
-            println!("demo: imported {} clips from {}", imported["imported"], clips.display());
+            outln!("demo: imported {} clips from {}", imported["imported"], clips.display());
             id
         }
     };
     let invite = call(auth(client.post(format!("{api}/campaigns/{id}/invites")))).await?;
-    println!("demo campaign {id}");
-    println!("  dashboard:      {base}/admin   (admin token: {admin_token})");
-    println!("  annotator link: {}", invite["url"].as_str().unwrap_or_default());
-    println!("  model demo:     {base}/demo");
+    outln!("demo campaign {id}");
+    outln!("  dashboard:      {base}/admin   (admin token: {admin_token})");
+    outln!("  annotator link: {}", invite["url"].as_str().unwrap_or_default());
+    outln!("  model demo:     {base}/demo");
     Ok(())
 }

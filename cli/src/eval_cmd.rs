@@ -1,5 +1,6 @@
 //! `scenerisk eval`: repeated stratified splits, the paper's ablation table, and transfer.
 
+use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -225,7 +226,7 @@ fn cell(splits: &[Metrics], metric: impl Fn(&Metrics) -> f64) -> String {
 
 /// Prints one split's scores.
 fn print_split(name: &str, split: usize, m: &Metrics, note: &str) {
-    println!(
+    outln!(
         "{name} | split {:>2}: acc {:.3} auc {:.3} f1 {:.3} mcc {:.3} bacc {:.3} tp {} fp {} tn {} fn {} ({note})",
         split + 1,
         m.accuracy,
@@ -315,10 +316,10 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         }
         results.push(row);
     }
-    println!("\n| Model | Accuracy | ROC AUC | F1 | MCC | Balanced acc. |\n|---|---|---|---|---|---|");
+    outln!("\n| Model | Accuracy | ROC AUC | F1 | MCC | Balanced acc. |\n|---|---|---|---|---|---|");
     for row in &results {
         let s = &row.splits;
-        println!(
+        outln!(
             "| {} | {} | {} | {} | {} | {} |",
             row.name,
             cell(s, |m| m.accuracy),

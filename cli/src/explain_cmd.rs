@@ -1,6 +1,7 @@
 //! `scenerisk explain --model M FILE --clip ID --out fig.svg`: an attention figure. One
 //! bird's-eye panel per frame (vehicles light yellow → red by α), and a white → red bar chart of β.
 
+use crate::output::outln;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -49,7 +50,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         .pop()
         .ok_or("no explanation")?;
     std::fs::write(&args.out, figure(&clip, &graphs, &e)).map_err(|e| format!("{}: {e}", args.out.display()))?;
-    println!("wrote {}", args.out.display());
+    outln!("wrote {}", args.out.display());
     Ok(ExitCode::SUCCESS)
 }
 

@@ -1,5 +1,6 @@
 //! `scenerisk graph FILE --clip ID`: print a clip's scene graphs.
 
+use crate::output::{out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -50,9 +51,9 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         match args.format {
             Format::Json => {
                 let json = serde_json::to_string(&graph.view(&clip.clip_id, frame)).map_err(|e| e.to_string())?;
-                println!("{json}");
+                outln!("{json}");
             }
-            Format::Dot => print!("{}", graph.to_dot(&format!("{} frame {frame}", clip.clip_id))),
+            Format::Dot => out!("{}", graph.to_dot(&format!("{} frame {frame}", clip.clip_id))),
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -1,5 +1,6 @@
 //! `scenerisk image-clip`: dash-cam frames + detections + camera → one ego-centred clip.
 
+use crate::output::outln;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -165,7 +166,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     };
     let (clip, stats) = build_clip(frames.len(), &detections, &projector, &config)?;
     write_clips(&args.out, &[clip])?;
-    println!(
+    outln!(
         "{} frames, {} detections: {} kept in {} tracks; dropped {} low score, {} unmapped class, {} off road, {} duplicate; wrote {}",
         frames.len(),
         stats.detections,

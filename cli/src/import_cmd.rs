@@ -1,5 +1,6 @@
 //! `scenerisk import carla DIR... | highd --tracks ... --meta ...`: reference formats → clips.
 
+use crate::output::outln;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -157,7 +158,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
 fn finish(out: &Path, clips: &[scenerisk_core::Clip], rows: &Rows) -> Result<ExitCode, CliError> {
     report_skipped(&rows.skipped);
     write_clips(out, clips)?;
-    println!(
+    outln!(
         "{} clips written to {} ({} bad rows skipped)",
         clips.len(),
         out.display(),

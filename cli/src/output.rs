@@ -26,6 +26,36 @@ impl From<OnErrorArg> for OnError {
     }
 }
 
+/// `print!` for command output, through [`write_stdout`].
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::output::write_stdout(format_args!($($arg)*))
+    };
+}
+
+/// `println!` for command output, through [`write_stdout`].
+macro_rules! outln {
+    ($($arg:tt)*) => {
+        $crate::output::write_stdout(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
+pub(crate) use {out, outln};
+
+/// Writes command output to stdout. When the reader has gone (`scenerisk graph … | head`), the
+/// process ends quietly with success, as the reader has what it wanted; any other failure ends
+/// it with a message and status 1. (`println!` panics on both.)
+pub fn write_stdout(args: std::fmt::Arguments) {
+    use std::io::Write;
+    if let Err(e) = std::io::stdout().lock().write_fmt(args) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: cannot write to standard output: {e}");
+        std::process::exit(1);
+    }
+}
+
 /// Writes `text` to `path` atomically, creating parent folders.
 pub fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
     let fail = |e: std::io::Error| format!("{}: cannot write: {e}", path.display());

@@ -1,5 +1,6 @@
 //! `scenerisk predict --model M FILE`: risk and attention of every clip, as JSON Lines.
 
+use crate::output::outln;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -73,7 +74,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         .iter()
         .zip(explain_clips(&model, &header, &clips, args.batch_size)?)
     {
-        println!("{}", explain_json(clip, &graphs, &e));
+        outln!("{}", explain_json(clip, &graphs, &e));
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,5 +1,6 @@
 //! `scenerisk stats FILE`: summary of a clip file.
 
+use crate::output::{out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -27,9 +28,9 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             }
         }
     }
-    print!("{}", stats.report());
+    out!("{}", stats.report());
     if bad > 0 {
-        println!("bad lines skipped: {bad}");
+        outln!("bad lines skipped: {bad}");
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -1,5 +1,6 @@
 //! `scenerisk train --data D --out M`: train the risk model and write a model file.
 
+use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -89,7 +90,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     });
     let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     std::fs::write(&summary_path, text).map_err(|e| format!("{}: {e}", summary_path.display()))?;
-    println!(
+    outln!(
         "trained on {} clips in {seconds:.1} s; selected epoch {}; wrote {} and {}",
         data.len(),
         trained.best_epoch,

@@ -1,5 +1,6 @@
 //! `scenerisk validate FILE...`: report every bad clip, exit non-zero if any.
 
+use crate::output::outln;
 use std::collections::HashMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -47,6 +48,6 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             }
         }
     }
-    println!("{} clips checked: {good} valid, {bad} invalid", good + bad);
+    outln!("{} clips checked: {good} valid, {bad} invalid", good + bad);
     Ok(if bad == 0 { ExitCode::SUCCESS } else { ExitCode::FAILURE })
 }

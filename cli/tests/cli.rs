@@ -90,6 +90,21 @@ fn graph_prints_one_json_line_per_frame() {
     );
 }
 
+/// A reader that has gone (`scenerisk graph … | head`) ends the command quietly, not with a panic.
+#[test]
+fn output_to_a_closed_pipe_ends_quietly() {
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
+        .args(["graph", SAMPLE, "--clip", "sample-0001"])
+        .stdout(writer)
+        .output()
+        .expect("the binary runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{:?}: {stderr}", out.status);
+    assert_eq!(stderr, "");
+}
+
 #[test]
 fn graph_dot_and_errors() {
     let out = scenerisk(&[
