@@ -55,6 +55,30 @@ fn forward(c: &mut Criterion) {
             black_box(risk)
         })
     });
+    // A simulated clip as the app serves it: 36 frames, 9.7 nodes and 10 distinct graphs.
+    let text = include_str!("../../public/clips/samples.jsonl");
+    let sample = scenerisk_core::parse_clips("samples.jsonl", text)
+        .expect("the bundled samples parse")
+        .into_iter()
+        .find(|clip| clip.clip_id == "sim7-00030")
+        .expect("sample sim7-00030");
+    let sample_graphs: Vec<GraphTensors> = SceneGraph::of_clip(&sample, &GraphConfig::paper())
+        .expect("sample graphs")
+        .iter()
+        .map(SceneGraph::tensors)
+        .collect();
+    let sample_shared = model.batch(&[sample_graphs.as_slice()], &device).num_graphs();
+    eprintln!(
+        "sample sim7-00030: {} frames, {sample_shared} graphs",
+        sample_graphs.len()
+    );
+    group.bench_function("forward_1_sample_clip", |b| {
+        b.iter(|| {
+            let batch = model.batch(&[sample_graphs.as_slice()], &device);
+            let risk: f32 = model.forward(black_box(&batch)).risk.into_scalar();
+            black_box(risk)
+        })
+    });
     // The worst case of a clip whose 36 frames all differ: every frame encoded.
     group.bench_function("forward_1_clip_36_frames_every_frame", |b| {
         b.iter(|| {
