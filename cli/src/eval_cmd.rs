@@ -25,10 +25,10 @@ pub struct Args {
     #[arg(long, required_unless_present = "train_on")]
     data: Option<PathBuf>,
     /// Number of random stratified splits (or of training seeds with `--train-on`).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = crate::opts::at_least_one)]
     splits: usize,
     /// Fraction of every split held out for testing.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, value_parser = crate::opts::open_fraction)]
     test_frac: f64,
     /// Run the paper's ablation rows and print a markdown table.
     #[arg(long)]

@@ -45,16 +45,16 @@ pub struct ModelArgs {
 #[derive(clap::Args, Clone)]
 pub struct TrainArgs {
     /// Adam learning rate (the paper tried 5e-4, 1e-4 and 5e-5).
-    #[arg(long, default_value_t = 5e-5)]
+    #[arg(long, default_value_t = 5e-5, value_parser = positive)]
     pub lr: f64,
     /// L2 weight decay.
-    #[arg(long, default_value_t = 5e-4)]
+    #[arg(long, default_value_t = 5e-4, value_parser = non_negative)]
     pub weight_decay: f32,
     /// Clips per mini-batch.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 16, value_parser = at_least_one)]
     pub batch_size: usize,
     /// Training epochs.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = at_least_one)]
     pub epochs: usize,
     /// Seed of initialisation, dropout, shuffling and splits.
     #[arg(long, default_value_t = 0)]
@@ -62,8 +62,9 @@ pub struct TrainArgs {
     /// Stop once the validation loss has not improved for this many epochs (default: run every epoch).
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub patience: Option<u64>,
-    /// Fraction of the training clips held out (stratified) for model selection.
-    #[arg(long, default_value_t = 0.15)]
+    /// Fraction of the training clips held out (stratified) for model selection, in [0, 1)
+    /// (0: keep the last epoch).
+    #[arg(long, default_value_t = 0.15, value_parser = fraction_below_one)]
     pub val_frac: f64,
     /// Select the epoch with the lowest *test* loss, as the reference code did (optimistic; for
     /// comparison with the paper only).
@@ -78,6 +79,49 @@ pub struct TrainArgs {
     /// depends on the shard count, not on the machine.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
     pub shards: u64,
+}
+
+/// A count of at least 1.
+pub fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("expected at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// A number that passes `ok`, or `expected` as the error.
+fn number_where<T: std::str::FromStr<Err = std::num::ParseFloatError>>(
+    s: &str,
+    ok: impl Fn(&T) -> bool,
+    expected: &str,
+) -> Result<T, String> {
+    let x = s.parse::<T>().map_err(|e| e.to_string())?;
+    if ok(&x) {
+        Ok(x)
+    } else {
+        Err(format!("expected {expected}"))
+    }
+}
+
+/// A finite number above 0.
+fn positive(s: &str) -> Result<f64, String> {
+    number_where(s, |x: &f64| x.is_finite() && *x > 0.0, "a finite number above 0")
+}
+
+/// A finite number of at least 0.
+fn non_negative(s: &str) -> Result<f32, String> {
+    number_where(s, |x: &f32| x.is_finite() && *x >= 0.0, "a finite number of at least 0")
+}
+
+/// A fraction in [0, 1).
+fn fraction_below_one(s: &str) -> Result<f64, String> {
+    number_where(s, |x: &f64| (0.0..1.0).contains(x), "a fraction in [0, 1)")
+}
+
+/// A fraction strictly between 0 and 1.
+pub fn open_fraction(s: &str) -> Result<f64, String> {
+    number_where(s, |x: &f64| *x > 0.0 && *x < 1.0, "a fraction strictly between 0 and 1")
 }
 
 fn parse_pooling(s: &str) -> Result<Pooling, String> {

@@ -105,6 +105,59 @@ fn output_to_a_closed_pipe_ends_quietly() {
     assert_eq!(stderr, "");
 }
 
+/// Out-of-range training and evaluation options are refused before any work, naming the option.
+#[test]
+fn out_of_range_training_options_are_refused() {
+    let out = scratch("refused.srm", "");
+    let out = out.to_str().unwrap();
+    for (args, option, expected) in [
+        (
+            vec!["train", "--data", SAMPLE, "--out", out, "--epochs", "0"],
+            "--epochs",
+            "at least 1",
+        ),
+        (
+            vec!["train", "--data", SAMPLE, "--out", out, "--batch-size", "0"],
+            "--batch-size",
+            "at least 1",
+        ),
+        (
+            vec!["train", "--data", SAMPLE, "--out", out, "--lr=-1e-4"],
+            "--lr",
+            "above 0",
+        ),
+        (
+            vec!["train", "--data", SAMPLE, "--out", out, "--weight-decay", "NaN"],
+            "--weight-decay",
+            "at least 0",
+        ),
+        (
+            vec!["train", "--data", SAMPLE, "--out", out, "--val-frac", "1"],
+            "--val-frac",
+            "[0, 1)",
+        ),
+        (
+            vec!["eval", "--data", SAMPLE, "--splits", "0"],
+            "--splits",
+            "at least 1",
+        ),
+        (
+            vec!["eval", "--data", SAMPLE, "--test-frac", "1.5"],
+            "--test-frac",
+            "between 0 and 1",
+        ),
+    ] {
+        let run = scenerisk(&args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(option) && stderr.contains(expected),
+            "{args:?}: {stderr}"
+        );
+    }
+    assert_eq!(std::fs::read_to_string(out).unwrap(), "", "nothing written");
+}
+
 #[test]
 fn graph_dot_and_errors() {
     let out = scenerisk(&[
