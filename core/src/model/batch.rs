@@ -160,15 +160,12 @@ impl GraphBatch {
             g
         };
         let mut frame_graph = Vec::with_capacity(clips.len() * t_max);
-        let mut padded = Vec::new();
+        let mut shared_empty = None;
         for clip in clips {
             for t in 0..t_max {
                 let Some(frame) = clip.get(t) else {
                     let g = match share {
-                        Some(_) => {
-                            padded.push(frame_graph.len());
-                            usize::MAX
-                        }
+                        Some(_) => *shared_empty.get_or_insert_with(|| new_graph(&mut host, None)),
                         None => new_graph(&mut host, None),
                     };
                     frame_graph.push(g);
@@ -184,10 +181,6 @@ impl GraphBatch {
                 };
                 frame_graph.push(g);
             }
-        }
-        if !padded.is_empty() {
-            let g = new_graph(&mut host, None);
-            padded.iter().for_each(|&f| frame_graph[f] = g);
         }
         let graphs = node_counts.len();
         let n = host.node_graph.len();
@@ -214,14 +207,6 @@ impl GraphBatch {
             frame_graph,
         };
         let own_graphs = layout.frame_graph.iter().enumerate().all(|(f, &g)| f == g);
-        let output_node: Vec<i64> = layout
-            .frame_graph
-            .iter()
-            .flat_map(|&g| {
-                let start = layout.node_offsets[g] as i64;
-                start..start + layout.node_counts[g] as i64
-            })
-            .collect();
         GraphBatch {
             features: Tensor::from_data(TensorData::new(host.features, [n, NodeType::COUNT]), device),
             kinematics: Tensor::from_data(TensorData::new(host.kinematics, [n, KINEMATIC_FEATURES]), device),
@@ -246,8 +231,16 @@ impl GraphBatch {
                 ints(layout.frame_graph.iter().map(|&g| g as i64).collect(), slots)
             }),
             output_node: (!own_graphs).then(|| {
-                let len = output_node.len();
-                ints(output_node, len)
+                let nodes: Vec<i64> = layout
+                    .frame_graph
+                    .iter()
+                    .flat_map(|&g| {
+                        let start = layout.node_offsets[g] as i64;
+                        start..start + layout.node_counts[g] as i64
+                    })
+                    .collect();
+                let len = nodes.len();
+                ints(nodes, len)
             }),
             layout,
         }

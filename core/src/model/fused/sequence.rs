@@ -1,7 +1,7 @@
 //! A whole LSTM sequence on row-major `f32` slices: every step's hidden-state product by gemm
-//! (a one-row kernel at batch 1) and the cell update by [`kernels`], and the backward pass through time. States are kept
-//! step-major (`[T, B, H]`), so one step's rows are contiguous and the weight gradient is one
-//! product over every step.
+//! (by the one-row kernel at batch 1) and the cell update by [`kernels`], and the backward pass
+//! through time. States are kept step-major (`[T, B, H]`), so one step's rows are contiguous and
+//! the weight gradient is one product over every step.
 
 use super::kernels;
 use crate::model::gemm::{Strided, gemm_into, row_times_matrix};
