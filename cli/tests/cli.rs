@@ -110,43 +110,19 @@ fn output_to_a_closed_pipe_ends_quietly() {
 fn out_of_range_training_options_are_refused() {
     let out = scratch("refused.srm", "");
     let out = out.to_str().unwrap();
-    for (args, option, expected) in [
-        (
-            vec!["train", "--data", SAMPLE, "--out", out, "--epochs", "0"],
-            "--epochs",
-            "at least 1",
-        ),
-        (
-            vec!["train", "--data", SAMPLE, "--out", out, "--batch-size", "0"],
-            "--batch-size",
-            "at least 1",
-        ),
-        (
-            vec!["train", "--data", SAMPLE, "--out", out, "--lr=-1e-4"],
-            "--lr",
-            "above 0",
-        ),
-        (
-            vec!["train", "--data", SAMPLE, "--out", out, "--weight-decay", "NaN"],
-            "--weight-decay",
-            "at least 0",
-        ),
-        (
-            vec!["train", "--data", SAMPLE, "--out", out, "--val-frac", "1"],
-            "--val-frac",
-            "[0, 1)",
-        ),
-        (
-            vec!["eval", "--data", SAMPLE, "--splits", "0"],
-            "--splits",
-            "at least 1",
-        ),
-        (
-            vec!["eval", "--data", SAMPLE, "--test-frac", "1.5"],
-            "--test-frac",
-            "between 0 and 1",
-        ),
+    let train = ["train", "--data", SAMPLE, "--out", out];
+    let eval = ["eval", "--data", SAMPLE];
+    for (command, option, value, expected) in [
+        (&train[..], "--epochs", "0", "at least 1"),
+        (&train, "--batch-size", "0", "at least 1"),
+        (&train, "--lr", "-1e-4", "above 0"),
+        (&train, "--weight-decay", "NaN", "at least 0"),
+        (&train, "--val-frac", "1", "[0, 1)"),
+        (&eval, "--splits", "0", "at least 1"),
+        (&eval, "--test-frac", "1.5", "between 0 and 1"),
     ] {
+        let setting = format!("{option}={value}");
+        let args = [command, &[setting.as_str()]].concat();
         let run = scenerisk(&args);
         let stderr = String::from_utf8_lossy(&run.stderr);
         assert_eq!(run.status.code(), Some(2), "{args:?}: {stderr}");
