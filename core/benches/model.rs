@@ -46,14 +46,12 @@ fn forward(c: &mut Criterion) {
     assert_eq!(nodes, 36 * 10, "10 nodes per frame");
     let shared = model.batch(&[graphs.as_slice()], &device).num_graphs();
     eprintln!("the benchmark clip: 36 frames, {shared} graphs once repeats are shared");
+    // The timed work: the forward pass over a batch built inside the loop, read back.
+    let risk_of = |batch: GraphBatch| -> f32 { black_box(model.forward(black_box(&batch)).risk.into_scalar()) };
     let mut group = c.benchmark_group("model");
     group.throughput(Throughput::Elements(1));
     group.bench_function("forward_1_clip_36_frames", |b| {
-        b.iter(|| {
-            let batch = model.batch(&[graphs.as_slice()], &device);
-            let risk: f32 = model.forward(black_box(&batch)).risk.into_scalar();
-            black_box(risk)
-        })
+        b.iter(|| risk_of(model.batch(&[graphs.as_slice()], &device)))
     });
     // A simulated clip as the app serves it: 36 frames, 9.7 nodes and 10 distinct graphs.
     let text = include_str!("../../public/clips/samples.jsonl");
@@ -73,19 +71,11 @@ fn forward(c: &mut Criterion) {
         sample_graphs.len()
     );
     group.bench_function("forward_1_sample_clip", |b| {
-        b.iter(|| {
-            let batch = model.batch(&[sample_graphs.as_slice()], &device);
-            let risk: f32 = model.forward(black_box(&batch)).risk.into_scalar();
-            black_box(risk)
-        })
+        b.iter(|| risk_of(model.batch(&[sample_graphs.as_slice()], &device)))
     });
     // The worst case of a clip whose 36 frames all differ: every frame encoded.
     group.bench_function("forward_1_clip_36_frames_every_frame", |b| {
-        b.iter(|| {
-            let batch = GraphBatch::new(&[graphs.as_slice()], &device);
-            let risk: f32 = model.forward(black_box(&batch)).risk.into_scalar();
-            black_box(risk)
-        })
+        b.iter(|| risk_of(GraphBatch::new(&[graphs.as_slice()], &device)))
     });
     let data: Vec<Vec<GraphTensors>> = (0..16).map(|i| clip_graphs(i, i % 2 == 0)).collect();
     let clips: Vec<&[GraphTensors]> = data.iter().map(Vec::as_slice).collect();
@@ -103,7 +93,8 @@ fn forward(c: &mut Criterion) {
     group.finish();
 }
 
-/// The forward pass of [`forward`] stage by stage (every frame encoded), and single ops at the LSTM step's sizes.
+/// The forward pass of [`forward`] stage by stage (every frame encoded), and single ops at the
+/// LSTM step's sizes.
 fn stages(c: &mut Criterion) {
     let device = device::inference_device();
     let model = ModelConfig::new().init(&device::seeded(device.clone(), 0)).valid();
