@@ -4,7 +4,9 @@ use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use scenerisk_core::baseline::{GapThreshold, Vehicles, closest_relation_m, min_corridor_gap_m};
+use scenerisk_core::baseline::logistic::Logistic;
+use scenerisk_core::baseline::summary::graph_summary;
+use scenerisk_core::baseline::{GapThreshold, SUMMARY_L2, Vehicles, closest_relation_m, min_corridor_gap_m};
 use scenerisk_core::metrics::{Metrics, mean_sd};
 use scenerisk_core::model::train::Dataset;
 use scenerisk_core::model::{ModelConfig, Pooling, Temporal, device};
@@ -89,10 +91,15 @@ const BASELINES: [&str; 2] = [
     "baseline: closest distance relation in the ego's lanes, from the graphs (no learning)",
 ];
 
-/// Labelled clips as a dataset, with each clip's value of every baseline.
+/// Name of the learned baseline's row, printed after the [`BASELINES`].
+const LEARNED_BASELINE: &str = "baseline: logistic regression on per-clip summaries of the graphs (learned)";
+
+/// Labelled clips as a dataset, with each clip's value of every threshold baseline and its
+/// graph summary for the learned one.
 struct Labelled {
     data: Dataset,
     baselines: [Vec<f64>; 2],
+    summaries: Vec<Vec<f64>>,
 }
 
 impl Labelled {
@@ -127,9 +134,11 @@ impl Labelled {
                 data.labels.len()
             );
         }
+        let summaries = data.clips.iter().map(|g| graph_summary(g)).collect();
         Ok(Self {
             data,
             baselines: [gaps, relations],
+            summaries,
         })
     }
 
@@ -142,16 +151,21 @@ impl Labelled {
     }
 }
 
-/// Baseline `b` on every split: a threshold fitted on the training clips, scored on the test clips.
-fn baseline_row(b: usize, splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
-    let name = BASELINES[b];
-    let mut row = RowResult {
+/// An empty row named `name`, for `model`'s results (`None` for a baseline).
+fn empty_row(name: &str, model: Option<ModelConfig>) -> RowResult {
+    RowResult {
         name: name.into(),
-        model: None,
+        model,
         splits: vec![],
         best_epochs: vec![],
         gap_thresholds_m: vec![],
-    };
+    }
+}
+
+/// Baseline `b` on every split: a threshold fitted on the training clips, scored on the test clips.
+fn baseline_row(b: usize, splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
+    let name = BASELINES[b];
+    let mut row = empty_row(name, None);
     for (split, (train, test)) in splits.iter().enumerate() {
         let ((train_values, train_labels), (test_values, test_labels)) =
             (train_set.pick(b, train), test_set.pick(b, test));
@@ -161,6 +175,26 @@ fn baseline_row(b: usize, splits: &[(Vec<usize>, Vec<usize>)], train_set: &Label
         print_split(name, split, &m, &format!("threshold {:.2} m", threshold.metres));
         row.splits.push(m);
         row.gap_thresholds_m.push(threshold.metres);
+    }
+    row
+}
+
+/// The learned baseline on every split: fitted on the training clips' graph summaries, scored
+/// on the test clips'.
+fn learned_baseline_row(splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
+    let mut row = empty_row(LEARNED_BASELINE, None);
+    let rows_of = |set: &Labelled, indices: &[usize]| -> (Vec<Vec<f64>>, Vec<u8>) {
+        let rows = indices.iter().map(|&i| set.summaries[i].clone()).collect();
+        (rows, indices.iter().map(|&i| set.data.labels[i]).collect())
+    };
+    for (split, (train, test)) in splits.iter().enumerate() {
+        let ((train_rows, train_labels), (test_rows, test_labels)) =
+            (rows_of(train_set, train), rows_of(test_set, test));
+        let model = Logistic::fit(&train_rows, &train_labels, SUMMARY_L2);
+        let risk: Vec<f32> = test_rows.iter().map(|r| model.risk(r)).collect();
+        let m = Metrics::of(&test_labels, &risk);
+        print_split(LEARNED_BASELINE, split, &m, &format!("l2 {SUMMARY_L2}"));
+        row.splits.push(m);
     }
     row
 }
@@ -290,19 +324,14 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let mut results: Vec<RowResult> = (0..BASELINES.len())
         .map(|b| baseline_row(b, &splits, &train_set, test_set))
         .collect();
+    results.push(learned_baseline_row(&splits, &train_set, test_set));
     // With workers every run is done before the first line prints; alone, each prints as it ends.
     let mut from_workers = match jobs {
         1 => None,
         _ => Some(run_in_workers(jobs, runs.len())?.into_iter()),
     };
     for (r, (name, config)) in rows.iter().enumerate() {
-        let mut row = RowResult {
-            name: name.clone(),
-            model: Some(config.clone()),
-            splits: vec![],
-            best_epochs: vec![],
-            gap_thresholds_m: vec![],
-        };
+        let mut row = empty_row(name, Some(config.clone()));
         for (split, (_, test)) in splits.iter().enumerate() {
             let outcome = match &mut from_workers {
                 Some(results) => results.next().expect("run_in_workers returns one result per run"),

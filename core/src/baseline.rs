@@ -1,8 +1,11 @@
-//! Hand-made baselines to measure models against, each one number per clip turned into a
+//! Baselines to measure models against. Two are hand-made, one number per clip turned into a
 //! classifier by one threshold fitted on training clips (no learning beyond that threshold):
 //! - from the frames: the closest the ego came, bumper to bumper, to a vehicle in its lane corridor;
 //! - from the scene graphs (what the model sees): the closest distance relation between the ego
 //!   and a vehicle that shares one of its lanes.
+//!
+//! One is learned: a logistic regression ([`logistic`]) on a fixed-length summary of the clip's
+//! scene graphs ([`summary`]), a yardstick for what a simple learner gets out of the same graphs.
 
 use crate::clip::Clip;
 use crate::config::GraphConfig;
@@ -10,10 +13,16 @@ use crate::graph::GraphTensors;
 use crate::metrics::Confusion;
 use crate::vocab::{NodeType, Relation};
 
+pub mod logistic;
+pub mod summary;
+
 /// Half-width of the ego's lane corridor, in lane widths: a vehicle whose centre is laterally
 /// closer than this counts as ahead of or behind the ego (so target-lane vehicles count during the
 /// change). Picked once, from three tried (0.9 lane widths, touching widths, touching + 0.5 m).
 pub const CORRIDOR_LANE_WIDTHS: f64 = 0.9;
+/// Strength of the learned baseline's L2 penalty on the standardised summary's weights: picked
+/// from four tried (0.003, 0.01, 0.03, 0.1) on `1043-syn`'s splits (AUC 0.822–0.833).
+pub const SUMMARY_L2: f64 = 0.03;
 /// Metres over which the baseline's risk falls from about 0.73 to 0.27 around the threshold.
 const SOFTNESS_M: f64 = 1.0;
 
@@ -53,15 +62,8 @@ pub fn closest_relation_m(graphs: &[GraphTensors], config: &GraphConfig, vehicle
     let bounds = config.thresholds.as_array();
     let mut min = f64::INFINITY;
     for graph in graphs {
-        let lane_edges = &graph.edges[Relation::IsIn.id()];
-        let is_lane = |n: u32| graph.node_types[n as usize] == NodeType::Lane.id() as u32;
-        let ego_lanes: Vec<u32> = lane_edges
-            .iter()
-            .filter(|&&(s, d)| s == 0 && is_lane(d))
-            .map(|&(_, d)| d)
-            .collect();
-        let counts =
-            |v: u32| vehicles == Vehicles::All || lane_edges.iter().any(|&(s, d)| s == v && ego_lanes.contains(&d));
+        let lanes = ego_lanes(graph);
+        let counts = |v: u32| vehicles == Vehicles::All || shares_a_lane(graph, v, &lanes);
         for (relation, bound) in Relation::DISTANCE.into_iter().zip(bounds) {
             if graph.edges[relation.id()]
                 .iter()
@@ -73,6 +75,23 @@ pub fn closest_relation_m(graphs: &[GraphTensors], config: &GraphConfig, vehicle
         }
     }
     min
+}
+
+/// The lane nodes the ego (node 0) `is_in`.
+fn ego_lanes(graph: &GraphTensors) -> Vec<u32> {
+    let is_lane = |n: u32| graph.node_types[n as usize] == NodeType::Lane.id() as u32;
+    graph.edges[Relation::IsIn.id()]
+        .iter()
+        .filter(|&&(s, d)| s == 0 && is_lane(d))
+        .map(|&(_, d)| d)
+        .collect()
+}
+
+/// Whether node `v` `is_in` one of `lanes`.
+fn shares_a_lane(graph: &GraphTensors, v: u32, lanes: &[u32]) -> bool {
+    graph.edges[Relation::IsIn.id()]
+        .iter()
+        .any(|&(s, d)| s == v && lanes.contains(&d))
 }
 
 /// The value (gap or distance, m) below which a baseline calls a clip risky.
@@ -108,7 +127,7 @@ impl GapThreshold {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -141,7 +160,7 @@ mod tests {
     }
 
     /// The ego (node 0), a car in its lane (1), a closer car in the next lane (2), lanes 3 and 4.
-    fn two_lane_graph(car_lane: u32) -> GraphTensors {
+    pub(super) fn two_lane_graph(car_lane: u32) -> GraphTensors {
         let mut edges = vec![Vec::new(); Relation::COUNT];
         edges[Relation::Near.id()] = vec![(1, 0), (0, 1)];
         edges[Relation::SuperNear.id()] = vec![(2, 0), (0, 2)];
