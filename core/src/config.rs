@@ -6,8 +6,9 @@ use serde::{Deserialize, Serialize};
 const METRES_PER_FOOT: f64 = 0.3048;
 
 /// Centre-to-centre distance thresholds in metres; the first that holds (`<=`) names the relation.
+/// A threshold left out of a TOML table is the paper's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct DistanceThresholds {
     /// Upper bound of `near_collision`.
     pub near_collision: f64,
@@ -19,6 +20,19 @@ pub struct DistanceThresholds {
     pub near: f64,
     /// Upper bound of `visible`; objects further from the ego are not in the graph.
     pub visible: f64,
+}
+
+impl Default for DistanceThresholds {
+    /// The paper's 4/7/10/16/25 as metres.
+    fn default() -> Self {
+        Self {
+            near_collision: 4.0,
+            super_near: 7.0,
+            very_near: 10.0,
+            near: 16.0,
+            visible: 25.0,
+        }
+    }
 }
 
 impl DistanceThresholds {
@@ -57,11 +71,12 @@ pub enum LaneMode {
     Adjacent,
 }
 
-/// All settings of scene-graph extraction.
+/// All settings of scene-graph extraction; a setting left out of a TOML file is the paper's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GraphConfig {
     /// Distance thresholds in metres.
+    #[serde(default)]
     pub thresholds: DistanceThresholds,
     /// Which pairs are related.
     #[serde(default)]
@@ -102,15 +117,8 @@ impl Default for GraphConfig {
 impl GraphConfig {
     /// The paper's thresholds 4/7/10/16/25 read as metres, as its released code applied them.
     pub fn paper() -> Self {
-        let thresholds = DistanceThresholds {
-            near_collision: 4.0,
-            super_near: 7.0,
-            very_near: 10.0,
-            near: 16.0,
-            visible: 25.0,
-        };
         Self {
-            thresholds,
+            thresholds: DistanceThresholds::default(),
             pairs: PairMode::Ego,
             lanes: LaneMode::Relative,
             is_in_both_ways: false,
@@ -186,6 +194,23 @@ mod tests {
         let unknown = format!("{text}extra = 1\n");
         let err = GraphConfig::from_toml_str(&unknown).unwrap_err().to_string();
         assert!(err.contains("unknown field `extra`"), "{err}");
+    }
+
+    #[test]
+    fn left_out_settings_are_the_papers() {
+        let lanes_only = GraphConfig::from_toml_str("lanes = \"adjacent\"\n").unwrap();
+        assert_eq!(
+            lanes_only,
+            GraphConfig {
+                lanes: LaneMode::Adjacent,
+                ..GraphConfig::paper()
+            }
+        );
+        assert_eq!(GraphConfig::from_toml_str("").unwrap(), GraphConfig::paper());
+        let near = GraphConfig::from_toml_str("[thresholds]\nnear = 15.0\n").unwrap();
+        assert_eq!(near.thresholds.as_array(), [4.0, 7.0, 10.0, 15.0, 25.0]);
+        let unordered = GraphConfig::from_toml_str("[thresholds]\nnear = 30.0\n");
+        assert!(matches!(unordered, Err(ConfigError::Thresholds(_))), "{unordered:?}");
     }
 
     #[test]
