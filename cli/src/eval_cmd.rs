@@ -83,6 +83,9 @@ struct RowResult {
     /// A baseline's fitted threshold (m) per split.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     gap_thresholds_m: Vec<f64>,
+    /// The learned baseline's L2 penalty.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    l2: Option<f64>,
 }
 
 /// Names of the baseline rows, in [`Labelled::baselines`] order.
@@ -159,6 +162,7 @@ fn empty_row(name: &str, model: Option<ModelConfig>) -> RowResult {
         splits: vec![],
         best_epochs: vec![],
         gap_thresholds_m: vec![],
+        l2: None,
     }
 }
 
@@ -182,7 +186,10 @@ fn baseline_row(b: usize, splits: &[(Vec<usize>, Vec<usize>)], train_set: &Label
 /// The learned baseline on every split: fitted on the training clips' graph summaries, scored
 /// on the test clips'.
 fn learned_baseline_row(splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
-    let mut row = empty_row(LEARNED_BASELINE, None);
+    let mut row = RowResult {
+        l2: Some(SUMMARY_L2),
+        ..empty_row(LEARNED_BASELINE, None)
+    };
     let rows_of = |set: &Labelled, indices: &[usize]| -> (Vec<Vec<f64>>, Vec<u8>) {
         let rows = indices.iter().map(|&i| set.summaries[i].clone()).collect();
         (rows, indices.iter().map(|&i| set.data.labels[i]).collect())

@@ -189,6 +189,7 @@ fn eval_reports_the_baselines_next_to_the_model() {
     }
     let learned = &rows[2];
     assert!(learned["model"].is_null() && learned.get("gap_thresholds_m").is_none());
+    assert!(learned["l2"].as_f64().is_some_and(|l2| l2 > 0.0), "{learned}");
     for split in learned["splits"].as_array().unwrap() {
         let auc = split["auc"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&auc), "{split}");
