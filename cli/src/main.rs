@@ -83,7 +83,8 @@ enum Command {
     Import(import_cmd::Args),
     /// Train the risk model on labelled clips and write a model file.
     Train(train_cmd::Args),
-    /// Evaluate on repeated stratified splits, the paper's ablation, or a transfer pair.
+    /// Evaluate on repeated stratified splits, the paper's ablation, or a transfer pair, beside three
+    /// baselines (two hand-made, one learned on summaries of the graphs).
     Eval(eval_cmd::Args),
     /// Predict the risk of clips, with the attention weights, as JSON Lines.
     Predict(predict_cmd::Args),
