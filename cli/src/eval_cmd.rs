@@ -145,11 +145,13 @@ impl Labelled {
         })
     }
 
-    /// Baseline `b`'s values and the labels at `indices`.
-    fn pick(&self, b: usize, indices: &[usize]) -> (Vec<f64>, Vec<u8>) {
+    /// What `values_of` gives for these clips (one value per clip), and their labels, at
+    /// `indices`.
+    fn pick<T: Clone>(&self, values_of: impl Fn(&Self) -> &[T], indices: &[usize]) -> (Vec<T>, Vec<u8>) {
+        let values = values_of(self);
         indices
             .iter()
-            .map(|&i| (self.baselines[b][i], self.data.labels[i]))
+            .map(|&i| (values[i].clone(), self.data.labels[i]))
             .unzip()
     }
 }
@@ -171,8 +173,10 @@ fn baseline_row(b: usize, splits: &[(Vec<usize>, Vec<usize>)], train_set: &Label
     let name = BASELINES[b];
     let mut row = empty_row(name, None);
     for (split, (train, test)) in splits.iter().enumerate() {
-        let ((train_values, train_labels), (test_values, test_labels)) =
-            (train_set.pick(b, train), test_set.pick(b, test));
+        let ((train_values, train_labels), (test_values, test_labels)) = (
+            train_set.pick(|s| &s.baselines[b], train),
+            test_set.pick(|s| &s.baselines[b], test),
+        );
         let threshold = GapThreshold::fit(&train_values, &train_labels);
         let risk: Vec<f32> = test_values.iter().map(|&v| threshold.risk(v)).collect();
         let m = Metrics::of(&test_labels, &risk);
@@ -190,13 +194,11 @@ fn learned_baseline_row(splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelle
         l2: Some(SUMMARY_L2),
         ..empty_row(LEARNED_BASELINE, None)
     };
-    let rows_of = |set: &Labelled, indices: &[usize]| -> (Vec<Vec<f64>>, Vec<u8>) {
-        let rows = indices.iter().map(|&i| set.summaries[i].clone()).collect();
-        (rows, indices.iter().map(|&i| set.data.labels[i]).collect())
-    };
     for (split, (train, test)) in splits.iter().enumerate() {
-        let ((train_rows, train_labels), (test_rows, test_labels)) =
-            (rows_of(train_set, train), rows_of(test_set, test));
+        let ((train_rows, train_labels), (test_rows, test_labels)) = (
+            train_set.pick(|s| &s.summaries, train),
+            test_set.pick(|s| &s.summaries, test),
+        );
         let model = Logistic::fit(&train_rows, &train_labels, SUMMARY_L2);
         let risk: Vec<f32> = test_rows.iter().map(|r| model.risk(r)).collect();
         let m = Metrics::of(&test_labels, &risk);
