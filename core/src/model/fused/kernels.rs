@@ -1,7 +1,7 @@
 //! The LSTM cell's loops on row-major `f32` rows, eight lanes at a time with `wide` (its `exp`
 //! and `tanh` are vectorised; deterministic for a build, as `wide` picks its instructions when
 //! compiling). On x86-64 with AVX2 the forward loop runs as `avx2`'s port of the same
-//! arithmetic, which gives the same bits in half the instructions.
+//! arithmetic, which gives the same bits with one 256-bit register where wide uses two halves.
 
 use wide::f32x8;
 
