@@ -6,6 +6,7 @@ pub mod batch;
 pub mod block_matmul;
 pub mod config;
 pub mod device;
+pub mod distinct_linear;
 pub mod dropout;
 pub mod explain;
 pub mod file;

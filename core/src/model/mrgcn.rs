@@ -10,6 +10,7 @@ use burn::tensor::{Distribution, IndexingUpdateOp};
 use super::batch::GraphBatch;
 use super::block_matmul::block_matmul;
 use super::config::Aggregation;
+use super::distinct_linear::linear_distinct_rows;
 use super::scatter::gather_scatter;
 use crate::vocab::Relation;
 
@@ -48,7 +49,7 @@ impl MrGcnLayer {
     /// (destination, relation) slot are averaged into `[blocks, block_size, d_in]`, and every
     /// block's relation matrix is applied in one batched matmul.
     pub fn forward(&self, x: Tensor<2>, batch: &GraphBatch) -> Tensor<2> {
-        let out = self.root.forward(x.clone());
+        let out = linear_distinct_rows(&self.root, x.clone());
         if batch.edge_blocks == 0 {
             return out;
         }

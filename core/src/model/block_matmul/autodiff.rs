@@ -24,7 +24,8 @@ impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
         let Some((values, matrices)) = inputs else {
             return composed::<Self>(x, weights, relation, block_size);
         };
-        let Some(out) = FlexOperands::new(&values, &matrices, (&relation, &fill), block_size).map(|op| op.forward())
+        let Some(out) =
+            FlexOperands::new(&values, &matrices, (&relation, &fill), block_size).map(|op| op.forward(false))
         else {
             return composed::<Self>(x, weights, relation, block_size);
         };
