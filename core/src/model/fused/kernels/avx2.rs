@@ -3,8 +3,8 @@
 //! its `exp`, `exp_m1` and `tanh` take about 20 % of a batch-1 forward pass. Here they are ported
 //! operation for operation to 256-bit registers: the same constants, the same order, no fused
 //! multiply-adds and the same early exits, so every value rounds as wide's does and the results
-//! are wide's bit for bit (the tests check this over a sweep of inputs). Training's arithmetic
-//! therefore does not depend on the CPU.
+//! are wide's bit for bit (the tests check this over a sweep of inputs). Whether the CPU has
+//! AVX2 therefore changes no value, in inference or in training.
 
 use std::arch::x86_64::{
     __m256, __m256i, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_GT_OQ, _CMP_LT_OQ, _CMP_UNORD_Q, _mm256_add_ps, _mm256_and_ps,
