@@ -62,7 +62,7 @@ fn distinct_rows(rows: &[f32], width: usize) -> (Vec<usize>, Vec<usize>) {
 }
 
 /// A row compared and hashed by the bits of its values (so `-0.0` and `0.0` differ, and a NaN
-/// equals itself). Both loops run without early exits, so the compiler vectorises them.
+/// equals itself). Both loops run without early exits, so the compiler can vectorise them.
 struct Bits<'a>(&'a [f32]);
 
 impl PartialEq for Bits<'_> {
