@@ -15,7 +15,7 @@ use burn::backend::{
 };
 use burn::prelude::*;
 
-use super::fused::contiguous;
+use super::fused::contiguous_f32;
 use super::gemm::{Strided, gemm_distinct_rows, gemm_into};
 
 #[cfg(feature = "train")]
@@ -159,12 +159,6 @@ impl<'a> FlexOperands<'a> {
     fn matrix(&self, r: usize) -> &'a [f32] {
         &self.weights[r * self.d_in * self.d_out..]
     }
-}
-
-/// `t` as contiguous `f32` values (copied into row-major order if it is a strided view), or
-/// `None` if it holds another type.
-fn contiguous_f32(t: FlexTensor) -> Option<FlexTensor> {
-    (t.dtype() == DType::F32).then(|| contiguous(t))
 }
 
 /// The values of an `i64` or `i32` index tensor; `None` for another type or a negative value.

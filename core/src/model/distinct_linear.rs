@@ -7,11 +7,11 @@
 
 use burn::backend::flex::FlexTensor;
 use burn::backend::ops::ModuleOps;
-use burn::backend::{Backend, DType, Dispatch, Flex, TensorMetadata, backend_extension, tensor::FloatTensor};
+use burn::backend::{Backend, Dispatch, Flex, TensorMetadata, backend_extension, tensor::FloatTensor};
 use burn::nn::Linear;
 use burn::prelude::*;
 
-use super::fused::contiguous;
+use super::fused::{contiguous_f32, floats};
 use super::gemm::{Strided, gemm_distinct_rows};
 
 /// Backends that can apply a linear layer computing each distinct row once.
@@ -29,20 +29,22 @@ pub trait DistinctLinearBackend: Backend {
 
 impl DistinctLinearBackend for Flex {
     fn linear_distinct_rows(x: FlexTensor, weight: FlexTensor, bias: FlexTensor) -> FlexTensor {
-        if [&x, &weight, &bias].iter().any(|t| t.dtype() != DType::F32) {
-            return Self::linear(x, weight, Some(bias));
-        }
-        let (x, weight, bias) = (contiguous(x), contiguous(weight), contiguous(bias));
-        let ([rows, d_in], d_out) = ([x.shape()[0], x.shape()[1]], weight.shape()[1]);
-        let (Some(values), Some(matrix), Some(offsets)) =
-            (x.as_slice::<f32>(), weight.as_slice::<f32>(), bias.as_slice::<f32>())
-        else {
+        let operands = [&x, &weight, &bias].map(|t| contiguous_f32(t.clone()));
+        let [Some(values), Some(matrix), Some(offsets)] = operands else {
             return Self::linear(x, weight, Some(bias));
         };
+        let ([rows, d_in], d_out) = ([values.shape()[0], values.shape()[1]], matrix.shape()[1]);
         let mut out = vec![0.0; rows * d_out];
-        gemm_distinct_rows([rows, d_out, d_in], &mut out, values, Strided::rows(matrix, d_out));
+        gemm_distinct_rows(
+            [rows, d_out, d_in],
+            &mut out,
+            floats(&values),
+            Strided::rows(floats(&matrix), d_out),
+        );
         for row in out.chunks_exact_mut(d_out) {
-            row.iter_mut().zip(offsets).for_each(|(value, offset)| *value += offset);
+            row.iter_mut()
+                .zip(floats(&offsets))
+                .for_each(|(value, offset)| *value += offset);
         }
         FlexTensor::from_data(TensorData::new(out, [rows, d_out]))
     }

@@ -137,8 +137,14 @@ pub(super) fn contiguous(t: FlexTensor) -> FlexTensor {
     }
 }
 
+/// `t` as contiguous `f32` values (copied into row-major order if it is a strided view), or
+/// `None` if it holds another type.
+pub(super) fn contiguous_f32(t: FlexTensor) -> Option<FlexTensor> {
+    (t.dtype() == DType::F32).then(|| contiguous(t))
+}
+
 /// The values of a contiguous `f32` Flex tensor.
-fn floats(t: &FlexTensor) -> &[f32] {
+pub(super) fn floats(t: &FlexTensor) -> &[f32] {
     t.as_slice::<f32>().expect("an f32 tensor made contiguous")
 }
 

@@ -9,7 +9,8 @@ use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, Flex, TensorMetadata, tensor::FloatTensor, tensor::IntTensor};
 use burn::prelude::TensorData;
 
-use super::{BlockMatmulBackend, FlexOperands, composed, contiguous_f32};
+use super::{BlockMatmulBackend, FlexOperands, composed};
+use crate::model::fused::contiguous_f32;
 use crate::model::gemm::{Strided, gemm_into};
 
 impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
