@@ -27,11 +27,11 @@ pub fn forward(gx: &[f32], gh: &[f32], c: &[f32], [b, d]: [usize; 2], rows: &mut
     let taped = !rows.tape.is_empty();
     for row in 0..b {
         for lanes in lanes(d) {
-            let at = [0, 1, 2, 3].map(|k| lanes.at(row * 4 * d + k * d));
-            let i = sigmoid(sum(&gx[at[0].clone()], &gh[at[0].clone()]));
-            let f = sigmoid(sum(&gx[at[1].clone()], &gh[at[1].clone()]));
-            let o = sigmoid(sum(&gx[at[2].clone()], &gh[at[2].clone()]));
-            let g = tanh(sum(&gx[at[3].clone()], &gh[at[3].clone()]));
+            let gate = |k: usize| lanes.at(row * 4 * d + k * d);
+            let i = sigmoid(sum(&gx[gate(0)], &gh[gate(0)]));
+            let f = sigmoid(sum(&gx[gate(1)], &gh[gate(1)]));
+            let o = sigmoid(sum(&gx[gate(2)], &gh[gate(2)]));
+            let g = tanh(sum(&gx[gate(3)], &gh[gate(3)]));
             let cell = _mm256_add_ps(_mm256_mul_ps(f, load(&c[lanes.at(row * d)])), _mm256_mul_ps(i, g));
             let tanh_cell = tanh(cell);
             store(_mm256_mul_ps(o, tanh_cell), &mut rows.joint[lanes.at(row * 2 * d)]);
@@ -109,10 +109,9 @@ pub fn exp(x: __m256) -> __m256 {
     if all(neg_underflow) {
         return _mm256_setzero_ps();
     }
-    let (z, [scale, n2]) = reduced(x);
-    let z = _mm256_mul_ps(_mm256_mul_ps(_mm256_add_ps(z, _mm256_set1_ps(1.0)), scale), n2);
+    let Reduced { exp, .. } = reduced(x);
     let nan = is_nan(x);
-    let mut result = select(nan, nan_pow(), z);
+    let mut result = select(nan, nan_pow(), exp);
     let pos_overflow = _mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(x, _mm256_set1_ps(88.723)), finite);
     result = select(pos_overflow, infinity(), result);
     result = select(neg_underflow, _mm256_setzero_ps(), result);
@@ -128,10 +127,9 @@ pub fn exp_m1(x: __m256) -> __m256 {
     if all(_mm256_cmp_ps::<_CMP_LT_OQ>(x, _mm256_set1_ps(-17.329))) {
         return minus_one;
     }
-    let (z, [scale, n2], r) = reduced_with_exponent(x);
-    let exp_value = _mm256_mul_ps(_mm256_mul_ps(_mm256_add_ps(z, _mm256_set1_ps(1.0)), scale), n2);
+    let Reduced { exp_m1_reduced, exp, r } = reduced(x);
     let r_is_zero = _mm256_cmp_ps::<_CMP_EQ_OQ>(r, _mm256_setzero_ps());
-    let z = select(r_is_zero, z, _mm256_sub_ps(exp_value, _mm256_set1_ps(1.0)));
+    let z = select(r_is_zero, exp_m1_reduced, _mm256_sub_ps(exp, _mm256_set1_ps(1.0)));
     let (nan, finite) = (is_nan(x), is_finite(x));
     let mut result = select(nan, nan_pow(), z);
     let pos_overflow = _mm256_and_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(x, _mm256_set1_ps(88.723)), finite);
@@ -144,18 +142,20 @@ pub fn exp_m1(x: __m256) -> __m256 {
     select(_mm256_cmp_ps::<_CMP_EQ_OQ>(x, _mm256_setzero_ps()), x, result)
 }
 
-/// [`reduced_with_exponent`] without the exponent.
-#[target_feature(enable = "avx2")]
-fn reduced(x: __m256) -> (__m256, [__m256; 2]) {
-    let (z, scales, _) = reduced_with_exponent(x);
-    (z, scales)
+/// The shared middle of wide's `exp` and `exp_m1` (see [`reduced`]).
+struct Reduced {
+    /// `exp(x') - 1` by the polynomial, for `x = r·ln 2 + x'`.
+    exp_m1_reduced: __m256,
+    /// `exp(x)` before the special cases: `(1 + exp_m1_reduced)·2^r`, with `2^r` split at 127
+    /// against overflow.
+    exp: __m256,
+    /// The nearest integer to `x·log2 e`.
+    r: __m256,
 }
 
-/// The shared middle of wide's `exp` and `exp_m1`: `x = r·ln 2 + x'` with `r` the nearest
-/// integer to `x·log2 e`, the polynomial `z ≈ exp(x') - 1`, the two powers of two whose product
-/// is `2^r` (split at 127 against overflow), and `r`.
+/// wide's range reduction, polynomial and scaling, in its order.
 #[target_feature(enable = "avx2")]
-fn reduced_with_exponent(x: __m256) -> (__m256, [__m256; 2], __m256) {
+fn reduced(x: __m256) -> Reduced {
     let max_r = _mm256_set1_ps(127.0);
     let r = round_ties_even(_mm256_mul_ps(x, _mm256_set1_ps(std::f32::consts::LOG2_E)));
     let big = _mm256_cmp_ps::<_CMP_GT_OQ>(r, max_r);
@@ -169,7 +169,15 @@ fn reduced_with_exponent(x: __m256) -> (__m256, [__m256; 2], __m256) {
         [1.0 / 2.0, 1.0 / 6.0, 1.0 / 24.0, 1.0 / 120.0, 1.0 / 720.0, 1.0 / 5040.0],
     );
     let z = mul_add(z, _mm256_mul_ps(x, x), x);
-    (z, [scale, pow2n(r_safe)], r)
+    let exp = _mm256_mul_ps(
+        _mm256_mul_ps(_mm256_add_ps(z, _mm256_set1_ps(1.0)), scale),
+        pow2n(r_safe),
+    );
+    Reduced {
+        exp_m1_reduced: z,
+        exp,
+        r,
+    }
 }
 
 /// wide's `polynomial_5!`: `c0 + c1·x + … + c5·x⁵` in its (Estrin-like) order.
