@@ -11,8 +11,8 @@ use std::cell::RefCell;
 
 use burn::prelude::*;
 use burn::tensor::Distribution;
+use chacha20::ChaCha8Rng;
 use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 thread_local! {
     /// The mask seeds of this thread while inside [`with_seeds`].
@@ -85,13 +85,22 @@ fn scaled_mask(len: usize, keep: f64, seed: u64) -> Vec<f32> {
     let mut stream = vec![0u8; 4 * len];
     // The stream's bytes in one call: the words `next_u32` would give, in little-endian order.
     ChaCha8Rng::seed_from_u64(seed).fill_bytes(&mut stream);
-    stream
-        .chunks_exact(4)
-        .map(|word| {
-            let word = u32::from_le_bytes([word[0], word[1], word[2], word[3]]);
-            if u64::from(word) < threshold { scale } else { 0.0 }
-        })
-        .collect()
+    let (words, _) = stream.as_chunks::<4>();
+    // One comparison of `u32`s per value (so the loop vectorises); `keep * 2^32` rounds to at
+    // most 2^32, and at 2^32 every word lies below it.
+    match u32::try_from(threshold) {
+        Ok(threshold) => words
+            .iter()
+            .map(|&word| {
+                if u32::from_le_bytes(word) < threshold {
+                    scale
+                } else {
+                    0.0
+                }
+            })
+            .collect(),
+        Err(_) => vec![scale; len],
+    }
 }
 
 #[cfg(test)]
@@ -128,6 +137,37 @@ mod tests {
                 })
                 .collect();
             assert_eq!(scaled_mask(len, 0.9, 5), one_by_one, "length {len}");
+        }
+    }
+
+    /// chacha20's ChaCha8, which draws the masks and the simulator's numbers, gives every word,
+    /// `u64` and byte of rand_chacha's, which drew them before: the same seeds still give the
+    /// same masks and the same simulated clips.
+    #[test]
+    fn chacha20_gives_rand_chachas_stream() {
+        for seed in [0, 1, 5, 77, u64::MAX] {
+            for len in [1, 3, 63, 64, 65, 257, 4093, 100_000] {
+                let (mut old, mut new) = (vec![0u8; len], vec![0u8; len]);
+                rand_chacha::ChaCha8Rng::seed_from_u64(seed).fill_bytes(&mut old);
+                ChaCha8Rng::seed_from_u64(seed).fill_bytes(&mut new);
+                assert_eq!(old, new, "seed {seed}, {len} bytes");
+            }
+            let (mut old, mut new) = (
+                rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+                ChaCha8Rng::seed_from_u64(seed),
+            );
+            for i in 0..1000 {
+                let (mut a, mut b) = ([0u8; 7], [0u8; 7]);
+                match i % 3 {
+                    0 => assert_eq!(old.next_u32(), new.next_u32(), "seed {seed}, draw {i}"),
+                    1 => assert_eq!(old.next_u64(), new.next_u64(), "seed {seed}, draw {i}"),
+                    _ => {
+                        old.fill_bytes(&mut a);
+                        new.fill_bytes(&mut b);
+                        assert_eq!(a, b, "seed {seed}, draw {i}");
+                    }
+                }
+            }
         }
     }
 

@@ -4,8 +4,8 @@
 //! defines exactly, so the same seed gives the same bits on every platform. No `exp`, `ln`,
 //! `sin` or `atan` from the platform's libm is used on the simulation path.
 
+use chacha20::ChaCha8Rng;
 use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 /// SplitMix64 finaliser: a strong 64-bit mix used to derive independent seeds.
 pub fn mix64(mut z: u64) -> u64 {
