@@ -2,8 +2,9 @@
 //!
 //! burn 0.22's `nn::Dropout` draws its mask through a generic per-element sampler
 //! (`Tensor::random_like` with a Bernoulli distribution); at batch 16 that took 15–16 % of a
-//! training step. This one draws the whole mask from one ChaCha8 stream, seeded by a single
-//! draw from the device's RNG, so a seeded device still gives the same masks run after run.
+//! training step. This one draws the whole mask from one ChaCha8 stream (the `chacha20` crate,
+//! which picks AVX2 at run time), seeded by a single draw from the device's RNG, so a seeded
+//! device still gives the same masks run after run.
 //! Inside [`with_seeds`] the seeds come from a stream of this thread instead, so that the shards
 //! of a batch, trained on threads of their own, draw their masks in no race for the device's RNG.
 
@@ -117,6 +118,8 @@ mod tests {
         assert!(mask.iter().all(|&m| m == 0.0 || (m - 1.0 / 0.9).abs() < 1e-6));
         assert_eq!(mask, scaled_mask(100_000, 0.9, 7));
         assert_ne!(mask, scaled_mask(100_000, 0.9, 8));
+        // A keep probability that rounds to 1 keeps every value.
+        assert_eq!(scaled_mask(5, 1.0, 3), vec![1.0; 5]);
     }
 
     /// The bulk draw gives the masks that drawing one word at a time gave (so models trained
