@@ -50,6 +50,21 @@ pub fn read_clips(path: &Path) -> Result<Vec<Clip>, CliError> {
     Ok(clips)
 }
 
+/// Checks that `labels`, those of the clips of `path`, hold at least `min` risky and `min` safe
+/// clips, as `purpose` needs (a model trained on one class learns nothing, and a test set of one
+/// class has no ROC AUC).
+pub fn require_both_classes(path: &Path, labels: &[u8], min: usize, purpose: &str) -> Result<(), CliError> {
+    let risky = labels.iter().filter(|&&label| label == 1).count();
+    let safe = labels.len() - risky;
+    if risky >= min && safe >= min {
+        return Ok(());
+    }
+    Err(format!(
+        "{}: {purpose} needs at least {min} risky and {min} safe labelled clips; it has {risky} risky and {safe} safe",
+        path.display()
+    ))
+}
+
 /// The labelled clips of `path`, and the same clips as a dataset (with their mirror images when
 /// `mirror`); unlabelled clips are skipped.
 pub fn labelled(path: &Path, config: &GraphConfig, mirror: bool) -> Result<(Vec<Clip>, Dataset), CliError> {

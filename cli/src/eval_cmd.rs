@@ -15,7 +15,7 @@ use scenerisk_core::{GraphConfig, GraphTensors};
 use serde::Serialize;
 
 use crate::clips::CliError;
-use crate::data::{GraphArgs, labelled};
+use crate::data::{GraphArgs, labelled, require_both_classes};
 use crate::fit::fit;
 use crate::opts::{ModelArgs, TrainArgs};
 use crate::workers::{RunResult, run_in_workers, runs_of, write_worker_results};
@@ -97,6 +97,10 @@ const BASELINES: [&str; 2] = [
 /// Name of the learned baseline's row, printed after the [`BASELINES`].
 const LEARNED_BASELINE: &str = "baseline: logistic regression on per-clip summaries of the graphs (learned)";
 
+/// What `--data` must allow: the stratified split keeps one clip of each class on either side
+/// once the class has two.
+const SPLITS: &str = "splitting into training and test clips with both classes on either side";
+
 /// Labelled clips as a dataset, with each clip's value of every threshold baseline and its
 /// graph summary for the learned one.
 struct Labelled {
@@ -106,8 +110,14 @@ struct Labelled {
 }
 
 impl Labelled {
-    /// The labelled clips of `path`; with `--rule-labels`, labelled by that rule instead.
-    fn load(path: &std::path::Path, graph: &GraphConfig, args: &Args) -> Result<Self, CliError> {
+    /// The labelled clips of `path`; with `--rule-labels`, labelled by that rule instead. Their
+    /// labels must hold `min` clips of each class, as `purpose` needs.
+    fn load(
+        path: &std::path::Path,
+        graph: &GraphConfig,
+        args: &Args,
+        (min, purpose): (usize, &str),
+    ) -> Result<Self, CliError> {
         let (clips, mut data) = labelled(path, graph, args.train.mirror)?;
         let gaps = clips.iter().map(min_corridor_gap_m).collect();
         let closest = |vehicles| -> Vec<f64> {
@@ -137,6 +147,7 @@ impl Labelled {
                 data.labels.len()
             );
         }
+        require_both_classes(path, &data.labels, min, purpose)?;
         let summaries = data.clips.iter().map(|g| graph_summary(g)).collect();
         Ok(Self {
             data,
@@ -294,8 +305,11 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         vec![("model".into(), best)]
     };
     let (train_set, transfer) = match (&args.data, &args.train_on, &args.test_on) {
-        (Some(d), _, _) => (Labelled::load(d, &graph, args)?, None),
-        (None, Some(a), Some(b)) => (Labelled::load(a, &graph, args)?, Some(Labelled::load(b, &graph, args)?)),
+        (Some(d), _, _) => (Labelled::load(d, &graph, args, (2, SPLITS))?, None),
+        (None, Some(a), Some(b)) => (
+            Labelled::load(a, &graph, args, (1, "training"))?,
+            Some(Labelled::load(b, &graph, args, (1, "a test set (for its ROC AUC)"))?),
+        ),
         _ => return Err("give --data, or --train-on and --test-on".into()),
     };
     let data = &train_set.data;

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use scenerisk_core::model::file::{ModelHeader, to_bytes};
 
 use crate::clips::CliError;
-use crate::data::{GraphArgs, labelled};
+use crate::data::{GraphArgs, labelled, require_both_classes};
 use crate::fit::fit;
 use crate::opts::{ModelArgs, TrainArgs};
 
@@ -39,6 +39,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let graph = args.graph.config()?;
     let model = args.model.config()?;
     let (_, data) = labelled(&args.data, &graph, args.train.mirror)?;
+    require_both_classes(&args.data, &data.labels, 1, "training")?;
     let test = match (&args.test, args.train.paper_selection) {
         (Some(path), _) => Some(labelled(path, &graph, false)?.1),
         (None, true) => return Err("--paper-selection needs --test".into()),

@@ -136,10 +136,15 @@ fn eval_samples(summary: &str, extra: &[&str]) -> Output {
 
 /// The command [`eval_samples`] runs, to adjust before running it.
 fn eval_samples_command(summary: &str, extra: &[&str]) -> Command {
+    eval_command(SAMPLES, summary, extra)
+}
+
+/// `eval` of the clips of `data` over 2 splits, with a small model and the options `extra`.
+fn eval_command(data: &str, summary: &str, extra: &[&str]) -> Command {
     let args = [
         "eval",
         "--data",
-        SAMPLES,
+        data,
         "--splits",
         "2",
         "--test-frac",
@@ -203,23 +208,76 @@ fn eval_reports_the_baselines_next_to_the_model() {
 
 #[test]
 fn rule_labels_relabel_the_clips_by_the_graph_rule() {
+    // Every sample clip twice, so that the rule of 7 m gives two risky clips, one for each side
+    // of a stratified split.
+    let twice = scratch("samples-twice.jsonl");
+    let samples = std::fs::read_to_string(SAMPLES).unwrap();
+    std::fs::write(&twice, format!("{samples}{samples}")).unwrap();
     let summary = scratch("rule-summary.json");
-    let eval = |rule: &[&str]| eval_samples(&summary, &[&["--epochs", "1"], rule].concat());
-    let out = eval(&["--rule-labels", "7"]);
+    let eval = |data: &str, rule: &[&str]| {
+        let extra = [&["--epochs", "1"], rule].concat();
+        eval_command(data, &summary, &extra).output().expect("the binary runs")
+    };
+    let out = eval(&twice, &["--rule-labels", "7"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("rule labels: 1 of 6 clips risky"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("rule labels: 2 of 12 clips risky"));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     assert_eq!(summary["rule_labels_m"], 7.0);
     for split in summary["rows"][1]["splits"].as_array().unwrap() {
         assert_eq!(split["accuracy"], 1.0, "the graph baseline follows its own rule");
+        assert_eq!(split["auc"], 1.0, "both classes are in every test split");
     }
     // No sample clip has a vehicle in its lane within 4 m: one class only is refused.
-    let out = eval(&["--rule-labels", "4"]);
+    let out = eval(&twice, &["--rule-labels", "4"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--rule-labels 4 gives every clip the same label"));
+    // The six clips once give one risky clip, which cannot be on both sides of a split.
+    let out = eval(SAMPLES, &["--rule-labels", "7"]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("needs at least 2 risky and 2 safe labelled clips; it has 1 risky and 5 safe")
+    );
     // Counting every vehicle, not only those in the ego's lanes, one more clip is risky.
-    let out = eval(&["--rule-labels", "7", "--rule-any-lane"]);
-    assert!(String::from_utf8_lossy(&out.stderr).contains("rule labels: 2 of 6 clips risky"));
+    let out = eval(&twice, &["--rule-labels", "7", "--rule-any-lane"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("rule labels: 4 of 12 clips risky"));
+}
+
+/// Training on one class, and testing on one class (no ROC AUC), are refused with the counts.
+#[test]
+fn one_class_is_refused_for_training_and_testing() {
+    let safe = scratch("safe-only.jsonl");
+    let samples = std::fs::read_to_string(SAMPLES).unwrap();
+    let safe_lines: Vec<&str> = samples
+        .lines()
+        .filter(|line| serde_json::from_str::<serde_json::Value>(line).unwrap()["label"] == 0)
+        .collect();
+    std::fs::write(&safe, safe_lines.join("\n") + "\n").unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_scenerisk"))
+            .args(args)
+            .output()
+            .expect("the binary runs")
+    };
+    let out = run(&[
+        "train",
+        "--data",
+        &safe,
+        "--out",
+        &scratch("one-class.srm"),
+        "--epochs",
+        "1",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains(
+        "safe-only.jsonl: training needs at least 1 risky and 1 safe labelled clips; it has 0 risky and 3 safe"
+    ));
+    let out = run(&["eval", "--train-on", SAMPLES, "--test-on", &safe, "--epochs", "1"]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("safe-only.jsonl: a test set (for its ROC AUC) needs at least 1 risky and 1 safe labelled clips")
+    );
 }
 
 /// Training runs in worker processes give the same output and summary as in one process, for
