@@ -21,7 +21,7 @@ pub struct Args {
     /// Clip file in JSON Lines format.
     file: PathBuf,
     /// Clips per forward pass.
-    #[arg(long, default_value_t = 16)]
+    #[arg(long, default_value_t = 16, value_parser = crate::opts::at_least_one)]
     batch_size: usize,
 }
 

@@ -243,9 +243,10 @@ fn rule_labels_relabel_the_clips_by_the_graph_rule() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("rule labels: 4 of 12 clips risky"));
 }
 
-/// Training on one class, and testing on one class (no ROC AUC), are refused with the counts.
+/// Training on one class, testing on one class (no ROC AUC), and predicting in batches of no
+/// clips are refused, the first two with the counts.
 #[test]
-fn one_class_is_refused_for_training_and_testing() {
+fn one_class_and_empty_batches_are_refused() {
     let safe = scratch("safe-only.jsonl");
     let samples = std::fs::read_to_string(SAMPLES).unwrap();
     let safe_lines: Vec<&str> = samples
