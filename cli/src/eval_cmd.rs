@@ -135,19 +135,17 @@ impl Labelled {
             };
             data.labels = rule.iter().map(|&v| u8::from(v <= metres)).collect();
             let risky = data.labels.iter().filter(|&&l| l == 1).count();
-            if risky == 0 || risky == data.labels.len() {
-                return Err(format!(
-                    "{}: --rule-labels {metres} gives every clip the same label",
-                    path.display()
-                ));
-            }
             eprintln!(
                 "{}: rule labels: {risky} of {} clips risky",
                 path.display(),
                 data.labels.len()
             );
         }
-        require_both_classes(path, &data.labels, min, purpose)?;
+        let purpose = match args.rule_labels {
+            Some(metres) => format!("{purpose}, with the labels of --rule-labels {metres},"),
+            None => purpose.to_owned(),
+        };
+        require_both_classes(path, &data.labels, min, &purpose)?;
         let summaries = data.clips.iter().map(|g| graph_summary(g)).collect();
         Ok(Self {
             data,

@@ -230,13 +230,15 @@ fn rule_labels_relabel_the_clips_by_the_graph_rule() {
     // No sample clip has a vehicle in its lane within 4 m: one class only is refused.
     let out = eval(&twice, &["--rule-labels", "4"]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--rule-labels 4 gives every clip the same label"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains(
+        "with the labels of --rule-labels 4, needs at least 2 risky and 2 safe labelled clips; it has 0 risky and 12 safe"
+    ));
     // The six clips once give one risky clip, which cannot be on both sides of a split.
     let out = eval(SAMPLES, &["--rule-labels", "7"]);
     assert!(!out.status.success());
     assert!(
         String::from_utf8_lossy(&out.stderr)
-            .contains("needs at least 2 risky and 2 safe labelled clips; it has 1 risky and 5 safe")
+            .contains("with the labels of --rule-labels 7, needs at least 2 risky and 2 safe labelled clips; it has 1 risky and 5 safe")
     );
     // Counting every vehicle, not only those in the ego's lanes, one more clip is risky.
     let out = eval(&twice, &["--rule-labels", "7", "--rule-any-lane"]);
