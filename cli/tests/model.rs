@@ -5,11 +5,17 @@ use std::process::{Command, Output};
 
 const SAMPLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/clips/samples.jsonl");
 
-fn scenerisk(args: &[&str]) -> Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
+/// Runs the binary with `args`, whatever its exit status.
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_scenerisk"))
         .args(args)
         .output()
-        .expect("the binary runs");
+        .expect("the binary runs")
+}
+
+/// Runs the binary with `args`, which must succeed.
+fn scenerisk(args: &[&str]) -> Output {
+    let out = run(args);
     assert!(
         out.status.success(),
         "{args:?}: {}",
@@ -65,18 +71,15 @@ fn sharded_training_is_recorded_and_repeats_itself() {
     assert_eq!(std::fs::read(&first).unwrap(), std::fs::read(&second).unwrap());
     let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(format!("{first}.json")).unwrap()).unwrap();
     assert_eq!(summary["train"]["shards"], 2);
-    let refused = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
-        .args([
-            "train",
-            "--data",
-            SAMPLES,
-            "--out",
-            &scratch("none.srm"),
-            "--shards",
-            "0",
-        ])
-        .output()
-        .expect("the binary runs");
+    let refused = run(&[
+        "train",
+        "--data",
+        SAMPLES,
+        "--out",
+        &scratch("none.srm"),
+        "--shards",
+        "0",
+    ]);
     assert!(!refused.status.success());
     assert!(String::from_utf8_lossy(&refused.stderr).contains("--shards"));
 }
@@ -256,12 +259,6 @@ fn one_class_and_empty_batches_are_refused() {
         .filter(|line| serde_json::from_str::<serde_json::Value>(line).unwrap()["label"] == 0)
         .collect();
     std::fs::write(&safe, safe_lines.join("\n") + "\n").unwrap();
-    let run = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_scenerisk"))
-            .args(args)
-            .output()
-            .expect("the binary runs")
-    };
     let out = run(&[
         "train",
         "--data",
@@ -281,6 +278,10 @@ fn one_class_and_empty_batches_are_refused() {
         String::from_utf8_lossy(&out.stderr)
             .contains("safe-only.jsonl: a test set (for its ROC AUC) needs at least 1 risky and 1 safe labelled clips")
     );
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/models/default.srm");
+    let out = run(&["predict", "--model", model, SAMPLES, "--batch-size", "0"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("invalid value '0' for '--batch-size"));
 }
 
 /// Training runs in worker processes give the same output and summary as in one process, for
