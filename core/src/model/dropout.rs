@@ -80,28 +80,27 @@ pub fn draw_seed(device: &Device) -> u64 {
 
 /// `len` mask values from the ChaCha8 stream of `seed`: `1 / keep` with probability `keep`, else 0.
 fn scaled_mask(len: usize, keep: f64, seed: u64) -> Vec<f32> {
-    // A uniform `u32` lies below `keep * 2^32` with probability `keep` (to within 2^-32).
-    let threshold = (keep * 4_294_967_296.0) as u64;
+    // A uniform `u32` lies below `keep * 2^32` with probability `keep` (to within 2^-32). That
+    // rounds to at most 2^32, below which every word lies.
     let scale = (1.0 / keep) as f32;
+    let Ok(threshold) = u32::try_from((keep * 4_294_967_296.0) as u64) else {
+        return vec![scale; len];
+    };
     let mut stream = vec![0u8; 4 * len];
     // The stream's bytes in one call: the words `next_u32` would give, in little-endian order.
     ChaCha8Rng::seed_from_u64(seed).fill_bytes(&mut stream);
+    // One comparison of `u32`s per value, so the loop vectorises.
     let (words, _) = stream.as_chunks::<4>();
-    // One comparison of `u32`s per value (so the loop vectorises); `keep * 2^32` rounds to at
-    // most 2^32, and at 2^32 every word lies below it.
-    match u32::try_from(threshold) {
-        Ok(threshold) => words
-            .iter()
-            .map(|&word| {
-                if u32::from_le_bytes(word) < threshold {
-                    scale
-                } else {
-                    0.0
-                }
-            })
-            .collect(),
-        Err(_) => vec![scale; len],
-    }
+    words
+        .iter()
+        .map(|&word| {
+            if u32::from_le_bytes(word) < threshold {
+                scale
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
