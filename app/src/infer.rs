@@ -40,19 +40,9 @@ impl Reveal {
         if range.0 > range.1 { (0.0, 1.0) } else { range }
     }
 
-    /// The object id with the highest α summed over the frames (the "highlighted vehicle").
+    /// The "highlighted vehicle": [`scenerisk_core::model::explain::top_vehicle`].
     pub fn top_vehicle(&self, clip: &Clip) -> Option<String> {
-        let mut sum: BTreeMap<&str, f32> = BTreeMap::new();
-        for (frame, att) in clip.frames.iter().zip(&self.frames) {
-            for o in frame.objects.iter().filter(|o| o.id != clip.ego_id) {
-                if let Some(a) = att.alpha.get(&o.id).filter(|_| att.kept.contains(&o.id)) {
-                    *sum.entry(&o.id).or_default() += a * att.beta;
-                }
-            }
-        }
-        sum.into_iter()
-            .max_by(|a, b| a.1.total_cmp(&b.1))
-            .map(|(id, _)| id.to_owned())
+        scenerisk_core::model::explain::top_vehicle(clip, &self.frames)
     }
 
     /// The reveal's question about the highlighted vehicle, or about there being none (pooling

@@ -2,15 +2,20 @@
 
 use std::path::{Path, PathBuf};
 
-use scenerisk_core::model::train::Dataset;
+use scenerisk_core::model::ModelConfig;
+use scenerisk_core::model::train::{Dataset, TrainConfig};
 use scenerisk_core::{Clip, GraphConfig, SceneGraph};
 
 use crate::clips::{CliError, open};
+use crate::opts::{ModelArgs, TrainArgs};
 
 /// Scene-graph settings shared by the subcommands that build graphs.
 #[derive(clap::Args, Clone)]
 pub struct GraphArgs {
-    /// Distance-threshold preset: `paper` (metres) or `paper-ft` (feet).
+    /// Graph preset: `paper` (the paper's thresholds in metres), `paper-ft` (in feet) or
+    /// `kinematic` (beyond the paper: continuous attributes on vehicles and their relations). It
+    /// also names the model and training defaults (`paper-ft` and a `--graph-config` take the
+    /// paper's).
     #[arg(long, default_value = "paper", conflicts_with = "graph_config")]
     pub preset: String,
     /// A TOML graph configuration (thresholds, pairs, lanes, is_in_both_ways, same_lane_relation)
@@ -24,6 +29,45 @@ impl GraphArgs {
     pub fn config(&self) -> Result<GraphConfig, CliError> {
         graph_config(&self.preset, self.graph_config.as_deref())
     }
+
+    /// The model and training defaults of the preset these arguments name.
+    pub fn defaults(&self) -> (ModelConfig, TrainConfig) {
+        match (self.preset.as_str(), &self.graph_config) {
+            ("kinematic", None) => (ModelConfig::kinematic(), TrainConfig::kinematic()),
+            _ => (ModelConfig::new(), TrainConfig::new()),
+        }
+    }
+
+    /// The graph, model and training configurations of these arguments and `model` and `train`'s
+    /// (with `--seed` as the seed).
+    pub fn configs(&self, model: &ModelArgs, train: &TrainArgs) -> Result<Configs, CliError> {
+        let graph = self.config()?;
+        let (model_base, train_base) = self.defaults();
+        let model = model.config(&model_base)?;
+        if model.attributes && graph.attributes.is_none() {
+            return Err(
+                "--attributes needs graphs with attributes (`--preset kinematic`, or `[attributes]` in --graph-config)"
+                    .into(),
+            );
+        }
+        let train_config = train.config(&train_base, train.seed);
+        Ok(Configs {
+            graph,
+            model,
+            train: train_config,
+        })
+    }
+}
+
+/// What the model subcommands train with.
+#[derive(Debug, Clone)]
+pub struct Configs {
+    /// The scene-graph settings.
+    pub graph: GraphConfig,
+    /// The model's hyper-parameters.
+    pub model: ModelConfig,
+    /// The optimisation settings (the seed is `--seed`).
+    pub train: TrainConfig,
 }
 
 /// The graph configuration of the TOML file `path`, or else of the preset named `preset`.

@@ -4,14 +4,16 @@ use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use scenerisk_core::baseline::kinematic::kinematic_summary;
 use scenerisk_core::baseline::logistic::Logistic;
 use scenerisk_core::baseline::summary::graph_summary;
 use scenerisk_core::baseline::{GapThreshold, SUMMARY_L2, Vehicles, closest_relation_m, min_corridor_gap_m};
 use scenerisk_core::metrics::{Metrics, mean_sd};
-use scenerisk_core::model::train::Dataset;
+use scenerisk_core::model::faithfulness::Faithfulness;
+use scenerisk_core::model::train::{Dataset, TrainConfig};
 use scenerisk_core::model::{ModelConfig, Pooling, Temporal, device};
 use scenerisk_core::split::{Rng, stratified_split};
-use scenerisk_core::{GraphConfig, GraphTensors};
+use scenerisk_core::{Clip, GraphConfig, GraphTensors};
 use serde::Serialize;
 
 use crate::clips::CliError;
@@ -50,6 +52,12 @@ pub struct Args {
     /// rule the ego's own edges state, with no lanes to join).
     #[arg(long, requires = "rule_labels")]
     rule_any_lane: bool,
+    /// Faithfulness of the explanations: for every risky test clip, remove the vehicle with the
+    /// largest β-weighted α from every frame and score again, against removing a random other
+    /// vehicle the model kept; reports how often the first lowers the risk more, and the mean
+    /// drops.
+    #[arg(long)]
+    faithfulness: bool,
     /// Where to write the run summary (JSON).
     #[arg(long, default_value = "eval-summary.json")]
     summary: PathBuf,
@@ -86,6 +94,9 @@ struct RowResult {
     /// The learned baseline's L2 penalty.
     #[serde(skip_serializing_if = "Option::is_none")]
     l2: Option<f64>,
+    /// With `--faithfulness`: the removal test over every split's risky test clips.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    faithfulness: Option<Faithfulness>,
 }
 
 /// Names of the baseline rows, in [`Labelled::baselines`] order.
@@ -94,19 +105,24 @@ const BASELINES: [&str; 2] = [
     "baseline: closest distance relation in the ego's lanes, from the graphs (no learning)",
 ];
 
-/// Name of the learned baseline's row, printed after the [`BASELINES`].
-const LEARNED_BASELINE: &str = "baseline: logistic regression on per-clip summaries of the graphs (learned)";
+/// Names of the learned baselines' rows, printed after the [`BASELINES`]: on the graph summaries
+/// and on the kinematic summaries of the frames, in [`Labelled::summaries`] order.
+const LEARNED_BASELINES: [&str; 2] = [
+    "baseline: logistic regression on per-clip summaries of the graphs (learned)",
+    "baseline: logistic regression on per-clip kinematic summaries of the frames (learned)",
+];
 
 /// What `--data` must allow: the stratified split keeps one clip of each class on either side
 /// once the class has two.
 const SPLITS: &str = "splitting into training and test clips with both classes on either side";
 
 /// Labelled clips as a dataset, with each clip's value of every threshold baseline and its
-/// graph summary for the learned one.
+/// graph and kinematic summaries for the learned ones.
 struct Labelled {
+    clips: Vec<Clip>,
     data: Dataset,
     baselines: [Vec<f64>; 2],
-    summaries: Vec<Vec<f64>>,
+    summaries: [Vec<Vec<f64>>; 2],
 }
 
 impl Labelled {
@@ -114,11 +130,11 @@ impl Labelled {
     /// labels must hold `min` clips of each class, as `purpose` needs.
     fn load(
         path: &std::path::Path,
-        graph: &GraphConfig,
+        (graph, mirror): (&GraphConfig, bool),
         args: &Args,
         (min, purpose): (usize, &str),
     ) -> Result<Self, CliError> {
-        let (clips, mut data) = labelled(path, graph, args.train.mirror)?;
+        let (clips, mut data) = labelled(path, graph, mirror)?;
         let gaps = clips.iter().map(min_corridor_gap_m).collect();
         let closest = |vehicles| -> Vec<f64> {
             data.clips
@@ -146,11 +162,13 @@ impl Labelled {
             None => purpose.to_owned(),
         };
         require_both_classes(path, &data.labels, min, &purpose)?;
-        let summaries = data.clips.iter().map(|g| graph_summary(g)).collect();
+        let graphs = data.clips.iter().map(|g| graph_summary(g)).collect();
+        let kinematics = clips.iter().map(kinematic_summary).collect();
         Ok(Self {
+            clips,
             data,
             baselines: [gaps, relations],
-            summaries,
+            summaries: [graphs, kinematics],
         })
     }
 
@@ -174,6 +192,7 @@ fn empty_row(name: &str, model: Option<ModelConfig>) -> RowResult {
         best_epochs: vec![],
         gap_thresholds_m: vec![],
         l2: None,
+        faithfulness: None,
     }
 }
 
@@ -196,22 +215,28 @@ fn baseline_row(b: usize, splits: &[(Vec<usize>, Vec<usize>)], train_set: &Label
     row
 }
 
-/// The learned baseline on every split: fitted on the training clips' graph summaries, scored
-/// on the test clips'.
-fn learned_baseline_row(splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
+/// Learned baseline `b` on every split: fitted on the training clips' summaries, scored on the
+/// test clips'.
+fn learned_baseline_row(
+    b: usize,
+    splits: &[(Vec<usize>, Vec<usize>)],
+    train_set: &Labelled,
+    test_set: &Labelled,
+) -> RowResult {
+    let name = LEARNED_BASELINES[b];
     let mut row = RowResult {
         l2: Some(SUMMARY_L2),
-        ..empty_row(LEARNED_BASELINE, None)
+        ..empty_row(name, None)
     };
     for (split, (train, test)) in splits.iter().enumerate() {
         let ((train_rows, train_labels), (test_rows, test_labels)) = (
-            train_set.pick(|s| &s.summaries, train),
-            test_set.pick(|s| &s.summaries, test),
+            train_set.pick(|s| &s.summaries[b], train),
+            test_set.pick(|s| &s.summaries[b], test),
         );
         let model = Logistic::fit(&train_rows, &train_labels, SUMMARY_L2);
         let risk: Vec<f32> = test_rows.iter().map(|r| model.risk(r)).collect();
         let m = Metrics::of(&test_labels, &risk);
-        print_split(LEARNED_BASELINE, split, &m, &format!("l2 {SUMMARY_L2}"));
+        print_split(name, split, &m, &format!("l2 {SUMMARY_L2}"));
         row.splits.push(m);
     }
     row
@@ -242,21 +267,22 @@ fn ablation_rows(best: &ModelConfig) -> Vec<(String, ModelConfig)> {
     ]
 }
 
-/// Trains on `train` and predicts `test`; a worker process reports the run on stderr as it ends.
+/// Trains on `train` and predicts `test` (whose clips are `test_clips`, for `--faithfulness`); a
+/// worker process reports the run on stderr as it ends.
 fn train_and_predict(
-    config: &ModelConfig,
+    (config, graph): (&ModelConfig, &GraphConfig),
     args: &Args,
-    seed: u64,
-    train: &Dataset,
-    test: &Dataset,
+    train_config: &TrainConfig,
+    (train, test): (&Dataset, &Dataset),
+    test_clips: &[&Clip],
     label: &str,
-) -> RunResult {
+) -> Result<RunResult, CliError> {
     let show_bar = args.worker.is_none();
-    let trained = fit(config, &args.train, seed, train, Some(test), label, show_bar);
+    let trained = fit(config, train_config, &args.train, train, Some(test), label, show_bar);
     let clips: Vec<&[GraphTensors]> = test.clips.iter().map(Vec::as_slice).collect();
     let risk = trained
         .model
-        .predict(&clips, args.train.batch_size, &device::inference_device());
+        .predict(&clips, train_config.batch_size, &device::inference_device());
     if !show_bar {
         let m = Metrics::of(&test.labels, &risk);
         eprintln!(
@@ -264,10 +290,21 @@ fn train_and_predict(
             trained.best_epoch, m.accuracy, m.auc
         );
     }
-    RunResult {
+    let mut drops = Vec::new();
+    if args.faithfulness {
+        let risky = test_clips.iter().zip(&test.labels).filter(|(_, label)| **label == 1);
+        for (k, (clip, _)) in risky.enumerate() {
+            let seed = train_config.seed ^ (k as u64).wrapping_mul(0x9E37_79B9);
+            let device = device::inference_device();
+            let drop = trained.model.removal_drop(clip, graph, seed, &device);
+            drops.extend(drop.map_err(|e| e.to_string())?);
+        }
+    }
+    Ok(RunResult {
         risk,
         best_epoch: trained.best_epoch,
-    }
+        drops,
+    })
 }
 
 /// `mean±sd` of one metric over the splits.
@@ -295,18 +332,24 @@ fn print_split(name: &str, split: usize, m: &Metrics, note: &str) {
 
 /// Runs the baseline and every requested configuration and prints per-split lines and the summary.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
-    let graph = args.graph.config()?;
-    let best = args.model.config()?;
+    let configs = args.graph.configs(&args.model, &args.train)?;
+    let (graph, best, train_config) = (configs.graph, configs.model, configs.train);
+    let loading = (&graph, train_config.mirror);
     let rows = if args.ablation {
         ablation_rows(&best)
     } else {
         vec![("model".into(), best)]
     };
     let (train_set, transfer) = match (&args.data, &args.train_on, &args.test_on) {
-        (Some(d), _, _) => (Labelled::load(d, &graph, args, (2, SPLITS))?, None),
+        (Some(d), _, _) => (Labelled::load(d, loading, args, (2, SPLITS))?, None),
         (None, Some(a), Some(b)) => (
-            Labelled::load(a, &graph, args, (1, "training"))?,
-            Some(Labelled::load(b, &graph, args, (1, "a test set (for its ROC AUC)"))?),
+            Labelled::load(a, loading, args, (1, "training"))?,
+            Some(Labelled::load(
+                b,
+                (&graph, false),
+                args,
+                (1, "a test set (for its ROC AUC)"),
+            )?),
         ),
         _ => return Err("give --data, or --train-on and --test-on".into()),
     };
@@ -333,19 +376,28 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         let (name, config) = &rows[r];
         let (train, test) = &splits[split];
         let label = format!("{name} split {}/{}", split + 1, args.splits);
-        let seed = args.train.seed + split as u64;
-        train_and_predict(config, args, seed, &data.subset(train), &test_data.subset(test), &label)
+        let seeded = TrainConfig {
+            seed: args.train.seed + split as u64,
+            ..train_config.clone()
+        };
+        let test_clips: Vec<&Clip> = test.iter().map(|&i| &test_set.clips[i]).collect();
+        let sets = (&data.subset(train), &test_data.subset(test));
+        train_and_predict((config, &graph), args, &seeded, sets, &test_clips, &label)
     };
     let jobs = args.jobs as usize;
     if let (Some(worker), Some(out)) = (args.worker, &args.worker_out) {
-        let mine: Vec<RunResult> = runs_of(worker as usize, jobs, runs.len()).map(run).collect();
+        let mine = runs_of(worker as usize, jobs, runs.len())
+            .map(run)
+            .collect::<Result<Vec<RunResult>, CliError>>()?;
         write_worker_results(out, &mine)?;
         return Ok(ExitCode::SUCCESS);
     }
     let mut results: Vec<RowResult> = (0..BASELINES.len())
         .map(|b| baseline_row(b, &splits, &train_set, test_set))
         .collect();
-    results.push(learned_baseline_row(&splits, &train_set, test_set));
+    for b in 0..LEARNED_BASELINES.len() {
+        results.push(learned_baseline_row(b, &splits, &train_set, test_set));
+    }
     // With workers every run is done before the first line prints; alone, each prints as it ends.
     let mut from_workers = match jobs {
         1 => None,
@@ -353,16 +405,29 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     };
     for (r, (name, config)) in rows.iter().enumerate() {
         let mut row = empty_row(name, Some(config.clone()));
+        let mut drops = Vec::new();
         for (split, (_, test)) in splits.iter().enumerate() {
             let outcome = match &mut from_workers {
                 Some(results) => results.next().expect("run_in_workers returns one result per run"),
-                None => run(r * args.splits + split),
+                None => run(r * args.splits + split)?,
             };
+            drops.extend(outcome.drops);
             let labels: Vec<u8> = test.iter().map(|&i| test_data.labels[i]).collect();
             let m = Metrics::of(&labels, &outcome.risk);
             print_split(name, split, &m, &format!("epoch {}", outcome.best_epoch));
             row.splits.push(m);
             row.best_epochs.push(outcome.best_epoch);
+        }
+        if args.faithfulness {
+            let f = Faithfulness::of(&drops);
+            outln!(
+                "{name} | faithfulness over {} risky test clips: removing the top-α vehicle lowers the risk more than removing a random kept one in {:.1} %; mean drop {:.3} against {:.3}",
+                f.clips,
+                100.0 * f.top_lowers_more,
+                f.mean_top_drop,
+                f.mean_random_drop
+            );
+            row.faithfulness = Some(f);
         }
         results.push(row);
     }
@@ -386,7 +451,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "rule_labels_m": args.rule_labels,
         "rule_any_lane": args.rule_any_lane,
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
-        "train": args.train.config(args.train.seed),
+        "train": train_config,
         "rows": results,
     });
     let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;

@@ -2,18 +2,18 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 use scenerisk_core::model::ModelConfig;
-use scenerisk_core::model::train::{Dataset, Trained, train};
+use scenerisk_core::model::train::{Dataset, TrainConfig, Trained, train};
 use scenerisk_core::split::{Rng, stratified_split};
 
 use crate::opts::TrainArgs;
 
-/// Trains on `data`, selecting on a stratified validation split of it, or on `test` with
-/// `--paper-selection`. With `show_bar`, progress shows as a bar prefixed by `label`; without, not
+/// Trains on `data` with `config`, selecting on a stratified validation split of it, or on `test`
+/// with `--paper-selection`. With `show_bar`, progress shows as a bar prefixed by `label`; without, not
 /// at all (for worker processes, whose bars would garble one another).
 pub fn fit(
     model: &ModelConfig,
+    config: &TrainConfig,
     args: &TrainArgs,
-    seed: u64,
     data: &Dataset,
     test: Option<&Dataset>,
     label: &str,
@@ -22,13 +22,13 @@ pub fn fit(
     let (train_set, select) = if args.paper_selection {
         (data.clone(), test.cloned())
     } else if args.val_frac > 0.0 {
-        let (rest, val) = stratified_split(&data.labels, args.val_frac, &mut Rng::new(seed ^ 0xA11));
+        let (rest, val) = stratified_split(&data.labels, args.val_frac, &mut Rng::new(config.seed ^ 0xA11));
         (data.subset(&rest), Some(data.subset(&val)))
     } else {
         (data.clone(), None)
     };
     let bar = if show_bar {
-        ProgressBar::new(args.epochs as u64)
+        ProgressBar::new(config.epochs as u64)
     } else {
         ProgressBar::hidden()
     };
@@ -38,8 +38,7 @@ pub fn fit(
             .progress_chars("=> "),
     );
     bar.set_prefix(label.to_owned());
-    let config = args.config(seed);
-    let trained = train(model, &config, &train_set, select.as_ref(), &mut |s| {
+    let trained = train(model, config, &train_set, select.as_ref(), &mut |s| {
         let select = s.select_loss.map_or(String::new(), |l| format!(" select {l:.4}"));
         bar.set_message(format!(
             "train {:.4}{select}{}",

@@ -1,65 +1,75 @@
 //! Model and training options shared by `train` and `eval`.
 
 use scenerisk_core::model::train::TrainConfig;
-use scenerisk_core::model::{Aggregation, ModelConfig, Pooling, Readout, Temporal};
+use scenerisk_core::model::{Aggregation, Conv, ModelConfig, Pooling, Readout, Temporal};
 
 use crate::clips::CliError;
 
-/// Model hyper-parameters; the defaults are the paper's best configuration.
+/// Model hyper-parameters; an option left out is the preset's (`--preset`): the paper's best
+/// configuration for `paper` and `paper-ft`, [`ModelConfig::kinematic`] for `kinematic`.
 #[derive(clap::Args, Clone)]
 pub struct ModelArgs {
-    /// MR-GCN layers, 0..=3 (0 = "No MR-GCN").
-    #[arg(long, default_value_t = 2)]
-    pub layers: usize,
-    /// Width of every MR-GCN layer.
-    #[arg(long, default_value_t = 100)]
-    pub hidden: usize,
-    /// Node pooling: none, topk or sagpool.
-    #[arg(long, default_value = "sagpool", value_parser = parse_pooling)]
-    pub pooling: Pooling,
-    /// Fraction of nodes pooling keeps.
-    #[arg(long, default_value_t = 0.5)]
-    pub pool_ratio: f64,
-    /// Frame readout: sum, mean or max.
-    #[arg(long, default_value = "sum", value_parser = parse_readout)]
-    pub readout: Readout,
-    /// Temporal model: mean, lstm-last or lstm-attn.
-    #[arg(long, default_value = "lstm-attn", value_parser = parse_temporal)]
-    pub temporal: Temporal,
-    /// LSTM width.
-    #[arg(long, default_value_t = 100)]
-    pub lstm_hidden: usize,
-    /// Dropout probability.
-    #[arg(long, default_value_t = 0.1)]
-    pub dropout: f64,
-    /// Add each vehicle's position, speed and heading relative to the ego to its node features
-    /// (off by default, as in the paper).
+    /// Relational layers, 0..=3 (0 = "No MR-GCN") [paper: 2, kinematic: 2].
     #[arg(long)]
-    pub kinematic: bool,
-    /// How each MR-GCN layer combines a relation's sources: mean (the paper) or sum.
-    #[arg(long, default_value = "mean", value_parser = parse_aggregation)]
-    pub aggregation: Aggregation,
+    pub layers: Option<usize>,
+    /// Width of every relational layer [paper: 100, kinematic: 64].
+    #[arg(long)]
+    pub hidden: Option<usize>,
+    /// Node pooling: none, topk, sagpool or attention [paper: sagpool, kinematic: attention].
+    #[arg(long, value_parser = parse_pooling)]
+    pub pooling: Option<Pooling>,
+    /// Fraction of nodes topk and sagpool keep [0.5].
+    #[arg(long)]
+    pub pool_ratio: Option<f64>,
+    /// Frame readout: sum, mean or max [sum].
+    #[arg(long, value_parser = parse_readout)]
+    pub readout: Option<Readout>,
+    /// Temporal model: mean, lstm-last or lstm-attn [lstm-attn].
+    #[arg(long, value_parser = parse_temporal)]
+    pub temporal: Option<Temporal>,
+    /// LSTM width [paper: 100, kinematic: 64].
+    #[arg(long)]
+    pub lstm_hidden: Option<usize>,
+    /// Dropout probability [0.1].
+    #[arg(long)]
+    pub dropout: Option<f64>,
+    /// Add each vehicle's position, speed and heading relative to the ego to its node features
+    /// (`--kinematic` alone means true) [paper: false, kinematic: true].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub kinematic: Option<bool>,
+    /// Read the graphs' continuous node and edge attributes (needs graphs with attributes, such as
+    /// `--preset kinematic`'s) [paper: false, kinematic: true].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub attributes: Option<bool>,
+    /// How each relational layer combines a relation's sources: mean (the paper) or sum [mean].
+    #[arg(long, value_parser = parse_aggregation)]
+    pub aggregation: Option<Aggregation>,
+    /// Relational layer: mr-gcn (the paper) or edge (edge-conditioned messages) [paper: mr-gcn,
+    /// kinematic: edge].
+    #[arg(long, value_parser = parse_conv)]
+    pub conv: Option<Conv>,
 }
 
-/// Optimisation options; the defaults are the paper's.
+/// Optimisation options; an option left out is the preset's (the paper's for `paper`).
 #[derive(clap::Args, Clone)]
 pub struct TrainArgs {
-    /// Adam learning rate (the paper tried 5e-4, 1e-4 and 5e-5).
-    #[arg(long, default_value_t = 5e-5, value_parser = positive)]
-    pub lr: f64,
-    /// L2 weight decay.
-    #[arg(long, default_value_t = 5e-4, value_parser = non_negative)]
-    pub weight_decay: f32,
-    /// Clips per mini-batch.
-    #[arg(long, default_value_t = 16, value_parser = at_least_one)]
-    pub batch_size: usize,
-    /// Training epochs.
-    #[arg(long, default_value_t = 200, value_parser = at_least_one)]
-    pub epochs: usize,
+    /// Adam learning rate (the paper tried 5e-4, 1e-4 and 5e-5) [paper: 5e-5, kinematic: 1e-3].
+    #[arg(long, value_parser = positive)]
+    pub lr: Option<f64>,
+    /// L2 weight decay [5e-4].
+    #[arg(long, value_parser = non_negative)]
+    pub weight_decay: Option<f32>,
+    /// Clips per mini-batch [16].
+    #[arg(long, value_parser = at_least_one)]
+    pub batch_size: Option<usize>,
+    /// Training epochs [200].
+    #[arg(long, value_parser = at_least_one)]
+    pub epochs: Option<usize>,
     /// Seed of initialisation, dropout, shuffling and splits.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Stop once the validation loss has not improved for this many epochs (default: run every epoch).
+    /// Stop once the validation loss has not improved for this many epochs [paper: run every
+    /// epoch, kinematic: 20].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
     pub patience: Option<u64>,
     /// Fraction of the training clips held out (stratified) for model selection, in [0, 1)
@@ -71,9 +81,10 @@ pub struct TrainArgs {
     #[arg(long)]
     pub paper_selection: bool,
     /// Train on each clip or its mirror image (left and right swapped), drawn anew every epoch
-    /// (data augmentation; not in the paper). Validation and test clips are never mirrored.
-    #[arg(long)]
-    pub mirror: bool,
+    /// (data augmentation; not in the paper; `--mirror` alone means true). Validation and test
+    /// clips are never mirrored [paper: false, kinematic: true].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub mirror: Option<bool>,
     /// Split every mini-batch into this many shards, trained at once on threads of their own
     /// (faster on several cores; with `eval --jobs`, jobs × shards threads). The trained model
     /// depends on the shard count, not on the machine.
@@ -129,7 +140,16 @@ fn parse_pooling(s: &str) -> Result<Pooling, String> {
         "none" => Ok(Pooling::None),
         "topk" => Ok(Pooling::TopK),
         "sagpool" => Ok(Pooling::SagPool),
-        _ => Err("expected none, topk or sagpool".into()),
+        "attention" => Ok(Pooling::Attention),
+        _ => Err("expected none, topk, sagpool or attention".into()),
+    }
+}
+
+fn parse_conv(s: &str) -> Result<Conv, String> {
+    match s {
+        "mr-gcn" => Ok(Conv::MrGcn),
+        "edge" => Ok(Conv::Edge),
+        _ => Err("expected mr-gcn or edge".into()),
     }
 }
 
@@ -160,20 +180,22 @@ fn parse_temporal(s: &str) -> Result<Temporal, String> {
 }
 
 impl ModelArgs {
-    /// The model configuration, checked.
-    pub fn config(&self) -> Result<ModelConfig, CliError> {
+    /// `base` with these arguments' options in place of its own, checked.
+    pub fn config(&self, base: &ModelConfig) -> Result<ModelConfig, CliError> {
         let config = ModelConfig {
-            layers: self.layers,
-            hidden: self.hidden,
-            pooling: self.pooling,
-            pool_ratio: self.pool_ratio,
-            readout: self.readout,
-            temporal: self.temporal,
-            lstm_hidden: self.lstm_hidden,
-            dropout: self.dropout,
-            kinematic: self.kinematic,
-            aggregation: self.aggregation,
+            layers: self.layers.unwrap_or(base.layers),
+            hidden: self.hidden.unwrap_or(base.hidden),
+            pooling: self.pooling.unwrap_or(base.pooling),
+            pool_ratio: self.pool_ratio.unwrap_or(base.pool_ratio),
+            readout: self.readout.unwrap_or(base.readout),
+            temporal: self.temporal.unwrap_or(base.temporal),
+            lstm_hidden: self.lstm_hidden.unwrap_or(base.lstm_hidden),
+            dropout: self.dropout.unwrap_or(base.dropout),
+            kinematic: self.kinematic.unwrap_or(base.kinematic),
+            aggregation: self.aggregation.unwrap_or(base.aggregation),
             relations: scenerisk_core::Relation::COUNT,
+            attributes: self.attributes.unwrap_or(base.attributes),
+            conv: self.conv.unwrap_or(base.conv),
         };
         config.validate()?;
         Ok(config)
@@ -181,16 +203,16 @@ impl ModelArgs {
 }
 
 impl TrainArgs {
-    /// The training configuration with `seed` in place of `--seed`.
-    pub fn config(&self, seed: u64) -> TrainConfig {
+    /// `base` with these arguments' options in place of its own, and `seed` in place of `--seed`.
+    pub fn config(&self, base: &TrainConfig, seed: u64) -> TrainConfig {
         TrainConfig {
-            lr: self.lr,
-            weight_decay: self.weight_decay,
-            batch_size: self.batch_size,
-            epochs: self.epochs,
+            lr: self.lr.unwrap_or(base.lr),
+            weight_decay: self.weight_decay.unwrap_or(base.weight_decay),
+            batch_size: self.batch_size.unwrap_or(base.batch_size),
+            epochs: self.epochs.unwrap_or(base.epochs),
             seed,
-            patience: self.patience.map(|p| p as usize),
-            mirror: self.mirror,
+            patience: self.patience.map(|p| p as usize).or(base.patience),
+            mirror: self.mirror.unwrap_or(base.mirror),
             shards: self.shards as usize,
         }
     }

@@ -12,7 +12,8 @@ use crate::clips::CliError;
 /// Arguments of `scenerisk simulate`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Data-set preset: 271-syn, 1043-syn, 96-syn or 306-syn.
+    /// Data-set preset: 271-syn, 1043-syn, 96-syn or 306-syn (the paper's), or a transfer variant:
+    /// 300-five-lanes, 300-stop-and-go, 300-truck-heavy or 300-25hz.
     #[arg(long, required_unless_present = "clips")]
     preset: Option<String>,
     /// Seed of the whole data set; the same seed and settings give the same bytes.
@@ -24,12 +25,12 @@ pub struct Args {
     /// Exactly N clips, whatever their labels (overrides the preset's class quotas).
     #[arg(long)]
     clips: Option<usize>,
-    /// Frames per clip.
-    #[arg(long, default_value_t = 36)]
-    frames: usize,
-    /// Frames per second.
-    #[arg(long, default_value_t = 10.0)]
-    fps: f64,
+    /// Frames per clip [the preset's: 36, 90 for 300-25hz].
+    #[arg(long)]
+    frames: Option<usize>,
+    /// Frames per second [the preset's: 10, 25 for 300-25hz].
+    #[arg(long)]
+    fps: Option<f64>,
     /// Keep objects within this distance of the ego, m.
     #[arg(long, default_value_t = 60.0)]
     radius: f64,
@@ -54,8 +55,8 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     if let Some(n) = args.clips {
         config.target = Target::Count(n);
     }
-    config.frames = args.frames;
-    config.fps = args.fps;
+    config.frames = args.frames.unwrap_or(config.frames);
+    config.fps = args.fps.unwrap_or(config.fps);
     config.radius_m = args.radius;
     config.raters = args.raters;
     config.label_rule = args.label_rule.parse::<LabelRule>()?;

@@ -36,9 +36,9 @@ pub struct Args {
 
 /// Trains, writes the model file and the summary.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
-    let graph = args.graph.config()?;
-    let model = args.model.config()?;
-    let (_, data) = labelled(&args.data, &graph, args.train.mirror)?;
+    let configs = args.graph.configs(&args.model, &args.train)?;
+    let (graph, model, train) = (configs.graph, configs.model, configs.train);
+    let (_, data) = labelled(&args.data, &graph, train.mirror)?;
     require_both_classes(&args.data, &data.labels, 1, "training")?;
     let test = match (&args.test, args.train.paper_selection) {
         (Some(path), _) => Some(labelled(path, &graph, false)?.1),
@@ -46,15 +46,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         (None, false) => None,
     };
     let started = std::time::Instant::now();
-    let trained = fit(
-        &model,
-        &args.train,
-        args.train.seed,
-        &data,
-        test.as_ref(),
-        "train",
-        true,
-    );
+    let trained = fit(&model, &train, &args.train, &data, test.as_ref(), "train", true);
     let seconds = started.elapsed().as_secs_f64();
     for s in &trained.history {
         let select = s.select_loss.map_or(String::new(), |l| format!(" select_loss {l:.5}"));
@@ -71,7 +63,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "clips": data.len(),
         "risky": data.labels.iter().filter(|&&y| y == 1).count(),
         "model": model,
-        "train": args.train.config(args.train.seed),
+        "train": train,
         "val_frac": args.train.val_frac,
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
         "best_epoch": trained.best_epoch,
@@ -80,7 +72,8 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     });
     let mut summary = metadata.clone();
     summary["seconds"] = seconds.into();
-    summary["clips_per_second"] = ((data.len() * args.train.epochs) as f64 / seconds).into();
+    let epochs_run = trained.history.len().max(1);
+    summary["clips_per_second"] = ((data.len() * epochs_run) as f64 / seconds).into();
     let header = ModelHeader::new(model, graph, metadata);
     let bytes = to_bytes(&trained.model, &header).map_err(|e| e.to_string())?;
     std::fs::write(&args.out, bytes).map_err(|e| format!("{}: {e}", args.out.display()))?;

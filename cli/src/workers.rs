@@ -5,6 +5,7 @@
 use std::path::Path;
 use std::process::{Command, Stdio};
 
+use scenerisk_core::model::faithfulness::RemovalDrop;
 use serde::{Deserialize, Serialize};
 
 use crate::clips::CliError;
@@ -16,6 +17,9 @@ pub struct RunResult {
     pub risk: Vec<f32>,
     /// The epoch that model selection picked.
     pub best_epoch: usize,
+    /// With `eval --faithfulness`: every risky test clip's removal drops.
+    #[serde(default)]
+    pub drops: Vec<RemovalDrop>,
 }
 
 /// The runs of `0..runs` that worker `worker` of `jobs` trains: every run `i` with

@@ -4,8 +4,10 @@
 //! - from the scene graphs (what the model sees): the closest distance relation between the ego
 //!   and a vehicle that shares one of its lanes.
 //!
-//! One is learned: a logistic regression ([`logistic`]) on a fixed-length summary of the clip's
-//! scene graphs ([`summary`]), a yardstick for what a simple learner gets out of the same graphs.
+//! Two are learned: a logistic regression ([`logistic`]) on a fixed-length summary of the clip's
+//! scene graphs ([`summary`]), a yardstick for what a simple learner gets out of the same graphs,
+//! and the same on a summary of the raw frames' kinematics ([`kinematic`]: gaps, closing speeds,
+//! time-to-collision), what it gets out of the frames themselves.
 
 use crate::clip::Clip;
 use crate::config::GraphConfig;
@@ -13,6 +15,7 @@ use crate::graph::GraphTensors;
 use crate::metrics::Confusion;
 use crate::vocab::{NodeType, Relation};
 
+pub mod kinematic;
 pub mod logistic;
 pub mod summary;
 
@@ -170,6 +173,8 @@ pub(crate) mod tests {
             node_types: vec![NodeType::Ego.id() as u32, car, car, lane, lane],
             kinematics: vec![[0.0; 4]; 5],
             edges,
+            node_attributes: Vec::new(),
+            edge_attributes: Vec::new(),
         }
     }
 

@@ -158,6 +158,18 @@ impl Clip {
         clip
     }
 
+    /// The clip with the object `id` taken out of every frame (and out of the frames' camera boxes).
+    pub fn without_object(&self, id: &str) -> Clip {
+        let mut clip = self.clone();
+        for frame in &mut clip.frames {
+            frame.objects.retain(|o| o.id != id);
+            if let Some(image) = frame.image.as_mut() {
+                image.boxes.remove(id);
+            }
+        }
+        clip
+    }
+
     /// Writes the clip as one compact JSON line (no trailing newline).
     pub fn to_json_line(&self) -> String {
         serde_json::to_string(self).expect("a clip always serialises: keys are strings")

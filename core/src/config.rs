@@ -4,6 +4,9 @@ use serde::{Deserialize, Serialize};
 
 /// Metres per foot, for the `paper-ft` preset.
 const METRES_PER_FOOT: f64 = 0.3048;
+/// Field of view of the `kinematic` preset (m, centre to centre): a vehicle 50 m away closing at
+/// 10 m/s is five seconds from the ego.
+const KINEMATIC_VISIBLE_M: f64 = 50.0;
 
 /// Centre-to-centre distance thresholds in metres; the first that holds (`<=`) names the relation.
 /// A threshold left out of a TOML table is the paper's.
@@ -71,6 +74,65 @@ pub enum LaneMode {
     Adjacent,
 }
 
+/// The fixed scales that bring the continuous node and edge attributes of the `kinematic` encoding
+/// to about unit range (every attribute is its value divided by its scale); stored in the model
+/// file with the graph configuration, so a model reads its clips as it was trained.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AttributeScales {
+    /// Positions and gaps along the road (m).
+    pub distance_m: f64,
+    /// Lateral offsets and gaps, as a fraction of this (m); the lane width of a typical road.
+    pub lateral_m: f64,
+    /// Speeds and closing speeds along the road (m/s).
+    pub speed_ms: f64,
+    /// Lateral velocities and closing speeds across the road (m/s).
+    pub lateral_speed_ms: f64,
+    /// Longitudinal accelerations (m/s²).
+    pub accel_ms2: f64,
+    /// Time-to-collision cap and scale (s); a larger or undefined TTC reads as the cap.
+    pub ttc_cap_s: f64,
+    /// Time-headway cap and scale (s); a larger or undefined headway reads as the cap.
+    pub headway_cap_s: f64,
+    /// Vehicle lengths (m).
+    pub length_m: f64,
+    /// Vehicle widths (m).
+    pub width_m: f64,
+}
+
+impl Default for AttributeScales {
+    fn default() -> Self {
+        Self {
+            distance_m: 25.0,
+            lateral_m: 3.5,
+            speed_ms: 10.0,
+            lateral_speed_ms: 1.0,
+            accel_ms2: 3.0,
+            ttc_cap_s: 10.0,
+            headway_cap_s: 5.0,
+            length_m: 5.0,
+            width_m: 2.0,
+        }
+    }
+}
+
+impl AttributeScales {
+    /// The scales in declaration order.
+    pub fn as_array(&self) -> [f64; 9] {
+        [
+            self.distance_m,
+            self.lateral_m,
+            self.speed_ms,
+            self.lateral_speed_ms,
+            self.accel_ms2,
+            self.ttc_cap_s,
+            self.headway_cap_s,
+            self.length_m,
+            self.width_m,
+        ]
+    }
+}
+
 /// All settings of scene-graph extraction; a setting left out of a TOML file is the paper's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -92,6 +154,11 @@ pub struct GraphConfig {
     /// ways, so that the ego hears directly which vehicles are in its lanes.
     #[serde(default)]
     pub same_lane_relation: bool,
+    /// Continuous attributes on every vehicle node and on every relation between two vehicles
+    /// (gaps, closing speeds, time-to-collision, headway: see [`crate::graph::NODE_ATTRIBUTES`]
+    /// and [`crate::graph::EDGE_ATTRIBUTES`]), with these scales; none in the paper's graphs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attributes: Option<AttributeScales>,
 }
 
 /// A graph configuration that cannot be used.
@@ -103,8 +170,11 @@ pub enum ConfigError {
     /// The thresholds are not finite, positive and strictly increasing.
     #[error("graph config: thresholds must be finite, > 0 and strictly increasing, got {0:?}")]
     Thresholds([f64; 5]),
+    /// An attribute scale is not finite and positive.
+    #[error("graph config: attribute scales must be finite and > 0, got {0:?}")]
+    Scales([f64; 9]),
     /// No preset of that name.
-    #[error("unknown graph preset {0:?}; expected `paper` or `paper-ft`")]
+    #[error("unknown graph preset {0:?}; expected `paper`, `paper-ft` or `kinematic`")]
     UnknownPreset(String),
 }
 
@@ -123,6 +193,23 @@ impl GraphConfig {
             lanes: LaneMode::Relative,
             is_in_both_ways: false,
             same_lane_relation: false,
+            attributes: None,
+        }
+    }
+
+    /// Beyond the paper: the graphs of [`Self::paper`] over a wider field of view (50 m), with
+    /// lane nodes for the adjacent lanes only, `same_lane` between the ego and the vehicles in its
+    /// lanes, and the continuous attributes of [`AttributeScales`] on vehicles and their relations.
+    pub fn kinematic() -> Self {
+        Self {
+            thresholds: DistanceThresholds {
+                visible: KINEMATIC_VISIBLE_M,
+                ..DistanceThresholds::default()
+            },
+            lanes: LaneMode::Adjacent,
+            same_lane_relation: true,
+            attributes: Some(AttributeScales::default()),
+            ..Self::paper()
         }
     }
 
@@ -142,11 +229,12 @@ impl GraphConfig {
         }
     }
 
-    /// A preset by name: `paper` or `paper-ft`.
+    /// A preset by name: `paper`, `paper-ft` or `kinematic`.
     pub fn preset(name: &str) -> Result<Self, ConfigError> {
         match name {
             "paper" => Ok(Self::paper()),
             "paper-ft" => Ok(Self::paper_ft()),
+            "kinematic" => Ok(Self::kinematic()),
             other => Err(ConfigError::UnknownPreset(other.to_owned())),
         }
     }
@@ -162,17 +250,41 @@ impl GraphConfig {
     pub fn checked(self) -> Result<Self, ConfigError> {
         let t = self.thresholds.as_array();
         let increasing = t.windows(2).all(|w| w[0] < w[1]);
-        if t.iter().all(|v| v.is_finite() && *v > 0.0) && increasing {
-            Ok(self)
-        } else {
-            Err(ConfigError::Thresholds(t))
+        if !(t.iter().all(|v| v.is_finite() && *v > 0.0) && increasing) {
+            return Err(ConfigError::Thresholds(t));
         }
+        if let Some(scales) = self.attributes {
+            let values = scales.as_array();
+            if !values.iter().all(|v| v.is_finite() && *v > 0.0) {
+                return Err(ConfigError::Scales(values));
+            }
+        }
+        Ok(self)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn paper_configs_serialise_without_attributes_and_kinematic_round_trips() {
+        let paper = serde_json::to_string(&GraphConfig::paper()).unwrap();
+        assert!(!paper.contains("attributes"), "{paper}");
+        let kinematic = GraphConfig::kinematic();
+        let text = serde_json::to_string(&kinematic).unwrap();
+        assert_eq!(serde_json::from_str::<GraphConfig>(&text).unwrap(), kinematic);
+        let toml = "[attributes]\nspeed_ms = 5.0\n";
+        let parsed = GraphConfig::from_toml_str(toml).unwrap();
+        assert_eq!(parsed.attributes.unwrap().speed_ms, 5.0);
+        assert_eq!(
+            parsed.attributes.unwrap().distance_m,
+            25.0,
+            "left-out scales are the defaults"
+        );
+        let bad = GraphConfig::from_toml_str("[attributes]\nttc_cap_s = 0.0\n");
+        assert!(matches!(bad, Err(ConfigError::Scales(_))), "{bad:?}");
+    }
 
     #[test]
     fn toml_round_trip_and_checks() {
@@ -219,6 +331,7 @@ mod tests {
         assert!((ft.thresholds.visible - 7.62).abs() < 1e-12);
         assert!((ft.thresholds.near_collision - 1.2192).abs() < 1e-12);
         assert_eq!(GraphConfig::preset("paper").unwrap(), GraphConfig::paper());
+        assert_eq!(GraphConfig::preset("kinematic").unwrap(), GraphConfig::kinematic());
         assert!(GraphConfig::preset("metric").is_err());
     }
 }

@@ -6,8 +6,8 @@
 use petgraph::graph::{DiGraph, NodeIndex};
 use serde::Serialize;
 
-use crate::clip::{Clip, Frame, Object};
-use crate::config::{GraphConfig, LaneMode, PairMode};
+use crate::clip::{Clip, Object};
+use crate::config::{AttributeScales, GraphConfig, LaneMode, PairMode};
 use crate::vocab::{NodeType, Relation};
 
 /// Names of the three lane nodes, left to right, relative to the ego's lane.
@@ -65,6 +65,20 @@ const KINEMATIC_DISTANCE_M: f64 = 25.0;
 /// Scale of the speed difference in the kinematic features.
 const KINEMATIC_SPEED_MS: f64 = 10.0;
 
+/// Continuous attributes of every node with [`GraphConfig::attributes`], each divided by its
+/// [`AttributeScales`] entry: `[speed, longitudinal acceleration, lateral velocity, heading (rad),
+/// offset from the nearest lane centre, length, width]` (zero for lanes and the road). The
+/// acceleration and lateral velocity are central differences over the neighbouring frames (one
+/// side at a clip's ends, zero in a one-frame clip), so every frame's values are defined.
+pub const NODE_ATTRIBUTES: usize = 7;
+/// Continuous attributes of every relation between two vehicles "s REL o" with
+/// [`GraphConfig::attributes`] (zero on `is_in`), s as seen from o, each divided by its scale:
+/// `[Δx, bumper gap along the road, Δy, footprint gap across the road, closing speed along,
+/// closing speed across, time-to-collision (capped), TTC undefined (not closing), time headway
+/// of the follower (capped), headway undefined, relative heading (rad), footprints overlap
+/// laterally]`.
+pub const EDGE_ATTRIBUTES: usize = 12;
+
 /// The scene graph of one frame.
 #[derive(Debug, Clone)]
 pub struct SceneGraph {
@@ -72,6 +86,10 @@ pub struct SceneGraph {
     pub graph: DiGraph<Node, Relation>,
     /// Kinematic features of every node, in node order (see [`KINEMATIC_FEATURES`]).
     pub kinematics: Vec<[f32; KINEMATIC_FEATURES]>,
+    /// [`NODE_ATTRIBUTES`] of every node in node order; empty without [`GraphConfig::attributes`].
+    pub node_attributes: Vec<[f32; NODE_ATTRIBUTES]>,
+    /// [`EDGE_ATTRIBUTES`] of every edge in insertion order; empty without attributes.
+    pub edge_attributes: Vec<[f32; EDGE_ATTRIBUTES]>,
 }
 
 /// A tensor-ready view of a scene graph: node type ids, kinematic features and one edge list per
@@ -84,6 +102,10 @@ pub struct GraphTensors {
     pub kinematics: Vec<[f32; KINEMATIC_FEATURES]>,
     /// `edges[r]` lists the (subject, object) node indices of relation id `r`.
     pub edges: Vec<Vec<(u32, u32)>>,
+    /// [`NODE_ATTRIBUTES`] of every node; empty without [`GraphConfig::attributes`].
+    pub node_attributes: Vec<[f32; NODE_ATTRIBUTES]>,
+    /// `edge_attributes[r][k]` belongs to `edges[r][k]`; empty without attributes.
+    pub edge_attributes: Vec<Vec<[f32; EDGE_ATTRIBUTES]>>,
 }
 
 /// One edge as written by `scenerisk graph --format json`.
@@ -128,12 +150,14 @@ impl SceneGraph {
     /// Builds the graph of frame `frame` of `clip`.
     pub fn of_frame(clip: &Clip, frame: usize, config: &GraphConfig) -> Result<Self, GraphError> {
         let count = clip.frames.len();
-        let data = clip.frames.get(frame).ok_or_else(|| GraphError::NoSuchFrame {
-            clip: clip.clip_id.clone(),
-            frame,
-            count,
-        })?;
-        build(clip, data, config).ok_or_else(|| {
+        if frame >= count {
+            return Err(GraphError::NoSuchFrame {
+                clip: clip.clip_id.clone(),
+                frame,
+                count,
+            });
+        }
+        build(clip, frame, config).ok_or_else(|| {
             if clip.lanes.is_empty() {
                 GraphError::NoLanes(clip.clip_id.clone())
             } else {
@@ -171,13 +195,20 @@ impl SceneGraph {
     pub fn tensors(&self) -> GraphTensors {
         let node_types = self.graph.node_weights().map(|n| n.kind.id() as u32).collect();
         let mut edges = vec![Vec::new(); Relation::COUNT];
-        for (s, d, r) in self.edges() {
+        let with_attributes = !self.node_attributes.is_empty();
+        let mut edge_attributes = vec![Vec::new(); if with_attributes { Relation::COUNT } else { 0 }];
+        for (k, (s, d, r)) in self.edges().enumerate() {
             edges[r.id()].push((s as u32, d as u32));
+            if with_attributes {
+                edge_attributes[r.id()].push(self.edge_attributes[k]);
+            }
         }
         GraphTensors {
             node_types,
             kinematics: self.kinematics.clone(),
             edges,
+            node_attributes: self.node_attributes.clone(),
+            edge_attributes,
         }
     }
 
@@ -253,39 +284,75 @@ pub fn direction_relation(heading: f64, dx: f64, dy: f64) -> Relation {
     Relation::DIRECTION[((degrees / 45.0) as usize).min(7)]
 }
 
+/// A vehicle as the builder relates it: its object and its motion in the frame.
+#[derive(Clone, Copy)]
+struct Vehicle<'a> {
+    index: NodeIndex,
+    object: &'a Object,
+    motion: Motion,
+}
+
 /// Incrementally fills a frame's graph.
 struct Builder<'a> {
     graph: DiGraph<Node, Relation>,
     config: &'a GraphConfig,
+    /// One row per edge, with attributes.
+    edge_attributes: Vec<[f32; EDGE_ATTRIBUTES]>,
 }
 
 impl Builder<'_> {
-    /// Adds `part is_in whole` (and its reverse with `is_in_both_ways`).
-    fn is_in(&mut self, part: NodeIndex, whole: NodeIndex) {
-        self.graph.add_edge(part, whole, Relation::IsIn);
-        if self.config.is_in_both_ways {
-            self.graph.add_edge(whole, part, Relation::IsIn);
+    /// Adds the edge `s rel o` with its attributes (when the configuration has them).
+    fn add(&mut self, s: NodeIndex, o: NodeIndex, rel: Relation, attributes: [f32; EDGE_ATTRIBUTES]) {
+        self.graph.add_edge(s, o, rel);
+        if self.config.attributes.is_some() {
+            self.edge_attributes.push(attributes);
         }
     }
 
+    /// The attributes of `s REL o` (zero without attributes).
+    fn pair(&self, s: &Vehicle, o: &Vehicle) -> [f32; EDGE_ATTRIBUTES] {
+        match &self.config.attributes {
+            Some(scales) => pair_attributes(s, o, scales),
+            None => [0.0; EDGE_ATTRIBUTES],
+        }
+    }
+
+    /// Adds `part is_in whole` (and its reverse with `is_in_both_ways`).
+    fn is_in(&mut self, part: NodeIndex, whole: NodeIndex) {
+        self.add(part, whole, Relation::IsIn, [0.0; EDGE_ATTRIBUTES]);
+        if self.config.is_in_both_ways {
+            self.add(whole, part, Relation::IsIn, [0.0; EDGE_ATTRIBUTES]);
+        }
+    }
+
+    /// Adds `s same_lane o` and `o same_lane s`.
+    fn same_lane(&mut self, a: &Vehicle, b: &Vehicle) {
+        let (ab, ba) = (self.pair(a, b), self.pair(b, a));
+        self.add(b.index, a.index, Relation::SameLane, ba);
+        self.add(a.index, b.index, Relation::SameLane, ab);
+    }
+
     /// Adds distance and (within `near`) directional relations in both directions.
-    fn relate_pair(&mut self, (ai, a): (NodeIndex, &Object), (bi, b): (NodeIndex, &Object), distance: f64) {
+    fn relate_pair(&mut self, a: &Vehicle, b: &Vehicle, distance: f64) {
         let Some(near_rel) = distance_relation(distance, self.config) else {
             return;
         };
         let within_near = distance <= self.config.thresholds.near;
-        for (si, s, oi, o) in [(bi, b, ai, a), (ai, a, bi, b)] {
-            self.graph.add_edge(si, oi, near_rel);
+        for (s, o) in [(b, a), (a, b)] {
+            let attributes = self.pair(s, o);
+            self.add(s.index, o.index, near_rel, attributes);
             if within_near {
-                self.graph
-                    .add_edge(si, oi, direction_relation(o.heading, s.x - o.x, s.y - o.y));
+                let (so, oo) = (s.object, o.object);
+                let direction = direction_relation(oo.heading, so.x - oo.x, so.y - oo.y);
+                self.add(s.index, o.index, direction, attributes);
             }
         }
     }
 }
 
-/// Builds the graph; `None` if the ego is missing or the clip has no lanes.
-fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph> {
+/// Builds the graph of frame `index`; `None` if the ego is missing or the clip has no lanes.
+fn build(clip: &Clip, index: usize, config: &GraphConfig) -> Option<SceneGraph> {
+    let frame = &clip.frames[index];
     let ego = frame.object(&clip.ego_id)?;
     let ego_lane_y = clip
         .lanes
@@ -325,19 +392,34 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
         kind: NodeType::Road,
         id: ROAD_NODE_NAME.to_owned(),
     });
+    let with_motion = |node: NodeIndex, object| Vehicle {
+        index: node,
+        object,
+        motion: match config.attributes {
+            Some(_) => Motion::of(clip, index, object),
+            None => Motion::default(),
+        },
+    };
+    let ego_vehicle = with_motion(ego_index, ego);
+    let other_vehicles: Vec<Vehicle> = others
+        .iter()
+        .zip(&other_indices)
+        .map(|(&(o, _), &i)| with_motion(i, o))
+        .collect();
 
-    let mut b = Builder { graph, config };
-    for (&(other, distance), &index) in others.iter().zip(&other_indices) {
-        b.relate_pair((ego_index, ego), (index, other), distance);
+    let mut b = Builder {
+        graph,
+        config,
+        edge_attributes: Vec::new(),
+    };
+    for (&(_, distance), other) in others.iter().zip(&other_vehicles) {
+        b.relate_pair(&ego_vehicle, other, distance);
     }
     if config.pairs == PairMode::All {
-        for (i, &(a, _)) in others.iter().enumerate() {
-            for (j, &(o, _)) in others.iter().enumerate().skip(i + 1) {
-                b.relate_pair(
-                    (other_indices[i], a),
-                    (other_indices[j], o),
-                    (o.x - a.x).hypot(o.y - a.y),
-                );
+        for (i, a) in other_vehicles.iter().enumerate() {
+            for o in other_vehicles.iter().skip(i + 1) {
+                let distance = (o.object.x - a.object.x).hypot(o.object.y - a.object.y);
+                b.relate_pair(a, o, distance);
             }
         }
     }
@@ -355,16 +437,14 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
         in_lane
     };
     let ego_lanes = in_lanes(ego);
-    let vehicles =
-        std::iter::once((ego, ego_index)).chain(others.iter().map(|(o, _)| *o).zip(other_indices.iter().copied()));
     let mut sharing = Vec::new();
-    for (object, index) in vehicles {
-        let in_lane = in_lanes(object);
+    for v in std::iter::once(&ego_vehicle).chain(&other_vehicles) {
+        let in_lane = in_lanes(v.object);
         for (slot, _) in in_lane.iter().enumerate().filter(|(_, inside)| **inside) {
-            b.is_in(index, lane_nodes[slot]);
+            b.is_in(v.index, lane_nodes[slot]);
         }
-        if index != ego_index && in_lane.iter().zip(&ego_lanes).any(|(a, b)| *a && *b) {
-            sharing.push(index);
+        if v.index != ego_index && in_lane.iter().zip(&ego_lanes).any(|(a, b)| *a && *b) {
+            sharing.push(v);
         }
     }
     for lane in lane_nodes {
@@ -372,8 +452,7 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
     }
     if config.same_lane_relation {
         for other in sharing {
-            b.graph.add_edge(other, ego_index, Relation::SameLane);
-            b.graph.add_edge(ego_index, other, Relation::SameLane);
+            b.same_lane(&ego_vehicle, other);
         }
     }
     let mut kinematics = vec![[0.0; KINEMATIC_FEATURES]];
@@ -383,16 +462,135 @@ fn build(clip: &Clip, frame: &Frame, config: &GraphConfig) -> Option<SceneGraph>
             .map(|(o, _)| relative_kinematics(ego, o, clip.lane_width_m)),
     );
     kinematics.extend([[0.0; KINEMATIC_FEATURES]; 4]);
+    let node_attributes = match &config.attributes {
+        Some(scales) => {
+            let vehicles = std::iter::once(&ego_vehicle).chain(&other_vehicles);
+            let mut rows: Vec<_> = vehicles.map(|v| node_attributes(clip, v, scales)).collect();
+            rows.extend([[0.0; NODE_ATTRIBUTES]; 4]);
+            rows
+        }
+        None => Vec::new(),
+    };
+    let edge_attributes = b.edge_attributes;
     Some(SceneGraph {
         graph: b.graph,
         kinematics,
+        node_attributes,
+        edge_attributes,
     })
+}
+
+/// How a vehicle moves in one frame: velocity along and across the road, acceleration along it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Motion {
+    /// Velocity along the road (m/s): its speed along its heading, projected.
+    vx: f64,
+    /// Velocity across the road (m/s, left positive), from the neighbouring frames.
+    vy: f64,
+    /// Acceleration along the road (m/s²), from the neighbouring frames.
+    ax: f64,
+}
+
+impl Motion {
+    /// The motion of `object` in frame `index` of `clip`: central differences over the frames
+    /// before and after that hold the same id, one-sided where only one does, zero where none.
+    fn of(clip: &Clip, index: usize, object: &Object) -> Self {
+        let vx = |o: &Object| o.speed * o.heading.cos();
+        let near = |k: Option<usize>| {
+            let k = k?;
+            let frame = clip.frames.get(k)?;
+            Some((frame.t, frame.object(&object.id)?))
+        };
+        let t = clip.frames[index].t;
+        let before = near(index.checked_sub(1)).unwrap_or((t, object));
+        let after = near(Some(index + 1)).unwrap_or((t, object));
+        let dt = after.0 - before.0;
+        let (vy, ax) = if dt > 0.0 {
+            ((after.1.y - before.1.y) / dt, (vx(after.1) - vx(before.1)) / dt)
+        } else {
+            (0.0, 0.0)
+        };
+        Self { vx: vx(object), vy, ax }
+    }
+}
+
+/// The [`NODE_ATTRIBUTES`] of vehicle `v`.
+fn node_attributes(clip: &Clip, v: &Vehicle, scales: &AttributeScales) -> [f32; NODE_ATTRIBUTES] {
+    let o = v.object;
+    let lane_offset = clip
+        .lanes
+        .iter()
+        .map(|l| o.y - l.y_center_m)
+        .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+        .unwrap_or(0.0);
+    [
+        o.speed / scales.speed_ms,
+        v.motion.ax / scales.accel_ms2,
+        v.motion.vy / scales.lateral_speed_ms,
+        wrap_angle(o.heading),
+        lane_offset / scales.lateral_m,
+        o.length / scales.length_m,
+        o.width / scales.width_m,
+    ]
+    .map(|x| x as f32)
+}
+
+/// The [`EDGE_ATTRIBUTES`] of `s REL o`: s as seen from o.
+fn pair_attributes(s: &Vehicle, o: &Vehicle, scales: &AttributeScales) -> [f32; EDGE_ATTRIBUTES] {
+    let (so, oo) = (s.object, o.object);
+    let (dx, dy) = (so.x - oo.x, so.y - oo.y);
+    let gap_along = (dx.abs() - (so.length + oo.length) / 2.0).max(0.0);
+    let gap_across = (dy.abs() - (so.width + oo.width) / 2.0).max(0.0);
+    // Positive when the gap shrinks: the one ahead is slower (or the one to the left moves right).
+    let closing_along = if dx >= 0.0 {
+        o.motion.vx - s.motion.vx
+    } else {
+        s.motion.vx - o.motion.vx
+    };
+    let closing_across = if dy >= 0.0 {
+        o.motion.vy - s.motion.vy
+    } else {
+        s.motion.vy - o.motion.vy
+    };
+    let capped = |value: Option<f64>, cap: f64| match value {
+        Some(v) => (v.min(cap) / cap, 0.0),
+        None => (1.0, 1.0),
+    };
+    let (ttc, ttc_undefined) = capped(
+        (closing_along > 1e-3).then(|| gap_along / closing_along),
+        scales.ttc_cap_s,
+    );
+    let follower_speed = if dx >= 0.0 { o.motion.vx } else { s.motion.vx };
+    let (headway, headway_undefined) = capped(
+        (follower_speed > 0.1).then(|| gap_along / follower_speed),
+        scales.headway_cap_s,
+    );
+    [
+        dx / scales.distance_m,
+        gap_along / scales.distance_m,
+        dy / scales.lateral_m,
+        gap_across / scales.lateral_m,
+        closing_along / scales.speed_ms,
+        closing_across / scales.lateral_speed_ms,
+        ttc,
+        ttc_undefined,
+        headway,
+        headway_undefined,
+        wrap_angle(so.heading - oo.heading),
+        f64::from(u8::from(dy.abs() < (so.width + oo.width) / 2.0)),
+    ]
+    .map(|x| x as f32)
+}
+
+/// `angle` wrapped into [−π, π).
+fn wrap_angle(angle: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    (angle + PI).rem_euclid(TAU) - PI
 }
 
 /// The kinematic features of `object` relative to `ego` (see [`KINEMATIC_FEATURES`]).
 fn relative_kinematics(ego: &Object, object: &Object, lane_width: f64) -> [f32; KINEMATIC_FEATURES] {
-    use std::f64::consts::{PI, TAU};
-    let heading = (object.heading - ego.heading + PI).rem_euclid(TAU) - PI;
+    let heading = wrap_angle(object.heading - ego.heading);
     [
         (object.x - ego.x) / KINEMATIC_DISTANCE_M,
         (object.y - ego.y) / lane_width,

@@ -15,7 +15,7 @@ use std::ops::Range;
 
 use burn::prelude::*;
 
-use crate::graph::{GraphTensors, KINEMATIC_FEATURES};
+use crate::graph::{EDGE_ATTRIBUTES, GraphTensors, KINEMATIC_FEATURES, NODE_ATTRIBUTES};
 use crate::vocab::{NodeType, Relation};
 
 /// Host-side layout of a batch: what the tensors in [`GraphBatch`] were built from.
@@ -62,6 +62,13 @@ pub struct GraphBatch {
     pub features: Tensor<2>,
     /// Kinematic features relative to the ego, `[N, KINEMATIC_FEATURES]`.
     pub kinematics: Tensor<2>,
+    /// Continuous node attributes, `[N, NODE_ATTRIBUTES]` (zero for graphs without them).
+    pub node_attributes: Tensor<2>,
+    /// Continuous attributes of every edge, in edge order, `[E, EDGE_ATTRIBUTES]` (zero for
+    /// graphs without them).
+    pub edge_attributes: Tensor<2>,
+    /// Relation id of every edge, `[E]`.
+    pub edge_relation: Tensor<1, Int>,
     /// Source node of every edge, grouped by relation, `[E]`.
     pub src: Tensor<1, Int>,
     /// `1 / |N_r(dst)|` of every edge, `[E, 1]`.
@@ -108,6 +115,8 @@ pub struct GraphBatch {
 struct Host {
     features: Vec<f32>,
     kinematics: Vec<f32>,
+    node_attributes: Vec<f32>,
+    edge_attributes: Vec<Vec<[f32; EDGE_ATTRIBUTES]>>,
     node_graph: Vec<i64>,
     node_slot: Vec<i64>,
     node_local: Vec<f32>,
@@ -124,7 +133,8 @@ impl GraphBatch {
     }
 
     /// Builds the batch of `clips` for inference: a frame equal to its clip's previous frame
-    /// (node types and edges, and kinematics where `kinematics` says the model reads them) shares
+    /// (node types and edges, and the continuous features where `kinematics` says the model reads
+    /// them) shares
     /// that frame's graph, and all padded slots share one empty graph. The model's outputs are
     /// those of [`Self::new`]'s batch up to float rounding.
     ///
@@ -147,6 +157,7 @@ impl GraphBatch {
             .max(1);
         let mut host = Host {
             edges: vec![Vec::new(); Relation::COUNT],
+            edge_attributes: vec![Vec::new(); Relation::COUNT],
             ..Host::default()
         };
         let (mut node_counts, mut node_offsets) = (Vec::new(), Vec::new());
@@ -210,6 +221,9 @@ impl GraphBatch {
         GraphBatch {
             features: Tensor::from_data(TensorData::new(host.features, [n, NodeType::COUNT]), device),
             kinematics: Tensor::from_data(TensorData::new(host.kinematics, [n, KINEMATIC_FEATURES]), device),
+            node_attributes: Tensor::from_data(TensorData::new(host.node_attributes, [n, NODE_ATTRIBUTES]), device),
+            edge_attributes: Tensor::from_data(TensorData::new(edges.attributes, [e, EDGE_ATTRIBUTES]), device),
+            edge_relation: ints(edges.edge_relation, e),
             src: ints(edges.src, e),
             edge_weight: Tensor::from_data(TensorData::new(edges.weight, [e, 1]), device),
             edge_slot: ints(edges.slot, e),
@@ -267,6 +281,11 @@ impl GraphBatch {
         self.features.dims()[0]
     }
 
+    /// Number of edges in the batch.
+    pub fn num_edges(&self) -> usize {
+        self.src.dims()[0]
+    }
+
     /// Number of graphs (`clips * t_max`, or fewer where repeats are shared).
     pub fn num_graphs(&self) -> usize {
         self.layout.node_counts.len()
@@ -285,6 +304,15 @@ impl Host {
         let n = frame.node_types.len();
         assert_eq!(frame.kinematics.len(), n, "one kinematics row per node");
         self.kinematics.extend(frame.kinematics.iter().flatten());
+        match frame.node_attributes.len() {
+            0 => self
+                .node_attributes
+                .extend(std::iter::repeat_n(0.0, n * NODE_ATTRIBUTES)),
+            rows => {
+                assert_eq!(rows, n, "one attribute row per node");
+                self.node_attributes.extend(frame.node_attributes.iter().flatten());
+            }
+        }
         for (local, &ty) in frame.node_types.iter().enumerate() {
             assert!((ty as usize) < NodeType::COUNT, "node type id {ty} out of range");
             let mut one_hot = [0.0; NodeType::COUNT];
@@ -299,6 +327,16 @@ impl Host {
             for &(s, d) in edges {
                 assert!((s as usize) < n && (d as usize) < n, "edge ({s}, {d}) out of range");
                 self.edges[r].push((base + s as i64, base + d as i64));
+            }
+            match frame.edge_attributes.get(r) {
+                Some(rows) => {
+                    assert_eq!(rows.len(), edges.len(), "one attribute row per edge");
+                    self.edge_attributes[r].extend_from_slice(rows);
+                }
+                None => {
+                    let zeros = std::iter::repeat_n([0.0; EDGE_ATTRIBUTES], edges.len());
+                    self.edge_attributes[r].extend(zeros);
+                }
             }
         }
     }
@@ -335,6 +373,8 @@ impl Host {
             for &(_, d) in edges {
                 degree[d as usize] += 1;
             }
+            out.attributes.extend(self.edge_attributes[r].iter().flatten());
+            out.edge_relation.extend(std::iter::repeat_n(r as i64, edges.len()));
             for &(s, d) in edges {
                 out.src.push(s);
                 out.dst.push(d);
@@ -358,6 +398,8 @@ impl Host {
 /// Edges and slot blocks, as built by [`Host::edge_blocks`].
 #[derive(Default)]
 struct EdgeBlocks {
+    attributes: Vec<f32>,
+    edge_relation: Vec<i64>,
     src: Vec<i64>,
     dst: Vec<i64>,
     src_relation: Vec<i64>,
@@ -369,9 +411,13 @@ struct EdgeBlocks {
     block_size: usize,
 }
 
-/// Whether frame `b` has the graph of frame `a` as the model sees it (kinematics only if read).
-fn same_graph(a: &GraphTensors, b: &GraphTensors, kinematics: bool) -> bool {
-    a.node_types == b.node_types && a.edges == b.edges && (!kinematics || a.kinematics == b.kinematics)
+/// Whether frame `b` has the graph of frame `a` as the model sees it (the continuous features
+/// only if read).
+fn same_graph(a: &GraphTensors, b: &GraphTensors, continuous: bool) -> bool {
+    let same_continuous = || {
+        a.kinematics == b.kinematics && a.node_attributes == b.node_attributes && a.edge_attributes == b.edge_attributes
+    };
+    a.node_types == b.node_types && a.edges == b.edges && (!continuous || same_continuous())
 }
 
 /// Cost of one block's weight copy, in padded slot rows (both scale with `d_in * d_out`).

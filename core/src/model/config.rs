@@ -11,6 +11,10 @@ pub enum Pooling {
     TopK,
     /// SAGPool: node score = one MR-GCN layer over the embeddings.
     SagPool,
+    /// Attention over every node of a frame (not in the paper): node score = a linear projection
+    /// of its embedding, α = its softmax over the frame's nodes; every node is kept, weighted by α
+    /// (so a `sum` readout is the α-weighted mean).
+    Attention,
 }
 
 /// How a frame's kept nodes are summarised into one vector.
@@ -32,6 +36,16 @@ pub enum Aggregation {
     /// Their sum: a count survives, so "the ego is among this lane's vehicles" stays as strong in
     /// a busy lane as in an empty one.
     Sum,
+}
+
+/// Which relational layer embeds the nodes.
+#[derive(Config, Debug, Copy, PartialEq, Eq)]
+pub enum Conv {
+    /// The paper's MR-GCN: one matrix per relation, messages from the source's embedding only.
+    MrGcn,
+    /// Edge-conditioned messages (not in the paper, GINE-style): `relu(W h_u + U a_uv + b_r)`
+    /// from the embedding of the source, the edge's continuous attributes and its relation.
+    Edge,
 }
 
 /// How the sequence of frame embeddings becomes one clip embedding.
@@ -84,6 +98,14 @@ pub struct ModelConfig {
     /// layers zero matrices for the rest.
     #[config(default = "crate::vocab::Relation::COUNT")]
     pub relations: usize,
+    /// Append the graphs' continuous node attributes ([`crate::graph::NODE_ATTRIBUTES`]) to the
+    /// node features, and give [`Conv::Edge`] layers the edge attributes (off, as in the paper;
+    /// needs graphs built with [`crate::GraphConfig::attributes`]).
+    #[config(default = false)]
+    pub attributes: bool,
+    /// The relational layer.
+    #[config(default = "Conv::MrGcn")]
+    pub conv: Conv,
 }
 
 impl ModelConfig {
@@ -94,7 +116,27 @@ impl ModelConfig {
         } else {
             0
         };
-        crate::vocab::NodeType::COUNT + kinematic
+        let attributes = if self.attributes {
+            crate::graph::NODE_ATTRIBUTES
+        } else {
+            0
+        };
+        crate::vocab::NodeType::COUNT + kinematic + attributes
+    }
+
+    /// Beyond the paper, for graphs of [`crate::GraphConfig::kinematic`]: the node and edge
+    /// attributes read by two edge-conditioned layers of 64 units, attention over the nodes and
+    /// attention over the frames (chosen on validation data: see `docs/model-card.md`).
+    pub fn kinematic() -> Self {
+        Self {
+            hidden: 64,
+            lstm_hidden: 64,
+            pooling: Pooling::Attention,
+            kinematic: true,
+            attributes: true,
+            conv: Conv::Edge,
+            ..Self::new()
+        }
     }
 
     /// Width of a node embedding: the input features plus every layer (jumping knowledge).

@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use super::batch::BatchLayout;
 use super::{GraphBatch, RiskModel};
+use crate::clip::Clip;
 use crate::graph::{GraphTensors, SceneGraph};
 
 /// One clip's prediction and attention.
@@ -60,6 +61,23 @@ impl Explanation {
             })
             .collect()
     }
+}
+
+/// The vehicle the model attends to most in `clip`, given its per-frame `attention`: the object
+/// other than the ego with the largest `Σ_t β_t α_t` over the frames where pooling kept it (the
+/// reveal's "highlighted vehicle"); `None` when no such object was kept.
+pub fn top_vehicle(clip: &Clip, attention: &[FrameAttention]) -> Option<String> {
+    let mut sum: BTreeMap<&str, f32> = BTreeMap::new();
+    for (frame, att) in clip.frames.iter().zip(attention) {
+        for o in frame.objects.iter().filter(|o| o.id != clip.ego_id) {
+            if let Some(a) = att.alpha.get(&o.id).filter(|_| att.kept.contains(&o.id)) {
+                *sum.entry(&o.id).or_default() += a * att.beta;
+            }
+        }
+    }
+    sum.into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(id, _)| id.to_owned())
 }
 
 /// Reads a float tensor back to the host.
@@ -116,7 +134,7 @@ impl RiskModel {
     /// The inference batch of `clips` on `device`: repeated frames share their graph
     /// ([`GraphBatch::sharing_repeats`], comparing kinematics where the model reads them).
     pub fn batch(&self, clips: &[&[GraphTensors]], device: &Device) -> GraphBatch {
-        GraphBatch::sharing_repeats(clips, self.config.kinematic, device)
+        GraphBatch::sharing_repeats(clips, self.config.kinematic || self.config.attributes, device)
     }
 
     /// The risk of every clip, in batches of `batch_size`, on `device`.

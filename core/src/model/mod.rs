@@ -8,7 +8,9 @@ pub mod config;
 pub mod device;
 pub mod distinct_linear;
 pub mod dropout;
+pub mod edge;
 pub mod explain;
+pub mod faithfulness;
 pub mod file;
 pub mod fused;
 mod gemm;
@@ -25,8 +27,9 @@ use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
 
 pub use batch::GraphBatch;
-pub use config::{Aggregation, ModelConfig, Pooling, Readout, Temporal};
+pub use config::{Aggregation, Conv, ModelConfig, Pooling, Readout, Temporal};
 use dropout::Dropout;
+use edge::EdgeLayer;
 use mrgcn::MrGcnLayer;
 use pool::Pool;
 use temporal::TemporalModel;
@@ -34,8 +37,10 @@ use temporal::TemporalModel;
 /// The risk model.
 #[derive(Module, Debug)]
 pub struct RiskModel {
-    /// The MR-GCN layers (empty for the "No MR-GCN" ablation).
+    /// The MR-GCN layers (empty for the "No MR-GCN" ablation and for [`Conv::Edge`]).
     pub layers: Vec<MrGcnLayer>,
+    /// The edge-conditioned layers of [`Conv::Edge`] (empty otherwise).
+    pub edge_layers: Vec<EdgeLayer>,
     /// The dense node layer that replaces the MR-GCN layers when there are none.
     pub node_mlp: Option<Linear>,
     /// Node pooling.
@@ -74,13 +79,22 @@ impl ModelConfig {
     pub fn init(&self, device: &Device) -> RiskModel {
         let f = self.input_dim();
         let h = self.hidden;
-        let layers = (0..self.layers)
-            .map(|i| MrGcnLayer::new(if i == 0 { f } else { h }, h, self.relations, self.aggregation, device))
+        let d_in = |i| if i == 0 { f } else { h };
+        let (mr_gcn, edge) = match self.conv {
+            Conv::MrGcn => (self.layers, 0),
+            Conv::Edge => (0, self.layers),
+        };
+        let layers = (0..mr_gcn)
+            .map(|i| MrGcnLayer::new(d_in(i), h, self.relations, self.aggregation, device))
+            .collect();
+        let edge_layers = (0..edge)
+            .map(|i| EdgeLayer::new(d_in(i), h, self.aggregation, device))
             .collect();
         let dim = self.embedding_dim();
         let clip_dim = TemporalModel::output_dim(self, dim);
         RiskModel {
             layers,
+            edge_layers,
             node_mlp: (self.layers == 0).then(|| LinearConfig::new(f, h).init(device)),
             pool: Pool::new(self, dim, device),
             temporal: TemporalModel::new(self, dim, device),
@@ -113,16 +127,23 @@ impl RiskModel {
 
     /// Node embeddings `[N, embedding_dim]`: the input features and every layer, concatenated.
     pub fn embed(&self, batch: &GraphBatch) -> Tensor<2> {
-        let mut h = if self.config.kinematic {
-            Tensor::cat(vec![batch.features.clone(), batch.kinematics.clone()], 1)
-        } else {
-            batch.features.clone()
-        };
+        let mut inputs = vec![batch.features.clone()];
+        if self.config.kinematic {
+            inputs.push(batch.kinematics.clone());
+        }
+        if self.config.attributes {
+            inputs.push(batch.node_attributes.clone());
+        }
+        let mut h = Tensor::cat(inputs, 1);
         let mut all = vec![h.clone()];
         if let Some(mlp) = &self.node_mlp {
             all.push(self.dropout.forward(relu(mlp.forward(h))));
         } else {
             for layer in &self.layers {
+                h = self.dropout.forward(relu(layer.forward(h, batch)));
+                all.push(h.clone());
+            }
+            for layer in &self.edge_layers {
                 h = self.dropout.forward(relu(layer.forward(h, batch)));
                 all.push(h.clone());
             }

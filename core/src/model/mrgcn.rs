@@ -155,6 +155,8 @@ mod tests {
             node_types: vec![0, 1, 1, 1],
             kinematics: vec![[0.0; 4]; 4],
             edges,
+            node_attributes: Vec::new(),
+            edge_attributes: Vec::new(),
         };
         let batch = GraphBatch::new(&[std::slice::from_ref(&graph)], &device);
         for (d_in, d_out) in [(40, 1), (8, 30)] {
@@ -187,6 +189,8 @@ mod tests {
             node_types: vec![0, 1, 1],
             kinematics: vec![[0.0; 4]; 3],
             edges,
+            node_attributes: Vec::new(),
+            edge_attributes: Vec::new(),
         };
         let mut with = without.clone();
         with.edges[Relation::SameLane.id()] = vec![(2, 0), (0, 2)];

@@ -25,6 +25,8 @@ pub struct Pool {
     pub topk: Option<Linear>,
     /// SAGPool score: one MR-GCN layer.
     pub sag: Option<MrGcnLayer>,
+    /// Attention score: a linear projection, softmaxed over each frame's nodes.
+    pub attention: Option<Linear>,
     /// Fraction of nodes kept.
     pub ratio: f64,
 }
@@ -49,6 +51,7 @@ impl Pool {
             topk: (config.pooling == Pooling::TopK).then(|| LinearConfig::new(dim, 1).with_bias(false).init(device)),
             sag: (config.pooling == Pooling::SagPool)
                 .then(|| MrGcnLayer::new(dim, 1, config.relations, config.aggregation, device)),
+            attention: (config.pooling == Pooling::Attention).then(|| LinearConfig::new(dim, 1).init(device)),
             ratio: config.pool_ratio,
         }
     }
@@ -61,6 +64,16 @@ impl Pool {
             let g = per_graph.len();
             Tensor::<2>::from_data(TensorData::new(per_graph, [g, 1]), &device)
         };
+        if let Some(linear) = &self.attention {
+            let alpha = segment_softmax(linear.forward(x.clone()).reshape([n]), batch);
+            let all = batch.layout.node_counts.iter().map(|&c| c.max(1) as f32);
+            return Pooled {
+                x: x * alpha.clone().reshape([n, 1]),
+                keep: Tensor::ones([n, 1], &device),
+                scores: Some(alpha),
+                counts: counts(all.collect()),
+            };
+        }
         let score = match (&self.topk, &self.sag) {
             (Some(linear), _) => linear.forward(x.clone()),
             (None, Some(layer)) => layer.forward(x.clone(), batch),
@@ -106,6 +119,18 @@ impl Pool {
         let threshold = padded.gather(1, kth).reshape([g]).select(0, batch.node_graph.clone());
         rank.greater_equal(threshold).float().reshape([n, 1])
     }
+}
+
+/// The softmax of `score` (`[N]`) over the nodes of every graph: `[N]`, each graph's summing to 1.
+fn segment_softmax(score: Tensor<1>, batch: &GraphBatch) -> Tensor<1> {
+    let (g, n_max) = (batch.num_graphs(), batch.layout.n_max);
+    let padded = Tensor::<1>::zeros([g * n_max], &score.device())
+        .select_assign(0, batch.node_slot.clone(), score, IndexingUpdateOp::Add)
+        .reshape([g, n_max])
+        .mask_fill(batch.slot_empty.clone(), NEG_LARGE);
+    burn::tensor::activation::softmax(padded, 1)
+        .reshape([g * n_max])
+        .select(0, batch.node_slot.clone())
 }
 
 /// Sums, averages or maxes the pooled nodes of every graph: `[G, D]`.

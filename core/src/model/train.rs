@@ -44,6 +44,20 @@ pub struct TrainConfig {
     pub shards: usize,
 }
 
+impl TrainConfig {
+    /// The training of [`ModelConfig::kinematic`], chosen on validation data (see
+    /// `docs/model-card.md`): a larger learning rate, early stopping after 20 epochs without a
+    /// better validation loss, and mirror images.
+    pub fn kinematic() -> Self {
+        Self {
+            lr: 1e-3,
+            patience: Some(20),
+            mirror: true,
+            ..Self::new()
+        }
+    }
+}
+
 /// Labelled clips as frame-graph sequences.
 #[derive(Debug, Clone, Default)]
 pub struct Dataset {

@@ -80,7 +80,7 @@ pub struct Episode {
 /// Simulates candidate `index` of data set `seed`; None when the ego never got going.
 pub fn simulate_episode(config: &SimConfig, seed: u64, index: u64) -> Option<Episode> {
     let mut rng = SimRng::new(seed, index, 0);
-    let setup = TrafficSetup::sample(&mut rng);
+    let setup = TrafficSetup::sample_mix(&mut rng, config.traffic);
     let origin = rng.index(setup.lanes);
     let left = origin == 0 || (origin + 1 < setup.lanes && rng.chance(0.55));
     let target = if left { origin + 1 } else { origin - 1 };

@@ -75,10 +75,21 @@ pub struct SimConfig {
     pub label_rule: LabelRule,
     /// How many clips, and of which class.
     pub target: Target,
+    /// The traffic the clips are drawn from.
+    pub traffic: traffic::TrafficMix,
 }
 
-/// Names of the built-in presets.
-pub const PRESETS: [&str; 4] = ["271-syn", "1043-syn", "96-syn", "306-syn"];
+/// Names of the built-in presets: the paper's data sets, then variants for transfer tests.
+pub const PRESETS: [&str; 8] = [
+    "271-syn",
+    "1043-syn",
+    "96-syn",
+    "306-syn",
+    "300-five-lanes",
+    "300-stop-and-go",
+    "300-truck-heavy",
+    "300-25hz",
+];
 
 impl SimConfig {
     /// Defaults (10 fps, 36 frames, 60 m, 5 raters, mean > 0) for `target`.
@@ -91,17 +102,35 @@ impl SimConfig {
             raters: 5,
             label_rule: LabelRule::MeanAboveZero,
             target,
+            traffic: traffic::TrafficMix::Mixed,
         }
     }
 
     /// A paper data set: `271-syn` 189 safe / 82 risky, `1043-syn` 727 / 316 (both about
-    /// 2.30 : 1), `96-syn` 48 / 48 and `306-syn` 153 / 153 (balanced subsets of those two).
+    /// 2.30 : 1), `96-syn` 48 / 48 and `306-syn` 153 / 153 (balanced subsets of those two). Or a
+    /// transfer variant of 210 safe / 90 risky clips with the same physics and raters:
+    /// `300-five-lanes`, `300-stop-and-go`, `300-truck-heavy` ([`traffic::TrafficMix`]) and
+    /// `300-25hz` (90 frames at 25 Hz, the same 3.6 s).
     pub fn preset(name: &str) -> Result<Self, SimError> {
+        let variant = |traffic| {
+            let mut config = Self::new(name, Target::Quota { safe: 210, risky: 90 });
+            config.traffic = traffic;
+            Ok(config)
+        };
         let (safe, risky) = match name {
             "271-syn" => (189, 82),
             "1043-syn" => (727, 316),
             "96-syn" => (48, 48),
             "306-syn" => (153, 153),
+            "300-five-lanes" => return variant(traffic::TrafficMix::FiveLanes),
+            "300-stop-and-go" => return variant(traffic::TrafficMix::StopAndGo),
+            "300-truck-heavy" => return variant(traffic::TrafficMix::TruckHeavy),
+            "300-25hz" => {
+                let mut config = variant(traffic::TrafficMix::Mixed)?;
+                config.fps = 25.0;
+                config.frames = 90;
+                return Ok(config);
+            }
             _ => return Err(SimError::UnknownPreset(name.to_owned())),
         };
         Ok(Self::new(name, Target::Quota { safe, risky }))
@@ -130,7 +159,9 @@ impl SimConfig {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum SimError {
     /// No such preset.
-    #[error("unknown preset {0:?} (known: 271-syn, 1043-syn, 96-syn, 306-syn)")]
+    #[error(
+        "unknown preset {0:?} (known: 271-syn, 1043-syn, 96-syn, 306-syn, 300-five-lanes, 300-stop-and-go, 300-truck-heavy, 300-25hz)"
+    )]
     UnknownPreset(String),
     /// A configuration value out of range.
     #[error("bad simulation settings: {0}")]

@@ -23,7 +23,38 @@ pub struct TrafficSetup {
     pub motorcycle_share: f64,
 }
 
+/// Which traffic a data set draws: the paper-like mix, or a variant for transfer tests. A
+/// variant draws everything the mix draws, in the same order, then changes one thing with draws of
+/// its own, so the mix's data sets stay exactly as they were.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TrafficMix {
+    /// Lanes 2–5, free flow to congestion, 3–20 % trucks (every `*-syn` preset).
+    #[default]
+    Mixed,
+    /// Always five lanes.
+    FiveLanes,
+    /// Dense stop-and-go: 45–80 vehicles per km and lane, speed limits of 8–16 m/s.
+    StopAndGo,
+    /// Trucks make up 35–60 % of the vehicles in the two rightmost lanes.
+    TruckHeavy,
+}
+
 impl TrafficSetup {
+    /// Samples a setup of `mix` (see [`Self::sample`] for [`TrafficMix::Mixed`]).
+    pub fn sample_mix(rng: &mut SimRng, mix: TrafficMix) -> Self {
+        let mut setup = Self::sample(rng);
+        match mix {
+            TrafficMix::Mixed => {}
+            TrafficMix::FiveLanes => setup.lanes = 5,
+            TrafficMix::StopAndGo => {
+                setup.density_per_km = rng.range(45.0, 80.0);
+                setup.speed_limit = rng.range(8.0, 16.0);
+            }
+            TrafficMix::TruckHeavy => setup.truck_share = rng.range(0.35, 0.6),
+        }
+        setup
+    }
+
     /// Samples a setup: lanes 2/3/4/5 with weights 15/55/20/10 %, densities from three regimes
     /// (free 6–18, moderate 18–35, congested 35–65 veh/km/lane at 35/40/25 %).
     pub fn sample(rng: &mut SimRng) -> Self {
