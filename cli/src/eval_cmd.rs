@@ -9,7 +9,7 @@ use scenerisk_core::baseline::logistic::Logistic;
 use scenerisk_core::baseline::summary::graph_summary;
 use scenerisk_core::baseline::{GapThreshold, SUMMARY_L2, Vehicles, closest_relation_m, min_corridor_gap_m};
 use scenerisk_core::metrics::{Metrics, mean_sd};
-use scenerisk_core::model::faithfulness::Faithfulness;
+use scenerisk_core::model::faithfulness::{Faithfulness, RemovalDrop};
 use scenerisk_core::model::train::{Dataset, TrainConfig};
 use scenerisk_core::model::{ModelConfig, Pooling, Temporal, device};
 use scenerisk_core::split::{Rng, stratified_split};
@@ -39,10 +39,12 @@ pub struct Args {
     ablation: bool,
     /// Train on these clips (transfer mode, with `--test-on`).
     #[arg(long, requires = "test_on", conflicts_with = "data")]
+    #[arg(required_unless_present = "data")]
     train_on: Option<PathBuf>,
-    /// Test on these clips (transfer mode).
+    /// Test on these clips (transfer mode); repeat for several test sets, each with a table of
+    /// its own, from the same trained models.
     #[arg(long, requires = "train_on")]
-    test_on: Option<PathBuf>,
+    test_on: Vec<PathBuf>,
     /// Learnability check: replace every label by the rule "a vehicle sharing a lane with the ego
     /// came within this many metres (a distance-relation bound) in some frame", read off the
     /// scene graphs. The graph baseline then scores 1.0; a model that learns the rule does too.
@@ -126,6 +128,32 @@ struct Labelled {
 }
 
 impl Labelled {
+    /// One labelled set of every clip of `sets`, in order, and the range of each set's clips in it.
+    fn concat(sets: Vec<Self>) -> (Self, Vec<std::ops::Range<usize>>) {
+        let mut ranges = Vec::with_capacity(sets.len());
+        let mut all = Self {
+            clips: Vec::new(),
+            data: Dataset::default(),
+            baselines: [Vec::new(), Vec::new()],
+            summaries: [Vec::new(), Vec::new()],
+        };
+        for set in sets {
+            let start = all.clips.len();
+            all.clips.extend(set.clips);
+            all.data.clips.extend(set.data.clips);
+            all.data.labels.extend(set.data.labels);
+            all.data.mirrored.extend(set.data.mirrored);
+            for (into, from) in all.baselines.iter_mut().zip(set.baselines) {
+                into.extend(from);
+            }
+            for (into, from) in all.summaries.iter_mut().zip(set.summaries) {
+                into.extend(from);
+            }
+            ranges.push(start..all.clips.len());
+        }
+        (all, ranges)
+    }
+
     /// The labelled clips of `path`; with `--rule-labels`, labelled by that rule instead. Their
     /// labels must hold `min` clips of each class, as `purpose` needs.
     fn load(
@@ -180,6 +208,77 @@ impl Labelled {
             .iter()
             .map(|&i| (values[i].clone(), self.data.labels[i]))
             .unzip()
+    }
+}
+
+/// One table of `eval`: the baselines and the model rows on one test set.
+struct Report<'a> {
+    args: &'a Args,
+    rows: &'a [(String, ModelConfig)],
+    /// Every split's training indices and its test indices in this table's test set.
+    splits: &'a [(Vec<usize>, Vec<usize>)],
+    train_set: &'a Labelled,
+    test_set: &'a Labelled,
+}
+
+impl Report<'_> {
+    /// Prints every split's line and the table, from the runs' `outcomes` (in run order, their
+    /// risks over every test clip) restricted to the test clips at `range`; the rows.
+    fn table(&self, outcomes: &[RunResult], range: std::ops::Range<usize>) -> Vec<RowResult> {
+        let (splits, train_set, test_set) = (self.splits, self.train_set, self.test_set);
+        let mut results: Vec<RowResult> = (0..BASELINES.len())
+            .map(|b| baseline_row(b, splits, train_set, test_set))
+            .collect();
+        for b in 0..LEARNED_BASELINES.len() {
+            results.push(learned_baseline_row(b, splits, train_set, test_set));
+        }
+        for (r, (name, config)) in self.rows.iter().enumerate() {
+            let mut row = empty_row(name, Some(config.clone()));
+            let mut drops = Vec::new();
+            for (split, (_, test)) in splits.iter().enumerate() {
+                let outcome = &outcomes[r * splits.len() + split];
+                // A split's risks cover its test clips; a transfer run's every test set's.
+                let offset = if outcome.risk.len() == test.len() {
+                    0
+                } else {
+                    range.start
+                };
+                let risk = &outcome.risk[offset..offset + test.len()];
+                let in_part = |(k, _): &&(usize, RemovalDrop)| (offset..offset + test.len()).contains(k);
+                drops.extend(outcome.drops.iter().filter(in_part).map(|(_, d)| d.clone()));
+                let labels: Vec<u8> = test.iter().map(|&i| test_set.data.labels[i]).collect();
+                let m = Metrics::of(&labels, risk);
+                print_split(name, split, &m, &format!("epoch {}", outcome.best_epoch));
+                row.splits.push(m);
+                row.best_epochs.push(outcome.best_epoch);
+            }
+            if self.args.faithfulness {
+                let f = Faithfulness::of(&drops);
+                outln!(
+                    "{name} | faithfulness over {} risky test clips: removing the top-α vehicle lowers the risk more than removing a random kept one in {:.1} %; mean drop {:.3} against {:.3}",
+                    f.clips,
+                    100.0 * f.top_lowers_more,
+                    f.mean_top_drop,
+                    f.mean_random_drop
+                );
+                row.faithfulness = Some(f);
+            }
+            results.push(row);
+        }
+        outln!("\n| Model | Accuracy | ROC AUC | F1 | MCC | Balanced acc. |\n|---|---|---|---|---|---|");
+        for row in &results {
+            let s = &row.splits;
+            outln!(
+                "| {} | {} | {} | {} | {} | {} |",
+                row.name,
+                cell(s, |m| m.accuracy),
+                cell(s, |m| m.auc),
+                cell(s, |m| m.f1),
+                cell(s, |m| m.mcc),
+                cell(s, |m| m.balanced_accuracy)
+            );
+        }
+        results
     }
 }
 
@@ -292,12 +391,16 @@ fn train_and_predict(
     }
     let mut drops = Vec::new();
     if args.faithfulness {
-        let risky = test_clips.iter().zip(&test.labels).filter(|(_, label)| **label == 1);
-        for (k, (clip, _)) in risky.enumerate() {
+        let risky = test_clips
+            .iter()
+            .zip(&test.labels)
+            .enumerate()
+            .filter(|(_, (_, label))| **label == 1);
+        for (k, (clip, _)) in risky {
             let seed = train_config.seed ^ (k as u64).wrapping_mul(0x9E37_79B9);
             let device = device::inference_device();
             let drop = trained.model.removal_drop(clip, graph, seed, &device);
-            drops.extend(drop.map_err(|e| e.to_string())?);
+            drops.extend(drop.map_err(|e| e.to_string())?.map(|d| (k, d)));
         }
     }
     Ok(RunResult {
@@ -340,24 +443,27 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     } else {
         vec![("model".into(), best)]
     };
-    let (train_set, transfer) = match (&args.data, &args.train_on, &args.test_on) {
-        (Some(d), _, _) => (Labelled::load(d, loading, args, (2, SPLITS))?, None),
-        (None, Some(a), Some(b)) => (
-            Labelled::load(a, loading, args, (1, "training"))?,
-            Some(Labelled::load(
-                b,
-                (&graph, false),
-                args,
-                (1, "a test set (for its ROC AUC)"),
-            )?),
-        ),
+    let (train_set, transfer) = match (&args.data, &args.train_on) {
+        (Some(d), _) => (Labelled::load(d, loading, args, (2, SPLITS))?, None),
+        (None, Some(a)) => {
+            let purpose = (1, "a test set (for its ROC AUC)");
+            let tests = args
+                .test_on
+                .iter()
+                .map(|b| Labelled::load(b, (&graph, false), args, purpose))
+                .collect::<Result<Vec<_>, _>>()?;
+            (
+                Labelled::load(a, loading, args, (1, "training"))?,
+                Some(Labelled::concat(tests)),
+            )
+        }
         _ => return Err("give --data, or --train-on and --test-on".into()),
     };
     let data = &train_set.data;
     // Every split's (train, test) indices (transfer: every training clip, every test clip).
     let splits: Vec<(Vec<usize>, Vec<usize>)> = (0..args.splits)
         .map(|split| match &transfer {
-            Some(test) => ((0..data.len()).collect(), (0..test.data.len()).collect()),
+            Some((test, _)) => ((0..data.len()).collect(), (0..test.data.len()).collect()),
             None => stratified_split(
                 &data.labels,
                 args.test_frac,
@@ -365,7 +471,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             ),
         })
         .collect();
-    let test_set = transfer.as_ref().unwrap_or(&train_set);
+    let test_set = transfer.as_ref().map_or(&train_set, |(t, _)| t);
     let test_data = &test_set.data;
     // Every training run: model row `r` on split `split` is run `r * splits + split`.
     let runs: Vec<(usize, usize)> = (0..rows.len())
@@ -392,59 +498,39 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         write_worker_results(out, &mine)?;
         return Ok(ExitCode::SUCCESS);
     }
-    let mut results: Vec<RowResult> = (0..BASELINES.len())
-        .map(|b| baseline_row(b, &splits, &train_set, test_set))
-        .collect();
-    for b in 0..LEARNED_BASELINES.len() {
-        results.push(learned_baseline_row(b, &splits, &train_set, test_set));
-    }
-    // With workers every run is done before the first line prints; alone, each prints as it ends.
-    let mut from_workers = match jobs {
-        1 => None,
-        _ => Some(run_in_workers(jobs, runs.len())?.into_iter()),
+    let outcomes = match jobs {
+        1 => (0..runs.len()).map(run).collect::<Result<Vec<_>, _>>()?,
+        _ => run_in_workers(jobs, runs.len())?,
     };
-    for (r, (name, config)) in rows.iter().enumerate() {
-        let mut row = empty_row(name, Some(config.clone()));
-        let mut drops = Vec::new();
-        for (split, (_, test)) in splits.iter().enumerate() {
-            let outcome = match &mut from_workers {
-                Some(results) => results.next().expect("run_in_workers returns one result per run"),
-                None => run(r * args.splits + split)?,
-            };
-            drops.extend(outcome.drops);
-            let labels: Vec<u8> = test.iter().map(|&i| test_data.labels[i]).collect();
-            let m = Metrics::of(&labels, &outcome.risk);
-            print_split(name, split, &m, &format!("epoch {}", outcome.best_epoch));
-            row.splits.push(m);
-            row.best_epochs.push(outcome.best_epoch);
+    // The test sets a table each: the one test set of the splits, or every `--test-on` set.
+    let parts = match &transfer {
+        Some((_, ranges)) => ranges.clone(),
+        None => vec![0..test_data.len()],
+    };
+    let mut tables = Vec::new();
+    for (p, range) in parts.iter().enumerate() {
+        if let Some(path) = args.test_on.get(p).filter(|_| parts.len() > 1) {
+            outln!("\n## tested on {}\n", path.display());
         }
-        if args.faithfulness {
-            let f = Faithfulness::of(&drops);
-            outln!(
-                "{name} | faithfulness over {} risky test clips: removing the top-α vehicle lowers the risk more than removing a random kept one in {:.1} %; mean drop {:.3} against {:.3}",
-                f.clips,
-                100.0 * f.top_lowers_more,
-                f.mean_top_drop,
-                f.mean_random_drop
-            );
-            row.faithfulness = Some(f);
-        }
-        results.push(row);
+        let part_splits: Vec<(Vec<usize>, Vec<usize>)> = splits
+            .iter()
+            .map(|(train, test)| {
+                (
+                    train.clone(),
+                    test.iter().copied().filter(|i| range.contains(i)).collect(),
+                )
+            })
+            .collect();
+        let report = Report {
+            args,
+            rows: &rows,
+            splits: &part_splits,
+            train_set: &train_set,
+            test_set,
+        };
+        tables.push(report.table(&outcomes, range.clone()));
     }
-    outln!("\n| Model | Accuracy | ROC AUC | F1 | MCC | Balanced acc. |\n|---|---|---|---|---|---|");
-    for row in &results {
-        let s = &row.splits;
-        outln!(
-            "| {} | {} | {} | {} | {} | {} |",
-            row.name,
-            cell(s, |m| m.accuracy),
-            cell(s, |m| m.auc),
-            cell(s, |m| m.f1),
-            cell(s, |m| m.mcc),
-            cell(s, |m| m.balanced_accuracy)
-        );
-    }
-    let summary = serde_json::json!({
+    let mut summary = serde_json::json!({
         "splits": args.splits,
         "test_frac": args.test_frac,
         "transfer": transfer.is_some(),
@@ -452,8 +538,18 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "rule_any_lane": args.rule_any_lane,
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
         "train": train_config,
-        "rows": results,
     });
+    if tables.len() == 1 {
+        summary["rows"] = serde_json::to_value(tables.remove(0)).map_err(|e| e.to_string())?;
+    } else {
+        let sets: Vec<_> = args
+            .test_on
+            .iter()
+            .zip(tables)
+            .map(|(path, rows)| serde_json::json!({"test_on": path, "rows": rows}))
+            .collect();
+        summary["test_sets"] = sets.into();
+    }
     let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     std::fs::write(&args.summary, text).map_err(|e| format!("{}: {e}", args.summary.display()))?;
     Ok(ExitCode::SUCCESS)

@@ -17,9 +17,9 @@ pub struct RunResult {
     pub risk: Vec<f32>,
     /// The epoch that model selection picked.
     pub best_epoch: usize,
-    /// With `eval --faithfulness`: every risky test clip's removal drops.
+    /// With `eval --faithfulness`: every risky test clip's removal drops, by test position.
     #[serde(default)]
-    pub drops: Vec<RemovalDrop>,
+    pub drops: Vec<(usize, RemovalDrop)>,
 }
 
 /// The runs of `0..runs` that worker `worker` of `jobs` trains: every run `i` with

@@ -25,7 +25,7 @@ pub struct Pool {
     pub topk: Option<Linear>,
     /// SAGPool score: one MR-GCN layer.
     pub sag: Option<MrGcnLayer>,
-    /// Attention score: a linear projection, softmaxed over each frame's nodes.
+    /// Attention score: a linear projection (no bias: the softmax ignores one), softmaxed over each frame's nodes.
     pub attention: Option<Linear>,
     /// Fraction of nodes kept.
     pub ratio: f64,
@@ -51,7 +51,8 @@ impl Pool {
             topk: (config.pooling == Pooling::TopK).then(|| LinearConfig::new(dim, 1).with_bias(false).init(device)),
             sag: (config.pooling == Pooling::SagPool)
                 .then(|| MrGcnLayer::new(dim, 1, config.relations, config.aggregation, device)),
-            attention: (config.pooling == Pooling::Attention).then(|| LinearConfig::new(dim, 1).init(device)),
+            attention: (config.pooling == Pooling::Attention)
+                .then(|| LinearConfig::new(dim, 1).with_bias(false).init(device)),
             ratio: config.pool_ratio,
         }
     }

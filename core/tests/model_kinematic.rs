@@ -1,0 +1,162 @@
+//! The model beyond the paper: edge-conditioned layers, attention pooling and the `kinematic`
+//! graphs' attributes are trained, read, batched, saved and explained.
+#![cfg(feature = "train")]
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::prelude::*;
+use scenerisk_core::model::file::{self, ModelHeader};
+use scenerisk_core::model::train::{TrainConfig, Trainer, class_weights};
+use scenerisk_core::model::{Conv, GraphBatch, ModelConfig, Pooling, device, synthetic};
+use scenerisk_core::{Clip, GraphConfig, GraphTensors, Relation, SceneGraph};
+
+/// Synthetic clips, alternating safe and risky.
+fn clips(count: usize, seed: u64) -> Vec<Clip> {
+    (0..count)
+        .map(|i| synthetic::clip(&format!("c{i}"), i % 2 == 1, 6 + i % 3, 2 + i % 3, seed + i as u64))
+        .collect()
+}
+
+/// The `kinematic` graphs of `clip`.
+fn graphs(clip: &Clip) -> Vec<GraphTensors> {
+    let graphs = SceneGraph::of_clip(clip, &GraphConfig::kinematic()).unwrap();
+    graphs.iter().map(SceneGraph::tensors).collect()
+}
+
+/// Every float parameter's values.
+struct Values(Vec<Vec<f32>>);
+
+impl ModuleVisitor for Values {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        self.0.push(param.val().to_data().try_to_vec::<f32>().unwrap());
+    }
+}
+
+fn values(model: &impl Module) -> Vec<Vec<f32>> {
+    let mut v = Values(Vec::new());
+    model.visit(&mut v);
+    v.0
+}
+
+fn floats<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_to_vec::<f32>().unwrap()
+}
+
+#[test]
+fn every_parameter_of_the_kinematic_model_changes_after_one_step() {
+    let data: Vec<Vec<GraphTensors>> = clips(6, 1).iter().map(graphs).collect();
+    let labels: Vec<u8> = (0..6).map(|i| (i % 2) as u8).collect();
+    let refs: Vec<&[GraphTensors]> = data.iter().map(Vec::as_slice).collect();
+    let config = ModelConfig::kinematic();
+    let mut trainer = Trainer::new(&config, &TrainConfig::new().with_lr(1e-3), class_weights(&labels));
+    let before = values(&trainer.model);
+    trainer.step(&refs, &labels);
+    let after = values(&trainer.model);
+    assert!(before.len() >= 12, "too few parameters: {}", before.len());
+    for (k, (a, b)) in before.iter().zip(&after).enumerate() {
+        assert_ne!(a, b, "parameter {k} did not change");
+    }
+}
+
+#[test]
+fn attention_keeps_every_node_and_sums_to_one_in_every_frame() {
+    let device = device::seeded(device::inference_device(), 3);
+    let model = ModelConfig::kinematic().init(&device).valid();
+    let clip = graphs(&clips(1, 4)[0]);
+    let explained = model.explain(&[clip.as_slice()], &device).remove(0);
+    assert_eq!(explained.node_scores.len(), clip.len());
+    for (t, (scores, kept)) in explained.node_scores.iter().zip(&explained.kept).enumerate() {
+        let sum: f32 = scores.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-5, "frame {t}: α sums to {sum}");
+        assert!(kept.iter().all(|k| *k), "frame {t}: attention keeps every node");
+    }
+}
+
+#[test]
+fn batching_and_shared_repeats_give_one_clip_at_a_time_outputs() {
+    let device = device::seeded(device::inference_device(), 4);
+    let model = ModelConfig::kinematic().init(&device).valid();
+    let data: Vec<Vec<GraphTensors>> = clips(4, 9).iter().map(graphs).collect();
+    let refs: Vec<&[GraphTensors]> = data.iter().map(Vec::as_slice).collect();
+    let every = floats(model.forward(&GraphBatch::new(&refs, &device)).risk);
+    let shared = model.predict(&refs, 4, &device);
+    for (i, clip) in refs.iter().enumerate() {
+        let one: f32 = model.forward(&GraphBatch::new(&[clip], &device)).risk.into_scalar();
+        assert!((one - every[i]).abs() < 1e-5, "clip {i}: {one} vs {}", every[i]);
+        assert!(
+            (one - shared[i]).abs() < 1e-5,
+            "clip {i}: {one} vs shared {}",
+            shared[i]
+        );
+    }
+}
+
+#[test]
+fn edge_attributes_reach_edge_layers_and_not_mr_gcn() {
+    let clip = graphs(&clips(1, 5)[0]);
+    let mut moved = clip.clone();
+    for frame in &mut moved {
+        for row in frame.edge_attributes[Relation::SameLane.id()].iter_mut() {
+            row[1] += 0.5;
+        }
+        for rows in frame.edge_attributes.iter_mut() {
+            for row in rows.iter_mut() {
+                row[4] += 0.5;
+            }
+        }
+    }
+    for (conv, should_change) in [(Conv::MrGcn, false), (Conv::Edge, true)] {
+        let device = device::seeded(device::inference_device(), 2);
+        let config = ModelConfig {
+            conv,
+            ..ModelConfig::kinematic()
+        };
+        let model = config.init(&device).valid();
+        let risk = |c: &[GraphTensors]| -> f32 { model.forward(&GraphBatch::new(&[c], &device)).risk.into_scalar() };
+        let (before, after) = (risk(&clip), risk(&moved));
+        assert_eq!(
+            (before - after).abs() > 1e-7,
+            should_change,
+            "{conv:?}: {before} vs {after}"
+        );
+    }
+}
+
+#[test]
+fn a_kinematic_model_file_round_trips_with_its_graph_settings() {
+    let device = device::seeded(device::inference_device(), 6);
+    let config = ModelConfig::kinematic().with_pooling(Pooling::Attention);
+    let model = config.init(&device).valid();
+    let header = ModelHeader::new(config, GraphConfig::kinematic(), serde_json::json!({}));
+    let bytes = file::to_bytes(&model, &header).unwrap();
+    let (loaded, back) = file::from_bytes(&bytes, &device).unwrap();
+    assert_eq!(
+        back.graph,
+        GraphConfig::kinematic(),
+        "the attribute scales travel with the model"
+    );
+    assert_eq!(back.model, header.model);
+    let clip = graphs(&clips(1, 8)[0]);
+    let a = model.predict(&[clip.as_slice()], 1, &device);
+    let b = loaded.predict(&[clip.as_slice()], 1, &device);
+    assert_eq!(a, b);
+}
+
+#[test]
+fn removal_drops_are_the_risk_changes_of_the_clips_without_those_vehicles() {
+    let device = device::seeded(device::inference_device(), 7);
+    let model = ModelConfig::kinematic().init(&device).valid();
+    let clip = synthetic::clip("c", true, 8, 4, 21);
+    let graph = GraphConfig::kinematic();
+    let drop = model
+        .removal_drop(&clip, &graph, 1, &device)
+        .unwrap()
+        .expect("vehicles to remove");
+    assert_ne!(drop.top, drop.random);
+    assert!(drop.top != clip.ego_id && drop.random != clip.ego_id);
+    let risk = |c: &Clip| model.predict(&[graphs(c).as_slice()], 1, &device)[0];
+    let base = risk(&clip);
+    assert!((drop.top_drop - (base - risk(&clip.without_object(&drop.top)))).abs() < 1e-5);
+    assert!((drop.random_drop - (base - risk(&clip.without_object(&drop.random)))).abs() < 1e-5);
+    let again = model.removal_drop(&clip, &graph, 1, &device).unwrap().unwrap();
+    assert_eq!(again, drop, "seeded");
+}
