@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Chooses the options of the `kinematic` preset on validation data only: a data set of its own
-# (`1043-syn --seed 11`, never used for the figures in docs/model-card.md), three stratified 7:3
+# (`1043-syn --seed 11`, never used for the figures in core/docs/model-card.md), three stratified 7:3
 # splits per candidate, one option changed at a time from the preset. Prints one markdown row per
 # candidate (mean ± sd over the splits) and keeps every eval summary in $OUT.
 # Usage: scripts/select-kinematic.sh [candidate-name ...]   (default: all candidates)
@@ -29,9 +29,19 @@ declare -A candidates=(
   [sagpool]="--pooling sagpool"
   [mr-gcn]="--conv mr-gcn"
   [patience-40]="--patience 40"
+  [lanes-relative]="--graph-config $out/lanes-relative.toml"
+  [no-same-lane]="--graph-config $out/no-same-lane.toml"
+  [visible-25]="--graph-config $out/visible-25.toml"
 )
+# The preset's graphs (`GraphConfig::kinematic`) with one setting changed.
+kinematic_toml() { # name, lanes, same_lane_relation, visible
+  printf 'lanes = "%s"\nsame_lane_relation = %s\n[thresholds]\nvisible = %s\n[attributes]\n' "$2" "$3" "$4" > "$out/$1.toml"
+}
+kinematic_toml lanes-relative relative true 50.0
+kinematic_toml no-same-lane adjacent false 50.0
+kinematic_toml visible-25 adjacent true 25.0
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=(preset hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 dropout-0.3 no-mirror temporal-mean sagpool mr-gcn patience-40)
+[ ${#names[@]} -gt 0 ] || names=(preset hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 dropout-0.3 no-mirror temporal-mean sagpool mr-gcn patience-40 lanes-relative no-same-lane visible-25)
 echo "| candidate | options | accuracy | ROC AUC | best epochs | seconds |"
 echo "|---|---|---|---|---|---|"
 for name in "${names[@]}"; do

@@ -13,9 +13,9 @@ use crate::opts::{ModelArgs, TrainArgs};
 #[derive(clap::Args, Clone)]
 pub struct GraphArgs {
     /// Graph preset: `paper` (the paper's thresholds in metres), `paper-ft` (in feet) or
-    /// `kinematic` (beyond the paper: continuous attributes on vehicles and their relations). It
-    /// also names the model and training defaults (`paper-ft` and a `--graph-config` take the
-    /// paper's).
+    /// `kinematic` (beyond the paper: continuous attributes on vehicles and their relations).
+    /// Graphs with attributes (this preset's, or a `--graph-config` with `[attributes]`) take the
+    /// `kinematic` model and training defaults, the others the paper's.
     #[arg(long, default_value = "paper", conflicts_with = "graph_config")]
     pub preset: String,
     /// A TOML graph configuration (thresholds, pairs, lanes, is_in_both_ways, same_lane_relation)
@@ -30,11 +30,12 @@ impl GraphArgs {
         graph_config(&self.preset, self.graph_config.as_deref())
     }
 
-    /// The model and training defaults of the preset these arguments name.
-    pub fn defaults(&self) -> (ModelConfig, TrainConfig) {
-        match (self.preset.as_str(), &self.graph_config) {
-            ("kinematic", None) => (ModelConfig::kinematic(), TrainConfig::kinematic()),
-            _ => (ModelConfig::new(), TrainConfig::new()),
+    /// The model and training defaults for graphs of `graph`: those of the `kinematic` preset for
+    /// graphs with attributes, the paper's otherwise.
+    pub fn defaults(graph: &GraphConfig) -> (ModelConfig, TrainConfig) {
+        match graph.attributes {
+            Some(_) => (ModelConfig::kinematic(), TrainConfig::kinematic()),
+            None => (ModelConfig::new(), TrainConfig::new()),
         }
     }
 
@@ -42,7 +43,7 @@ impl GraphArgs {
     /// (with `--seed` as the seed).
     pub fn configs(&self, model: &ModelArgs, train: &TrainArgs) -> Result<Configs, CliError> {
         let graph = self.config()?;
-        let (model_base, train_base) = self.defaults();
+        let (model_base, train_base) = Self::defaults(&graph);
         let model = model.config(&model_base)?;
         if model.attributes && graph.attributes.is_none() {
             return Err(

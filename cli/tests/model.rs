@@ -172,10 +172,14 @@ fn eval_reports_the_baselines_next_to_the_model() {
     );
     assert!(table.contains("from the graphs (no learning) |"), "{table}");
     assert!(table.contains("summaries of the graphs (learned) |"), "{table}");
+    assert!(
+        table.contains("kinematic summaries of the frames (learned) |"),
+        "{table}"
+    );
     assert!(table.contains("| model |"), "{table}");
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     let rows = summary["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 4);
+    assert_eq!(rows.len(), 5);
     for baseline in &rows[..2] {
         assert_eq!(
             baseline["gap_thresholds_m"].as_array().unwrap().len(),
@@ -195,15 +199,16 @@ fn eval_reports_the_baselines_next_to_the_model() {
         let t = t.as_f64().unwrap();
         assert!(midpoints.contains(&t), "graph threshold {t}");
     }
-    let learned = &rows[2];
-    assert!(learned["model"].is_null() && learned.get("gap_thresholds_m").is_none());
-    assert!(learned["l2"].as_f64().is_some_and(|l2| l2 > 0.0), "{learned}");
-    for split in learned["splits"].as_array().unwrap() {
-        let auc = split["auc"].as_f64().unwrap();
-        assert!((0.0..=1.0).contains(&auc), "{split}");
+    for learned in &rows[2..4] {
+        assert!(learned["model"].is_null() && learned.get("gap_thresholds_m").is_none());
+        assert!(learned["l2"].as_f64().is_some_and(|l2| l2 > 0.0), "{learned}");
+        for split in learned["splits"].as_array().unwrap() {
+            let auc = split["auc"].as_f64().unwrap();
+            assert!((0.0..=1.0).contains(&auc), "{split}");
+        }
+        assert_eq!(learned["splits"].as_array().unwrap().len(), 2);
     }
-    assert_eq!(learned["splits"].as_array().unwrap().len(), 2);
-    for epoch in rows[3]["best_epochs"].as_array().unwrap() {
+    for epoch in rows[4]["best_epochs"].as_array().unwrap() {
         assert!((1..=3).contains(&epoch.as_u64().unwrap()), "{epoch}");
     }
     assert_eq!(summary["train"]["patience"], 1);

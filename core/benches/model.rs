@@ -2,8 +2,10 @@
 //! (batch 1, inference device; as inference batches it, repeated frames sharing their graph, and
 //! with every frame encoded), and one training step at batch 16 (reported per clip; also
 //! with the batch in two shards on two threads), with
-//! the `scenerisk` binary's allocator (mimalloc, with its training commands' purge delay). The `stages` group times the parts of that
-//! forward pass and a few single Flex ops, to show where the time goes.
+//! the `scenerisk` binary's allocator (mimalloc, with its training commands' purge delay). The
+//! `kinematic` group times the same for the `kinematic` preset's model and graphs. The `stages`
+//! group times the parts of the paper model's forward pass and a few single Flex ops, to show
+//! where the time goes.
 
 use std::hint::black_box;
 
@@ -32,9 +34,43 @@ use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
 
 /// The frame graphs of a 36-frame synthetic clip with 5 other cars (10 nodes per frame).
 fn clip_graphs(seed: u64, risky: bool) -> Vec<GraphTensors> {
+    graphs_with(seed, risky, &GraphConfig::paper())
+}
+
+/// The same clip's frame graphs built with `config`.
+fn graphs_with(seed: u64, risky: bool, config: &GraphConfig) -> Vec<GraphTensors> {
     let clip = synthetic::clip("bench", risky, 36, 5, seed);
-    let graphs = SceneGraph::of_clip(&clip, &GraphConfig::paper()).expect("synthetic clip");
+    let graphs = SceneGraph::of_clip(&clip, config).expect("synthetic clip");
     graphs.iter().map(SceneGraph::tensors).collect()
+}
+
+/// The `kinematic` preset's model on its graphs: forward of the 36-frame clip at batch 1 (as
+/// inference batches it) and one training step at batch 16, reported per clip.
+fn kinematic(c: &mut Criterion) {
+    keep_freed_memory();
+    let device = device::inference_device();
+    let config = ModelConfig::kinematic();
+    let model = config.init(&device::seeded(device.clone(), 0)).valid();
+    let graph = GraphConfig::kinematic();
+    let graphs = graphs_with(1, true, &graph);
+    let mut group = c.benchmark_group("kinematic");
+    group.throughput(Throughput::Elements(1));
+    group.bench_function("forward_1_clip_36_frames", |b| {
+        b.iter(|| {
+            let batch = model.batch(&[graphs.as_slice()], &device);
+            black_box(model.forward(black_box(&batch)).risk.into_scalar())
+        })
+    });
+    let data: Vec<Vec<GraphTensors>> = (0..16).map(|i| graphs_with(i, i % 2 == 0, &graph)).collect();
+    let clips: Vec<&[GraphTensors]> = data.iter().map(Vec::as_slice).collect();
+    let labels: Vec<u8> = (0..16).map(|i| u8::from(i % 2 == 0)).collect();
+    let mut trainer = Trainer::new(&config, &TrainConfig::kinematic(), [1.0, 1.0]);
+    group.throughput(Throughput::Elements(16));
+    group.sample_size(20);
+    group.bench_function("train_step_batch_16", |b| {
+        b.iter(|| black_box(trainer.step(&clips, &labels)))
+    });
+    group.finish();
 }
 
 fn forward(c: &mut Criterion) {
@@ -142,5 +178,5 @@ fn stages(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, forward, stages);
+criterion_group!(benches, forward, kinematic, stages);
 criterion_main!(benches);

@@ -282,6 +282,9 @@ mod tests {
             25.0,
             "left-out scales are the defaults"
         );
+        let spelled_out =
+            "lanes = \"adjacent\"\nsame_lane_relation = true\n[thresholds]\nvisible = 50.0\n[attributes]\n";
+        assert_eq!(GraphConfig::from_toml_str(spelled_out).unwrap(), kinematic);
         let bad = GraphConfig::from_toml_str("[attributes]\nttc_cap_s = 0.0\n");
         assert!(matches!(bad, Err(ConfigError::Scales(_))), "{bad:?}");
     }

@@ -126,7 +126,7 @@ impl ModelConfig {
 
     /// Beyond the paper, for graphs of [`crate::GraphConfig::kinematic`]: the node and edge
     /// attributes read by two edge-conditioned layers of 64 units, attention over the nodes and
-    /// attention over the frames (chosen on validation data: see `docs/model-card.md`).
+    /// attention over the frames (chosen on validation data: see `core/docs/model-card.md`).
     pub fn kinematic() -> Self {
         Self {
             hidden: 64,
