@@ -22,8 +22,9 @@ async fn call(request: reqwest::RequestBuilder) -> Result<Value, CliError> {
     Ok(body)
 }
 
-/// Creates (or reuses) the demo campaign with the clips of `clips`, and prints the URLs.
-pub async fn seed(addr: SocketAddr, admin_token: &str, clips: &Path) -> Result<(), CliError> {
+/// Creates (or reuses) the demo campaign with the clips of `clips`, and prints the URLs; the
+/// dashboard line says `dashboard_hint` (which admin token to sign in with) after its URL.
+pub async fn seed(addr: SocketAddr, admin_token: &str, dashboard_hint: &str, clips: &Path) -> Result<(), CliError> {
     let base = format!("http://{addr}");
     let api = format!("{base}/api/v1");
     let client = reqwest::Client::new();
@@ -49,7 +50,7 @@ pub async fn seed(addr: SocketAddr, admin_token: &str, clips: &Path) -> Result<(
     };
     let invite = call(auth(client.post(format!("{api}/campaigns/{id}/invites")))).await?;
     outln!("demo campaign {id}");
-    outln!("  dashboard:      {base}/admin   (admin token: {admin_token})");
+    outln!("  dashboard:      {base}/admin   ({dashboard_hint})");
     outln!("  annotator link: {}", invite["url"].as_str().unwrap_or_default());
     outln!("  model demo:     {base}/demo");
     Ok(())

@@ -87,9 +87,20 @@ impl FromRequestParts<AppState> for Caller {
     }
 }
 
+/// Where the server's admin token came from, for the start-up message.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum AdminToken {
+    /// The database had none, so this one was generated and stored (hashed): show it once.
+    Generated(String),
+    /// The database already holds one (the token printed on the first start).
+    Stored,
+    /// The token given (from `SCENERISK_ADMIN_TOKEN`) is stored (hashed) if it was not already.
+    Given,
+}
+
 /// Makes sure an admin token exists: stores `given` (from `SCENERISK_ADMIN_TOKEN`) if set, else
-/// creates one on first start. Returns the new token when one was created, to print once.
-pub async fn ensure_admin_token(db: &Db, given: Option<&str>) -> Result<Option<String>, sqlx::Error> {
+/// creates one on first start. Says which, with the new token when one was created (to print once).
+pub async fn ensure_admin_token(db: &Db, given: Option<&str>) -> Result<AdminToken, sqlx::Error> {
     if let Some(token) = given {
         sqlx::query(
             "INSERT INTO tokens (hash, role, created_at) VALUES ($1, 'admin', $2) ON CONFLICT (hash) DO NOTHING",
@@ -98,14 +109,14 @@ pub async fn ensure_admin_token(db: &Db, given: Option<&str>) -> Result<Option<S
         .bind(now_ms())
         .execute(&db.pool)
         .await?;
-        return Ok(None);
+        return Ok(AdminToken::Given);
     }
     let existing: i64 = sqlx::query("SELECT COUNT(*) FROM tokens WHERE role = 'admin'")
         .fetch_one(&db.pool)
         .await?
         .try_get(0)?;
     if existing > 0 {
-        return Ok(None);
+        return Ok(AdminToken::Stored);
     }
     let token = new_token();
     sqlx::query("INSERT INTO tokens (hash, role, created_at) VALUES ($1, 'admin', $2)")
@@ -113,7 +124,20 @@ pub async fn ensure_admin_token(db: &Db, given: Option<&str>) -> Result<Option<S
         .bind(now_ms())
         .execute(&db.pool)
         .await?;
-    Ok(Some(token))
+    Ok(AdminToken::Generated(token))
+}
+
+/// A new admin token valid only while this process runs: kept in the token cache, never stored.
+/// For the server's own calls (e.g. seeding the demo on a later start, when only the stored
+/// token's hash is known).
+pub fn process_admin_token(state: &AppState) -> String {
+    let token = new_token();
+    state
+        .token_cache()
+        .write()
+        .unwrap_or_else(|p| p.into_inner())
+        .insert(hash_token(&token), Caller::Admin);
+    token
 }
 
 /// A fixed-window limiter: at most `limit` events per `window` per key.

@@ -1,6 +1,7 @@
 //! SceneRisk annotation server: campaigns, invite-only annotators, fair assignment with leases,
 //! durable idempotent ratings, gold clips, agreement and exports. The JSON API lives under
-//! `/api/v1/` (see `server/API.md`); the built web app is served from `dist/` with SPA fallback.
+//! `/api/v1/` (see `server/API.md`); the built web app is served from `dist/` with SPA fallback,
+//! precompressed and with cache headers ([`web`], [`precompress`]).
 
 pub mod assign;
 pub mod auth;
@@ -11,9 +12,11 @@ pub mod db;
 pub mod error;
 pub mod gold;
 pub mod ledger;
+pub mod precompress;
 pub mod ratings;
 pub mod reports;
 pub mod serve;
+pub mod web;
 pub mod writes;
 
 use std::collections::HashMap;
@@ -24,7 +27,6 @@ use std::time::Duration;
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use axum::routing::{get, post};
-use tower_http::services::{ServeDir, ServeFile};
 
 use crate::auth::{Caller, RateLimiter};
 use crate::commit::Pending;
@@ -107,7 +109,7 @@ impl AppState {
     }
 }
 
-/// The API router (and, when `dist` is given, the web app with SPA fallback).
+/// The API router (and, when `dist` is given, the web app with SPA fallback; see [`web`]).
 pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
     let import_limit = DefaultBodyLimit::max(IMPORT_LIMIT);
     let api = Router::new()
@@ -135,10 +137,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .layer(DefaultBodyLimit::max(BODY_LIMIT));
     let app = Router::new().nest("/api/v1", api).with_state(state);
     match dist {
-        Some(dir) => {
-            let index = dir.join("index.html");
-            app.fallback_service(ServeDir::new(dir).fallback(ServeFile::new(index)))
-        }
+        Some(dir) => app.fallback_service(web::service(&dir)),
         None => app,
     }
 }

@@ -30,8 +30,8 @@ pub struct Server {
     pub state: AppState,
     /// The actual listening address (useful with port 0).
     pub addr: SocketAddr,
-    /// A freshly created admin token, to be shown once.
-    pub new_admin_token: Option<String>,
+    /// Where the admin token came from (a freshly generated one is to be shown once).
+    pub admin_token: auth::AdminToken,
     listener: TcpListener,
     dist: Option<PathBuf>,
 }
@@ -62,7 +62,7 @@ impl Server {
             }
         };
         let db = db::connect(&url).await?;
-        let new_admin_token = auth::ensure_admin_token(&db, config.admin_token.as_deref()).await?;
+        let admin_token = auth::ensure_admin_token(&db, config.admin_token.as_deref()).await?;
         let listener = TcpListener::bind(config.addr)
             .await
             .map_err(|e| StartError::Bind(config.addr, e))?;
@@ -71,7 +71,7 @@ impl Server {
         Ok(Self {
             state,
             addr,
-            new_admin_token,
+            admin_token,
             listener,
             dist: config.dist,
         })

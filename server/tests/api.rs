@@ -478,7 +478,7 @@ async fn invites_join_and_the_admin_token_bootstrap() {
     let db = app.state.db();
     assert_eq!(
         scenerisk_server::auth::ensure_admin_token(db, None).await.unwrap(),
-        None,
+        scenerisk_server::auth::AdminToken::Stored,
         "an admin token exists"
     );
 }
