@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# End-to-end test of the web app: builds it (`trunk build --release`) and the server, starts
+# End-to-end test of the web app: builds it (`trunk build --release`) and the server (release:
+# it precompresses dist/ at start), starts
 # `scenerisk serve` on a free port with a fresh data dir, runs tests/e2e/e2e.mjs (playwright-core
 # driving /usr/bin/chromium), stops the server. Screenshots and numbers go to test-artifacts/.
 # SCENERISK_BIN=path skips building the server; SKIP_TRUNK=1 reuses dist/.
@@ -24,8 +25,8 @@ printf '{"wasm_raw_bytes": %s, "wasm_gzip_bytes": %s, "webgpu_wasm_raw_bytes": %
 
 bin="${SCENERISK_BIN:-}"
 if [ -z "$bin" ]; then
-  cargo build -q -p scenerisk
-  bin="${CARGO_TARGET_DIR:-target}/debug/scenerisk"
+  cargo build --release -q -p scenerisk
+  bin="${CARGO_TARGET_DIR:-target}/release/scenerisk"
 fi
 [ -d tests/e2e/node_modules/playwright-core ] || (cd tests/e2e && npm ci --no-audit --no-fund)
 

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Runs every SceneRisk check on a fresh machine: installs the tools it needs (wasm target, Debian
-# chromium + chromium-driver, wasm-bindgen-cli pinned to Cargo.lock), then formatting, clippy, the
-# native tests and the WebAssembly tests in headless Chromium.
+# Runs every SceneRisk check on a fresh machine: installs the tools it needs (the wasm target,
+# wasm-bindgen-cli pinned to Cargo.lock and trunk, through tests/tools.sh as ./demo.sh does;
+# Debian chromium + chromium-driver), then formatting, clippy, the native tests, the WebAssembly
+# tests in headless Chromium, the run command (tests/demo_check.sh) and the end-to-end tests.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -9,27 +10,18 @@ cd "$(dirname "$0")/.."
 # Cargo.lock changes, and dependency builds stay cached across lockfile updates).
 toolchain=$(rustc -V | tr -c 'a-zA-Z0-9.\n' '-')
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/scenerisk/target-$toolchain}"
-export PATH="$HOME/.cargo/bin:$PATH"
-
-step() { printf '\n== %s\n' "$*"; }
+# The run command's installs (step, ensure_app_tools): the same code ./demo.sh runs.
+# shellcheck source=tests/tools.sh
+source tests/tools.sh
 
 as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
 install_tools() {
-  if ! rustup target list --installed | grep -qx wasm32-unknown-unknown; then
-    step "rustup target add wasm32-unknown-unknown"
-    rustup target add wasm32-unknown-unknown
-  fi
+  ensure_app_tools
   if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
     step "apt-get install chromium chromium-driver"
     as_root apt-get update -qq
     as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver
-  fi
-  local want
-  want=$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/"/, "", $3); print $3 }' Cargo.lock)
-  if [ "$(wasm-bindgen-test-runner --version 2>/dev/null | awk '{print $2}')" != "$want" ]; then
-    step "cargo install wasm-bindgen-cli $want"
-    cargo install wasm-bindgen-cli --version "$want"
   fi
 }
 
@@ -82,10 +74,7 @@ CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=300 \
   CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
   cargo test --release -p scenerisk-core --features wgpu --target wasm32-unknown-unknown --test wasm_webgpu
 
-step "web app: tools (trunk pinned, playwright-core via npm ci)"
-if [ "$(trunk --version 2>/dev/null | awk '{print $2}')" != "0.21.14" ]; then
-  cargo install --locked trunk@0.21.14
-fi
+step "web app: playwright-core via npm ci"
 (cd tests/e2e && npm ci --no-audit --no-fund)
 
 step "web app: WebAssembly tests in headless Chromium"
@@ -97,7 +86,10 @@ step "web app: clippy for wasm32"
 cargo clippy --release -p scenerisk-app --target wasm32-unknown-unknown -- -D warnings
 cargo clippy --release -p scenerisk-webgpu --target wasm32-unknown-unknown -- -D warnings
 
-step "web app: end-to-end (trunk build of both modules, scenerisk serve, playwright-core + chromium, WebGPU on demand)"
-./tests/e2e.sh
+step "run command: ./demo.sh builds and serves; the page, its wasm and the model as a browser gets them"
+./tests/demo_check.sh
+
+step "web app: end-to-end (the run command's build of both modules and the server, playwright-core + chromium, WebGPU on demand)"
+SKIP_TRUNK=1 SCENERISK_BIN="$CARGO_TARGET_DIR/release/scenerisk" ./tests/e2e.sh
 
 step "all checks passed"
