@@ -39,13 +39,14 @@ stop_demo() {
   demo=
 }
 
-# GET $1 as a browser that accepts brotli and gzip (more curl arguments after it); the body is
-# kept as sent (not decoded) in $tmp/body, the headers in $tmp/headers; prints status and bytes.
+# GET $1 as a browser that accepts brotli and gzip (or $ACCEPT; more curl arguments after it);
+# the body is kept as sent (not decoded) in $tmp/body, the headers in $tmp/headers; prints status
+# and bytes.
 fetch() {
   local url=$1
   shift
   curl -sS -o "$tmp/body" -D "$tmp/headers" -w '%{http_code} %{size_download}' \
-    -H 'Accept-Encoding: br, gzip' "$@" "$base$url"
+    -H "Accept-Encoding: ${ACCEPT:-br, gzip}" "$@" "$base$url"
 }
 
 header() { awk -v h="$1" 'tolower($0) ~ "^" tolower(h) ":" { sub(/^[^:]*: */, ""); sub(/\r$/, ""); print; exit }' "$tmp/headers"; }
@@ -96,7 +97,7 @@ js_b=$(check_asset "$js" br "$immutable")
 css_b=$(check_asset "$css" br "$immutable")
 model_b=$(check_asset /models/default.srm br "$revalidate")
 model_modified=$(header Last-Modified)
-gzip_model_b=$(fetch /models/default.srm -H 'Accept-Encoding: gzip' | awk '{print $2}')
+gzip_model_b=$(ACCEPT=gzip fetch /models/default.srm | awk '{print $2}')
 expect_header /models/default.srm Content-Encoding gzip
 check_asset /admin br "$revalidate" > /dev/null
 expect_header /admin Content-Type text/html
