@@ -198,8 +198,9 @@ impl GraphConfig {
     }
 
     /// Beyond the paper: the graphs of [`Self::paper`] over a wider field of view (50 m), with
-    /// lane nodes for the adjacent lanes only, `same_lane` between the ego and the vehicles in its
-    /// lanes, and the continuous attributes of [`AttributeScales`] on vehicles and their relations.
+    /// lane nodes for the adjacent lanes only and the continuous attributes of [`AttributeScales`]
+    /// on vehicles and their relations (chosen on validation data against relative lanes, a
+    /// `same_lane` relation and a 25 m field of view: see `core/docs/model-card.md`).
     pub fn kinematic() -> Self {
         Self {
             thresholds: DistanceThresholds {
@@ -207,7 +208,6 @@ impl GraphConfig {
                 ..DistanceThresholds::default()
             },
             lanes: LaneMode::Adjacent,
-            same_lane_relation: true,
             attributes: Some(AttributeScales::default()),
             ..Self::paper()
         }
@@ -282,8 +282,7 @@ mod tests {
             25.0,
             "left-out scales are the defaults"
         );
-        let spelled_out =
-            "lanes = \"adjacent\"\nsame_lane_relation = true\n[thresholds]\nvisible = 50.0\n[attributes]\n";
+        let spelled_out = "lanes = \"adjacent\"\n[thresholds]\nvisible = 50.0\n[attributes]\n";
         assert_eq!(GraphConfig::from_toml_str(spelled_out).unwrap(), kinematic);
         let bad = GraphConfig::from_toml_str("[attributes]\nttc_cap_s = 0.0\n");
         assert!(matches!(bad, Err(ConfigError::Scales(_))), "{bad:?}");

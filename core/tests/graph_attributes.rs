@@ -51,8 +51,8 @@ fn an_edge_carries_gap_closing_speed_ttc_and_headway_of_its_pair() {
     let graph = SceneGraph::of_frame(&following(), 0, &GraphConfig::kinematic()).unwrap();
     let lead_to_ego = graph
         .edges()
-        .position(|(s, d, r)| s == 1 && d == 0 && r == Relation::SameLane)
-        .expect("the leader shares the ego's lane");
+        .position(|(s, d, r)| s == 1 && d == 0 && r == Relation::Near)
+        .expect("the leader is `near` the ego (14 m)");
     // The leader seen from the ego: 14 m ahead, 9.5 m bumper gap, closing at 5 m/s (TTC 1.9 s),
     // the ego (the follower, 20 m/s) 0.475 s behind, no lateral gap; with Δy = 0 the leader counts
     // as on the left, so the ego's drift left at 1 m/s closes across at +1 m/s.
@@ -77,7 +77,7 @@ fn an_edge_carries_gap_closing_speed_ttc_and_headway_of_its_pair() {
     // Seen from the leader, the ego is behind: the same gap and closing speed, Δx negated.
     let ego_to_lead = graph
         .edges()
-        .position(|(s, d, r)| s == 0 && d == 1 && r == Relation::SameLane)
+        .position(|(s, d, r)| s == 0 && d == 1 && r == Relation::Near)
         .unwrap();
     let back = graph.edge_attributes[ego_to_lead];
     close(back[0], -14.0 / 25.0, "Δx seen from the leader");
@@ -96,9 +96,9 @@ fn tensor_rows_follow_their_edges_and_is_in_rows_are_zero() {
     }
     let is_in = &tensors.edge_attributes[Relation::IsIn.id()];
     assert!(!is_in.is_empty() && is_in.iter().flatten().all(|v| *v == 0.0));
-    let same_lane = &tensors.edge_attributes[Relation::SameLane.id()];
-    assert_eq!(same_lane.len(), 2);
-    assert!(same_lane.iter().all(|row| row.len() == EDGE_ATTRIBUTES && row[1] > 0.0));
+    let near = &tensors.edge_attributes[Relation::Near.id()];
+    assert_eq!(near.len(), 2, "leader → ego and ego → leader");
+    assert!(near.iter().all(|row| row.len() == EDGE_ATTRIBUTES && row[1] > 0.0));
 }
 
 #[test]

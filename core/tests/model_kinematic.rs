@@ -7,7 +7,7 @@ use burn::prelude::*;
 use scenerisk_core::model::file::{self, ModelHeader};
 use scenerisk_core::model::train::{TrainConfig, Trainer, class_weights};
 use scenerisk_core::model::{Conv, GraphBatch, ModelConfig, Pooling, device, synthetic};
-use scenerisk_core::{Clip, GraphConfig, GraphTensors, Relation, SceneGraph};
+use scenerisk_core::{Clip, GraphConfig, GraphTensors, SceneGraph};
 
 /// Synthetic clips, alternating safe and risky.
 fn clips(count: usize, seed: u64) -> Vec<Clip> {
@@ -95,11 +95,9 @@ fn edge_attributes_reach_edge_layers_and_not_mr_gcn() {
     let clip = graphs(&clips(1, 5)[0]);
     let mut moved = clip.clone();
     for frame in &mut moved {
-        for row in frame.edge_attributes[Relation::SameLane.id()].iter_mut() {
-            row[1] += 0.5;
-        }
         for rows in frame.edge_attributes.iter_mut() {
             for row in rows.iter_mut() {
+                row[1] += 0.5;
                 row[4] += 0.5;
             }
         }
