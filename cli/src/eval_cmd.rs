@@ -505,7 +505,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     // The test sets a table each: the one test set of the splits, or every `--test-on` set.
     let parts = match &transfer {
         Some((_, ranges)) => ranges.clone(),
-        None => vec![0..test_data.len()],
+        None => std::iter::once(0..test_data.len()).collect(),
     };
     let mut tables = Vec::new();
     for (p, range) in parts.iter().enumerate() {

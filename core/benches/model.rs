@@ -58,7 +58,7 @@ fn kinematic(c: &mut Criterion) {
     group.bench_function("forward_1_clip_36_frames", |b| {
         b.iter(|| {
             let batch = model.batch(&[graphs.as_slice()], &device);
-            black_box(model.forward(black_box(&batch)).risk.into_scalar())
+            black_box(model.forward(black_box(&batch)).risk.into_scalar::<f32>())
         })
     });
     let data: Vec<Vec<GraphTensors>> = (0..16).map(|i| graphs_with(i, i % 2 == 0, &graph)).collect();

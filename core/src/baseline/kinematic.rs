@@ -75,11 +75,14 @@ pub fn kinematic_summary(clip: &Clip) -> Vec<f64> {
     out
 }
 
+/// The nearest vehicle on one side of the ego in its corridor: its bumper gap (m) and itself.
+type Nearest<'a> = Option<(f64, &'a Object)>;
+
 /// The quantities of one frame with ego `ego` among `objects`.
 fn frame_kinematics(clip: &Clip, ego: &Object, objects: &[Object]) -> FrameKinematics {
     let corridor = CORRIDOR_LANE_WIDTHS * clip.lane_width_m;
     let vx = |o: &Object| o.speed * o.heading.cos();
-    let (mut ahead, mut behind): (Option<(f64, &Object)>, Option<(f64, &Object)>) = (None, None);
+    let (mut ahead, mut behind): (Nearest, Nearest) = (None, None);
     let (mut within_10, mut within_25, mut footprint_gap) = (0.0, 0.0, GAP_CAP_M);
     for other in objects.iter().filter(|o| o.id != ego.id) {
         let (dx, dy) = (other.x - ego.x, other.y - ego.y);
@@ -98,7 +101,7 @@ fn frame_kinematics(clip: &Clip, ego: &Object, objects: &[Object]) -> FrameKinem
         }
     }
     let ego_vx = vx(ego);
-    let gap = |s: Option<(f64, &Object)>| s.map_or(GAP_CAP_M, |(g, _)| g.min(GAP_CAP_M));
+    let gap = |s: Nearest| s.map_or(GAP_CAP_M, |(g, _)| g.min(GAP_CAP_M));
     // Closing speeds: positive when the gap shrinks.
     let closing_ahead = ahead.map_or(0.0, |(_, o)| ego_vx - vx(o));
     let closing_behind = behind.map_or(0.0, |(_, o)| vx(o) - ego_vx);
