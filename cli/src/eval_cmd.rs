@@ -237,12 +237,9 @@ impl Report<'_> {
             let mut drops = Vec::new();
             for (split, (_, test)) in splits.iter().enumerate() {
                 let outcome = &outcomes[r * splits.len() + split];
-                // A split's risks cover its test clips; a transfer run's every test set's.
-                let offset = if outcome.risk.len() == test.len() {
-                    0
-                } else {
-                    range.start
-                };
+                // A split's risks cover its test clips (`range` starts at 0); a transfer run's
+                // cover every test set's, this one's from `range.start`.
+                let offset = range.start;
                 let risk = &outcome.risk[offset..offset + test.len()];
                 let in_part = |(k, _): &&(usize, RemovalDrop)| (offset..offset + test.len()).contains(k);
                 drops.extend(outcome.drops.iter().filter(in_part).map(|(_, d)| d.clone()));
