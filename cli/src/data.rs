@@ -51,7 +51,7 @@ impl GraphArgs {
                     .into(),
             );
         }
-        let train_config = train.config(&train_base, train.seed);
+        let train_config = train.config(&train_base);
         Ok(Configs {
             graph,
             model,

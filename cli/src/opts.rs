@@ -203,14 +203,14 @@ impl ModelArgs {
 }
 
 impl TrainArgs {
-    /// `base` with these arguments' options in place of its own, and `seed` in place of `--seed`.
-    pub fn config(&self, base: &TrainConfig, seed: u64) -> TrainConfig {
+    /// `base` with these arguments' options (`--seed` included) in place of its own.
+    pub fn config(&self, base: &TrainConfig) -> TrainConfig {
         TrainConfig {
             lr: self.lr.unwrap_or(base.lr),
             weight_decay: self.weight_decay.unwrap_or(base.weight_decay),
             batch_size: self.batch_size.unwrap_or(base.batch_size),
             epochs: self.epochs.unwrap_or(base.epochs),
-            seed,
+            seed: self.seed,
             patience: self.patience.map(|p| p as usize).or(base.patience),
             mirror: self.mirror.unwrap_or(base.mirror),
             shards: self.shards as usize,

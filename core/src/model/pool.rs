@@ -109,10 +109,7 @@ impl Pool {
         let device = score.device();
         let (g, n_max, n) = (batch.num_graphs(), batch.layout.n_max, batch.num_nodes());
         let rank = score - batch.node_local.clone() * TIE_BREAK;
-        let padded = Tensor::<1>::zeros([g * n_max], &device)
-            .select_assign(0, batch.node_slot.clone(), rank.clone(), IndexingUpdateOp::Add)
-            .reshape([g, n_max])
-            .mask_fill(batch.slot_empty.clone(), NEG_LARGE)
+        let padded = padded_by_graph(rank.clone(), batch)
             // `topk` (not a full sort): burn-wgpu 0.22 has no GPU sort, and only the k-th is needed.
             .topk(k.iter().copied().max().unwrap_or(1).clamp(1, n_max), 1);
         let kth: Vec<i64> = k.iter().map(|&k| k.saturating_sub(1) as i64).collect();
@@ -125,13 +122,18 @@ impl Pool {
 /// The softmax of `score` (`[N]`) over the nodes of every graph: `[N]`, each graph's summing to 1.
 fn segment_softmax(score: Tensor<1>, batch: &GraphBatch) -> Tensor<1> {
     let (g, n_max) = (batch.num_graphs(), batch.layout.n_max);
-    let padded = Tensor::<1>::zeros([g * n_max], &score.device())
-        .select_assign(0, batch.node_slot.clone(), score, IndexingUpdateOp::Add)
-        .reshape([g, n_max])
-        .mask_fill(batch.slot_empty.clone(), NEG_LARGE);
-    burn::tensor::activation::softmax(padded, 1)
+    burn::tensor::activation::softmax(padded_by_graph(score, batch), 1)
         .reshape([g * n_max])
         .select(0, batch.node_slot.clone())
+}
+
+/// Per-node `score` (`[N]`) in the padded `[G, n_max]` layout, empty slots at minus infinity.
+fn padded_by_graph(score: Tensor<1>, batch: &GraphBatch) -> Tensor<2> {
+    let (g, n_max) = (batch.num_graphs(), batch.layout.n_max);
+    Tensor::<1>::zeros([g * n_max], &score.device())
+        .select_assign(0, batch.node_slot.clone(), score, IndexingUpdateOp::Add)
+        .reshape([g, n_max])
+        .mask_fill(batch.slot_empty.clone(), NEG_LARGE)
 }
 
 /// Sums, averages or maxes the pooled nodes of every graph: `[G, D]`.
