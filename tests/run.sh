@@ -57,7 +57,7 @@ cargo test --workspace
 
 step "server tests on PostgreSQL"
 start_postgres
-cargo test --workspace --test api
+cargo test --workspace --test api --test limits --test serve
 
 step "WebAssembly tests in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \

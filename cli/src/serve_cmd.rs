@@ -4,11 +4,11 @@ use std::io::Write;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use scenerisk_server::auth::{AdminToken, process_admin_token};
 use scenerisk_server::precompress;
-use scenerisk_server::serve::{ServeConfig, Server};
+use scenerisk_server::serve::{ConnectionLimits, ServeConfig, Server};
 
 use crate::clips::CliError;
 
@@ -33,6 +33,46 @@ pub struct Args {
     /// Clips the demo campaign is seeded with.
     #[arg(long, default_value = "public/clips/samples.jsonl")]
     demo_clips: PathBuf,
+    /// Log lines on stderr as text or as JSON objects (one per line); `RUST_LOG` filters them
+    /// (default `info`: requests, warnings and every 5xx with its cause).
+    #[arg(long, value_enum, default_value_t = LogFormat::Text)]
+    log_format: LogFormat,
+    /// The server runs behind a reverse proxy you trust to append the client's address to
+    /// `X-Forwarded-For`; the join limiter then counts failed joins per that address.
+    #[arg(long)]
+    trust_forwarded_for: bool,
+    /// Most connections served at once (keep it below the process's open-file limit).
+    #[arg(long, default_value_t = ConnectionLimits::default().max_connections)]
+    max_connections: usize,
+    /// Seconds a client has to send a request's headers (and an idle keep-alive connection stays open).
+    #[arg(long, default_value_t = ConnectionLimits::default().header_read_timeout.as_secs())]
+    header_timeout_seconds: u64,
+    /// Seconds a request may take, its body included (then 408).
+    #[arg(long, default_value_t = ConnectionLimits::default().request_timeout.as_secs())]
+    request_timeout_seconds: u64,
+}
+
+/// How `serve` writes its log.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LogFormat {
+    /// Human-readable lines.
+    Text,
+    /// One JSON object per line, for log collectors.
+    Json,
+}
+
+/// Installs the log subscriber: `RUST_LOG` (default `info`) filters, stderr receives.
+fn init_logging(format: LogFormat) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr);
+    // A second call (a subscriber already installed) keeps the first: nothing to report.
+    let _ = match format {
+        LogFormat::Text => builder.try_init(),
+        LogFormat::Json => builder.json().try_init(),
+    };
 }
 
 /// Brings the brotli and gzip siblings of the web app's files up to date (a new build is
@@ -108,6 +148,7 @@ fn admin_token_lines(token: &AdminToken, store: &str) -> (String, &'static str) 
 
 /// Starts the server and serves until Ctrl-C.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+    init_logging(args.log_format);
     let dist = args
         .dist
         .clone()
@@ -127,6 +168,12 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         dist,
         admin_token: env_token.clone(),
         joins_per_minute: scenerisk_server::JOINS_PER_MINUTE,
+        trust_forwarded_for: args.trust_forwarded_for,
+        limits: ConnectionLimits {
+            header_read_timeout: Duration::from_secs(args.header_timeout_seconds.max(1)),
+            request_timeout: Duration::from_secs(args.request_timeout_seconds.max(1)),
+            max_connections: args.max_connections.max(1),
+        },
     };
     let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
     runtime.block_on(async {

@@ -67,6 +67,9 @@ impl Problems {
             self.push(path, "must not be empty");
         } else if value == NON_FINITE_MARKER {
             self.push(path, "expected a string, found a non-finite number");
+        } else if value.chars().any(char::is_control) {
+            // A newline in an id would forge lines in exports such as labels.txt.
+            self.push(path, "must not contain control characters (newlines, tabs, ...)");
         }
     }
 

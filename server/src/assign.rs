@@ -125,11 +125,7 @@ pub async fn lease(
     skip: &[String],
 ) -> ApiResult<Option<(String, i64)>> {
     let campaign = ledger.campaign(&state.db().pool, campaign_id).await?;
-    if campaign.annotators.get(&annotator).is_some_and(|a| a.paused) {
-        return Err(ApiError::forbidden(
-            "paused: your gold score is below the campaign's threshold; contact the campaign owner",
-        ));
-    }
+    campaign.refuse_paused(annotator)?;
     let now = now_ms();
     let skip: Vec<&str> = skip.iter().map(String::as_str).collect();
     let (clip, expires_at) = match campaign.choose(annotator, now, &skip) {
@@ -145,7 +141,9 @@ pub async fn lease(
                 .annotators
                 .get(&annotator)
                 .map_or(0, |a| a.assigned.len() as i64);
-            let expires_at = now + campaign.campaign.lease_seconds * 1000;
+            // Saturating: a lease can never wrap into the past (the bound on `lease_seconds` is checked at
+            // creation, but rows may predate it).
+            let expires_at = now.saturating_add(campaign.campaign.lease_seconds.saturating_mul(1000));
             deferred.lease(LeaseRow {
                 annotator,
                 campaign_id,

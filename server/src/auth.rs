@@ -1,6 +1,7 @@
 //! Bearer tokens (random, stored as SHA-256), the caller extractor, and the join rate limiter.
 
 use std::collections::HashMap;
+use std::net::IpAddr;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
@@ -157,20 +158,45 @@ impl RateLimiter {
         }
     }
 
-    /// Records an event for `key`; `Err` with 429 once the key is over its limit.
+    /// `Err` with 429 while `key` is over its limit (nothing is counted).
     pub fn check(&self, key: &str) -> ApiResult<()> {
         let mut seen = self.seen.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         let now = Instant::now();
         seen.retain(|_, (_, start)| now.duration_since(*start) < self.window);
-        let entry = seen.entry(key.to_owned()).or_insert((0, now));
-        entry.0 += 1;
-        if entry.0 > self.limit {
+        if seen.get(key).is_some_and(|(count, _)| *count >= self.limit) {
             return Err(ApiError::new(
                 StatusCode::TOO_MANY_REQUESTS,
                 "rate_limited",
-                "too many joins; wait a minute",
+                "too many failed joins from your network; wait a minute",
             ));
         }
         Ok(())
+    }
+
+    /// Counts an event for `key`.
+    pub fn record(&self, key: &str) {
+        let mut seen = self.seen.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        seen.entry(key.to_owned()).or_insert((0, Instant::now())).0 += 1;
+    }
+}
+
+/// The key the join limiter counts a client under: its IPv4 address or its IPv6 /64 (one
+/// subscriber's usual allocation). Behind a trusted reverse proxy (`trust_forwarded_for`) the
+/// client is the last `X-Forwarded-For` entry, the one that proxy appended.
+pub fn client_key(peer: Option<IpAddr>, forwarded_for: Option<&str>, trust_forwarded_for: bool) -> String {
+    let forwarded = forwarded_for
+        .filter(|_| trust_forwarded_for)
+        .and_then(|list| list.rsplit(',').next())
+        .and_then(|last| last.trim().parse::<IpAddr>().ok());
+    match forwarded.or(peer) {
+        Some(IpAddr::V4(ip)) => ip.to_string(),
+        Some(IpAddr::V6(ip)) => match ip.to_ipv4_mapped() {
+            Some(v4) => v4.to_string(),
+            None => {
+                let s = ip.segments();
+                format!("{:x}:{:x}:{:x}:{:x}::/64", s[0], s[1], s[2], s[3])
+            }
+        },
+        None => "unknown client".to_owned(),
     }
 }

@@ -5,7 +5,7 @@ use axum::extract::State;
 use std::net::SocketAddr;
 
 use axum::extract::ConnectInfo;
-use axum::http::{Extensions, StatusCode};
+use axum::http::{Extensions, HeaderMap, StatusCode};
 use scenerisk_core::labels::LabelRule;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -13,7 +13,7 @@ use sqlx::Row;
 use sqlx::any::AnyRow;
 
 use crate::AppState;
-use crate::auth::{Caller, hash_token, new_token};
+use crate::auth::{Caller, client_key, hash_token, new_token};
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
 
@@ -48,6 +48,51 @@ fn default_gold_rate() -> f64 {
 
 fn default_lease_seconds() -> i64 {
     600
+}
+
+/// Longest lease a campaign may set: a week (a lease is how long a clip waits for its annotator).
+pub const MAX_LEASE_SECONDS: i64 = 7 * 24 * 3600;
+/// Most uses an invite link may allow.
+pub const MAX_INVITE_USES: i64 = 1_000_000;
+/// Longest campaign name, in characters.
+const MAX_NAME_CHARS: usize = 200;
+
+/// A 422 naming `field` unless `value` lies in `range`.
+fn check_range<T: PartialOrd + std::fmt::Display>(
+    field: &str,
+    value: T,
+    range: std::ops::RangeInclusive<T>,
+) -> ApiResult<()> {
+    if range.contains(&value) {
+        return Ok(());
+    }
+    Err(ApiError::invalid(format!(
+        "{field}: must be in {}..={}, got {value}",
+        range.start(),
+        range.end()
+    )))
+}
+
+impl NewCampaign {
+    /// Every field within its bounds, or a 422 naming the first one that is not.
+    fn check(&self) -> ApiResult<()> {
+        let name = self.name.trim();
+        if name.is_empty() || name.chars().count() > MAX_NAME_CHARS || name.chars().any(char::is_control) {
+            return Err(ApiError::invalid(format!(
+                "name: expected 1 to {MAX_NAME_CHARS} characters without control characters"
+            )));
+        }
+        check_range("overlap", self.overlap, 1..=50)?;
+        check_range("gold_rate", self.gold_rate, 0.0..=1.0)?;
+        if let Some(threshold) = self.gold_pause_below {
+            check_range("gold_pause_below", threshold, 0.0..=1.0)?;
+        }
+        check_range("lease_seconds", self.lease_seconds, 1..=MAX_LEASE_SECONDS)?;
+        if let Some(url) = &self.model_file {
+            check_model_file(url)?;
+        }
+        Ok(())
+    }
 }
 
 /// A campaign as stored.
@@ -127,7 +172,9 @@ pub async fn load_for(state: &AppState, caller: Caller, id: i64) -> ApiResult<Ca
 fn check_model_file(url: &str) -> ApiResult<()> {
     let well_formed =
         (url.starts_with('/') && !url.starts_with("//")) || url.starts_with("https://") || url.starts_with("http://");
-    if !well_formed || url.len() > 2048 || url.chars().any(|c| c.is_whitespace() || c.is_control()) {
+    // A backslash is refused anywhere: browsers read `/\host/…` as `//host/…`, another origin.
+    let odd = |c: char| c.is_whitespace() || c.is_control() || c == '\\';
+    if !well_formed || url.len() > 2048 || url.chars().any(odd) {
         return Err(ApiError::invalid(format!(
             "model_file: expected a URL path such as \"/models/default.srm\" or an http(s):// URL, got {url:?}"
         )));
@@ -142,27 +189,7 @@ pub async fn create(
     ApiJson(new): ApiJson<NewCampaign>,
 ) -> ApiResult<(StatusCode, Json<Campaign>)> {
     caller.require_admin()?;
-    if new.name.trim().is_empty() {
-        return Err(ApiError::invalid("name: must not be empty"));
-    }
-    if !(1..=50).contains(&new.overlap) {
-        return Err(ApiError::invalid(format!(
-            "overlap: must be in 1..=50, got {}",
-            new.overlap
-        )));
-    }
-    if !(0.0..=1.0).contains(&new.gold_rate) {
-        return Err(ApiError::invalid(format!(
-            "gold_rate: must be in 0..=1, got {}",
-            new.gold_rate
-        )));
-    }
-    if new.lease_seconds <= 0 {
-        return Err(ApiError::invalid("lease_seconds: must be > 0"));
-    }
-    if let Some(url) = &new.model_file {
-        check_model_file(url)?;
-    }
+    new.check()?;
     let row = sqlx::query(&format!(
         "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, created_at) \
          VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) RETURNING {CAMPAIGN_COLUMNS}"
@@ -225,6 +252,9 @@ pub async fn create_invite(
     caller.require_admin()?;
     load(&state, id).await?;
     let max_uses = options.max_uses;
+    if let Some(uses) = max_uses {
+        check_range("max_uses", uses, 1..=MAX_INVITE_USES)?;
+    }
     let token = new_token();
     sqlx::query("INSERT INTO invites (hash, campaign_id, max_uses, created_at) VALUES ($1, $2, $3, $4)")
         .bind(hash_token(&token))
@@ -253,19 +283,28 @@ pub struct Join {
 pub async fn join(
     State(state): State<AppState>,
     extensions: Extensions,
+    headers: HeaderMap,
     ApiJson(join): ApiJson<Join>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
-    let peer = extensions
-        .get::<ConnectInfo<SocketAddr>>()
-        .map(|c| c.0.ip().to_string());
-    state.join_limiter().check(peer.as_deref().unwrap_or("unknown peer"))?;
+    let peer = extensions.get::<ConnectInfo<SocketAddr>>().map(|c| c.0.ip());
+    let forwarded_for = headers.get("x-forwarded-for").and_then(|v| v.to_str().ok());
+    let client = client_key(peer, forwarded_for, state.trusts_forwarded_for());
+    // Only failed tries count: a class behind one address can all join with a good link.
+    state.join_limiter().check(&client)?;
     let mut ledger = state.write_lock().await;
     let mut tx = state.db().pool.begin().await?;
     let invite = sqlx::query("SELECT campaign_id, uses, max_uses FROM invites WHERE hash = $1")
         .bind(hash_token(join.invite_token.trim()))
         .fetch_optional(&mut *tx)
-        .await?
-        .ok_or_else(|| ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", "unknown invite token"))?;
+        .await?;
+    let Some(invite) = invite else {
+        state.join_limiter().record(&client);
+        return Err(ApiError::new(
+            StatusCode::UNAUTHORIZED,
+            "unauthorized",
+            "unknown invite token",
+        ));
+    };
     let (campaign_id, uses, max_uses): (i64, i64, Option<i64>) =
         (invite.try_get(0)?, invite.try_get(1)?, invite.try_get(2)?);
     if max_uses.is_some_and(|max| uses >= max) {

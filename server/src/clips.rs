@@ -15,7 +15,7 @@ use crate::AppState;
 use crate::auth::Caller;
 use crate::campaigns::load;
 use crate::db::now_ms;
-use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
+use crate::error::{ApiBytes, ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
 
 /// What to do when some lines of an import are bad.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
@@ -49,17 +49,104 @@ fn body_text(body: &Bytes) -> ApiResult<&str> {
     std::str::from_utf8(body).map_err(|e| ApiError::bad_request(format!("body is not UTF-8: {e}")))
 }
 
+/// Largest clip line an import accepts (a 36-frame simulator clip is about 45 kB).
+pub const MAX_CLIP_BYTES: usize = 4 * 1024 * 1024;
+/// Most frames a clip may have (five minutes at 10 Hz).
+pub const MAX_FRAMES: usize = 3_000;
+/// Most objects a frame may have.
+pub const MAX_OBJECTS_PER_FRAME: usize = 256;
+
+/// A clip ready to insert: its stored line, the annotator view and the media URL.
+struct ClipRow {
+    clip_id: String,
+    clip_json: String,
+    public_json: String,
+    media_url: Option<String>,
+}
+
+/// One line of an import as a row, or what is wrong with it (size first, so an oversize line is
+/// never parsed).
+fn clip_row(number: usize, line: &str) -> Result<ClipRow, String> {
+    if line.len() > MAX_CLIP_BYTES {
+        return Err(format!(
+            "line {number}: {} bytes; a clip may have at most {MAX_CLIP_BYTES} bytes",
+            line.len()
+        ));
+    }
+    let clip = parse_clip_line("body", number, line).map_err(|e| e.to_string())?;
+    if clip.frames.len() > MAX_FRAMES {
+        return Err(format!(
+            "clip {}: frames: {} frames; at most {MAX_FRAMES} per clip",
+            clip.clip_id,
+            clip.frames.len()
+        ));
+    }
+    if let Some((f, frame)) = clip
+        .frames
+        .iter()
+        .enumerate()
+        .find(|(_, frame)| frame.objects.len() > MAX_OBJECTS_PER_FRAME)
+    {
+        return Err(format!(
+            "clip {}: frames[{f}].objects: {} objects; at most {MAX_OBJECTS_PER_FRAME} per frame",
+            clip.clip_id,
+            frame.objects.len()
+        ));
+    }
+    let media_url = serde_json::from_str::<Value>(line)
+        .ok()
+        .and_then(|v| v.get("media_url").and_then(Value::as_str).map(str::to_owned));
+    let public = Clip {
+        label: None,
+        risk_score: None,
+        ratings: None,
+        metrics: None,
+        ..clip.clone()
+    };
+    Ok(ClipRow {
+        public_json: public.to_json_line(),
+        clip_json: clip.to_json_line(),
+        clip_id: clip.clip_id,
+        media_url,
+    })
+}
+
+/// Every non-blank line of `text` as a row or a line error (CPU work, run off the async workers).
+fn clip_rows(text: &str) -> (Vec<(usize, ClipRow)>, Vec<LineError>) {
+    let (mut good, mut errors) = (Vec::new(), Vec::new());
+    for (index, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        match clip_row(index + 1, line) {
+            Ok(row) => good.push((index + 1, row)),
+            Err(message) => errors.push(LineError {
+                line: index + 1,
+                message,
+            }),
+        }
+    }
+    (good, errors)
+}
+
 /// `POST /api/v1/campaigns/{id}/clips?mode=atomic|skip` (admin): body is clip-format JSON Lines.
+/// Lines are parsed and checked before the write lock is taken, so an import never stalls `next`
+/// and ratings for longer than its inserts.
 pub async fn import(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<i64>,
     ApiQuery(query): ApiQuery<ImportQuery>,
-    body: Bytes,
+    ApiBytes(body): ApiBytes,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
     caller.require_admin()?;
     load(&state, id).await?;
-    let text = body_text(&body)?;
+    let (parsed, mut errors) = tokio::task::spawn_blocking(move || body_text(&body).map(clip_rows))
+        .await
+        .map_err(|e| {
+            ApiError::new(
+                StatusCode::INTERNAL_SERVER_ERROR,
+                "internal",
+                format!("import failed: {e}"),
+            )
+        })??;
     let mut ledger = state.write_lock().await;
     let existing: HashSet<String> = sqlx::query("SELECT clip_id FROM clips WHERE campaign_id = $1")
         .bind(id)
@@ -69,28 +156,18 @@ pub async fn import(
         .map(|r| r.try_get(0))
         .collect::<Result<_, _>>()?;
     let mut seen = HashSet::new();
-    let (mut good, mut errors) = (Vec::new(), Vec::new());
-    for (index, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let number = index + 1;
-        match parse_clip_line("body", number, line) {
-            Err(err) => errors.push(LineError {
-                line: number,
-                message: err.to_string(),
-            }),
-            Ok(clip) if existing.contains(&clip.clip_id) || !seen.insert(clip.clip_id.clone()) => {
-                errors.push(LineError {
-                    line: number,
-                    message: format!("clip {}: clip_id already imported in this campaign", clip.clip_id),
-                })
-            }
-            Ok(clip) => {
-                let media_url = serde_json::from_str::<Value>(line)
-                    .ok()
-                    .and_then(|v| v.get("media_url").and_then(Value::as_str).map(str::to_owned));
-                good.push((clip, media_url));
-            }
+    let mut good = Vec::with_capacity(parsed.len());
+    for (line, row) in parsed {
+        if existing.contains(&row.clip_id) || !seen.insert(row.clip_id.clone()) {
+            errors.push(LineError {
+                line,
+                message: format!("clip {}: clip_id already imported in this campaign", row.clip_id),
+            });
+        } else {
+            good.push(row);
         }
     }
+    errors.sort_by_key(|e| e.line);
     if query.mode == ImportMode::Atomic && !errors.is_empty() {
         let body = json!({"mode": query.mode, "imported": 0, "errors": errors,
             "message": "nothing was imported because some lines are bad (use ?mode=skip to import the good ones)"});
@@ -98,25 +175,16 @@ pub async fn import(
     }
     let mut tx = state.db().pool.begin().await?;
     let now = now_ms();
-    for (clip, media_url) in &good {
+    for row in &good {
         sqlx::query(
             "INSERT INTO clips (campaign_id, clip_id, clip_json, public_json, media_url, imported_at) \
              VALUES ($1, $2, $3, $4, $5, $6)",
         )
         .bind(id)
-        .bind(&clip.clip_id)
-        .bind(clip.to_json_line())
-        .bind(
-            Clip {
-                label: None,
-                risk_score: None,
-                ratings: None,
-                metrics: None,
-                ..clip.clone()
-            }
-            .to_json_line(),
-        )
-        .bind(media_url.clone())
+        .bind(&row.clip_id)
+        .bind(&row.clip_json)
+        .bind(&row.public_json)
+        .bind(row.media_url.as_deref())
         .bind(now)
         .execute(&mut *tx)
         .await?;
@@ -196,7 +264,7 @@ pub async fn import_predictions(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<i64>,
-    body: Bytes,
+    ApiBytes(body): ApiBytes,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
     caller.require_admin()?;
     load(&state, id).await?;

@@ -64,13 +64,25 @@ pub async fn run(state: &AppState, job: Job) -> ApiResult<Outcome> {
     // answer, never a batch half way through (which would leave the ledger ahead of the database).
     let leader = state.clone();
     tokio::spawn(async move {
-        let mut ledger = leader.write_lock().await;
+        let mut ledger = ClearOnPanic(leader.write_lock().await);
         let batch = std::mem::take(&mut *leader.queue().lock().unwrap_or_else(|p| p.into_inner()));
         if !batch.is_empty() {
-            process(&leader, &mut ledger, batch).await;
+            process(&leader, &mut ledger.0, batch).await;
         }
     });
     answer.await.unwrap_or_else(|_| Err(internal()))
+}
+
+/// The ledger for one batch: cleared if the batch panics half way, so the memory can never be
+/// ahead of the database (a failed commit clears it too, in [`process`]).
+struct ClearOnPanic<'a>(tokio::sync::MutexGuard<'a, crate::ledger::Ledger>);
+
+impl Drop for ClearOnPanic<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.clear();
+        }
+    }
 }
 
 fn internal() -> ApiError {

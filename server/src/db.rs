@@ -34,6 +34,13 @@ pub fn sqlite_url(data_dir: &std::path::Path) -> String {
     format!("sqlite://{}?mode=rwc", data_dir.join("scenerisk.db").display())
 }
 
+/// The database file of a `sqlite://` URL; `None` for other databases and in-memory SQLite.
+pub fn sqlite_file(url: &str) -> Option<std::path::PathBuf> {
+    let rest = url.strip_prefix("sqlite://").or_else(|| url.strip_prefix("sqlite:"))?;
+    let path = rest.split('?').next().unwrap_or_default();
+    (!path.is_empty() && path != ":memory:" && !rest.contains("mode=memory")).then(|| path.into())
+}
+
 /// Connects to `url` (`sqlite://…` or `postgres://…`) and migrates the schema.
 pub async fn connect(url: &str) -> Result<Db, sqlx::Error> {
     install_default_drivers();

@@ -9,7 +9,7 @@ use std::collections::{HashMap, HashSet};
 use sqlx::{AnyPool, Row};
 
 use crate::campaigns::{self, Campaign};
-use crate::error::ApiResult;
+use crate::error::{ApiError, ApiResult};
 
 /// Leases an annotator may hold at once (current clip + the prefetched one).
 pub const MAX_OPEN_LEASES: usize = 2;
@@ -191,6 +191,16 @@ impl CampaignState {
             }
         }
         Ok(state)
+    }
+
+    /// A 403 when the annotator is paused for a low gold score (no new clips, no new ratings).
+    pub fn refuse_paused(&self, annotator: i64) -> ApiResult<()> {
+        if self.annotators.get(&annotator).is_some_and(|a| a.paused) {
+            return Err(ApiError::forbidden(
+                "paused: your gold score is below the campaign's threshold; contact the campaign owner",
+            ));
+        }
+        Ok(())
     }
 
     /// Adds an assignment to the clip and annotator views.

@@ -26,7 +26,11 @@ use std::time::Duration;
 
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
+use axum::http::StatusCode;
+use axum::response::IntoResponse;
 use axum::routing::{get, post};
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
 
 use crate::auth::{Caller, RateLimiter};
 use crate::commit::Pending;
@@ -38,7 +42,7 @@ use crate::ledger::Ledger;
 pub const BODY_LIMIT: usize = 64 * 1024;
 /// Largest clip or prediction import.
 pub const IMPORT_LIMIT: usize = 256 * 1024 * 1024;
-/// Default number of joins allowed per client IP per minute.
+/// Default number of failed joins allowed per client network per minute.
 pub const JOINS_PER_MINUTE: u32 = 20;
 /// Annotator views of clips kept in memory for `next` (the clips in progress: assignment prefers
 /// clips closest to completion, so annotators work on few clips at a time).
@@ -55,6 +59,7 @@ struct Inner {
     tokens: std::sync::RwLock<HashMap<String, Caller>>,
     clip_views: std::sync::Mutex<lru::LruCache<(i64, String), assign::ClipView>>,
     joins: RateLimiter,
+    trust_forwarded_for: bool,
     public_url: String,
 }
 
@@ -69,8 +74,23 @@ impl AppState {
             tokens: std::sync::RwLock::new(HashMap::new()),
             clip_views: std::sync::Mutex::new(lru::LruCache::new(CLIP_VIEW_CACHE)),
             joins: RateLimiter::new(joins_per_minute, Duration::from_secs(60)),
+            trust_forwarded_for: false,
             public_url: public_url.into(),
         }))
+    }
+
+    /// The state behind a trusted reverse proxy: the join limiter reads the client address from
+    /// the last `X-Forwarded-For` entry. Call before the state is shared.
+    pub fn behind_trusted_proxy(mut self) -> Self {
+        Arc::get_mut(&mut self.0)
+            .expect("behind_trusted_proxy is called before the state is shared")
+            .trust_forwarded_for = true;
+        self
+    }
+
+    /// Whether the join limiter trusts `X-Forwarded-For` (see [`Self::behind_trusted_proxy`]).
+    pub fn trusts_forwarded_for(&self) -> bool {
+        self.0.trust_forwarded_for
     }
 
     /// The database.
@@ -134,10 +154,33 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .route("/ratings", post(ratings::submit))
         .route("/clips/{clip_id}/prediction", get(ratings::prediction))
         .fallback(|| async { ApiError::not_found("no such API route") })
+        .method_not_allowed_fallback(|| async {
+            ApiError::new(
+                StatusCode::METHOD_NOT_ALLOWED,
+                "method_not_allowed",
+                "this route does not take that method (see API.md)",
+            )
+        })
         .layer(DefaultBodyLimit::max(BODY_LIMIT));
     let app = Router::new().nest("/api/v1", api).with_state(state);
-    match dist {
+    let app = match dist {
         Some(dir) => app.fallback_service(web::service(&dir)),
         None => app,
-    }
+    };
+    // One log line per request (method, path, status, latency) at `info`; 5xx also at `error`.
+    let trace = TraceLayer::new_for_http()
+        .make_span_with(DefaultMakeSpan::new().level(tracing::Level::INFO))
+        .on_response(DefaultOnResponse::new().level(tracing::Level::INFO));
+    app.layer(CatchPanicLayer::custom(panic_response)).layer(trace)
+}
+
+/// The JSON 500 of a handler that panicked, logged with the panic's message.
+fn panic_response(panic: Box<dyn std::any::Any + Send + 'static>) -> axum::response::Response {
+    let message = panic
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| panic.downcast_ref::<&str>().copied())
+        .unwrap_or("a handler panicked");
+    tracing::error!("handler panicked: {message}");
+    ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "internal", "internal error").into_response()
 }

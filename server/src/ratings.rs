@@ -118,6 +118,11 @@ pub async fn submit(
             sub.value
         )));
     }
+    if sub.submission_id.is_nil() {
+        return Err(ApiError::invalid(
+            "submission_id: the nil UUID is not a submission id; send a random (v4) UUID",
+        ));
+    }
     if sub.time_on_task_ms.is_some_and(|t| t < 0) {
         return Err(ApiError::invalid("time_on_task_ms: must be >= 0"));
     }
@@ -177,6 +182,7 @@ pub async fn record(
         return Ok(Some((StatusCode::OK, stored)));
     }
     let campaign = ledger.campaign(&state.db().pool, campaign_id).await?;
+    campaign.refuse_paused(annotator)?;
     let not_assigned = || ApiError::forbidden(format!("clip_id: clip {:?} was not assigned to you", sub.clip_id));
     let clip = *campaign.index.get(&sub.clip_id).ok_or_else(not_assigned)?;
     let assignment = *campaign

@@ -190,6 +190,7 @@ fn table<T: Serialize>(rows: &[T], format: Format, rule: &str) -> ApiResult<Resp
             let bytes = writer
                 .into_inner()
                 .map_err(|e| ApiError::invalid(format!("cannot write CSV: {e}")))?;
+            let bytes = defuse_formulas(&bytes).map_err(|e| ApiError::invalid(format!("cannot write CSV: {e}")))?;
             Ok((
                 [
                     (header::CONTENT_TYPE, "text/csv; charset=utf-8".to_owned()),
@@ -200,6 +201,29 @@ fn table<T: Serialize>(rows: &[T], format: Format, rule: &str) -> ApiResult<Resp
                 .into_response())
         }
     }
+}
+
+/// Whether a spreadsheet would evaluate this cell as a formula (OWASP's list; numbers such as
+/// `-0.5` are numbers, not formulas).
+fn is_formula(cell: &str) -> bool {
+    cell.starts_with(['=', '+', '-', '@', '\t', '\r']) && cell.parse::<f64>().is_err()
+}
+
+/// The CSV with every formula-like text cell prefixed by `'`, so a spreadsheet shows it as text.
+fn defuse_formulas(csv_bytes: &[u8]) -> Result<Vec<u8>, csv::Error> {
+    let mut reader = csv::ReaderBuilder::new().has_headers(false).from_reader(csv_bytes);
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    for record in reader.records() {
+        let record = record?;
+        writer.write_record(record.iter().map(|cell| {
+            if is_formula(cell) {
+                format!("'{cell}")
+            } else {
+                cell.to_owned()
+            }
+        }))?;
+    }
+    writer.into_inner().map_err(|e| e.into_error().into())
 }
 
 /// `GET /api/v1/campaigns/{id}/aggregates?format=json|csv` (admin).
@@ -348,8 +372,9 @@ pub async fn export_clips(
     Ok((headers, out).into_response())
 }
 
-/// `GET /api/v1/campaigns/{id}/export/labels.txt` (admin): "clip_id: mean, n" per rated clip, the
-/// reference tools' `label.txt` content, after a comment naming the rule.
+/// `GET /api/v1/campaigns/{id}/export/labels.txt` (admin): "clip_id: mean, n, label" per rated
+/// clip (the reference tools' `label.txt` with the 0/1 label added), after comments naming the
+/// rule and the columns.
 pub async fn export_label_txt(
     State(state): State<AppState>,
     caller: Caller,
@@ -357,13 +382,14 @@ pub async fn export_label_txt(
 ) -> ApiResult<Response> {
     let campaign = admin_campaign(&state, caller, id).await?;
     let mut out = format!(
-        "# label rule: {} ({})\n",
+        "# label rule: {} ({})\n# clip_id: mean rating (3 decimals), ratings, label (1 = risky under the rule)\n",
         campaign.label_rule,
         campaign.rule().describe()
     );
     for agg in aggregates(&state, &campaign).await?.iter().filter(|a| a.n > 0) {
+        let label = agg.label.map_or_else(|| "-".to_owned(), |l| l.to_string());
         out.push_str(&format!(
-            "{}: {}, {}\n",
+            "{}: {:.3}, {}, {label}\n",
             agg.clip_id,
             agg.mean.unwrap_or_default(),
             agg.n

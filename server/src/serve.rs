@@ -2,8 +2,19 @@
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
 
+use axum::Router;
+use axum::extract::ConnectInfo;
+use axum::http::{Request, StatusCode};
+use hyper::body::Incoming;
+use hyper_util::rt::{TokioIo, TokioTimer};
+use hyper_util::server::graceful::GracefulShutdown;
 use tokio::net::TcpListener;
+use tokio::sync::Semaphore;
+use tower::ServiceExt;
+use tower_http::timeout::TimeoutLayer;
 
 use crate::{AppState, auth, db, router};
 
@@ -20,8 +31,34 @@ pub struct ServeConfig {
     pub dist: Option<PathBuf>,
     /// Admin token to install (from `SCENERISK_ADMIN_TOKEN`).
     pub admin_token: Option<String>,
-    /// Joins allowed per client IP per minute.
+    /// Failed joins allowed per client network per minute.
     pub joins_per_minute: u32,
+    /// Behind a trusted reverse proxy: the join limiter keys on its `X-Forwarded-For` entry.
+    pub trust_forwarded_for: bool,
+    /// Timeouts and the connection cap.
+    pub limits: ConnectionLimits,
+}
+
+/// What slow, idle or too many clients are allowed: none of them can stall the server.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConnectionLimits {
+    /// Time a client has to send a request's headers; also how long an idle keep-alive
+    /// connection stays open (hyper starts this timer whenever it waits for a request).
+    pub header_read_timeout: Duration,
+    /// Longest a request may take, its body included (then 408).
+    pub request_timeout: Duration,
+    /// Most connections served at once; further clients wait in the listen backlog.
+    pub max_connections: usize,
+}
+
+impl Default for ConnectionLimits {
+    fn default() -> Self {
+        Self {
+            header_read_timeout: Duration::from_secs(10),
+            request_timeout: Duration::from_secs(120),
+            max_connections: 512,
+        }
+    }
 }
 
 /// A bound, ready server.
@@ -34,6 +71,8 @@ pub struct Server {
     pub admin_token: auth::AdminToken,
     listener: TcpListener,
     dist: Option<PathBuf>,
+    limits: ConnectionLimits,
+    _lock: Option<DatabaseLock>,
 }
 
 /// Why the server could not start.
@@ -48,6 +87,38 @@ pub enum StartError {
     /// The address could not be bound.
     #[error("cannot listen on {0}: {1}")]
     Bind(SocketAddr, std::io::Error),
+    /// Another server holds the SQLite database (two writers would corrupt assignment).
+    #[error(
+        "another SceneRisk server is using the database {0} (it holds {0}.lock); stop it, or give this one \
+         another --data-dir (several servers can share one PostgreSQL database instead)"
+    )]
+    Locked(PathBuf),
+    /// The lock file next to the SQLite database could not be opened.
+    #[error("cannot open the lock file {0}: {1}")]
+    LockFile(PathBuf, std::io::Error),
+}
+
+/// An exclusive lock on `<database>.lock`, held for the server's life: one process per SQLite file.
+#[derive(Debug)]
+pub struct DatabaseLock(#[allow(dead_code)] std::fs::File);
+
+/// Locks the SQLite file of `url` (nothing to lock for PostgreSQL or an in-memory database).
+pub fn lock_database(url: &str) -> Result<Option<DatabaseLock>, StartError> {
+    let Some(file) = db::sqlite_file(url) else {
+        return Ok(None);
+    };
+    let lock_path = PathBuf::from(format!("{}.lock", file.display()));
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&lock_path)
+        .map_err(|e| StartError::LockFile(lock_path.clone(), e))?;
+    match lock.try_lock() {
+        Ok(()) => Ok(Some(DatabaseLock(lock))),
+        Err(std::fs::TryLockError::WouldBlock) => Err(StartError::Locked(file)),
+        Err(std::fs::TryLockError::Error(e)) => Err(StartError::LockFile(lock_path, e)),
+    }
 }
 
 impl Server {
@@ -61,6 +132,7 @@ impl Server {
                 db::sqlite_url(&config.data_dir)
             }
         };
+        let lock = lock_database(&url)?;
         let db = db::connect(&url).await?;
         let admin_token = auth::ensure_admin_token(&db, config.admin_token.as_deref()).await?;
         let listener = TcpListener::bind(config.addr)
@@ -68,22 +140,85 @@ impl Server {
             .map_err(|e| StartError::Bind(config.addr, e))?;
         let addr = listener.local_addr().map_err(|e| StartError::Bind(config.addr, e))?;
         let state = AppState::new(db, format!("http://{addr}"), config.joins_per_minute);
+        let state = if config.trust_forwarded_for {
+            state.behind_trusted_proxy()
+        } else {
+            state
+        };
         Ok(Self {
             state,
             addr,
             admin_token,
             listener,
             dist: config.dist,
+            limits: config.limits,
+            _lock: lock,
         })
     }
 
     /// Serves until Ctrl-C (or SIGTERM).
     pub async fn run(self) -> std::io::Result<()> {
-        let app = router(self.state, self.dist).into_make_service_with_connect_info::<SocketAddr>();
-        axum::serve(self.listener, app)
-            .with_graceful_shutdown(shutdown_signal())
-            .await
+        serve(
+            self.listener,
+            router(self.state, self.dist),
+            self.limits,
+            shutdown_signal(),
+        )
+        .await;
+        Ok(())
     }
+}
+
+/// Serves `app` on `listener` within `limits` until `shutdown` resolves, then lets the requests
+/// in flight finish. Each connection gets its peer address as `ConnectInfo`.
+pub async fn serve(
+    listener: TcpListener,
+    app: Router,
+    limits: ConnectionLimits,
+    shutdown: impl std::future::Future<Output = ()>,
+) {
+    let app = app.layer(TimeoutLayer::with_status_code(
+        StatusCode::REQUEST_TIMEOUT,
+        limits.request_timeout,
+    ));
+    let slots = Arc::new(Semaphore::new(limits.max_connections));
+    let graceful = GracefulShutdown::new();
+    let mut http = hyper::server::conn::http1::Builder::new();
+    http.timer(TokioTimer::new())
+        .header_read_timeout(limits.header_read_timeout);
+    let mut shutdown = std::pin::pin!(shutdown);
+    loop {
+        let slot = tokio::select! {
+            slot = Arc::clone(&slots).acquire_owned() => slot.expect("the semaphore is never closed"),
+            () = &mut shutdown => break,
+        };
+        let (stream, peer) = tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok(accepted) => accepted,
+                Err(err) => {
+                    // Typically out of file descriptors: give open connections time to close.
+                    tracing::warn!("cannot accept a connection: {err}");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                    continue;
+                }
+            },
+            () = &mut shutdown => break,
+        };
+        let app = app.clone();
+        let service = hyper::service::service_fn(move |mut request: Request<Incoming>| {
+            request.extensions_mut().insert(ConnectInfo(peer));
+            app.clone().oneshot(request)
+        });
+        let connection = graceful.watch(http.serve_connection(TokioIo::new(stream), service));
+        tokio::spawn(async move {
+            if let Err(err) = connection.await {
+                tracing::debug!("connection from {peer}: {err}");
+            }
+            drop(slot);
+        });
+    }
+    drop(listener);
+    graceful.shutdown().await;
 }
 
 /// Resolves on Ctrl-C or SIGTERM.

@@ -451,7 +451,8 @@ async fn reports_and_exports_follow_the_label_rule() {
         .await;
     assert_eq!(
         labels.as_str().unwrap(),
-        "# label rule: ge0 (risky if mean rating >= 0)\nclip-000: 0.3333333333333333, 3\nclip-001: -1.3333333333333333, 3\n"
+        "# label rule: ge0 (risky if mean rating >= 0)\n# clip_id: mean rating (3 decimals), ratings, label (1 = risky under the rule)\n\
+         clip-000: 0.333, 3, 1\nclip-001: -1.333, 3, 0\n"
     );
     let (_, agreement) = app.get(&format!("/api/v1/campaigns/{c}/agreement"), ADMIN).await;
     assert!(agreement["alpha_interval"].as_f64().unwrap() > 0.5, "{agreement}");

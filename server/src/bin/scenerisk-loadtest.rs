@@ -165,6 +165,8 @@ async fn run(s: Settings) -> Result<(), String> {
         dist: None,
         admin_token: Some("loadtest-admin".into()),
         joins_per_minute: 10_000,
+        trust_forwarded_for: false,
+        limits: scenerisk_server::serve::ConnectionLimits::default(),
     };
     let server = Server::bind(config).await.map_err(|e| e.to_string())?;
     let (addr, state) = (server.addr, server.state.clone());
