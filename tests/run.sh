@@ -57,7 +57,7 @@ cargo test --workspace
 
 step "server tests on PostgreSQL"
 start_postgres
-cargo test --workspace --test api --test limits --test serve
+cargo test --workspace --test api --test limits --test serve --test shared_postgres
 
 step "WebAssembly tests in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \

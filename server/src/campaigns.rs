@@ -310,6 +310,7 @@ pub async fn join(
     if max_uses.is_some_and(|max| uses >= max) {
         return Err(ApiError::forbidden("this invite link has been used up"));
     }
+    ledger.changing(&mut tx, campaign_id).await?;
     let token = new_token();
     let seed = i64::from_str_radix(&token[..15], 16).unwrap_or(0);
     let name = join
@@ -333,10 +334,15 @@ pub async fn join(
         .bind(now)
         .execute(&mut *tx)
         .await?;
-    sqlx::query("UPDATE invites SET uses = uses + 1 WHERE hash = $1")
-        .bind(hash_token(join.invite_token.trim()))
-        .execute(&mut *tx)
-        .await?;
+    // Conditional, so servers sharing the database can never use an invite beyond max_uses.
+    let counted =
+        sqlx::query("UPDATE invites SET uses = uses + 1 WHERE hash = $1 AND (max_uses IS NULL OR uses < max_uses)")
+            .bind(hash_token(join.invite_token.trim()))
+            .execute(&mut *tx)
+            .await?;
+    if counted.rows_affected() == 0 {
+        return Err(ApiError::forbidden("this invite link has been used up"));
+    }
     tx.commit().await?;
     ledger.forget(campaign_id);
     Ok((

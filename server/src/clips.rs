@@ -174,6 +174,7 @@ pub async fn import(
         return Ok((StatusCode::UNPROCESSABLE_ENTITY, Json(body)));
     }
     let mut tx = state.db().pool.begin().await?;
+    ledger.changing(&mut tx, id).await?;
     let now = now_ms();
     for row in &good {
         sqlx::query(
@@ -236,6 +237,7 @@ pub async fn mark_gold(
     }
     let mut ledger = state.write_lock().await;
     let mut tx = state.db().pool.begin().await?;
+    ledger.changing(&mut tx, id).await?;
     for (i, gold) in golds.iter().enumerate() {
         let updated = sqlx::query(
             "UPDATE clips SET gold_value = $1, gold_tolerance = $2 WHERE campaign_id = $3 AND clip_id = $4",

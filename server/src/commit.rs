@@ -93,9 +93,44 @@ fn internal() -> ApiError {
     )
 }
 
+impl Job {
+    /// The campaign the job reads and writes.
+    fn campaign_id(&self) -> i64 {
+        match self {
+            Self::Next { campaign_id, .. } | Self::Rate { campaign_id, .. } => *campaign_id,
+        }
+    }
+}
+
+/// The campaigns a batch touches, ascending (the lock order, so two servers never deadlock).
+fn campaigns_of(batch: &[Pending]) -> Vec<i64> {
+    let mut campaigns: Vec<i64> = batch.iter().map(|p| p.job.campaign_id()).collect();
+    campaigns.sort_unstable();
+    campaigns.dedup();
+    campaigns
+}
+
+/// Opens the batch's transaction; on a shared database it first holds every touched campaign's
+/// advisory lock until commit or rollback, and drops the campaigns another server changed.
+async fn begin(
+    state: &AppState,
+    ledger: &mut crate::ledger::Ledger,
+    campaigns: &[i64],
+) -> Result<sqlx::Transaction<'static, sqlx::Any>, sqlx::Error> {
+    let mut tx = state.db().pool.begin().await?;
+    if ledger.is_shared() {
+        for &id in campaigns {
+            let version = crate::db::lock_campaign(&mut tx, id).await?;
+            ledger.sync(id, version);
+        }
+    }
+    Ok(tx)
+}
+
 /// Runs a batch in one transaction and answers every job.
 async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Vec<Pending>) {
-    let mut tx = match state.db().pool.begin().await {
+    let campaigns = campaigns_of(&batch);
+    let mut tx = match begin(state, ledger, &campaigns).await {
         Ok(tx) => tx,
         Err(err) => {
             tracing::error!("cannot begin a transaction: {err}");
@@ -139,6 +174,14 @@ async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Ve
         tracing::error!("deferred writes failed: {err}");
         failed = true;
     }
+    if !failed && ledger.is_shared() {
+        for &id in &campaigns {
+            if let Err(err) = crate::db::bump_ledger_version(&mut tx, id).await {
+                tracing::error!("cannot bump the ledger version: {err}");
+                failed = true;
+            }
+        }
+    }
     for (index, rating) in deferred.stored.drain(..) {
         results[index].1 = Ok(Some(Outcome::Rate(StatusCode::CREATED, Box::new(rating))));
     }
@@ -148,9 +191,14 @@ async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Ve
         tx.commit().await
     };
     match committed {
-        Ok(()) => results.into_iter().for_each(|(reply, result)| {
-            drop(reply.send(result.and_then(|outcome| outcome.ok_or_else(internal))));
-        }),
+        Ok(()) => {
+            if ledger.is_shared() {
+                campaigns.iter().for_each(|&id| ledger.committed(id));
+            }
+            results.into_iter().for_each(|(reply, result)| {
+                drop(reply.send(result.and_then(|outcome| outcome.ok_or_else(internal))));
+            });
+        }
         Err(err) => {
             tracing::error!("group commit failed: {err}");
             ledger.clear();

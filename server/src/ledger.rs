@@ -3,6 +3,12 @@
 //! `assignments` table and the `ratings.submission_id` column, is loaded lazily from them, is only
 //! changed under the server's write lock together with the database, and is dropped (to be
 //! reloaded) whenever a commit fails or clips, gold marks or annotators change.
+//!
+//! On a database several servers share (PostgreSQL), each group commit first takes the touched
+//! campaigns' advisory locks and reads their `ledger_version`, which every change to a campaign's
+//! assignments, clips or annotators bumps: a campaign whose version moved since this process last
+//! committed is reloaded. The database alone decides assignment, leases and k; with one server the
+//! cache stays valid from batch to batch.
 
 use std::collections::{HashMap, HashSet};
 
@@ -83,9 +89,54 @@ pub struct Ledger {
     campaigns: HashMap<i64, CampaignState>,
     /// Every stored rating's submission id (16 bytes each plus table overhead), so a new submission needs no read.
     submissions: Option<HashSet<uuid::Uuid>>,
+    /// Other processes may write the database (see the module docs).
+    shared: bool,
+    /// On a shared database: each loaded campaign's `ledger_version` as of this process's last commit.
+    versions: HashMap<i64, i64>,
 }
 
 impl Ledger {
+    /// A ledger for a database only this process writes (`shared = false`, SQLite) or one several
+    /// servers share (PostgreSQL).
+    pub fn new(shared: bool) -> Self {
+        Self {
+            shared,
+            ..Self::default()
+        }
+    }
+
+    /// Whether other processes may write the database.
+    pub fn is_shared(&self) -> bool {
+        self.shared
+    }
+
+    /// On a shared database, with the campaign's lock held: forgets the campaign if another
+    /// process changed it since (`version` is its stored `ledger_version`).
+    pub fn sync(&mut self, id: i64, version: i64) {
+        if self.versions.get(&id) != Some(&version) {
+            self.forget(id);
+            self.versions.insert(id, version);
+        }
+    }
+
+    /// Inside a transaction that changes campaign `id`'s clips, gold marks or annotators: on a
+    /// shared database, takes the campaign's lock and bumps its version, so other servers reload it.
+    /// (Call [`Self::forget`] after the commit, as on any database.)
+    pub async fn changing(&self, tx: &mut sqlx::Transaction<'static, sqlx::Any>, id: i64) -> Result<(), sqlx::Error> {
+        if self.shared {
+            crate::db::lock_campaign(tx, id).await?;
+            crate::db::bump_ledger_version(tx, id).await?;
+        }
+        Ok(())
+    }
+
+    /// After this process committed `ledger_version + 1` for the campaign: the cache is current.
+    pub fn committed(&mut self, id: i64) {
+        if let Some(version) = self.versions.get_mut(&id) {
+            *version += 1;
+        }
+    }
+
     /// The campaign's ledger, loaded from the database on first use.
     pub async fn campaign(&mut self, pool: &AnyPool, id: i64) -> ApiResult<&mut CampaignState> {
         if let std::collections::hash_map::Entry::Vacant(slot) = self.campaigns.entry(id) {
@@ -97,16 +148,28 @@ impl Ledger {
     /// Drops a campaign's ledger after its clips or annotators changed.
     pub fn forget(&mut self, id: i64) {
         self.campaigns.remove(&id);
+        self.versions.remove(&id);
     }
 
     /// Drops everything (after a failed commit).
     pub fn clear(&mut self) {
         self.campaigns.clear();
+        self.versions.clear();
         self.submissions = None;
     }
 
     /// Whether a rating with this submission id is stored (or written earlier in this batch).
     pub async fn knows_submission(&mut self, pool: &AnyPool, id: &uuid::Uuid) -> ApiResult<bool> {
+        if self.shared {
+            // One indexed read (the column is UNIQUE) instead of every id, since other servers write too.
+            let written_here = self.submissions.as_ref().is_some_and(|known| known.contains(id));
+            let stored = sqlx::query("SELECT 1 FROM ratings WHERE submission_id = $1")
+                .bind(id.hyphenated().to_string())
+                .fetch_optional(pool)
+                .await?
+                .is_some();
+            return Ok(written_here || stored);
+        }
         if self.submissions.is_none() {
             let mut known = HashSet::new();
             for row in sqlx::query("SELECT submission_id FROM ratings").fetch_all(pool).await? {
@@ -122,7 +185,9 @@ impl Ledger {
 
     /// Records a submission id written in the current batch (call after [`Self::knows_submission`]).
     pub fn note_submission(&mut self, id: uuid::Uuid) {
-        if let Some(known) = &mut self.submissions {
+        if self.shared {
+            self.submissions.get_or_insert_default().insert(id);
+        } else if let Some(known) = &mut self.submissions {
             known.insert(id);
         }
     }

@@ -68,8 +68,9 @@ impl AppState {
     /// `joins_per_minute` joins per client IP.
     pub fn new(db: Db, public_url: impl Into<String>, joins_per_minute: u32) -> Self {
         Self(Arc::new(Inner {
+            // Several servers may share a PostgreSQL database (see `ledger`).
+            write_lock: tokio::sync::Mutex::new(Ledger::new(db.kind == db::DbKind::Postgres)),
             db,
-            write_lock: tokio::sync::Mutex::new(Ledger::default()),
             queue: std::sync::Mutex::new(Vec::new()),
             tokens: std::sync::RwLock::new(HashMap::new()),
             clip_views: std::sync::Mutex::new(lru::LruCache::new(CLIP_VIEW_CACHE)),

@@ -3,7 +3,13 @@
 //! the database is checked to hold exactly the unique set, every acknowledged rating included.
 //!
 //! `scenerisk-loadtest [--annotators 50] [--submissions 10000] [--overlap 5] [--database-url URL]
-//! [--max-seconds 300]`; the default is SQLite (WAL, synchronous=FULL) in a temporary directory.
+//! [--max-seconds 300] [--processes N [--kill-one]]`; the default is SQLite (WAL,
+//! synchronous=FULL) in a temporary directory, served in this process.
+//!
+//! With `--processes N` (PostgreSQL) it starts N server processes on the one database and spreads
+//! the annotators over them; an annotator whose server stops answering moves to the next one and
+//! resends. `--kill-one` kills the first server with SIGKILL half way. Either way it then checks
+//! that no blind-rated clip went beyond the overlap k.
 
 use std::collections::HashSet;
 use std::sync::Arc;
@@ -48,6 +54,8 @@ struct Settings {
     overlap: usize,
     database_url: Option<String>,
     max_seconds: u64,
+    processes: Option<usize>,
+    kill_one: bool,
 }
 
 /// What one annotator task did.
@@ -58,6 +66,7 @@ struct TaskReport {
     requests: usize,
     duplicates: usize,
     lost_acks: usize,
+    failovers: usize,
 }
 
 fn parse_settings() -> Result<Settings, String> {
@@ -67,9 +76,15 @@ fn parse_settings() -> Result<Settings, String> {
         overlap: 5,
         database_url: None,
         max_seconds: 300,
+        processes: None,
+        kill_one: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
+        if flag == "--kill-one" {
+            s.kill_one = true;
+            continue;
+        }
         let value = args.next().ok_or_else(|| format!("{flag}: missing value"))?;
         let number = || value.parse::<usize>().map_err(|e| format!("{flag}: {e}"));
         match flag.as_str() {
@@ -78,10 +93,65 @@ fn parse_settings() -> Result<Settings, String> {
             "--overlap" => s.overlap = number()?.clamp(1, 50),
             "--max-seconds" => s.max_seconds = number()? as u64,
             "--database-url" => s.database_url = Some(value),
+            "--processes" => s.processes = Some(number()?.clamp(1, 16)),
             other => return Err(format!("unknown flag {other}")),
         }
     }
+    let postgres = s.database_url.as_deref().is_some_and(|u| u.starts_with("postgres"));
+    if (s.processes.is_some() || s.kill_one) && !postgres {
+        return Err("--processes and --kill-one need --database-url postgres://… (one process per SQLite file)".into());
+    }
+    if s.kill_one && s.processes.unwrap_or(1) < 2 {
+        return Err("--kill-one needs --processes 2 or more".into());
+    }
     Ok(s)
+}
+
+/// `scenerisk-loadtest --serve URL`: one server process on `URL`, printing its address.
+async fn serve_only(database_url: String) -> Result<(), String> {
+    let config = server_config(Some(database_url), std::env::temp_dir());
+    let server = Server::bind(config).await.map_err(|e| e.to_string())?;
+    println!("{}", server.addr);
+    server.run().await.map_err(|e| e.to_string())
+}
+
+/// The load test's server settings (joins are not what it measures).
+fn server_config(database_url: Option<String>, data_dir: std::path::PathBuf) -> ServeConfig {
+    ServeConfig {
+        data_dir,
+        database_url,
+        addr: "127.0.0.1:0".parse().expect("valid address"),
+        dist: None,
+        admin_token: Some("loadtest-admin".into()),
+        joins_per_minute: 10_000,
+        trust_forwarded_for: false,
+        limits: scenerisk_server::serve::ConnectionLimits::default(),
+    }
+}
+
+/// Starts `n` server processes on `database_url`, one after the other; their API bases.
+fn spawn_servers(n: usize, database_url: &str) -> Result<(Vec<std::process::Child>, Vec<String>), String> {
+    use std::io::BufRead;
+    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
+    let (mut children, mut bases) = (Vec::new(), Vec::new());
+    for _ in 0..n {
+        let mut child = std::process::Command::new(&exe)
+            .args(["--serve", database_url])
+            .stdout(std::process::Stdio::piped())
+            .spawn()
+            .map_err(|e| format!("cannot start a server process: {e}"))?;
+        let mut line = String::new();
+        let stdout = child.stdout.take().ok_or("no stdout")?;
+        std::io::BufReader::new(stdout)
+            .read_line(&mut line)
+            .map_err(|e| e.to_string())?;
+        if line.trim().is_empty() {
+            return Err("a server process exited before listening".into());
+        }
+        bases.push(format!("http://{}/api/v1", line.trim()));
+        children.push(child);
+    }
+    Ok((children, bases))
 }
 
 /// A tiny deterministic generator for the retry decisions (xorshift64*).
@@ -104,40 +174,71 @@ fn percentile(sorted: &[u64], p: f64) -> u64 {
         .unwrap_or(0)
 }
 
+/// Sends the request built for `bases[*server]`; when that server does not answer (it was
+/// killed), moves on to the next one and sends again, once per server.
+async fn send_with_failover(
+    bases: &[String],
+    server: &mut usize,
+    report: &mut TaskReport,
+    build: impl Fn(&str) -> reqwest::RequestBuilder,
+) -> Result<reqwest::Response, String> {
+    let mut tries = 0;
+    loop {
+        match build(&bases[*server]).send().await {
+            Ok(response) => return Ok(response),
+            Err(_) if tries + 1 < bases.len() => {
+                tries += 1;
+                *server = (*server + 1) % bases.len();
+                report.failovers += 1;
+            }
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+}
+
 /// One annotator: next → rate, with duplicate sends and simulated lost acknowledgements.
 async fn annotate(
     client: reqwest::Client,
-    base: String,
+    bases: Vec<String>,
     token: String,
     seed: u64,
     budget: Arc<AtomicUsize>,
 ) -> Result<TaskReport, String> {
     let mut report = TaskReport::default();
     let mut dice = Dice(seed | 1);
+    let mut server = seed as usize % bases.len();
     while budget
         .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |left| left.checked_sub(1))
         .is_ok()
     {
-        let next: Leased = client
-            .get(format!("{base}/next"))
-            .bearer_auth(&token)
-            .send_json()
-            .await?;
+        let next: Leased = send_with_failover(&bases, &mut server, &mut report, |base| {
+            client.get(format!("{base}/next")).bearer_auth(&token)
+        })
+        .await?
+        .json()
+        .await
+        .map_err(|e| e.to_string())?;
         let Some(clip) = next.clip_id.as_deref() else { break };
         let body = json!({"submission_id": uuid::Uuid::new_v4(), "clip_id": clip, "value": (seed % 5) as i64 - 2,
             "phase": "blind", "time_on_task_ms": 3000});
         let sends = 1 + usize::from(dice.chance(0.1));
         let lost_ack = dice.chance(0.05);
         for attempt in 0..sends + usize::from(lost_ack) {
-            let request = client.post(format!("{base}/ratings")).bearer_auth(&token).json(&body);
             if lost_ack && attempt == 0 {
                 // A flaky network: give up on the request after 1 ms, whatever the server did.
+                let request = client
+                    .post(format!("{}/ratings", bases[server]))
+                    .bearer_auth(&token)
+                    .json(&body);
                 let _ = tokio::time::timeout(Duration::from_millis(1), request.send()).await;
                 report.lost_acks += 1;
                 continue;
             }
             let start = Instant::now();
-            let response = request.send().await.map_err(|e| e.to_string())?;
+            let response = send_with_failover(&bases, &mut server, &mut report, |base| {
+                client.post(format!("{base}/ratings")).bearer_auth(&token).json(&body)
+            })
+            .await?;
             let status = response.status();
             let text = response.text().await.map_err(|e| e.to_string())?;
             report.latencies_us.push(start.elapsed().as_micros() as u64);
@@ -158,20 +259,23 @@ async fn annotate(
 
 async fn run(s: Settings) -> Result<(), String> {
     let dir = std::env::temp_dir().join(format!("scenerisk-loadtest-{}", std::process::id()));
-    let config = ServeConfig {
-        data_dir: dir.clone(),
-        database_url: s.database_url.clone(),
-        addr: "127.0.0.1:0".parse().expect("valid address"),
-        dist: None,
-        admin_token: Some("loadtest-admin".into()),
-        joins_per_minute: 10_000,
-        trust_forwarded_for: false,
-        limits: scenerisk_server::serve::ConnectionLimits::default(),
+    let (mut children, bases, db) = match (s.processes, &s.database_url) {
+        (Some(n), Some(url)) => {
+            let (children, bases) = spawn_servers(n, url)?;
+            let db = scenerisk_server::db::connect(url).await.map_err(|e| e.to_string())?;
+            (children, bases, db)
+        }
+        _ => {
+            let server = Server::bind(server_config(s.database_url.clone(), dir.clone()))
+                .await
+                .map_err(|e| e.to_string())?;
+            let (addr, db) = (server.addr, server.state.db().clone());
+            tokio::spawn(server.run());
+            (Vec::new(), vec![format!("http://{addr}/api/v1")], db)
+        }
     };
-    let server = Server::bind(config).await.map_err(|e| e.to_string())?;
-    let (addr, state) = (server.addr, server.state.clone());
-    tokio::spawn(server.run());
-    let base = format!("http://{addr}/api/v1");
+    println!("{} server process(es)", bases.len().max(1));
+    let base = bases[0].clone();
     let client = reqwest::Client::builder()
         .pool_max_idle_per_host(s.annotators)
         .build()
@@ -222,13 +326,25 @@ async fn run(s: Settings) -> Result<(), String> {
         .map(|(i, token)| {
             tokio::spawn(annotate(
                 client.clone(),
-                base.clone(),
+                bases.clone(),
                 token,
                 0x9e37_79b9 * (i as u64 + 1),
                 budget.clone(),
             ))
         })
         .collect();
+    if s.kill_one {
+        while budget.load(Ordering::SeqCst) > s.submissions / 2 {
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        children[0]
+            .kill()
+            .map_err(|e| format!("cannot kill the first server: {e}"))?;
+        println!(
+            "killed the first server (SIGKILL) with {} submissions left",
+            budget.load(Ordering::SeqCst)
+        );
+    }
     let all = tokio::time::timeout(Duration::from_secs(s.max_seconds), futures_join(tasks))
         .await
         .map_err(|_| "time limit reached".to_owned())??;
@@ -241,7 +357,7 @@ async fn run(s: Settings) -> Result<(), String> {
         .collect();
     let requests: usize = all.iter().map(|r| r.requests).sum();
     let rows = sqlx::query("SELECT submission_id FROM ratings")
-        .fetch_all(&state.db().pool)
+        .fetch_all(&db.pool)
         .await
         .map_err(|e| e.to_string())?;
     let stored: HashSet<String> = rows
@@ -250,10 +366,11 @@ async fn run(s: Settings) -> Result<(), String> {
         .collect::<Result<_, _>>()
         .map_err(|e| e.to_string())?;
     println!(
-        "{} ratings acknowledged ({} duplicate sends, {} lost acks) in {requests} rating requests, {elapsed:.2} s",
+        "{} ratings acknowledged ({} duplicate sends, {} lost acks, {} failovers) in {requests} rating requests, {elapsed:.2} s",
         acknowledged.len(),
         all.iter().map(|r| r.duplicates).sum::<usize>(),
-        all.iter().map(|r| r.lost_acks).sum::<usize>()
+        all.iter().map(|r| r.lost_acks).sum::<usize>(),
+        all.iter().map(|r| r.failovers).sum::<usize>()
     );
     println!(
         "throughput: {:.0} rating requests/s ({:.0} unique ratings/s, each after a GET next)",
@@ -272,11 +389,27 @@ async fn run(s: Settings) -> Result<(), String> {
         rows.len(),
         acknowledged.len()
     );
+    let over_k: i64 = sqlx::query(
+        "SELECT COUNT(*) FROM (SELECT clip_id FROM ratings WHERE phase = 'blind' GROUP BY clip_id HAVING COUNT(*) > $1) AS over",
+    )
+    .bind(s.overlap as i64)
+    .fetch_one(&db.pool)
+    .await
+    .and_then(|r| r.try_get(0))
+    .map_err(|e| e.to_string())?;
+    println!("clips rated beyond k = {}: {over_k}", s.overlap);
+    for child in &mut children {
+        let _ = child.kill();
+        let _ = child.wait();
+    }
     let _ = std::fs::remove_dir_all(&dir);
     if missing > 0 || stored.len() != rows.len() || rows.len() != acknowledged.len() {
         return Err("the database does not hold exactly the acknowledged ratings".into());
     }
-    println!("OK: the database holds exactly the acknowledged ratings");
+    if over_k > 0 {
+        return Err("some clips have more blind ratings than the overlap k".into());
+    }
+    println!("OK: the database holds exactly the acknowledged ratings, none beyond k");
     Ok(())
 }
 
@@ -292,13 +425,19 @@ async fn futures_join(
 }
 
 fn main() -> std::process::ExitCode {
-    let result = parse_settings().and_then(|s| {
-        let runtime = tokio::runtime::Builder::new_multi_thread()
+    let runtime = || {
+        tokio::runtime::Builder::new_multi_thread()
             .enable_all()
             .build()
-            .map_err(|e| e.to_string())?;
-        runtime.block_on(run(s))
-    });
+            .map_err(|e| e.to_string())
+    };
+    let mut args = std::env::args().skip(1);
+    let result = if args.next().as_deref() == Some("--serve") {
+        let url = args.next().unwrap_or_default();
+        runtime().and_then(|r| r.block_on(serve_only(url)))
+    } else {
+        parse_settings().and_then(|s| runtime()?.block_on(run(s)))
+    };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {

@@ -20,6 +20,8 @@ pub struct TestApp {
     pub router: Router,
     /// Its state (for direct DB checks).
     pub state: AppState,
+    /// The database URL (for a second server on the same database).
+    pub url: String,
     _dir: tempfile::TempDir,
 }
 
@@ -46,12 +48,22 @@ impl TestApp {
     pub async fn new() -> Self {
         let dir = tempfile::tempdir().unwrap();
         let url = fresh_database(dir.path()).await;
+        Self::over(url, dir).await
+    }
+
+    /// Another server (its own state and caches) on this app's database, as a second process would be.
+    pub async fn sibling(&self) -> Self {
+        Self::over(self.url.clone(), tempfile::tempdir().unwrap()).await
+    }
+
+    async fn over(url: String, dir: tempfile::TempDir) -> Self {
         let db = db::connect(&url).await.expect("database opens");
         auth::ensure_admin_token(&db, Some(ADMIN)).await.unwrap();
         let state = AppState::new(db, "http://scenerisk.test", scenerisk_server::JOINS_PER_MINUTE);
         Self {
             router: router(state.clone(), None),
             state,
+            url,
             _dir: dir,
         }
     }
