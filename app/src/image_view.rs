@@ -1,6 +1,6 @@
 //! The frame's camera image beside the bird's-eye view, each detected vehicle's box outlined in
-//! the same colours as the BEV (class colours blind, light yellow → red by node attention after
-//! the reveal, grey when pooled out). Boxes come from the clip (`frames[i].image.boxes`).
+//! the same colours as the BEV (class colours blind, pale grey → red by α·β after the reveal,
+//! dark grey when pooled out). Boxes come from the clip (`frames[i].image.boxes`).
 
 use std::sync::Arc;
 
@@ -50,12 +50,12 @@ pub fn draw_boxes(
     let Some(f) = clip.frames.get(frame) else { return };
     let Some(img) = &f.image else { return };
     let Some(ctx) = paint(canvas, image) else { return };
-    let range = reveal.map_or((0.0, 1.0), |r| r.alpha_range(clip));
+    let max = reveal.map_or(1.0, |r| r.weight_max(clip));
     ctx.set_line_width(BOX_LINE_PX);
     ctx.set_font("bold 12px sans-serif");
     for (id, &[x, y, w, h]) in &img.boxes {
         let Some(o) = f.object(id) else { continue };
-        let colour = draw::fill(clip, frame, o, reveal, range);
+        let colour = draw::fill(clip, frame, o, reveal, max);
         ctx.set_stroke_style_str(&colour);
         ctx.stroke_rect(x, y, w, h);
         ctx.set_fill_style_str(&colour);

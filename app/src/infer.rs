@@ -27,17 +27,29 @@ pub struct Reveal {
 }
 
 impl Reveal {
-    /// Min and max α over the kept vehicle nodes of every frame (for the colour scale).
-    pub fn alpha_range(&self, clip: &Clip) -> (f32, f32) {
-        let mut range = (f32::MAX, f32::MIN);
-        for (frame, att) in clip.frames.iter().zip(&self.frames) {
-            for o in &frame.objects {
-                if let Some(&a) = att.alpha.get(&o.id).filter(|_| att.kept.contains(&o.id)) {
-                    range = (range.0.min(a), range.1.max(a));
-                }
+    /// Whether the prediction carries attention (a stored prediction may hold only the risk).
+    pub fn has_attention(&self) -> bool {
+        self.frames.iter().any(|f| !f.alpha.is_empty())
+    }
+
+    /// A vehicle's weight in frame `frame`: its α times the frame's β, `None` when pooled out.
+    /// This is what [`Reveal::top_vehicle`] sums over the frames.
+    pub fn weight(&self, frame: usize, id: &str) -> Option<f32> {
+        let att = self.frames.get(frame)?;
+        let alpha = att.alpha.get(id).filter(|_| att.kept.iter().any(|k| k == id))?;
+        Some(alpha * att.beta)
+    }
+
+    /// The largest [`Reveal::weight`] of a vehicle other than the ego over the clip: the colour
+    /// scale's top, so the ego (whose α often dominates) does not wash the vehicles out.
+    pub fn weight_max(&self, clip: &Clip) -> f32 {
+        let mut max = 0.0_f32;
+        for (i, frame) in clip.frames.iter().enumerate() {
+            for o in frame.objects.iter().filter(|o| o.id != clip.ego_id) {
+                max = max.max(self.weight(i, &o.id).unwrap_or(0.0));
             }
         }
-        if range.0 > range.1 { (0.0, 1.0) } else { range }
+        if max > 0.0 { max } else { 1.0 }
     }
 
     /// The "highlighted vehicle": [`scenerisk_core::model::explain::top_vehicle`].
@@ -45,13 +57,32 @@ impl Reveal {
         scenerisk_core::model::explain::top_vehicle(clip, &self.frames)
     }
 
-    /// The reveal's question about the highlighted vehicle, or about there being none (pooling
-    /// may keep only the ego and lane nodes of a calm clip).
-    pub fn explains_question(&self, clip: &Clip) -> String {
-        match self.top_vehicle(clip) {
-            Some(id) => format!("Does the highlighted vehicle ({id}) explain the risk? "),
-            None => "The model's pooling kept no other vehicle in any frame. Does that fit the risk? ".to_owned(),
+    /// The reveal's question about the ringed vehicle, or about there being none (pooling may
+    /// keep only the ego and lane nodes of a calm clip); `None` without attention to ask about.
+    pub fn explains_question(&self, clip: &Clip) -> Option<String> {
+        if !self.has_attention() {
+            return None;
         }
+        Some(match self.top_vehicle(clip) {
+            Some(id) => format!("Does the ringed vehicle ({id}) explain the risk? "),
+            None => "The model's pooling kept no other vehicle in any frame. Does that fit the risk? ".to_owned(),
+        })
+    }
+
+    /// Frame `frame`'s vehicles other than the ego by weight, largest first: (id, α, α·β),
+    /// pooled-out vehicles left out.
+    pub fn ranked(&self, clip: &Clip, frame: usize) -> Vec<(String, f32, f32)> {
+        let Some((objects, att)) = clip.frames.get(frame).zip(self.frames.get(frame)) else {
+            return Vec::new();
+        };
+        let mut rows: Vec<(String, f32, f32)> = objects
+            .objects
+            .iter()
+            .filter(|o| o.id != clip.ego_id)
+            .filter_map(|o| Some((o.id.clone(), *att.alpha.get(&o.id)?, self.weight(frame, &o.id)?)))
+            .collect();
+        rows.sort_by(|a, b| b.2.total_cmp(&a.2).then_with(|| a.0.cmp(&b.0)));
+        rows
     }
 }
 

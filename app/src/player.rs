@@ -7,9 +7,11 @@ use leptos::prelude::*;
 use scenerisk_core::Clip;
 use wasm_bindgen::JsCast;
 
+use crate::draw::{self, View};
 use crate::image_view::ImageView;
 use crate::infer::Reveal;
-use crate::{draw, select};
+use crate::select;
+use crate::widgets::AttentionReadout;
 
 /// A drag on the canvas: object id and the pointer's road position; `done` on release.
 #[derive(Debug, Clone, PartialEq)]
@@ -35,7 +37,9 @@ pub fn from_text_field(ev: &web_sys::KeyboardEvent) -> bool {
 }
 
 /// The player; `keys` binds space/←/→ on the window; `on_drag` makes vehicles draggable and, with
-/// the canvas focused, selectable by keyboard (n / Shift+n, arrows move by [`select::STEP_M`]).
+/// the canvas focused, selectable by keyboard (n / Shift+n, arrows move by [`select::STEP_M`]);
+/// `selected` (optional) shares the selected vehicle. The view fits its container's width
+/// ([`View::fit`]); after a reveal, hovering a vehicle reads out its attention.
 #[component]
 pub fn Player(
     clip: Signal<Option<Arc<Clip>>>,
@@ -43,14 +47,21 @@ pub fn Player(
     #[prop(into, optional)] reveal: Signal<Option<Arc<Reveal>>>,
     #[prop(optional)] keys: bool,
     #[prop(optional)] on_drag: Option<Callback<Drag>>,
+    #[prop(optional)] selected: Option<RwSignal<Option<String>>>,
 ) -> impl IntoView {
     let playing = RwSignal::new(true);
     let looping = RwSignal::new(true);
     let speed = RwSignal::new(1.0_f64);
     let acc = StoredValue::new(0.0_f64);
     let dragging = StoredValue::new(None::<String>);
-    let selected = RwSignal::new(None::<String>);
+    let selected = selected.unwrap_or_else(|| RwSignal::new(None::<String>));
+    let hovered = RwSignal::new(None::<String>);
     let canvas = NodeRef::<leptos::html::Canvas>::new();
+    let frame_box = NodeRef::<leptos::html::Div>::new();
+    let view = StoredValue::new(View::WIDE);
+    let resized = RwSignal::new(0_u32);
+    let on_resize = window_event_listener(leptos::ev::resize, move |_| resized.update(|n| *n += 1));
+    on_cleanup(move || on_resize.remove());
     let frames = move || clip.with(|c| c.as_ref().map_or(0, |c| c.frames.len()));
 
     let step = move |by: i64| {
@@ -107,33 +118,41 @@ pub fn Player(
         let f = frame.get();
         let r = reveal.get();
         let chosen = selected.get();
+        resized.track();
+        let width = frame_box.get().map_or(0, |b| b.client_width());
         clip.with(|c| {
             if let (Some(c), Some(el)) = (c, canvas.get()) {
                 let f = f.min(c.frames.len().saturating_sub(1));
-                draw::draw(&el, c, f, r.as_deref());
+                let v = View::fit(c, f64::from(width));
+                view.set_value(v);
+                draw::draw(&el, &v, c, f, r.as_deref());
                 if let Some(id) = chosen {
-                    select::outline(&el, c, f, &id);
+                    select::outline(&el, &v, c, f, &id);
                 }
             }
         });
     });
     let pointer = move |ev: web_sys::PointerEvent, phase: u8| {
-        let Some(cb) = on_drag else { return };
         let Some(c) = clip.get_untracked() else { return };
         let Some(el) = canvas.get_untracked() else { return };
-        // Canvas pixels per CSS pixel (the canvas is scaled down on narrow screens).
-        let k = f64::from(el.width()) / f64::from(el.client_width().max(1));
+        let v = view.get_value();
+        // View pixels per displayed CSS pixel (the border takes a little of the box).
+        let k = v.width_px / f64::from(el.client_width().max(1));
         let (px, py) = (f64::from(ev.offset_x()) * k, f64::from(ev.offset_y()) * k);
         let f = frame.get_untracked();
+        if phase == 1 && dragging.with_value(Option::is_none) {
+            hovered.set(v.hit(&c, f, px, py));
+        }
+        let Some(cb) = on_drag else { return };
         if phase == 0 {
-            dragging.set_value(draw::hit(&c, f, px, py));
+            dragging.set_value(v.hit(&c, f, px, py));
             if let Some(id) = dragging.get_value() {
                 playing.set(false);
                 selected.set(Some(id));
             }
         }
         let Some(id) = dragging.get_value() else { return };
-        let (x, y) = draw::from_px(&c, f, px, py);
+        let (x, y) = v.from_px(&c, f, px, py);
         if phase == 2 {
             dragging.set_value(None);
         }
@@ -155,7 +174,7 @@ pub fn Player(
         let key = ev.key();
         if key.eq_ignore_ascii_case("n") {
             playing.set(false);
-            let ids = select::selectable(&c, f);
+            let ids = select::selectable(&view.get_value(), &c, f);
             selected.update(|s| *s = select::cycle(&ids, s.as_deref(), ev.shift_key()));
         } else if key == "Escape" && selected.with_untracked(Option::is_some) {
             selected.set(None);
@@ -200,6 +219,7 @@ pub fn Player(
     view! {
         <div class="player">
             <div class="views" class:with-image=has_image>
+            <div class="bev" node_ref=frame_box>
             <canvas
                 node_ref=canvas
                 role=if on_drag.is_some() { "application" } else { "img" }
@@ -210,9 +230,12 @@ pub fn Player(
                 on:pointerdown=move |ev| pointer(ev, 0)
                 on:pointermove=move |ev| pointer(ev, 1)
                 on:pointerup=move |ev| pointer(ev, 2)
+                on:pointerleave=move |_| hovered.set(None)
             ></canvas>
+            </div>
             <ImageView clip=clip frame=frame reveal=reveal />
             </div>
+            <AttentionReadout clip=clip frame=frame reveal=reveal hovered=hovered />
             {on_drag.map(|_| view! {
                 <p class="selection" role="status" aria-live="polite" data-testid="selection">
                     {move || selection().unwrap_or_else(|| "No vehicle selected: focus the view (Tab) and press n, or drag one.".into())}

@@ -10,7 +10,7 @@ use scenerisk_core::Clip;
 use crate::infer::{self, Reveal};
 use crate::player::{Player, from_text_field};
 use crate::queue::{Outbox, Status, Submission};
-use crate::widgets::{FrameChart, Legend, RatingScale, risk_text, value_of_key};
+use crate::widgets::{FrameChart, Legend, RatingScale, rating_text, risk_text, value_of_key};
 use crate::{api, sleep, store};
 
 /// A leased clip.
@@ -39,19 +39,38 @@ pub async fn fetch_next(token: &str, skip: &[String]) -> Result<Option<Assigned>
     }))
 }
 
-/// The server's prediction if it has one (retrying while the blind rating is in flight), else
-/// the campaign's model run in the browser; with a caption saying which.
+/// How long the reveal waits for the server to acknowledge the blind rating before it runs the
+/// model in the browser instead, ms.
+const ACK_WAIT_MS: i32 = 4000;
+
+/// Waits until the outbox no longer holds submission `id` as pending (or `ACK_WAIT_MS` passed);
+/// whether the server stored it.
+async fn acknowledged(outbox: Outbox, id: &str) -> bool {
+    for _ in 0..ACK_WAIT_MS / 100 {
+        match outbox.status.with_untracked(|s| s.get(id).cloned()) {
+            Some(Status::Pending) | None => sleep(100).await,
+            Some(Status::Saved) => return true,
+            Some(Status::Failed(_)) => return false,
+        }
+    }
+    false
+}
+
+/// The server's prediction if it has one, asked once after the blind rating `blind_id` is
+/// stored (before, the server refuses), else the campaign's model run in the browser; with a
+/// caption saying which.
 async fn reveal_of(
     me: store::Annotator,
     a: Assigned,
+    outbox: Outbox,
+    blind_id: String,
     model: StoredValue<Option<String>>,
 ) -> Result<(Reveal, String), String> {
-    let url = format!("/api/v1/clips/{}/prediction", js_sys::encode_uri_component(&a.clip_id));
-    for _ in 0..3 {
-        match api::get::<Reveal>(&url, Some(&me.token)).await {
-            Ok(r) => return Ok((r, "prediction stored on the server".into())),
-            Err(f) if f.status == 403 => sleep(400).await,
-            Err(_) => break,
+    let stored = acknowledged(outbox, &blind_id).await;
+    if stored {
+        let url = format!("/api/v1/clips/{}/prediction", js_sys::encode_uri_component(&a.clip_id));
+        if let Ok(r) = api::get::<Reveal>(&url, Some(&me.token)).await {
+            return Ok((r, "prediction stored on the server".into()));
         }
     }
     let model_url = match model.get_value() {
@@ -170,8 +189,8 @@ pub fn Rate() -> impl IntoView {
     };
     load_next();
 
-    let send = move |value: i64, phase: &'static str| {
-        let Some(cur) = current.get_untracked() else { return };
+    let send = move |value: i64, phase: &'static str| -> Option<String> {
+        let cur = current.get_untracked()?;
         let id = store::uuid_v4();
         let visible = phase == "revealed";
         outbox.submit(Submission {
@@ -183,7 +202,8 @@ pub fn Rate() -> impl IntoView {
             explains_risk: if visible { explains.get_untracked() } else { None },
             time_on_task_ms: Some((infer::now_ms() - started.get_value()) as i64),
         });
-        subs.update(|s| s.push((id, phase)));
+        subs.update(|s| s.push((id.clone(), phase)));
+        Some(id)
     };
     let submit_blind = move || {
         let (Some(v), Some(cur)) = (blind.get_untracked(), current.get_untracked()) else {
@@ -192,13 +212,13 @@ pub fn Rate() -> impl IntoView {
         if revealed.get_untracked() {
             return;
         }
-        send(v, "blind");
+        let Some(blind_id) = send(v, "blind") else { return };
         seen.update_value(|s| s.push(cur.clip_id.clone()));
         rated.update(|n| *n += 1);
         revealed.set(true);
         caption.set("Computing the model's view…".into());
         spawn_local(async move {
-            match reveal_of(session.get_value(), cur, model).await {
+            match reveal_of(session.get_value(), cur, outbox, blind_id, model).await {
                 Ok((r, c)) => {
                     reveal.set(Some(Arc::new(r)));
                     caption.set(c);
@@ -268,18 +288,28 @@ pub fn Rate() -> impl IntoView {
             <Show when=move || revealed.get()>
                 <section class="reveal" aria-live="polite">
                     <h2>"The model's view"</h2>
-                    <p class="risk">{move || reveal.get().map(|r| format!("Model risk: {}", risk_text(r.risk)))}</p>
+                    <p class="risk">
+                        <span data-testid="model-risk">{move || reveal.get().map(|r| format!("Model risk: {}", risk_text(r.risk)))}</span>
+                        <span class="own" data-testid="own-rating">{move || blind.get().map(|v| format!("Your blind rating: {}", rating_text(v)))}</span>
+                    </p>
                     <p class="muted">{move || caption.get()}</p>
-                    <Legend />
+                    {move || match reveal.get() {
+                        Some(r) if !r.has_attention() => view! {
+                            <p class="notice" data-testid="no-attention">"This prediction carries only the risk, no attention: there is no vehicle to highlight."</p>
+                        }.into_any(),
+                        _ => view! { <Legend /> }.into_any(),
+                    }}
                     <FrameChart reveal=reveal.into() frame=frame />
                     <h3>"Optional: your rating after seeing the model"</h3>
                     <RatingScale value=after name="Risk rating after seeing the model" />
-                    <p>
-                        {move || reveal.get().and_then(|r| current.get().map(|c| r.explains_question(&c.clip)))}
+                    <Show when=move || reveal.get().zip(current.get()).is_some_and(|(r, c)| r.explains_question(&c.clip).is_some())>
+                    <p data-testid="explains">
+                        {move || reveal.get().zip(current.get()).and_then(|(r, c)| r.explains_question(&c.clip))}
                         <button class:selected=move || explains.get() == Some(true) aria-pressed=move || (explains.get() == Some(true)).to_string() on:click=move |_| explains.set(Some(true)) aria-label="Yes, it explains the risk (key y)">"Yes (y)"</button>
                         <button class:selected=move || explains.get() == Some(false) aria-pressed=move || (explains.get() == Some(false)).to_string() on:click=move |_| explains.set(Some(false)) aria-label="No, it does not explain the risk (key n)">"No (n)"</button>
                         <span class="muted">" (sent with the second rating)"</span>
                     </p>
+                    </Show>
                     <button class="primary" on:click=move |_| finish() aria-label="Next clip (Enter)">"Next clip (Enter)"</button>
                 </section>
             </Show>

@@ -2,23 +2,22 @@
 //! drawing the selection ring on the bird's-eye canvas.
 
 use scenerisk_core::Clip;
-use wasm_bindgen::JsCast;
-use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement};
+use web_sys::HtmlCanvasElement;
 
-use crate::draw;
+use crate::draw::{self, View};
 
 /// How far one arrow key press moves the selected vehicle, metres.
 pub const STEP_M: f64 = 0.5;
 
-/// Ids of the vehicles shown in frame `frame` (within the canvas span, the ego excluded), in frame order.
-pub fn selectable(clip: &Clip, frame: usize) -> Vec<String> {
+/// Ids of the vehicles shown in frame `frame` (within `view`'s span, the ego excluded), in frame order.
+pub fn selectable(view: &View, clip: &Clip, frame: usize) -> Vec<String> {
     let Some(f) = clip.frames.get(frame) else {
         return Vec::new();
     };
     let ego_x = f.object(&clip.ego_id).map_or(0.0, |e| e.x);
     f.objects
         .iter()
-        .filter(|o| o.id != clip.ego_id && (o.x - ego_x).abs() <= draw::HALF_SPAN_M)
+        .filter(|o| o.id != clip.ego_id && (o.x - ego_x).abs() <= view.half_span_m())
         .map(|o| o.id.clone())
         .collect()
 }
@@ -50,24 +49,11 @@ pub fn nudge(key: &str) -> Option<(f64, f64)> {
     }
 }
 
-/// Draws a ring around object `id` of frame `frame` (after [`draw::draw`]).
-pub fn outline(canvas: &HtmlCanvasElement, clip: &Clip, frame: usize, id: &str) {
-    let Some(o) = clip.frames.get(frame).and_then(|f| f.object(id)) else {
-        return;
-    };
-    let Ok(Some(ctx)) = canvas.get_context("2d") else {
-        return;
-    };
-    let ctx: CanvasRenderingContext2d = ctx.unchecked_into();
-    let (cx, cy) = draw::to_px(clip, frame, o.x, o.y);
-    let (l, w) = (o.length * draw::scale() + 8.0, o.width * draw::scale() + 8.0);
-    ctx.save();
-    let _ = ctx.translate(cx, cy);
-    let _ = ctx.rotate(-o.heading);
-    ctx.set_stroke_style_str(SELECTED);
-    ctx.set_line_width(3.0);
-    ctx.stroke_rect(-l / 2.0, -w / 2.0, l, w);
-    ctx.restore();
+/// Draws the selection ring around object `id` of frame `frame` (after [`draw::draw`]).
+pub fn outline(canvas: &HtmlCanvasElement, view: &View, clip: &Clip, frame: usize, id: &str) {
+    if let Some(ctx) = draw::context(canvas) {
+        draw::ring(&ctx, view, clip, frame, id, SELECTED);
+    }
 }
 
 /// Colour of the selection ring (the page's focus colour).

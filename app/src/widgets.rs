@@ -4,6 +4,8 @@ use std::sync::Arc;
 
 use leptos::prelude::*;
 
+use scenerisk_core::Clip;
+
 use crate::draw;
 use crate::infer::Reveal;
 
@@ -20,6 +22,15 @@ pub const ANCHORS: [(i64, &str); 5] = [
 pub fn value_of_key(key: &str) -> Option<i64> {
     let k: usize = key.parse().ok()?;
     ANCHORS.get(k.checked_sub(1)?).map(|a| a.0)
+}
+
+/// A rating value in words: "+1 risky".
+pub fn rating_text(value: i64) -> String {
+    let anchor = ANCHORS.iter().find(|a| a.0 == value).map_or("", |a| a.1);
+    match value {
+        0 => format!("0 {anchor}"),
+        v => format!("{v:+} {anchor}"),
+    }
 }
 
 /// Five labelled buttons (no default); `name` labels the group for screen readers.
@@ -55,7 +66,7 @@ pub fn RatingScale(value: RwSignal<Option<i64>>, name: &'static str) -> impl Int
 #[component]
 pub fn FrameChart(reveal: Signal<Option<Arc<Reveal>>>, frame: RwSignal<usize>) -> impl IntoView {
     move || {
-        let r = reveal.get()?;
+        let r = reveal.get().filter(|r| !r.frames.is_empty())?;
         let n = r.frames.len().max(1);
         let max = r.frames.iter().map(|f| f.beta).fold(1e-6_f32, f32::max);
         let w = 800.0 / n as f64;
@@ -94,7 +105,7 @@ pub fn FrameChart(reveal: Signal<Option<Arc<Reveal>>>, frame: RwSignal<usize>) -
     }
 }
 
-/// The model's risk as a percentage with a verbal reading.
+/// The model's risk as a percentage to one decimal with a verbal reading.
 pub fn risk_text(risk: f32) -> String {
     let word = match risk {
         r if r < 0.25 => "safe",
@@ -102,18 +113,64 @@ pub fn risk_text(risk: f32) -> String {
         r if r < 0.75 => "rather risky",
         _ => "risky",
     };
-    format!("{:.0} % ({word})", risk * 100.0)
+    format!("{:.1} % ({word})", risk * 100.0)
 }
 
-/// Legend of the node-attention colours.
+/// Legend of the bird's-eye colours after a reveal, saying how they are normalised.
 #[component]
 pub fn Legend() -> impl IntoView {
+    let swatch = |colour: String| view! { <span class="swatch" style=format!("background:{colour}")></span> };
     view! {
-        <p class="legend">
-            <span class="swatch" style=format!("background:{}", draw::attention_colour(0.0))></span>" low attention "
-            <span class="swatch" style=format!("background:{}", draw::attention_colour(1.0))></span>" high attention "
-            <span class="swatch" style=format!("background:{}", draw::POOLED_OUT)></span>" pooled out "
-            "· thick outline: ego"
+        <p class="legend" data-testid="legend">
+            {swatch(draw::attention_colour(0.0))}" → "{swatch(draw::attention_colour(0.5))}" → "{swatch(draw::attention_colour(1.0))}
+            " a vehicle's attention α × its frame's weight β, relative to the largest of the clip (the ego left out) · "
+            {swatch(draw::POOLED_OUT.into())}" pooled out · "
+            {swatch(draw::EGO.into())}" ego · "
+            <span class="swatch ring" style=format!("border-color:{}", draw::ASKED)></span>" ringed: the vehicle the question asks about"
         </p>
+    }
+}
+
+/// The current frame's attention in words: the hovered vehicle's α and α·β, else the frame's
+/// three largest (so the numbers are readable without a pointer, frame by frame).
+#[component]
+pub fn AttentionReadout(
+    clip: Signal<Option<Arc<Clip>>>,
+    frame: RwSignal<usize>,
+    reveal: Signal<Option<Arc<Reveal>>>,
+    hovered: RwSignal<Option<String>>,
+) -> impl IntoView {
+    move || {
+        let r = reveal.get().filter(|r| r.has_attention())?;
+        let c = clip.get()?;
+        let f = frame.get().min(c.frames.len().saturating_sub(1));
+        let beta = r.frames.get(f)?.beta;
+        let max = r.weight_max(&c);
+        let rows = r.ranked(&c, f);
+        let share = |w: f32| format!("{:.0} %", 100.0 * w / max);
+        let text = match hovered.get() {
+            Some(id) => match rows.iter().find(|row| row.0 == id) {
+                Some((_, a, w)) => format!(
+                    "{id} in frame {}: α {a:.3} × β {beta:.3} = {} of the clip's largest",
+                    f + 1,
+                    share(*w)
+                ),
+                None => format!("{id} in frame {}: pooled out", f + 1),
+            },
+            None if rows.is_empty() => format!("Frame {} (β {beta:.3}): no vehicle kept", f + 1),
+            None => {
+                let top: Vec<String> = rows
+                    .iter()
+                    .take(3)
+                    .map(|(id, a, w)| format!("{id} α {a:.3} ({})", share(*w)))
+                    .collect();
+                format!(
+                    "Frame {} (β {beta:.3}): {} · hover a vehicle for its values",
+                    f + 1,
+                    top.join(", ")
+                )
+            }
+        };
+        Some(view! { <p class="readout" data-testid="attention-readout">{text}</p> })
     }
 }

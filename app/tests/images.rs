@@ -99,12 +99,12 @@ async fn the_player_shows_the_frame_image_with_boxes_coloured_like_the_bev() {
         .expect("a camera view")
         .unchecked_into();
     assert_eq!((camera.width(), camera.height()), (320, 180), "sized to the image");
-    let range = (0.0, 1.0);
+    let max = 1.0;
     for (id, [x, y, w, _]) in &boxes {
         let o = clip.frames[0].object(id).unwrap();
         assert_eq!(
             rgb(&camera, x + w / 2.0, *y),
-            as_rgb(&draw::fill(&clip, 0, o, None, range)),
+            as_rgb(&draw::fill(&clip, 0, o, None, max)),
             "{id}: class colour before the reveal"
         );
     }
@@ -112,10 +112,10 @@ async fn the_player_shows_the_frame_image_with_boxes_coloured_like_the_bev() {
     shown.set(Some(reveal.clone()));
     frame.set(0);
     scenerisk_app::sleep(50).await;
-    let range = reveal.alpha_range(&clip);
+    let max = reveal.weight_max(&clip);
     for (id, [x, y, w, _]) in &boxes {
         let o = clip.frames[0].object(id).unwrap();
-        let want = as_rgb(&draw::fill(&clip, 0, o, Some(&reveal), range));
+        let want = as_rgb(&draw::fill(&clip, 0, o, Some(&reveal), max));
         let got = rgb(&camera, x + w / 2.0, *y);
         assert_eq!(got, want, "{id}: attention colour after the reveal");
     }

@@ -61,7 +61,7 @@ fn the_bundled_model_explains_every_sample_clip() {
                     r.frames.iter().any(|f| f.kept.contains(&id)),
                     "{id} was kept in a frame"
                 );
-                assert!(r.explains_question(&clip).contains(&format!("vehicle ({id})")));
+                assert!(r.explains_question(&clip).unwrap().contains(&format!("vehicle ({id})")));
             }
             None => {
                 assert!(
@@ -71,12 +71,12 @@ fn the_bundled_model_explains_every_sample_clip() {
                 );
                 assert!(
                     r.explains_question(&clip)
+                        .unwrap()
                         .contains("kept no other vehicle in any frame")
                 );
             }
         }
-        let (lo, hi) = r.alpha_range(&clip);
-        assert!(lo <= hi);
+        assert!(r.weight_max(&clip) > 0.0);
     }
     assert!(
         highlighted > 0,
@@ -125,9 +125,132 @@ fn dragging_a_vehicle_moves_it_and_the_model_rescores() {
 fn keys_and_colours() {
     let keys: Vec<_> = ["1", "2", "3", "4", "5", "6", "0"].map(widgets::value_of_key).into();
     assert_eq!(keys, [Some(-2), Some(-1), Some(0), Some(1), Some(2), None, None]);
-    assert_eq!(draw::attention_colour(0.0), "rgb(255, 255, 178)");
+    assert_eq!(draw::attention_colour(0.0), "rgb(215, 215, 215)");
+    assert_eq!(draw::attention_colour(0.5), "rgb(253, 141, 60)");
     assert_eq!(draw::attention_colour(1.0), "rgb(189, 0, 38)");
     assert_eq!(draw::frame_colour(0.0), "rgb(255, 255, 255)");
+    assert_eq!(widgets::rating_text(1), "+1 risky");
+    assert_eq!(widgets::rating_text(0), "0 neutral");
+}
+
+/// `rgb(r, g, b)` or `#rrggbb` as numbers.
+fn rgb_of(colour: &str) -> [f64; 3] {
+    let v: Vec<f64> = match colour.strip_prefix('#') {
+        Some(hex) => (0..3)
+            .map(|i| f64::from(u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).unwrap()))
+            .collect(),
+        None => colour[4..colour.len() - 1]
+            .split(',')
+            .map(|c| c.trim().parse().unwrap())
+            .collect(),
+    };
+    [v[0], v[1], v[2]]
+}
+
+#[wasm_bindgen_test]
+fn the_reveal_colours_the_asked_vehicle_reddest_where_it_matters_and_the_ego_apart() {
+    let clip = samples().into_iter().find(|c| c.clip_id == "sim7-00001").unwrap();
+    let r = Engine::from_bytes(MODEL).unwrap().explain(&clip).unwrap();
+    let top = r.top_vehicle(&clip).expect("a vehicle is asked about");
+    // The frame where the asked vehicle weighs most: it leads that frame and tops the colour scale.
+    let best = (0..clip.frames.len())
+        .max_by(|&a, &b| {
+            r.weight(a, &top)
+                .unwrap_or(0.0)
+                .total_cmp(&r.weight(b, &top).unwrap_or(0.0))
+        })
+        .unwrap();
+    assert_eq!(
+        r.ranked(&clip, best)[0].0,
+        top,
+        "frame {best}: {:?}",
+        r.ranked(&clip, best)
+    );
+    let o = clip.frames[best].object(&top).unwrap();
+    let max = r.weight_max(&clip);
+    assert_eq!(draw::fill(&clip, best, o, Some(&r), max), draw::attention_colour(1.0));
+    // A frame the model gives no weight (β ≈ 0) shows its vehicles at the ramp's pale end,
+    // whatever their α: nothing there is highlighted.
+    let ignored = (0..clip.frames.len())
+        .find(|&i| r.frames[i].beta < 1e-4)
+        .expect("a frame with β ≈ 0");
+    for v in clip.frames[ignored].objects.iter().filter(|v| v.id != clip.ego_id) {
+        let c = rgb_of(&draw::fill(&clip, ignored, v, Some(&r), max));
+        let low = rgb_of(&draw::attention_colour(0.0));
+        assert!(c.iter().zip(low).all(|(a, b)| (a - b).abs() <= 3.0), "{}: {c:?}", v.id);
+    }
+    // The ego is the same colour blind and revealed, and far from every ramp colour.
+    let ego = clip.frames[best].object(&clip.ego_id).unwrap();
+    assert_eq!(draw::fill(&clip, best, ego, None, 1.0), draw::EGO);
+    assert_eq!(draw::fill(&clip, best, ego, Some(&r), max), draw::EGO);
+    let e = rgb_of(draw::EGO);
+    for t in 0..=20 {
+        let c = rgb_of(&draw::attention_colour(f64::from(t) / 20.0));
+        let d: f64 = c.iter().zip(e).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+        assert!(d > 100.0, "ego colour {e:?} close to the ramp at {t}/20: {c:?}");
+    }
+    // The asked vehicle is ringed on the canvas.
+    let canvas: web_sys::HtmlCanvasElement = document().create_element("canvas").unwrap().unchecked_into();
+    let view = draw::View::WIDE;
+    draw::draw(&canvas, &view, &clip, best, Some(&r));
+    let (px, py) = view.to_px(&clip, best, o.x, o.y);
+    let half = (o.width * view.px_per_m + 8.0) / 2.0;
+    let (rx, ry) = (px - half * o.heading.sin(), py - half * o.heading.cos());
+    assert_eq!(
+        &pixel(&canvas, rx.floor(), (ry - 0.5).round())[..3],
+        &[0x00, 0xb4, 0xd8],
+        "the asked vehicle is ringed"
+    );
+    assert!(
+        r.explains_question(&clip)
+            .unwrap()
+            .contains(&format!("ringed vehicle ({top})"))
+    );
+    // The readout's numbers for that frame.
+    let (id, alpha, weight) = r.ranked(&clip, best)[0].clone();
+    assert_eq!(
+        (id.as_str(), alpha, weight),
+        (
+            top.as_str(),
+            r.frames[best].alpha[&top],
+            r.frames[best].alpha[&top] * r.frames[best].beta
+        )
+    );
+}
+
+#[wasm_bindgen_test]
+fn a_risk_only_prediction_has_no_attention_to_ask_about() {
+    let clip = samples().remove(0);
+    let r: Reveal = serde_json::from_str(r#"{"risk": 0.42}"#).unwrap();
+    assert!(!r.has_attention());
+    assert_eq!(r.explains_question(&clip), None);
+    let car = clip.frames[0].objects.iter().find(|o| o.id != clip.ego_id).unwrap();
+    assert_eq!(
+        draw::fill(&clip, 0, car, Some(&r), r.weight_max(&clip)),
+        draw::fill(&clip, 0, car, None, 1.0),
+        "class colours stay"
+    );
+}
+
+#[wasm_bindgen_test]
+fn a_narrow_view_zooms_on_the_ego_and_round_trips() {
+    let clip = samples().remove(0);
+    assert_eq!(draw::View::fit(&clip, 800.0), draw::View::WIDE);
+    assert_eq!(draw::View::fit(&clip, 0.0), draw::View::WIDE);
+    let phone = draw::View::fit(&clip, 358.0);
+    assert!(phone.height_px(&clip) >= draw::MIN_HEIGHT_PX - 1e-9, "{phone:?}");
+    assert!(phone.half_span_m() < 20.0 && phone.px_per_m > 9.0, "{phone:?}");
+    let ego = clip.frames[3].object(&clip.ego_id).unwrap();
+    let (ex, _) = phone.to_px(&clip, 3, ego.x, ego.y);
+    assert!((ex - 179.0).abs() < 1e-9, "the ego is centred");
+    let (x, y) = phone.from_px(&clip, 3, 40.0, 70.0);
+    let (px, py) = phone.to_px(&clip, 3, x, y);
+    assert!((px - 40.0).abs() < 1e-9 && (py - 70.0).abs() < 1e-9);
+    let far = select::selectable(&draw::View::WIDE, &clip, 0).len();
+    assert!(
+        select::selectable(&phone, &clip, 0).len() <= far,
+        "fewer vehicles in a narrower span"
+    );
 }
 
 fn document() -> web_sys::Document {
@@ -140,31 +263,40 @@ fn pixel(canvas: &web_sys::HtmlCanvasElement, x: f64, y: f64) -> Vec<u8> {
 }
 
 #[wasm_bindgen_test]
-fn the_canvas_shows_the_ego_in_red_and_attention_colours_after_the_reveal() {
+fn the_canvas_keeps_the_ego_purple_and_colours_vehicles_by_attention_after_the_reveal() {
     let clip = samples().remove(0);
     let canvas: web_sys::HtmlCanvasElement = document().create_element("canvas").unwrap().unchecked_into();
-    draw::draw(&canvas, &clip, 0, None);
+    let view = draw::View::WIDE;
+    draw::draw(&canvas, &view, &clip, 0, None);
     let ego = clip.frames[0].object(&clip.ego_id).unwrap();
-    let (px, py) = draw::to_px(&clip, 0, ego.x - ego.length / 4.0, ego.y + ego.width / 4.0);
+    let (px, py) = view.to_px(&clip, 0, ego.x - ego.length / 4.0, ego.y + ego.width / 4.0);
     assert_eq!(canvas.width(), 800);
-    assert_eq!(&pixel(&canvas, px, py)[..3], &[0xd6, 0x27, 0x28]);
-    let engine = Engine::from_bytes(MODEL).unwrap();
-    let r = engine.explain(&clip).unwrap();
-    draw::draw(&canvas, &clip, 0, Some(&r));
-    let p = pixel(&canvas, px, py);
-    assert_ne!(
-        &p[..3],
-        &[0xd6, 0x27, 0x28],
-        "attention colours replace the class colours"
-    );
+    assert_eq!(&pixel(&canvas, px, py)[..3], &[0x5e, 0x3c, 0x99]);
     let other = clip.frames[0]
         .objects
         .iter()
         .find(|o| o.id != clip.ego_id && (o.x - ego.x).abs() < 35.0)
         .unwrap();
-    let (ox, oy) = draw::to_px(&clip, 0, other.x, other.y);
-    assert_eq!(draw::hit(&clip, 0, ox, oy), Some(other.id.clone()));
-    assert_eq!(draw::hit(&clip, 0, px, py), None, "the ego is not draggable");
+    let (ox, oy) = view.to_px(&clip, 0, other.x - other.length / 4.0, other.y + other.width / 4.0);
+    assert_eq!(&pixel(&canvas, ox, oy)[..3], &[0x1f, 0x77, 0xb4], "class colour blind");
+    let engine = Engine::from_bytes(MODEL).unwrap();
+    let r = engine.explain(&clip).unwrap();
+    draw::draw(&canvas, &view, &clip, 0, Some(&r));
+    assert_eq!(
+        &pixel(&canvas, px, py)[..3],
+        &[0x5e, 0x3c, 0x99],
+        "the ego keeps its colour"
+    );
+    let want = rgb_of(&draw::fill(&clip, 0, other, Some(&r), r.weight_max(&clip)));
+    let got = pixel(&canvas, ox, oy);
+    assert_eq!(
+        [f64::from(got[0]), f64::from(got[1]), f64::from(got[2])],
+        want,
+        "attention replaces the class colour"
+    );
+    let (cx, cy) = view.to_px(&clip, 0, other.x, other.y);
+    assert_eq!(view.hit(&clip, 0, cx, cy), Some(other.id.clone()));
+    assert_eq!(view.hit(&clip, 0, px, py), None, "the ego is not draggable");
 }
 
 #[wasm_bindgen_test]
@@ -229,6 +361,7 @@ async fn the_keyboard_selects_a_vehicle_moves_it_and_rescores() {
         clip.set(Some(Arc::new(edited)));
     });
     let host: web_sys::HtmlElement = document().create_element("div").unwrap().unchecked_into();
+    host.style().set_property("width", "800px").unwrap();
     document().body().unwrap().append_child(&host).unwrap();
     leptos::mount::mount_to(host.clone(), move || {
         view! { <player::Player clip=clip.into() frame=frame keys=true on_drag=on_drag /> }
@@ -252,7 +385,7 @@ async fn the_keyboard_selects_a_vehicle_moves_it_and_rescores() {
     };
     assert!(status().starts_with("No vehicle selected"), "{}", status());
     frame.set(0);
-    let ids = select::selectable(&start, 0);
+    let ids = select::selectable(&draw::View::WIDE, &start, 0);
     assert!(ids.len() >= 2 && !ids.contains(&start.ego_id), "{ids:?}");
     key(&canvas, "n", false);
     key(&canvas, "n", false);
@@ -261,8 +394,8 @@ async fn the_keyboard_selects_a_vehicle_moves_it_and_rescores() {
     scenerisk_app::sleep(20).await;
     assert!(status().starts_with(&format!("Selected {id}:")), "{}", status());
     let o = start.frames[0].object(&id).unwrap();
-    let (px, py) = draw::to_px(&start, 0, o.x, o.y);
-    let half = (o.width * draw::scale() + 8.0) / 2.0;
+    let (px, py) = draw::View::WIDE.to_px(&start, 0, o.x, o.y);
+    let half = (o.width * draw::View::WIDE.px_per_m + 8.0) / 2.0;
     let (rx, ry) = (px - half * o.heading.sin(), py - half * o.heading.cos());
     let ring = pixel(&canvas, rx.floor(), (ry - 0.5).round());
     assert_eq!(&ring[..3], &[0xff, 0x98, 0x00], "selection ring drawn");
