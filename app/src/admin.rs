@@ -18,64 +18,119 @@ pub struct Campaign {
     pub overlap: i64,
 }
 
-/// `/admin`.
+/// Whether a failed request means the admin token itself was refused.
+fn rejected(fail: &api::Fail) -> bool {
+    fail.status == 401 || fail.status == 403
+}
+
+/// The campaigns the token can see.
+async fn list_campaigns(token: &str) -> Result<Vec<Campaign>, api::Fail> {
+    api::get("/api/v1/campaigns", Some(token)).await
+}
+
+/// `/admin`: asks for the admin token, keeps it only once the server accepted it, and asks again
+/// (forgetting it) whenever the server refuses it.
 #[component]
 pub fn Admin() -> impl IntoView {
     let token = RwSignal::new(store::admin_token());
     let draft = RwSignal::new(String::new());
-    let save = move || {
+    let error = RwSignal::new(String::new());
+    let busy = RwSignal::new(false);
+    let forget = Callback::new(move |message: String| {
+        store::remove(store::ADMIN_KEY);
+        token.set(None);
+        error.set(message);
+    });
+    let sign_in = move || {
         let t = draft.get_untracked().trim().to_owned();
-        store::set(store::ADMIN_KEY, &t);
-        token.set(Some(t).filter(|t| !t.is_empty()));
+        if t.is_empty() {
+            return error.set("Enter the admin token.".into());
+        }
+        busy.set(true);
+        spawn_local(async move {
+            match list_campaigns(&t).await {
+                Ok(_) => {
+                    store::set(store::ADMIN_KEY, &t);
+                    error.set(String::new());
+                    token.set(Some(t));
+                }
+                Err(e) if rejected(&e) => error.set(format!("The server refused this token ({e}); enter it again.")),
+                Err(e) => error.set(format!("Cannot check the token: {e}")),
+            }
+            draft.set(String::new());
+            busy.set(false);
+        });
     };
     view! {
         <h1>"Campaign dashboard"</h1>
         {move || match token.get() {
             None => view! {
-                <form on:submit=move |ev| { ev.prevent_default(); save() }>
+                <form on:submit=move |ev| { ev.prevent_default(); sign_in() }>
                     <label>"Admin token " <input type="password" bind:value=draft aria-label="Admin token" autofocus=true /></label>
-                    " " <button type="submit" aria-label="Save the admin token">"Sign in"</button>
-                    <p class="muted">"Printed by "<code>"scenerisk serve"</code>" on first start, or "<code>"SCENERISK_ADMIN_TOKEN"</code>"; kept in this browser."</p>
+                    " " <button type="submit" disabled=move || busy.get() aria-label="Sign in with the admin token">"Sign in"</button>
+                    <p class="error" role="alert" data-testid="token-error">{move || error.get()}</p>
+                    <p class="muted">"Printed by "<code>"scenerisk serve"</code>" on first start, or "<code>"SCENERISK_ADMIN_TOKEN"</code>"; kept in this browser once the server accepts it."</p>
                 </form>
             }.into_any(),
             Some(t) => view! {
                 <p><button on:click=move |_| { store::remove(store::ADMIN_KEY); token.set(None) } aria-label="Sign out">"Sign out"</button></p>
-                <Campaigns token=t />
+                <Campaigns token=t on_rejected=forget />
             }.into_any(),
         }}
     }
 }
 
+/// The campaign last opened in this browser, if it is among `list`.
+fn last_used(list: &[Campaign]) -> Option<i64> {
+    let id: i64 = store::get(store::ADMIN_CAMPAIGN_KEY)?.parse().ok()?;
+    list.iter().any(|c| c.id == id).then_some(id)
+}
+
 #[component]
-fn Campaigns(token: String) -> impl IntoView {
+fn Campaigns(token: String, on_rejected: Callback<String>) -> impl IntoView {
     let token = StoredValue::new(token);
     let list = RwSignal::new(Vec::<Campaign>::new());
     let chosen = RwSignal::new(None::<i64>);
     let error = RwSignal::new(String::new());
     let name = RwSignal::new(String::new());
+    let choose = move |id: Option<i64>| {
+        match id {
+            Some(id) => store::set(store::ADMIN_CAMPAIGN_KEY, &id.to_string()),
+            None => store::remove(store::ADMIN_CAMPAIGN_KEY),
+        }
+        chosen.set(id);
+    };
+    let fail = move |what: &str, e: api::Fail| {
+        if rejected(&e) {
+            on_rejected.run(format!("The server refused the stored token ({e}); enter it again."));
+        } else {
+            error.set(format!("{what}: {e}"));
+        }
+    };
     let reload = move || {
         spawn_local(async move {
-            match api::get::<Vec<Campaign>>("/api/v1/campaigns", Some(&token.get_value())).await {
+            match list_campaigns(&token.get_value()).await {
                 Ok(l) => {
                     if chosen.get_untracked().is_none() {
-                        chosen.set(l.last().map(|c| c.id));
+                        chosen.set(last_used(&l));
                     }
                     list.set(l);
                 }
-                Err(e) => error.set(format!("Cannot list campaigns: {e}")),
+                Err(e) => fail("Cannot list campaigns", e),
             }
         });
     };
     reload();
     let create = move || {
-        let body = serde_json::json!({"name": name.get_untracked()});
+        let body = serde_json::json!({"name": name.get_untracked().trim()});
         spawn_local(async move {
             match api::post::<Campaign>("/api/v1/campaigns", Some(&token.get_value()), &body).await {
                 Ok(c) => {
-                    chosen.set(Some(c.id));
+                    name.set(String::new());
+                    choose(Some(c.id));
                     reload();
                 }
-                Err(e) => error.set(format!("Cannot create the campaign: {e}")),
+                Err(e) => fail("Cannot create the campaign", e),
             }
         });
     };
@@ -91,16 +146,29 @@ fn Campaigns(token: String) -> impl IntoView {
     view! {
         <p class="error" role="alert">{move || error.get()}</p>
         <div class="toolbar">
-            <label>"Campaign " <select aria-label="Campaign" on:change=move |ev| chosen.set(event_target_value(&ev).parse().ok())>{options}</select></label>
-            <form on:submit=move |ev| { ev.prevent_default(); create() }>
-                <input type="text" bind:value=name placeholder="new campaign name" aria-label="New campaign name" />
-                <button type="submit" aria-label="Create campaign">"Create"</button>
-            </form>
+            <label>"Campaign "
+                <select aria-label="Campaign" on:change=move |ev| choose(event_target_value(&ev).parse().ok())>
+                    <option value="" selected=move || chosen.get().is_none()>"— choose a campaign —"</option>
+                    {options}
+                </select>
+            </label>
         </div>
-        {move || chosen.get().map(|id| view! {
-            <Manage id=id token=token.get_value() />
-            <Reports id=id token=token.get_value() overlap=list.get().iter().find(|c| c.id == id).map_or(5, |c| c.overlap) />
-        })}
+        {move || match chosen.get() {
+            Some(id) => view! {
+                <Manage id=id token=token.get_value() />
+                <Reports id=id token=token.get_value() overlap=list.get().iter().find(|c| c.id == id).map_or(5, |c| c.overlap) />
+            }.into_any(),
+            None => view! {
+                <p data-testid="choose-campaign">{move || format!("{} campaign(s) on this server: choose one above, or create one.", list.get().len())}</p>
+            }.into_any(),
+        }}
+        <section class="panel">
+            <h2>"New campaign"</h2>
+            <form on:submit=move |ev| { ev.prevent_default(); create() }>
+                <label>"Name " <input type="text" bind:value=name aria-label="New campaign name" /></label>
+                " " <button type="submit" disabled=move || name.get().trim().is_empty() aria-label="Create campaign">"Create"</button>
+            </form>
+        </section>
     }
 }
 

@@ -6,6 +6,8 @@ use serde::{Deserialize, Serialize};
 pub const ANNOTATOR_KEY: &str = "scenerisk.annotator";
 /// localStorage key of the admin token.
 pub const ADMIN_KEY: &str = "scenerisk.admin_token";
+/// localStorage key of the dashboard's last opened campaign.
+pub const ADMIN_CAMPAIGN_KEY: &str = "scenerisk.admin_campaign";
 /// localStorage key of the unacknowledged submissions.
 pub const QUEUE_KEY: &str = "scenerisk.queue";
 
