@@ -31,12 +31,42 @@ pub async fn samples() -> Result<Vec<Clip>, String> {
     Ok(parse_lines("samples.jsonl", &String::from_utf8_lossy(&bytes)).0)
 }
 
-/// `/join/{token}`: trade the invite for an annotator token (kept in localStorage).
+/// What the server says of an invite link before anyone joins with it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InviteState {
+    /// Not answered yet.
+    Checking,
+    /// Usable: the campaign's name.
+    Valid(String),
+    /// Unknown, used up, or the server unreachable: why.
+    Refused(String),
+}
+
+/// Asks the server whether `token` is a usable invite (`POST /api/v1/invites/check`).
+pub async fn check_invite(token: &str) -> InviteState {
+    let body = serde_json::json!({"invite_token": token});
+    match api::post::<serde_json::Value>("/api/v1/invites/check", None, &body).await {
+        Ok(v) => InviteState::Valid(v["campaign"].as_str().unwrap_or_default().to_owned()),
+        Err(e) if e.status == 401 => InviteState::Refused(
+            "This invite link is not known to the server: check that you opened the whole link, or ask the campaign owner for a new one.".into(),
+        ),
+        Err(e) if e.status == 403 => {
+            InviteState::Refused(format!("This invite link cannot be used: {}. Ask the campaign owner for a new one.", e.message))
+        }
+        Err(e) => InviteState::Refused(format!("Cannot check the invite link: {e}")),
+    }
+}
+
+/// `/join/{token}`: checks the invite on load, then trades it for an annotator token (kept in
+/// localStorage).
 #[component]
 pub fn Join(token: String) -> impl IntoView {
     let name = RwSignal::new(String::new());
     let error = RwSignal::new(String::new());
     let busy = RwSignal::new(false);
+    let invite = RwSignal::new(InviteState::Checking);
+    let checked = token.clone();
+    spawn_local(async move { invite.set(check_invite(&checked).await) });
     let join = move || {
         let token = token.clone();
         busy.set(true);
@@ -55,11 +85,21 @@ pub fn Join(token: String) -> impl IntoView {
     let submit = join.clone();
     view! {
         <h1>"Join the rating campaign"</h1>
-        <form on:submit=move |ev| { ev.prevent_default(); submit() }>
-            <label>"Your name (optional) " <input type="text" bind:value=name aria-label="Your name" autofocus=true /></label>
-            " "
-            <button type="submit" disabled=move || busy.get() aria-label="Join the campaign">"Join"</button>
-        </form>
+        {move || match invite.get() {
+            InviteState::Checking => view! { <p class="muted" role="status">"Checking your invite link…"</p> }.into_any(),
+            InviteState::Refused(why) => view! { <p class="error" role="alert" data-testid="invite-refused">{why}</p> }.into_any(),
+            InviteState::Valid(campaign) => {
+                let submit = submit.clone();
+                view! {
+                    <p data-testid="invite-valid">{format!("You are invited to rate clips for “{campaign}”.")}</p>
+                    <form on:submit=move |ev| { ev.prevent_default(); submit() }>
+                        <label>"Your name (optional) " <input type="text" bind:value=name aria-label="Your name" autofocus=true /></label>
+                        " "
+                        <button type="submit" disabled=move || busy.get() aria-label="Join the campaign">"Join"</button>
+                    </form>
+                }.into_any()
+            }
+        }}
         <p class="error" role="alert">{move || error.get()}</p>
     }
 }
@@ -85,7 +125,7 @@ pub fn Instructions() -> impl IntoView {
         <h1>"How to rate"</h1>
         <p>
             "You will see short bird's-eye clips of a lane change by the "<b>"ego"</b>
-            " vehicle (red, thick outline). Rate how risky the manoeuvre is, on this scale:"
+            " vehicle (purple, thick outline). Rate how risky the manoeuvre is, on this scale:"
         </p>
         <ol class="anchors">{anchors}</ol>
         {move || owner_notes.get().flatten().map(|text| view! {
@@ -98,6 +138,8 @@ pub fn Instructions() -> impl IntoView {
             "Keys: "<kbd>"space"</kbd>" play/pause, "<kbd>"←"</kbd>" "<kbd>"→"</kbd>" step, "<kbd>"1"</kbd>"–"<kbd>"5"</kbd>
             " choose, "<kbd>"Enter"</kbd>" submit. Rate first on your own; the model's view is shown afterwards."
         </p>
+        <p><a class="button primary" href="/rate">"Start rating"</a></p>
+        <h2>"Two examples"</h2>
         <div class="examples">
             {move || examples.get().map(|r| match r {
                 Ok(clips) => {
@@ -111,7 +153,6 @@ pub fn Instructions() -> impl IntoView {
                 Err(e) => view! { <p class="error">{e}</p> }.into_any(),
             })}
         </div>
-        <p><a class="button primary" href="/rate">"Start rating"</a></p>
     }
 }
 
@@ -121,7 +162,7 @@ fn Example(title: &'static str, clip: Option<Clip>) -> impl IntoView {
     let frame = RwSignal::new(0);
     view! {
         <section class="example">
-            <h2>{title}</h2>
+            <h3>{title}</h3>
             <Player clip=clip frame=frame />
         </section>
     }

@@ -68,6 +68,11 @@ pub fn App() -> impl IntoView {
     provide_context(outbox);
     let pop = window_event_listener(leptos::ev::popstate, move |_| route.set(current_path()));
     on_cleanup(move || pop.remove());
+    Effect::new(move |_| {
+        if let Some(doc) = web_sys::window().and_then(|w| w.document()) {
+            doc.set_title(&title(&route.get()));
+        }
+    });
     let page = move || {
         let path = route.get();
         let parts: Vec<&str> = path.trim_matches('/').split('/').collect();
@@ -78,7 +83,8 @@ pub fn App() -> impl IntoView {
             ["demo"] => view! { <demo::Demo /> }.into_any(),
             ["admin"] => view! { <admin::Admin /> }.into_any(),
             ["calibrate"] => view! { <calibrate::Calibrate /> }.into_any(),
-            _ => view! { <Home /> }.into_any(),
+            [""] => view! { <Home /> }.into_any(),
+            _ => view! { <NotFound /> }.into_any(),
         }
     };
     view! {
@@ -98,6 +104,31 @@ pub fn App() -> impl IntoView {
             </span>
         </header>
         <main id="main">{page}</main>
+    }
+}
+
+/// The document title of the page at `path`.
+pub fn title(path: &str) -> String {
+    let parts: Vec<&str> = path.trim_matches('/').split('/').collect();
+    let page = match parts.as_slice() {
+        ["join", _] => "Join a campaign",
+        ["instructions"] => "How to rate",
+        ["rate"] => "Rate clips",
+        ["demo"] => "Demo",
+        ["admin"] => "Campaign dashboard",
+        ["calibrate"] => "Camera calibration",
+        [""] => return "SceneRisk".into(),
+        _ => "Page not found",
+    };
+    format!("{page} · SceneRisk")
+}
+
+/// Any path the app does not know.
+#[component]
+fn NotFound() -> impl IntoView {
+    view! {
+        <h1>"Page not found"</h1>
+        <p>"There is no page at "<code>{current_path()}</code>". "<a href="/">"Go to the start page"</a>"."</p>
     }
 }
 

@@ -11,6 +11,7 @@ pub mod commit;
 pub mod db;
 pub mod error;
 pub mod gold;
+pub mod invites;
 pub mod ledger;
 pub mod precompress;
 pub mod ratings;
@@ -129,6 +130,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .route("/campaigns/{id}/export/clips.jsonl", get(reports::export_clips))
         .route("/campaigns/{id}/export/labels.txt", get(reports::export_label_txt))
         .route("/join", post(campaigns::join))
+        .route("/invites/check", post(invites::check))
         .route("/me", get(campaigns::me))
         .route("/next", get(assign::next))
         .route("/ratings", post(ratings::submit))
