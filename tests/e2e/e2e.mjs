@@ -48,9 +48,24 @@ const errors = [];
 page.on('pageerror', (e) => errors.push(String(e)));
 page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
 const shot = async (name) => page.screenshot({ path: path.join(ART, `${name}.png`), fullPage: true });
+// Every prediction request the rating page makes, with its status, in order.
+const predictionAsks = [];
+page.on('response', (r) => { if (r.url().includes('/prediction')) predictionAsks.push(r.status()); });
+const title = async (want) => page.waitForFunction((t) => document.title === t, want, { timeout: 5000 })
+  .catch(async () => assert.fail(`title ${JSON.stringify(await page.title())}, want ${JSON.stringify(want)}`));
+
+// An unknown path says so; a bad invite link is refused on load, before any form.
+await page.goto(BASE + '/no/such/page');
+await page.getByRole('heading', { name: 'Page not found' }).waitFor();
+await title('Page not found · SceneRisk');
+await page.goto(BASE + '/join/not-a-real-invite');
+await page.getByTestId('invite-refused').filter({ hasText: 'not known to the server' }).waitFor();
+assert.equal(await page.getByLabel('Your name').count(), 0, 'no join form for a refused invite');
+await title('Join a campaign · SceneRisk');
 
 // Join by invite link.
 await page.goto(new URL(invite.url).pathname.replace(/^/, BASE));
+await page.getByTestId('invite-valid').filter({ hasText: 'e2e campaign' }).waitFor();
 await page.getByLabel('Your name').fill('e2e-annotator');
 await shot('01-join');
 await page.keyboard.press('Enter');
@@ -61,6 +76,16 @@ await page.waitForTimeout(500);
 await shot('02-instructions');
 const stored = await page.evaluate(() => JSON.parse(localStorage.getItem('scenerisk.annotator')));
 assert.ok(stored.token, 'annotator token in localStorage');
+await title('How to rate · SceneRisk');
+// "Start rating" comes before the example players' controls in the tab order.
+await page.locator('body').focus();
+let tabs = 0;
+for (; tabs < 12; tabs++) {
+  if (await page.evaluate(() => document.activeElement?.textContent === 'Start rating')) break;
+  await page.keyboard.press('Tab');
+}
+assert.ok(tabs <= 6, `"Start rating" after ${tabs} Tab presses`);
+results.tabs_to_start_rating = tabs;
 
 // Time to interactive of the annotator page: navigation start → first clip playable and rateable.
 const t0 = Date.now();
@@ -69,6 +94,7 @@ await page.locator('.clip-id').waitFor();
 await page.locator('button.rate').first().waitFor();
 results.tti_rate_ms = Date.now() - t0;
 results.tti_rate_nav_ms = await page.evaluate(() => performance.now());
+await title('Rate clips · SceneRisk');
 log('annotator page interactive after', results.tti_rate_ms, 'ms');
 
 async function rateByKeyboard(key, { second, explains, shotName } = {}) {
@@ -90,6 +116,15 @@ const rated = [];
 rated.push(await rateByKeyboard('4', { second: '5', explains: 'y', shotName: '03-rate1' }));
 // No prediction is stored yet: the browser ran the campaign's model file.
 await page.locator('.reveal .muted').filter({ hasText: 'computed in your browser by /models/default.srm?campaign=e2e' }).waitFor();
+// The server was asked once, after the blind rating was stored: one 404, no 403.
+assert.deepEqual(predictionAsks, [404], 'one prediction request, after the rating was stored');
+// The reveal shows the annotator's own blind rating beside the model's risk, one decimal, and
+// the vehicle asked about is named as the ringed one with its attention readable.
+await page.getByTestId('own-rating').filter({ hasText: 'Your blind rating: +1 risky' }).waitFor();
+assert.match(await page.getByTestId('model-risk').textContent(), /^Model risk: \d+\.\d % \(/);
+assert.match(await page.getByTestId('explains').textContent(), /Does the ringed vehicle \(\S+\) explain the risk\?/);
+await page.getByTestId('legend').filter({ hasText: 'relative to the largest of the clip' }).waitFor();
+assert.match(await page.getByTestId('attention-readout').textContent(), /^Frame \d+ \(β \d\.\d{3}\)/);
 await page.locator('.submissions .saved').first().waitFor();
 await page.keyboard.press('Enter');
 await page.locator('.clip-id').filter({ hasNotText: rated[0] }).waitFor();
@@ -149,6 +184,8 @@ assert.equal(revealed[0].value, 2);
 assert.equal(revealed[0].explains_risk, true);
 assert.equal(revealed[0].prediction_visible, true);
 assert.deepEqual(blind.map((r) => r.value).sort(), [1, -1, 0, -2, 2].sort(), 'values of keys 4,2,3,1,5');
+assert.ok(!predictionAsks.includes(403), `no prediction asked before its rating was stored: ${predictionAsks}`);
+results.prediction_requests = predictionAsks.length;
 results.ratings = ratings.length;
 log('server has', ratings.length, 'ratings, each exactly once');
 
@@ -166,10 +203,27 @@ const expectedAuc = wins / (pos.length * neg.length);
 const expectedAcc = compared.filter((a) => (a.model_risk >= 0.5 ? 1 : 0) === a.label).length / compared.length;
 results.model_vs_crowd = { clips: compared.length, auc: expectedAuc, accuracy: expectedAcc };
 
-// The admin dashboard shows them.
+// The admin dashboard: a wrong token is refused and never kept; a stored one the server refuses
+// is forgotten; the right one opens the campaign list, then the campaign last used.
 await page.goto(BASE + '/admin');
+await title('Campaign dashboard · SceneRisk');
+await page.getByLabel('Admin token', { exact: true }).fill('not-the-admin-token');
+await page.keyboard.press('Enter');
+await page.getByTestId('token-error').filter({ hasText: 'refused this token' }).waitFor();
+assert.equal(await page.evaluate(() => localStorage.getItem('scenerisk.admin_token')), null, 'a refused token is not kept');
+assert.equal(await page.getByLabel('New campaign name').count(), 0, 'no campaign form while signed out');
+assert.equal(await page.getByLabel('Admin token', { exact: true }).inputValue(), '', 'the refused token is cleared');
+await page.evaluate(() => localStorage.setItem('scenerisk.admin_token', 'stale-token'));
+await page.reload();
+await page.getByTestId('token-error').filter({ hasText: 'refused the stored token' }).waitFor();
+assert.equal(await page.evaluate(() => localStorage.getItem('scenerisk.admin_token')), null, 'a stale token is forgotten');
 await page.getByLabel('Admin token', { exact: true }).fill(ADMIN);
 await page.keyboard.press('Enter');
+await page.getByTestId('choose-campaign').waitFor();
+assert.equal(await page.getByTestId('rating-count').count(), 0, 'no campaign opened unasked');
+await page.getByLabel('Campaign', { exact: true }).selectOption({ label: `#${campaign.id} e2e campaign (overlap 3)` });
+await page.getByTestId('rating-count').filter({ hasText: `${ratings.length} ratings stored` }).waitFor();
+await page.reload();
 await page.getByTestId('rating-count').filter({ hasText: `${ratings.length} ratings stored` }).waitFor();
 await page.getByRole('option', { name: /e2e campaign/ }).waitFor({ state: 'attached' });
 await page.waitForTimeout(300);
@@ -184,6 +238,18 @@ const download = page.waitForEvent('download');
 await page.getByRole('button', { name: 'Download ratings as CSV' }).click();
 const csv = fs.readFileSync(await (await download).path(), 'utf8');
 assert.equal(csv.trim().split('\n').length, ratings.length + 1, 'csv export has every rating');
+
+// A stored risk-only prediction: the reveal says it carries no attention, with no chart and no
+// question about a vehicle; the server was asked once, after the rating was stored.
+await page.goto(BASE + '/rate');
+const asksBefore = predictionAsks.length;
+await rateByKeyboard('3');
+await page.locator('.reveal .muted').filter({ hasText: 'prediction stored on the server' }).waitFor();
+await page.getByTestId('no-attention').waitFor();
+assert.equal(await page.getByTestId('explains').count(), 0, 'no question about a highlighted vehicle');
+assert.equal(await page.locator('.reveal .chart').count(), 0, 'no empty attention chart');
+assert.deepEqual(predictionAsks.slice(asksBefore), [200]);
+await shot('07b-risk-only-reveal');
 
 // Demo: the model in the browser, what-if drag.
 const t1 = Date.now();
@@ -211,7 +277,14 @@ await page.mouse.move(targetX, targetY, { steps: 4 });
 await page.mouse.up();
 await page.waitForTimeout(500);
 const riskAfter = await page.getByTestId('risk').textContent();
-results.demo_whatif = { vehicle: other.id, riskBefore, riskAfter };
+// One decimal, and the change against the unedited clip in points.
+assert.match(riskAfter, /^\d+\.\d % \(/);
+const change = await page.getByTestId('risk-change').textContent();
+const riskOf = (text) => parseFloat(text);
+const points = riskOf(riskAfter) - riskOf(riskBefore);
+assert.ok(change.includes(`against the unedited clip (${riskBefore})`), change);
+assert.ok(Math.abs(points) < 0.05 ? change.startsWith('no change') : Math.abs(parseFloat(change) - points) <= 0.11, `${change} vs ${points}`);
+results.demo_whatif = { vehicle: other.id, riskBefore, riskAfter, change };
 await shot('09-demo-whatif');
 log('what-if', results.demo_whatif);
 
@@ -244,6 +317,42 @@ results.demo_keyboard = { vehicle: other.id, presses: Math.abs(nx) + Math.abs(ny
 await shot('10-demo-keyboard');
 log('keyboard what-if', results.demo_keyboard);
 
+// Speed what-if: the selected vehicle's speed, over its whole trajectory (still checked), to 0.
+const speed = page.getByLabel('Speed of the selected vehicle (m/s)');
+const riskNumber = async () => page.getByTestId('risk').getAttribute('data-risk');
+const beforeSpeed = await riskNumber();
+const oldSpeed = Number(await speed.inputValue());
+assert.ok(oldSpeed > 1, `speed of ${other.id}: ${oldSpeed}`);
+await speed.fill('0');
+await speed.press('Enter');
+await page.waitForFunction((before) => document.querySelector('[data-testid=risk]').dataset.risk !== before, beforeSpeed, { timeout: 5000 });
+assert.equal(Number(await speed.inputValue()), 0, 'the speed field shows the edited speed');
+results.demo_speed = { vehicle: other.id, from_ms: oldSpeed, risk_before: Number(beforeSpeed), risk_after: Number(await riskNumber()), change: await page.getByTestId('risk-change').textContent() };
+log('speed what-if', results.demo_speed);
+
+// Loading your own file: every rejected line listed as file:line: message, styled as an error;
+// a second load of the same ids replaces them instead of listing them twice.
+const sampleLines = fs.readFileSync(path.join(here, '../../public/clips/samples.jsonl'), 'utf8').trim().split('\n');
+const own = JSON.parse(sampleLines[0]);
+own.clip_id = 'e2e-own-clip';
+const picker = page.getByLabel('Load clips from a JSON Lines file');
+const optionCount = async () => page.getByLabel('Clip', { exact: true }).locator('option').count();
+const listed = await optionCount();
+await picker.setInputFiles({ name: 'mine.jsonl', mimeType: 'application/x-ndjson', buffer: Buffer.from(`${JSON.stringify(own)}\n${sampleLines[1].slice(0, 200)}\n`) });
+const report = page.getByTestId('load-report');
+await report.filter({ hasText: 'mine.jsonl: added 1 clip(s) (e2e-own-clip); 1 problem(s)' }).waitFor();
+assert.match(await report.locator('.rejected li').first().textContent(), /^mine\.jsonl:2: /);
+assert.equal(await report.getAttribute('role'), 'alert');
+assert.equal(await report.evaluate((el) => getComputedStyle(el).color), 'rgb(164, 0, 29)', 'errors look like errors');
+assert.equal(await optionCount(), listed + 1);
+assert.equal(await page.getByLabel('Clip', { exact: true }).inputValue(), String(listed), 'the loaded clip is shown');
+await picker.setInputFiles({ name: 'samples.jsonl', mimeType: 'application/x-ndjson', buffer: Buffer.from(sampleLines.join('\n')) });
+await report.filter({ hasText: `samples.jsonl: replaced ${sampleLines.length} listed clip(s) with the same id` }).waitFor();
+assert.equal(await report.locator('.rejected li').count(), 0);
+assert.equal(await report.getAttribute('role'), 'status');
+assert.equal(await optionCount(), listed + 1, 'no id listed twice');
+await shot('10b-demo-load');
+
 // Calibration page: load a frame (a screenshot as PNG), click four road points, type their ground
 // points; the TOML must equal what `scenerisk calibrate` writes for the same points.
 await page.goto(BASE + '/calibrate');
@@ -273,6 +382,65 @@ execFileSync(process.env.SCENERISK_BIN, ['calibrate', '--image-points', imagePoi
 assert.equal(pageToml, fs.readFileSync(camFile, 'utf8'), 'the page writes the CLI\'s camera TOML');
 results.calibration = { image_points: imagePoints, toml_bytes: pageToml.length };
 log('calibration TOML matches scenerisk calibrate');
+
+// A phone (390 × 844, touch): a second annotator joins and rates a clip by touch alone. No
+// sideways scrolling, a nav that fits, a road view at least 150 px high, 44 px tap targets.
+const phoneInvite = await api('POST', `/api/v1/campaigns/${campaign.id}/invites`, {});
+const phone = await browser.newContext({ viewport: { width: 390, height: 844 }, deviceScaleFactor: 3, isMobile: true, hasTouch: true });
+const mobile = await phone.newPage();
+mobile.on('pageerror', (e) => errors.push(String(e)));
+const phoneShot = async (name) => mobile.screenshot({ path: path.join(ART, `${name}.png`), fullPage: true });
+const fitsTheScreen = async (where) => {
+  const wide = await mobile.evaluate(() => ({ scroll: document.documentElement.scrollWidth, inner: innerWidth }));
+  assert.ok(wide.scroll <= wide.inner, `${where}: page ${wide.scroll} px wide on a ${wide.inner} px screen`);
+  for (const link of await mobile.locator('header.top a').all()) {
+    const b = await link.boundingBox();
+    assert.ok(b.x >= 0 && b.x + b.width <= 390 && b.height >= 44, `${where}: nav link ${await link.textContent()} at ${JSON.stringify(b)}`);
+  }
+};
+const tapTargets = async (where) => {
+  const small = await mobile.evaluate(() => [...document.querySelectorAll('main button, main select, main a.button, main input:not([type=checkbox]), main label:has(input[type=checkbox]), header a')]
+    .filter((el) => el.offsetParent !== null)
+    .map((el) => ({ name: el.getAttribute('aria-label') || el.textContent.trim() || el.type, h: Math.round(el.getBoundingClientRect().height) }))
+    .filter((t) => t.h < 44));
+  assert.deepEqual(small, [], `${where}: tap targets under 44 px high`);
+};
+await mobile.goto(new URL(phoneInvite.url).pathname.replace(/^/, BASE));
+await mobile.getByTestId('invite-valid').waitFor();
+await fitsTheScreen('join');
+await mobile.getByLabel('Your name').fill('phone-annotator');
+await mobile.getByRole('button', { name: 'Join the campaign' }).tap();
+await mobile.getByRole('heading', { name: 'How to rate' }).waitFor();
+await mobile.getByRole('link', { name: 'Start rating' }).tap();
+await mobile.locator('.clip-id').waitFor();
+await mobile.locator('.player canvas').waitFor();
+await mobile.waitForTimeout(300);
+await fitsTheScreen('rate');
+await tapTargets('rate');
+const road = await mobile.locator('.player canvas').boundingBox();
+assert.ok(road.height >= 150 && road.x >= 0 && road.x + road.width <= 390, `road view ${JSON.stringify(road)}`);
+results.phone = { road_view_px: [Math.round(road.width), Math.round(road.height)] };
+await phoneShot('12-phone-rate');
+const phoneClip = (await mobile.locator('.clip-id').textContent()).replace('Clip ', '');
+await mobile.locator('button.rate[data-value="1"]').tap();
+await mobile.getByRole('button', { name: 'Submit rating (Enter)' }).tap();
+await mobile.locator('.reveal .risk').filter({ hasText: 'Model risk' }).waitFor();
+await mobile.getByTestId('own-rating').filter({ hasText: '+1 risky' }).waitFor();
+// Every clip has a stored risk-only prediction by now: nothing to ask about a vehicle.
+await mobile.getByTestId('no-attention').waitFor();
+await mobile.getByRole('group', { name: 'Risk rating after seeing the model' }).locator('button.rate[data-value="2"]').tap();
+await fitsTheScreen('reveal');
+await tapTargets('reveal');
+await phoneShot('13-phone-reveal');
+await mobile.getByRole('button', { name: 'Next clip (Enter)' }).tap();
+await mobile.locator('.clip-id').filter({ hasNotText: phoneClip }).waitFor();
+await mobile.waitForFunction(() => JSON.parse(localStorage.getItem('scenerisk.queue') || '[]').length === 0, null, { timeout: 20000 });
+const phoneMe = await mobile.evaluate(() => JSON.parse(localStorage.getItem('scenerisk.annotator')).annotator_id);
+const phoneRatings = (await api('GET', `/api/v1/campaigns/${campaign.id}/ratings`)).filter((r) => r.annotator_id === phoneMe);
+assert.deepEqual(phoneRatings.map((r) => [r.clip_id, r.phase, r.value, r.explains_risk ?? null]).sort(),
+  [[phoneClip, 'blind', 1, null], [phoneClip, 'revealed', 2, null]].sort(), JSON.stringify(phoneRatings));
+log('phone: rated', phoneClip, 'by touch; road view', results.phone.road_view_px);
+await phone.close();
 
 assert.deepEqual(errors.filter((e) => !e.includes('net::ERR_FAILED') && !e.includes('Failed to load resource')), [], 'no page errors');
 fs.writeFileSync(path.join(ART, 'e2e-results.json'), JSON.stringify(results, null, 2));
