@@ -451,3 +451,82 @@ async fn submissions_stay_queued_in_local_storage_until_acknowledged() {
     assert_eq!(again.pending.get_untracked(), 1, "a reload restores the queue");
     store::remove(store::QUEUE_KEY);
 }
+
+#[wasm_bindgen_test]
+fn loading_a_file_twice_replaces_clips_and_lists_every_rejected_line() {
+    let mut listed: Vec<Arc<scenerisk_core::Clip>> = samples().into_iter().map(Arc::new).collect();
+    let n = listed.len();
+    let mut own = samples().remove(0);
+    own.clip_id = "own-1".into();
+    let line = serde_json::to_string(&own).unwrap();
+    let text = format!("{line}\n{}\n{{\"clip_id\": 3}}\n", &SAMPLES[..120]);
+    let (new, errors) = join::parse_lines("mine.jsonl", &text);
+    let (added, replaced) = demo::merge_clips(&mut listed, new);
+    assert_eq!(
+        (added, replaced.len(), listed.len()),
+        (vec!["own-1".to_owned()], 0, n + 1)
+    );
+    let report = demo::LoadReport::new("mine.jsonl", &["own-1".into()], &[], &errors);
+    assert!(report.has_errors());
+    assert!(report.rejected.len() >= 2, "{:?}", report.rejected);
+    assert!(
+        report.rejected[0].starts_with("mine.jsonl:2: "),
+        "{:?}",
+        report.rejected
+    );
+    assert!(
+        report.rejected.iter().any(|e| e.starts_with("mine.jsonl:3")),
+        "{:?}",
+        report.rejected
+    );
+    let (added, replaced) = demo::merge_clips(&mut listed, samples());
+    assert_eq!(
+        (added.len(), replaced.len(), listed.len()),
+        (0, n, n + 1),
+        "no id listed twice"
+    );
+    let again = demo::LoadReport::new("samples.jsonl", &added, &replaced, &[]);
+    assert!(!again.has_errors());
+    assert!(
+        again
+            .summary
+            .starts_with(&format!("samples.jsonl: replaced {n} listed clip(s)")),
+        "{}",
+        again.summary
+    );
+}
+
+#[wasm_bindgen_test]
+fn a_speed_edit_changes_one_frame_or_the_whole_trajectory_and_the_change_reads_in_points() {
+    let start = samples().remove(0);
+    let id = start.frames[0]
+        .objects
+        .iter()
+        .find(|o| o.id != start.ego_id)
+        .unwrap()
+        .id
+        .clone();
+    let speed = |c: &scenerisk_core::Clip, f: usize| c.frames[f].object(&id).map(|o| o.speed);
+    let mut one = start.clone();
+    demo::set_speed(&mut one, 0, &id, 3.0, false);
+    assert_eq!(speed(&one, 0), Some(3.0));
+    assert_eq!(one.frames[1], start.frames[1], "other frames untouched");
+    let mut whole = start.clone();
+    demo::set_speed(&mut whole, 0, &id, 0.0, true);
+    let shift = -speed(&start, 0).unwrap();
+    for f in 0..start.frames.len() {
+        if let (Some(a), Some(b)) = (speed(&start, f), speed(&whole, f)) {
+            assert!((b - (a + shift).max(0.0)).abs() < 1e-9, "frame {f}: {a} -> {b}");
+        }
+    }
+    let engine = Engine::from_bytes(MODEL).unwrap();
+    let (before, after) = (
+        engine.explain(&start).unwrap().risk,
+        engine.explain(&whole).unwrap().risk,
+    );
+    console_log!("speed what-if: {before:.4} -> {after:.4}");
+    assert_ne!(before, after, "the model reads speeds");
+    assert_eq!(demo::risk_change(0.321, 0.3), "+2.1 points");
+    assert_eq!(demo::risk_change(0.3, 0.3), "no change");
+    assert_eq!(widgets::risk_text(0.3049), "30.5 % (rather safe)");
+}
