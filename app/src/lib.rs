@@ -49,7 +49,25 @@ pub fn navigate(path: &str) {
 /// Mounts the app on the page body.
 pub fn start() {
     console_error();
+    register_service_worker();
     mount_to_body(App);
+}
+
+/// Registers `/sw.js`, the offline app shell (where the browser has service workers).
+fn register_service_worker() {
+    use wasm_bindgen::JsCast;
+    let Some(navigator) = web_sys::window().map(|w| w.navigator()) else {
+        return;
+    };
+    let Ok(workers) = js_sys::Reflect::get(&navigator, &"serviceWorker".into()) else {
+        return;
+    };
+    let register = js_sys::Reflect::get(&workers, &"register".into())
+        .ok()
+        .and_then(|f| f.dyn_into::<js_sys::Function>().ok());
+    if let Some(register) = register.filter(|_| !workers.is_undefined()) {
+        let _ = register.call1(&workers, &"/sw.js".into());
+    }
 }
 
 fn console_error() {

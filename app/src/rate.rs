@@ -39,6 +39,33 @@ pub async fn fetch_next(token: &str, skip: &[String]) -> Result<Option<Assigned>
     }))
 }
 
+/// Keeps `a` as the clip this browser holds.
+fn hold(a: &Assigned) {
+    store::set_json(
+        store::HELD_KEY,
+        &serde_json::json!({"clip_id": a.clip_id, "clip": &*a.clip}),
+    );
+}
+
+/// The clip this browser held when the page was left, unless its id is in `rated`.
+fn held(rated: &[String]) -> Option<Assigned> {
+    let v: serde_json::Value = store::get_json(store::HELD_KEY)?;
+    let clip_id = v["clip_id"].as_str()?.to_owned();
+    let clip: Clip = serde_json::from_value(v["clip"].clone()).ok()?;
+    (!rated.contains(&clip_id)).then(|| Assigned {
+        clip_id,
+        clip: Arc::new(clip),
+    })
+}
+
+/// Reads the campaign's model file URL, keeps it (page and localStorage) and returns it.
+async fn learn_model(me: &store::Annotator, model: StoredValue<Option<String>>) -> Result<String, api::Fail> {
+    let url = api::campaign_info(me).await?.model_url().to_owned();
+    store::set(store::MODEL_KEY, &url);
+    model.set_value(Some(url.clone()));
+    Ok(url)
+}
+
 /// How long the reveal waits for the server to acknowledge the blind rating before it runs the
 /// model in the browser instead, ms.
 const ACK_WAIT_MS: i32 = 4000;
@@ -75,14 +102,11 @@ async fn reveal_of(
     }
     let model_url = match model.get_value() {
         Some(known) => known,
-        None => {
-            let info = api::campaign_info(&me)
-                .await
-                .map_err(|f| format!("cannot read the campaign: {f}"))?;
-            let url = info.model_url().to_owned();
-            model.set_value(Some(url.clone()));
-            url
-        }
+        None => match learn_model(&me, model).await {
+            Ok(url) => url,
+            // Offline: the model file this browser last used (the service worker keeps it).
+            Err(f) => store::get(store::MODEL_KEY).ok_or_else(|| format!("cannot read the campaign: {f}"))?,
+        },
     };
     let engine = infer::engine_at(&model_url).await?;
     let t0 = infer::now_ms();
@@ -154,6 +178,7 @@ pub fn Rate() -> impl IntoView {
         started.set_value(infer::now_ms());
         match a {
             Some(a) => {
+                hold(&a);
                 message.set(String::new());
                 current.set(Some(a));
                 prefetch();
@@ -178,6 +203,8 @@ pub fn Rate() -> impl IntoView {
             loop {
                 match fetch_next(&token.get_value(), &skip_list(None)).await {
                     Ok(a) => return show(a),
+                    // Offline: the clip held before the reload, unless it was rated meanwhile.
+                    Err(f) if f.status == 0 && held(&skip_list(None)).is_some() => return show(held(&skip_list(None))),
                     Err(f) if f.status == 409 || f.transient() => {
                         message.set("Waiting for your saved ratings to reach the server…".into());
                         sleep(1500).await;
@@ -188,6 +215,12 @@ pub fn Rate() -> impl IntoView {
         });
     };
     load_next();
+    // Fetch the model file once now, so the service worker holds it for a reveal offline.
+    spawn_local(async move {
+        if let Ok(url) = learn_model(&session.get_value(), model).await {
+            let _ = api::bytes(&url).await;
+        }
+    });
 
     let send = move |value: i64, phase: &'static str| -> Option<String> {
         let cur = current.get_untracked()?;

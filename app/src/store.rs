@@ -8,6 +8,10 @@ pub const ANNOTATOR_KEY: &str = "scenerisk.annotator";
 pub const ADMIN_KEY: &str = "scenerisk.admin_token";
 /// localStorage key of the dashboard's last opened campaign.
 pub const ADMIN_CAMPAIGN_KEY: &str = "scenerisk.admin_campaign";
+/// localStorage key of the clip the annotator holds (shown again after an offline reload).
+pub const HELD_KEY: &str = "scenerisk.held";
+/// localStorage key of the campaign's model file (the reveal's fallback, offline too).
+pub const MODEL_KEY: &str = "scenerisk.model_url";
 /// localStorage key of the unacknowledged submissions.
 pub const QUEUE_KEY: &str = "scenerisk.queue";
 

@@ -440,6 +440,30 @@ const phoneRatings = (await api('GET', `/api/v1/campaigns/${campaign.id}/ratings
 assert.deepEqual(phoneRatings.map((r) => [r.clip_id, r.phase, r.value, r.explains_risk ?? null]).sort(),
   [[phoneClip, 'blind', 1, null], [phoneClip, 'revealed', 2, null]].sort(), JSON.stringify(phoneRatings));
 log('phone: rated', phoneClip, 'by touch; road view', results.phone.road_view_px);
+
+// Offline reload: the service worker serves the app shell (its own network is off too), the
+// clip held before the reload comes back, a rating waits in the outbox, the model runs from the
+// cache, and the outbox drains once the network is back.
+await mobile.waitForFunction(() => navigator.serviceWorker.controller !== null, null, { timeout: 20000 });
+const heldClip = (await mobile.locator('.clip-id').textContent()).replace('Clip ', '');
+await phone.setOffline(true);
+const [worker] = phone.serviceWorkers();
+assert.ok(worker, 'a service worker runs');
+assert.equal(await worker.evaluate(() => fetch('/').then(() => 'online', () => 'offline')), 'offline', "the worker's network is off");
+await mobile.reload();
+await mobile.locator('.clip-id').filter({ hasText: heldClip }).waitFor();
+assert.equal(await mobile.title(), 'Rate clips · SceneRisk');
+await mobile.locator('button.rate[data-value="-1"]').tap();
+await mobile.getByRole('button', { name: 'Submit rating (Enter)' }).tap();
+await mobile.locator('.outbox').filter({ hasText: '1 rating(s) waiting' }).waitFor();
+await mobile.locator('.reveal .muted').filter({ hasText: 'computed in your browser by /models/default.srm?campaign=e2e' }).waitFor({ timeout: 20000 });
+await phoneShot('14-phone-offline');
+await phone.setOffline(false);
+await mobile.waitForFunction(() => JSON.parse(localStorage.getItem('scenerisk.queue') || '[]').length === 0, null, { timeout: 20000 });
+const drained = (await api('GET', `/api/v1/campaigns/${campaign.id}/ratings`))
+  .filter((r) => r.annotator_id === phoneMe && r.clip_id === heldClip);
+assert.deepEqual(drained.map((r) => [r.phase, r.value]), [['blind', -1]], 'the offline rating arrived once');
+log('phone: reloaded offline, rated', heldClip, 'and the outbox drained online');
 await phone.close();
 
 assert.deepEqual(errors.filter((e) => !e.includes('net::ERR_FAILED') && !e.includes('Failed to load resource')), [], 'no page errors');
