@@ -180,6 +180,15 @@ impl RateLimiter {
     }
 }
 
+/// The join limiter's key for this request's client (see [`client_key`]).
+pub fn request_client(state: &AppState, extensions: &axum::http::Extensions, headers: &axum::http::HeaderMap) -> String {
+    let peer = extensions
+        .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
+        .map(|c| c.0.ip());
+    let forwarded_for = headers.get("x-forwarded-for").and_then(|v| v.to_str().ok());
+    client_key(peer, forwarded_for, state.trusts_forwarded_for())
+}
+
 /// The key the join limiter counts a client under: its IPv4 address or its IPv6 /64 (one
 /// subscriber's usual allocation). Behind a trusted reverse proxy (`trust_forwarded_for`) the
 /// client is the last `X-Forwarded-For` entry, the one that proxy appended.

@@ -2,9 +2,7 @@
 
 use axum::Json;
 use axum::extract::State;
-use std::net::SocketAddr;
 
-use axum::extract::ConnectInfo;
 use axum::http::{Extensions, HeaderMap, StatusCode};
 use scenerisk_core::labels::LabelRule;
 use serde::{Deserialize, Serialize};
@@ -13,7 +11,7 @@ use sqlx::Row;
 use sqlx::any::AnyRow;
 
 use crate::AppState;
-use crate::auth::{Caller, client_key, hash_token, new_token};
+use crate::auth::{Caller, hash_token, new_token, request_client};
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
 
@@ -286,9 +284,7 @@ pub async fn join(
     headers: HeaderMap,
     ApiJson(join): ApiJson<Join>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
-    let peer = extensions.get::<ConnectInfo<SocketAddr>>().map(|c| c.0.ip());
-    let forwarded_for = headers.get("x-forwarded-for").and_then(|v| v.to_str().ok());
-    let client = client_key(peer, forwarded_for, state.trusts_forwarded_for());
+    let client = request_client(&state, &extensions, &headers);
     // Only failed tries count: a class behind one address can all join with a good link.
     state.join_limiter().check(&client)?;
     let mut ledger = state.write_lock().await;
