@@ -276,10 +276,18 @@ pub fn Rate() -> impl IntoView {
             .is_some();
         let key = ev.key();
         let target = if revealed.get_untracked() { after } else { blind };
+        // y/n answer the question about the ringed vehicle, so only while it is asked.
+        let asked = || {
+            revealed.get_untracked()
+                && reveal
+                    .get_untracked()
+                    .zip(current.get_untracked())
+                    .is_some_and(|(r, c)| r.explains_question(&c.clip).is_some())
+        };
         match key.as_str() {
             k if value_of_key(k).is_some() => target.set(value_of_key(k)),
-            "y" if revealed.get_untracked() => explains.set(Some(true)),
-            "n" if revealed.get_untracked() => explains.set(Some(false)),
+            "y" if asked() => explains.set(Some(true)),
+            "n" if asked() => explains.set(Some(false)),
             "Enter" if !on_button && revealed.get_untracked() => finish(),
             "Enter" if !on_button => submit_blind(),
             _ => return,

@@ -181,7 +181,11 @@ impl RateLimiter {
 }
 
 /// The join limiter's key for this request's client (see [`client_key`]).
-pub fn request_client(state: &AppState, extensions: &axum::http::Extensions, headers: &axum::http::HeaderMap) -> String {
+pub fn request_client(
+    state: &AppState,
+    extensions: &axum::http::Extensions,
+    headers: &axum::http::HeaderMap,
+) -> String {
     let peer = extensions
         .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
         .map(|c| c.0.ip());

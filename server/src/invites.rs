@@ -38,7 +38,11 @@ pub async fn check(
     .await?;
     let Some(row) = row else {
         state.join_limiter().record(&client);
-        return Err(ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", "unknown invite token"));
+        return Err(ApiError::new(
+            StatusCode::UNAUTHORIZED,
+            "unauthorized",
+            "unknown invite token",
+        ));
     };
     let (name, uses, max_uses): (String, i64, Option<i64>) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
     if max_uses.is_some_and(|max| uses >= max) {

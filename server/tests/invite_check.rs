@@ -54,5 +54,9 @@ async fn unknown_invites_count_against_the_join_limit() {
     }
     let (status, body) = check(&app, "forged").await;
     assert_eq!(status, StatusCode::TOO_MANY_REQUESTS, "{body}");
-    assert_eq!(app.post_join("forged", "x").await.0, StatusCode::TOO_MANY_REQUESTS, "one budget");
+    assert_eq!(
+        app.post_join("forged", "x").await.0,
+        StatusCode::TOO_MANY_REQUESTS,
+        "one budget"
+    );
 }

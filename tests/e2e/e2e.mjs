@@ -250,6 +250,17 @@ assert.equal(await page.getByTestId('explains').count(), 0, 'no question about a
 assert.equal(await page.locator('.reveal .chart').count(), 0, 'no empty attention chart');
 assert.deepEqual(predictionAsks.slice(asksBefore), [200]);
 await shot('07b-risk-only-reveal');
+// y answers no question here: the revealed rating is stored without an answer.
+const riskOnlyClip = (await page.locator('.clip-id').textContent()).replace('Clip ', '').trim();
+await page.keyboard.press('y');
+await page.keyboard.press('4');
+await page.keyboard.press('Enter');
+await page.locator('.clip-id').filter({ hasNotText: riskOnlyClip }).waitFor();
+await page.waitForFunction(() => JSON.parse(localStorage.getItem('scenerisk.queue') || '[]').length === 0, null, { timeout: 20000 });
+const riskOnlyRevealed = (await api('GET', `/api/v1/campaigns/${campaign.id}/ratings`))
+  .filter((r) => r.clip_id === riskOnlyClip && r.phase === 'revealed');
+assert.equal(riskOnlyRevealed.length, 1, 'the revealed rating of the risk-only clip is stored');
+assert.equal(riskOnlyRevealed[0].explains_risk ?? null, null, 'y recorded no answer to a question not asked');
 
 // Demo: the model in the browser, what-if drag.
 const t1 = Date.now();
