@@ -115,14 +115,23 @@ fn campaigns_of(batch: &[Pending]) -> Vec<i64> {
 async fn begin(
     state: &AppState,
     ledger: &mut crate::ledger::Ledger,
+    batch: &[Pending],
     campaigns: &[i64],
-) -> Result<sqlx::Transaction<'static, sqlx::Any>, sqlx::Error> {
+) -> ApiResult<sqlx::Transaction<'static, sqlx::Any>> {
     let mut tx = state.db().pool.begin().await?;
     if ledger.is_shared() {
         for &id in campaigns {
             let version = crate::db::lock_campaign(&mut tx, id).await?;
             ledger.sync(id, version);
         }
+        let submissions: Vec<uuid::Uuid> = batch
+            .iter()
+            .filter_map(|p| match &p.job {
+                Job::Rate { submission, .. } => Some(submission.submission_id()),
+                Job::Next { .. } => None,
+            })
+            .collect();
+        ledger.prefetch_submissions(&state.db().pool, &submissions).await?;
     }
     Ok(tx)
 }
@@ -130,10 +139,10 @@ async fn begin(
 /// Runs a batch in one transaction and answers every job.
 async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Vec<Pending>) {
     let campaigns = campaigns_of(&batch);
-    let mut tx = match begin(state, ledger, &campaigns).await {
+    let mut tx = match begin(state, ledger, &batch, &campaigns).await {
         Ok(tx) => tx,
         Err(err) => {
-            tracing::error!("cannot begin a transaction: {err}");
+            tracing::error!("cannot begin the batch: {}", err.message);
             batch.into_iter().for_each(|p| drop(p.reply.send(Err(internal()))));
             return;
         }

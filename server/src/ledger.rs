@@ -161,14 +161,8 @@ impl Ledger {
     /// Whether a rating with this submission id is stored (or written earlier in this batch).
     pub async fn knows_submission(&mut self, pool: &AnyPool, id: &uuid::Uuid) -> ApiResult<bool> {
         if self.shared {
-            // One indexed read (the column is UNIQUE) instead of every id, since other servers write too.
-            let written_here = self.submissions.as_ref().is_some_and(|known| known.contains(id));
-            let stored = sqlx::query("SELECT 1 FROM ratings WHERE submission_id = $1")
-                .bind(id.hyphenated().to_string())
-                .fetch_optional(pool)
-                .await?
-                .is_some();
-            return Ok(written_here || stored);
+            // Filled for this batch by `prefetch_submissions` (other servers write too).
+            return Ok(self.submissions.as_ref().is_some_and(|known| known.contains(id)));
         }
         if self.submissions.is_none() {
             let mut known = HashSet::new();
@@ -183,11 +177,40 @@ impl Ledger {
         Ok(self.submissions.as_ref().is_some_and(|known| known.contains(id)))
     }
 
+    /// On a shared database, with the batch's campaign locks held: learns which of the batch's
+    /// submission ids are already stored, in one read (stored ratings are never deleted, so what is
+    /// known stays true).
+    pub async fn prefetch_submissions(&mut self, pool: &AnyPool, ids: &[uuid::Uuid]) -> ApiResult<()> {
+        let known = self.submissions.get_or_insert_default();
+        let unknown: Vec<String> = ids
+            .iter()
+            .filter(|id| !known.contains(id))
+            .map(|id| id.hyphenated().to_string())
+            .collect();
+        if unknown.is_empty() {
+            return Ok(());
+        }
+        let placeholders: Vec<String> = (1..=unknown.len()).map(|i| format!("${i}")).collect();
+        let sql = format!(
+            "SELECT submission_id FROM ratings WHERE submission_id IN ({})",
+            placeholders.join(", ")
+        );
+        let mut query = sqlx::query(&sql);
+        for id in &unknown {
+            query = query.bind(id);
+        }
+        for row in query.fetch_all(pool).await? {
+            let text: String = row.try_get(0)?;
+            if let Ok(id) = uuid::Uuid::parse_str(&text) {
+                known.insert(id);
+            }
+        }
+        Ok(())
+    }
+
     /// Records a submission id written in the current batch (call after [`Self::knows_submission`]).
     pub fn note_submission(&mut self, id: uuid::Uuid) {
-        if self.shared {
-            self.submissions.get_or_insert_default().insert(id);
-        } else if let Some(known) = &mut self.submissions {
+        if let Some(known) = &mut self.submissions {
             known.insert(id);
         }
     }

@@ -55,6 +55,13 @@ pub struct Submission {
     supersedes: Option<i64>,
 }
 
+impl Submission {
+    /// The client's submission id.
+    pub fn submission_id(&self) -> uuid::Uuid {
+        self.submission_id
+    }
+}
+
 /// A stored rating.
 #[derive(Debug, Clone, Serialize)]
 pub struct Rating {
