@@ -59,6 +59,10 @@ step "server tests on PostgreSQL"
 start_postgres
 cargo test --workspace --test api --test limits --test serve --test shared_postgres
 
+step "three server processes on one PostgreSQL, one killed with SIGKILL mid-load"
+cargo run --release -q -p scenerisk-server --bin scenerisk-loadtest -- \
+  --database-url "$SCENERISK_TEST_POSTGRES_URL" --processes 3 --kill-one --annotators 20 --submissions 3000
+
 step "WebAssembly tests in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \
   CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
