@@ -6,17 +6,29 @@
 //! commit fails, every job of the batch gets a 500 (clients retry with the same submission id) and
 //! the in-memory ledger is dropped, to be reloaded from the database. New leases and first blind
 //! ratings are written late, a few multi-row statements per batch (see [`crate::writes`]).
+//!
+//! Data flows one way: the routes (`annotate`) call [`next`] and [`rate`]; a batch calls
+//! `assign::lease` and `ratings::record`, which use the `ledger` and the late `writes`.
 
 use axum::http::StatusCode;
 use tokio::sync::oneshot;
 
-use crate::AppState;
 use crate::error::{ApiError, ApiResult};
-use crate::ratings::{Rating, Submission};
+use crate::ledger::Ledger;
+use crate::wire::{Rating, Submission};
 use crate::writes::Deferred;
-use crate::{assign, ratings};
+use crate::{AppState, assign, ratings};
 
-/// A unit of work for the committer.
+/// The answer to `next`: the leased clip id and lease expiry, or `None` when nothing is left.
+type Lease = Option<(String, i64)>;
+/// The answer to a rating: the stored row, new (201) or a replay (200).
+type Stored = (StatusCode, Rating);
+/// Where a `next` job's answer goes, and the answer.
+type LeaseAnswer = (oneshot::Sender<ApiResult<Lease>>, ApiResult<Lease>);
+/// Where a rating job's answer goes, and the answer (`None` until its late write is flushed).
+type RatingAnswer = (oneshot::Sender<ApiResult<Stored>>, ApiResult<Option<Stored>>);
+
+/// A unit of work for the committer, with the channel its typed answer goes to.
 pub enum Job {
     /// Hand the annotator a clip (`GET next`), skipping the listed clip ids.
     Next {
@@ -26,6 +38,8 @@ pub enum Job {
         campaign_id: i64,
         /// Clip ids the client already holds.
         skip: Vec<String>,
+        /// Where the answer goes.
+        reply: oneshot::Sender<ApiResult<Lease>>,
     },
     /// Store a rating.
     Rate {
@@ -35,31 +49,53 @@ pub enum Job {
         campaign_id: i64,
         /// The submission.
         submission: Box<Submission>,
+        /// Where the answer goes.
+        reply: oneshot::Sender<ApiResult<Stored>>,
     },
 }
 
-/// The result of a job.
-pub enum Outcome {
-    /// The leased clip id and lease expiry, or `None` when nothing is left.
-    Next(Option<(String, i64)>),
-    /// The stored rating and whether it was new (201) or a replay (200).
-    Rate(StatusCode, Box<Rating>),
+impl Job {
+    /// The campaign the job reads and writes.
+    fn campaign_id(&self) -> i64 {
+        match self {
+            Self::Next { campaign_id, .. } | Self::Rate { campaign_id, .. } => *campaign_id,
+        }
+    }
 }
 
-/// A queued job with its reply channel.
-pub struct Pending {
-    job: Job,
-    reply: oneshot::Sender<ApiResult<Outcome>>,
-}
-
-/// Runs `job` through the group commit and waits for its outcome.
-pub async fn run(state: &AppState, job: Job) -> ApiResult<Outcome> {
+/// Leases the annotator's next clip through the group commit.
+pub async fn next(state: &AppState, annotator: i64, campaign_id: i64, skip: Vec<String>) -> ApiResult<Lease> {
     let (reply, answer) = oneshot::channel();
-    state
-        .queue()
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .push(Pending { job, reply });
+    enqueue(
+        state,
+        Job::Next {
+            annotator,
+            campaign_id,
+            skip,
+            reply,
+        },
+    );
+    answer.await.unwrap_or_else(|_| Err(internal()))
+}
+
+/// Stores a rating through the group commit.
+pub async fn rate(state: &AppState, annotator: i64, campaign_id: i64, submission: Submission) -> ApiResult<Stored> {
+    let (reply, answer) = oneshot::channel();
+    enqueue(
+        state,
+        Job::Rate {
+            annotator,
+            campaign_id,
+            submission: Box::new(submission),
+            reply,
+        },
+    );
+    answer.await.unwrap_or_else(|_| Err(internal()))
+}
+
+/// Queues `job` and makes sure a batch will run it.
+fn enqueue(state: &AppState, job: Job) {
+    state.queue().lock().unwrap_or_else(|p| p.into_inner()).push(job);
     // The batch runs in its own task: a client that disconnects cancels only its wait for the
     // answer, never a batch half way through (which would leave the ledger ahead of the database).
     let leader = state.clone();
@@ -70,12 +106,11 @@ pub async fn run(state: &AppState, job: Job) -> ApiResult<Outcome> {
             process(&leader, &mut ledger.0, batch).await;
         }
     });
-    answer.await.unwrap_or_else(|_| Err(internal()))
 }
 
 /// The ledger for one batch: cleared if the batch panics half way, so the memory can never be
 /// ahead of the database (a failed commit clears it too, in [`process`]).
-struct ClearOnPanic<'a>(tokio::sync::MutexGuard<'a, crate::ledger::Ledger>);
+struct ClearOnPanic<'a>(tokio::sync::MutexGuard<'a, Ledger>);
 
 impl Drop for ClearOnPanic<'_> {
     fn drop(&mut self) {
@@ -93,29 +128,21 @@ fn internal() -> ApiError {
     )
 }
 
-impl Job {
-    /// The campaign the job reads and writes.
-    fn campaign_id(&self) -> i64 {
-        match self {
-            Self::Next { campaign_id, .. } | Self::Rate { campaign_id, .. } => *campaign_id,
-        }
-    }
-}
-
 /// The campaigns a batch touches, ascending (the lock order, so two servers never deadlock).
-fn campaigns_of(batch: &[Pending]) -> Vec<i64> {
-    let mut campaigns: Vec<i64> = batch.iter().map(|p| p.job.campaign_id()).collect();
+fn campaigns_of(batch: &[Job]) -> Vec<i64> {
+    let mut campaigns: Vec<i64> = batch.iter().map(Job::campaign_id).collect();
     campaigns.sort_unstable();
     campaigns.dedup();
     campaigns
 }
 
 /// Opens the batch's transaction; on a shared database it first holds every touched campaign's
-/// advisory lock until commit or rollback, and drops the campaigns another server changed.
+/// advisory lock until commit or rollback, drops the campaigns another server changed and learns
+/// which of the batch's submission ids are stored.
 async fn begin(
     state: &AppState,
-    ledger: &mut crate::ledger::Ledger,
-    batch: &[Pending],
+    ledger: &mut Ledger,
+    batch: &[Job],
     campaigns: &[i64],
 ) -> ApiResult<sqlx::Transaction<'static, sqlx::Any>> {
     let mut tx = state.db().pool.begin().await?;
@@ -126,8 +153,8 @@ async fn begin(
         }
         let submissions: Vec<uuid::Uuid> = batch
             .iter()
-            .filter_map(|p| match &p.job {
-                Job::Rate { submission, .. } => Some(submission.submission_id()),
+            .filter_map(|job| match job {
+                Job::Rate { submission, .. } => Some(submission.submission_id),
                 Job::Next { .. } => None,
             })
             .collect();
@@ -136,49 +163,91 @@ async fn begin(
     Ok(tx)
 }
 
+/// The answers of a batch, sent only once it committed. A rating answered `None` was queued as
+/// a late write; the flush fills it in by its index in `ratings`.
+#[derive(Default)]
+struct Answers {
+    leases: Vec<LeaseAnswer>,
+    ratings: Vec<RatingAnswer>,
+}
+
+impl Answers {
+    /// Whether a job failed on the server's side (then the whole batch is rolled back).
+    fn any_internal(&self) -> bool {
+        let internal = |e: &ApiError| e.status == StatusCode::INTERNAL_SERVER_ERROR;
+        self.leases.iter().any(|(_, r)| r.as_ref().is_err_and(internal))
+            || self.ratings.iter().any(|(_, r)| r.as_ref().is_err_and(internal))
+    }
+
+    /// Sends every answer (after the commit).
+    fn send(self) {
+        for (reply, result) in self.leases {
+            drop(reply.send(result));
+        }
+        for (reply, result) in self.ratings {
+            drop(reply.send(result.and_then(|stored| stored.ok_or_else(internal))));
+        }
+    }
+
+    /// Answers every job with a 500 (the batch was rolled back).
+    fn fail(self) {
+        self.leases
+            .into_iter()
+            .for_each(|(reply, _)| drop(reply.send(Err(internal()))));
+        self.ratings
+            .into_iter()
+            .for_each(|(reply, _)| drop(reply.send(Err(internal()))));
+    }
+}
+
 /// Runs a batch in one transaction and answers every job.
-async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Vec<Pending>) {
+async fn process(state: &AppState, ledger: &mut Ledger, batch: Vec<Job>) {
     let campaigns = campaigns_of(&batch);
     let mut tx = match begin(state, ledger, &batch, &campaigns).await {
         Ok(tx) => tx,
         Err(err) => {
             tracing::error!("cannot begin the batch: {}", err.message);
-            batch.into_iter().for_each(|p| drop(p.reply.send(Err(internal()))));
+            let mut answers = Answers::default();
+            for job in batch {
+                match job {
+                    Job::Next { reply, .. } => answers.leases.push((reply, Err(internal()))),
+                    Job::Rate { reply, .. } => answers.ratings.push((reply, Err(internal()))),
+                }
+            }
+            answers.fail();
             return;
         }
     };
     let mut deferred = Deferred::default();
-    let mut results = Vec::with_capacity(batch.len());
-    let mut failed = false;
-    for (index, pending) in batch.into_iter().enumerate() {
-        let result = match pending.job {
+    let mut answers = Answers::default();
+    for job in batch {
+        match job {
             Job::Next {
                 annotator,
                 campaign_id,
                 skip,
-            } => assign::lease(state, &mut deferred, ledger, annotator, campaign_id, &skip)
-                .await
-                .map(|lease| Some(Outcome::Next(lease))),
+                reply,
+            } => {
+                let lease = assign::lease(state, &mut deferred, ledger, annotator, campaign_id, &skip).await;
+                answers.leases.push((reply, lease));
+            }
             Job::Rate {
                 annotator,
                 campaign_id,
                 submission,
+                reply,
             } => {
                 let writes = ratings::Writes {
                     tx: &mut tx,
                     deferred: &mut deferred,
-                    job: index,
+                    job: answers.ratings.len(),
                 };
-                ratings::record(state, writes, ledger, annotator, campaign_id, *submission)
-                    .await
-                    .map(|stored| stored.map(|(status, rating)| Outcome::Rate(status, Box::new(rating))))
+                let stored = ratings::record(state, writes, ledger, annotator, campaign_id, *submission).await;
+                answers.ratings.push((reply, stored));
             }
-        };
-        failed |= result
-            .as_ref()
-            .is_err_and(|e| e.status == StatusCode::INTERNAL_SERVER_ERROR);
-        results.push((pending.reply, result));
+        }
     }
+    let mut failed = answers.any_internal();
     if !failed && let Err(err) = deferred.flush(&mut tx).await {
         tracing::error!("deferred writes failed: {err}");
         failed = true;
@@ -192,7 +261,7 @@ async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Ve
         }
     }
     for (index, rating) in deferred.stored.drain(..) {
-        results[index].1 = Ok(Some(Outcome::Rate(StatusCode::CREATED, Box::new(rating))));
+        answers.ratings[index].1 = Ok(Some((StatusCode::CREATED, rating)));
     }
     let committed = if failed {
         Err(sqlx::Error::Protocol("a job of the batch failed".into()))
@@ -204,16 +273,31 @@ async fn process(state: &AppState, ledger: &mut crate::ledger::Ledger, batch: Ve
             if ledger.is_shared() {
                 campaigns.iter().for_each(|&id| ledger.committed(id));
             }
-            results.into_iter().for_each(|(reply, result)| {
-                drop(reply.send(result.and_then(|outcome| outcome.ok_or_else(internal))));
-            });
+            answers.send();
         }
         Err(err) => {
             tracing::error!("group commit failed: {err}");
             ledger.clear();
-            results
-                .into_iter()
-                .for_each(|(reply, _)| drop(reply.send(Err(internal()))));
+            answers.fail();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn a_batch_that_panics_leaves_an_empty_ledger() {
+        let lock = std::sync::Arc::new(tokio::sync::Mutex::new(Ledger::new(true)));
+        lock.lock().await.sync(1, 5);
+        assert!(!lock.lock().await.is_empty());
+        let held = std::sync::Arc::clone(&lock);
+        let batch = tokio::spawn(async move {
+            let _ledger = ClearOnPanic(held.lock().await);
+            panic!("a bug half way through a batch");
+        });
+        assert!(batch.await.is_err(), "the batch panicked");
+        assert!(lock.lock().await.is_empty(), "nothing it loaded or changed survives");
     }
 }

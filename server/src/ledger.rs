@@ -17,6 +17,17 @@ use sqlx::{AnyPool, Row};
 use crate::campaigns::{self, Campaign};
 use crate::error::{ApiError, ApiResult};
 
+/// A stable 64-bit mix of the annotator's seed and a key (FNV-1a then SplitMix64 finaliser).
+pub fn seeded_rank(seed: i64, key: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325 ^ seed as u64;
+    for b in key.bytes() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    h ^ (h >> 31)
+}
+
 /// Leases an annotator may hold at once (current clip + the prefetched one).
 pub const MAX_OPEN_LEASES: usize = 2;
 
@@ -151,6 +162,12 @@ impl Ledger {
         self.versions.remove(&id);
     }
 
+    /// Whether nothing is loaded (for tests of what clears the ledger).
+    #[cfg(test)]
+    pub(crate) fn is_empty(&self) -> bool {
+        self.campaigns.is_empty() && self.versions.is_empty() && self.submissions.is_none()
+    }
+
     /// Drops everything (after a failed commit).
     pub fn clear(&mut self) {
         self.campaigns.clear();
@@ -247,11 +264,7 @@ impl CampaignState {
             .await?
         {
             let (seed, paused): (i64, i64) = (row.try_get(1)?, row.try_get(2)?);
-            let ranks = state
-                .clips
-                .iter()
-                .map(|c| crate::assign::seeded_rank(seed, &c.clip_id))
-                .collect();
+            let ranks = state.clips.iter().map(|c| seeded_rank(seed, &c.clip_id)).collect();
             let annotator = AnnotatorState {
                 seed,
                 paused: paused != 0,
@@ -362,11 +375,11 @@ impl CampaignState {
             me.ranks
                 .get(clip)
                 .copied()
-                .unwrap_or_else(|| crate::assign::seeded_rank(me.seed, &self.clips[clip].clip_id))
+                .unwrap_or_else(|| seeded_rank(me.seed, &self.clips[clip].clip_id))
         };
         let unseen = |clip: &usize| !me.assigned.contains_key(clip);
         let gold_turn = seq < 3
-            || (crate::assign::seeded_rank(me.seed, &format!("gold-turn-{seq}")) % 10_000)
+            || (seeded_rank(me.seed, &format!("gold-turn-{seq}")) % 10_000)
                 < (self.campaign.gold_rate * 10_000.0) as u64;
         if gold_turn
             && let Some(clip) = (0..self.clips.len())
@@ -383,5 +396,131 @@ impl CampaignState {
             .filter(|&c| self.clips[c].done + open_leases(&self.clips[c]) < self.campaign.overlap)
             .min_by_key(|&c| (-self.clips[c].done, rank(c)))
             .map_or(Choice::Done, Choice::New)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const NOW: i64 = 1_000_000;
+    const ME: i64 = 7;
+
+    /// A campaign of `clips` plain clips (`gold` of them gold, first) with overlap `k` and one annotator.
+    fn campaign(clips: usize, gold: usize, k: i64) -> CampaignState {
+        let clips: Vec<ClipState> = (0..clips)
+            .map(|i| ClipState {
+                clip_id: format!("c{i}"),
+                gold: i < gold,
+                done: 0,
+                leases: Vec::new(),
+            })
+            .collect();
+        let index = clips.iter().enumerate().map(|(i, c)| (c.clip_id.clone(), i)).collect();
+        let mut state = CampaignState {
+            campaign: Campaign {
+                id: 1,
+                name: "t".into(),
+                instructions: String::new(),
+                overlap: k,
+                gold_rate: 0.0,
+                gold_pause_below: None,
+                label_rule: "gt0".into(),
+                lease_seconds: 600,
+                model_file: None,
+            },
+            clips,
+            index,
+            annotators: HashMap::new(),
+        };
+        state.annotators.insert(
+            ME,
+            AnnotatorState {
+                seed: 42,
+                ..AnnotatorState::default()
+            },
+        );
+        state
+    }
+
+    fn lease(state: &mut CampaignState, annotator: i64, clip: usize, seq: i64, expires_at: i64) {
+        let assignment = Assignment {
+            seq,
+            expires_at,
+            completed: false,
+        };
+        state.record_assignment(annotator, clip, assignment);
+    }
+
+    #[test]
+    fn an_open_lease_is_handed_out_again_unless_the_client_holds_it() {
+        let mut state = campaign(4, 0, 3);
+        lease(&mut state, ME, 2, 0, NOW + 10);
+        assert_eq!(state.choose(ME, NOW, &[]), Choice::Existing(2, NOW + 10));
+        assert!(matches!(state.choose(ME, NOW, &["c2"]), Choice::New(c) if c != 2));
+    }
+
+    #[test]
+    fn two_open_leases_are_the_most_an_annotator_holds() {
+        let mut state = campaign(4, 0, 3);
+        lease(&mut state, ME, 0, 0, NOW + 10);
+        lease(&mut state, ME, 1, 1, NOW + 10);
+        assert_eq!(state.choose(ME, NOW, &["c0", "c1"]), Choice::TooManyLeases);
+    }
+
+    #[test]
+    fn the_first_three_assignments_are_gold_clips() {
+        let state = campaign(6, 2, 3);
+        assert!(matches!(state.choose(ME, NOW, &[]), Choice::New(c) if c < 2));
+    }
+
+    #[test]
+    fn open_leases_of_others_count_toward_k_until_they_expire() {
+        let mut state = campaign(1, 0, 2);
+        lease(&mut state, 1, 0, 0, NOW + 10);
+        lease(&mut state, 2, 0, 0, NOW + 10);
+        assert_eq!(state.choose(ME, NOW, &[]), Choice::Done, "k reached by open leases");
+        assert_eq!(
+            state.choose(ME, NOW + 10, &[]),
+            Choice::New(0),
+            "expired leases free the slot"
+        );
+    }
+
+    #[test]
+    fn the_clip_closest_to_completion_comes_first() {
+        let mut state = campaign(5, 0, 3);
+        state.clips[3].done = 2;
+        state.clips[1].done = 1;
+        assert_eq!(state.choose(ME, NOW, &[]), Choice::New(3));
+    }
+
+    #[test]
+    fn completing_moves_a_lease_to_done() {
+        let mut state = campaign(2, 0, 3);
+        lease(&mut state, ME, 1, 0, NOW + 10);
+        assert!(state.first_plain_rating(ME, "c1"));
+        state.complete(ME, 1);
+        assert_eq!((state.clips[1].done, state.clips[1].leases.len()), (1, 0));
+        assert!(
+            !state.first_plain_rating(ME, "c1"),
+            "a second blind rating is not a first one"
+        );
+    }
+
+    #[test]
+    fn a_shared_ledger_forgets_a_campaign_whose_version_moved() {
+        let mut ledger = Ledger::new(true);
+        ledger.campaigns.insert(1, campaign(1, 0, 1));
+        ledger.sync(1, 5);
+        assert!(ledger.campaigns.is_empty(), "first sight: reloaded");
+        ledger.campaigns.insert(1, campaign(1, 0, 1));
+        ledger.sync(1, 5);
+        assert!(ledger.campaigns.contains_key(&1), "unchanged: kept");
+        ledger.committed(1);
+        ledger.sync(1, 6);
+        assert!(ledger.campaigns.contains_key(&1), "its own commit: kept");
+        ledger.sync(1, 8);
+        assert!(ledger.campaigns.is_empty(), "another server committed: reloaded");
     }
 }

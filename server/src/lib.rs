@@ -3,6 +3,7 @@
 //! `/api/v1/` (see `server/API.md`); the built web app is served from `dist/` with SPA fallback,
 //! precompressed and with cache headers ([`web`], [`precompress`]).
 
+pub mod annotate;
 pub mod assign;
 pub mod auth;
 pub mod campaigns;
@@ -18,6 +19,7 @@ pub mod ratings;
 pub mod reports;
 pub mod serve;
 pub mod web;
+pub mod wire;
 pub mod writes;
 
 use std::collections::HashMap;
@@ -34,7 +36,7 @@ use tower_http::catch_panic::CatchPanicLayer;
 use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
 
 use crate::auth::{Caller, RateLimiter};
-use crate::commit::Pending;
+use crate::commit::Job;
 use crate::db::Db;
 use crate::error::ApiError;
 use crate::ledger::Ledger;
@@ -56,9 +58,9 @@ pub struct AppState(Arc<Inner>);
 struct Inner {
     db: Db,
     write_lock: tokio::sync::Mutex<Ledger>,
-    queue: std::sync::Mutex<Vec<Pending>>,
+    queue: std::sync::Mutex<Vec<Job>>,
     tokens: std::sync::RwLock<HashMap<String, Caller>>,
-    clip_views: std::sync::Mutex<lru::LruCache<(i64, String), assign::ClipView>>,
+    clip_views: std::sync::Mutex<lru::LruCache<(i64, String), annotate::ClipView>>,
     joins: RateLimiter,
     trust_forwarded_for: bool,
     public_url: String,
@@ -106,7 +108,7 @@ impl AppState {
     }
 
     /// Jobs waiting for the next group commit.
-    pub fn queue(&self) -> &std::sync::Mutex<Vec<Pending>> {
+    pub fn queue(&self) -> &std::sync::Mutex<Vec<Job>> {
         &self.0.queue
     }
 
@@ -116,7 +118,7 @@ impl AppState {
     }
 
     /// Recently sent annotator views by (campaign, clip id); clip rows never change once imported.
-    pub fn clip_views(&self) -> std::sync::MutexGuard<'_, lru::LruCache<(i64, String), assign::ClipView>> {
+    pub fn clip_views(&self) -> std::sync::MutexGuard<'_, lru::LruCache<(i64, String), annotate::ClipView>> {
         self.0.clip_views.lock().unwrap_or_else(|p| p.into_inner())
     }
 
@@ -153,9 +155,9 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .route("/join", post(campaigns::join))
         .route("/invites/check", post(invites::check))
         .route("/me", get(campaigns::me))
-        .route("/next", get(assign::next))
-        .route("/ratings", post(ratings::submit))
-        .route("/clips/{clip_id}/prediction", get(ratings::prediction))
+        .route("/next", get(annotate::next))
+        .route("/ratings", post(annotate::submit))
+        .route("/clips/{clip_id}/prediction", get(annotate::prediction))
         .fallback(|| async { ApiError::not_found("no such API route") })
         .method_not_allowed_fallback(|| async {
             ApiError::new(

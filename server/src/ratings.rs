@@ -1,148 +1,16 @@
-//! Rating submissions (idempotent by client submission id) and the post-rating reveal.
+//! Storing one rating submission inside a group-commit batch (idempotent by client submission id,
+//! blind before revealed, corrections by `supersedes`, gold auto-pause).
 
-use axum::Json;
-use axum::extract::State;
 use axum::http::StatusCode;
-use serde::{Deserialize, Serialize};
-use serde_json::Value;
 use sqlx::Row;
-use sqlx::any::AnyRow;
-
 use sqlx::{Any, Transaction};
 
 use crate::AppState;
-use crate::auth::Caller;
-use crate::commit::{self, Job, Outcome};
 use crate::db::now_ms;
-use crate::error::{ApiError, ApiJson, ApiPath, ApiResult};
+use crate::error::{ApiError, ApiResult};
 use crate::ledger::Ledger;
+use crate::wire::{Phase, RATING_COLUMNS, Rating, Submission};
 use crate::writes::{Deferred, RatingRow};
-
-/// The rating phase: before or after the model's prediction was shown.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Phase {
-    /// Before seeing the model.
-    Blind,
-    /// After seeing the model.
-    Revealed,
-}
-
-impl Phase {
-    fn as_str(self) -> &'static str {
-        match self {
-            Self::Blind => "blind",
-            Self::Revealed => "revealed",
-        }
-    }
-}
-
-/// A rating as submitted by the client.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Submission {
-    submission_id: uuid::Uuid,
-    clip_id: String,
-    value: i64,
-    phase: Phase,
-    #[serde(default)]
-    prediction_visible: bool,
-    #[serde(default)]
-    explains_risk: Option<bool>,
-    #[serde(default)]
-    time_on_task_ms: Option<i64>,
-    #[serde(default)]
-    supersedes: Option<i64>,
-}
-
-impl Submission {
-    /// The client's submission id.
-    pub fn submission_id(&self) -> uuid::Uuid {
-        self.submission_id
-    }
-}
-
-/// A stored rating.
-#[derive(Debug, Clone, Serialize)]
-pub struct Rating {
-    /// Server id.
-    pub id: i64,
-    /// Client submission id (UUID).
-    pub submission_id: String,
-    /// Annotator id.
-    pub annotator_id: i64,
-    /// Clip id.
-    pub clip_id: String,
-    /// `blind` or `revealed`.
-    pub phase: String,
-    /// -2 ..= 2.
-    pub value: i64,
-    /// Whether the model's prediction was on screen.
-    pub prediction_visible: bool,
-    /// Answer to "does the highlighted vehicle explain the risk?".
-    pub explains_risk: Option<bool>,
-    /// Time on task in milliseconds, as measured by the client.
-    pub time_on_task_ms: Option<i64>,
-    /// The rating this one corrects.
-    pub supersedes: Option<i64>,
-    /// Server receive time (ms since the epoch).
-    pub received_at: i64,
-}
-
-/// Columns selected for [`Rating::from_row`].
-pub const RATING_COLUMNS: &str = "id, submission_id, annotator_id, clip_id, phase, value, prediction_visible, explains_risk, time_on_task_ms, supersedes, received_at";
-
-impl Rating {
-    /// Decodes a row selected with [`RATING_COLUMNS`].
-    pub fn from_row(row: &AnyRow) -> Result<Self, sqlx::Error> {
-        Ok(Self {
-            id: row.try_get(0)?,
-            submission_id: row.try_get(1)?,
-            annotator_id: row.try_get(2)?,
-            clip_id: row.try_get(3)?,
-            phase: row.try_get(4)?,
-            value: row.try_get(5)?,
-            prediction_visible: row.try_get::<i64, _>(6)? != 0,
-            explains_risk: row.try_get::<Option<i64>, _>(7)?.map(|v| v != 0),
-            time_on_task_ms: row.try_get(8)?,
-            supersedes: row.try_get(9)?,
-            received_at: row.try_get(10)?,
-        })
-    }
-}
-
-/// `POST /api/v1/ratings` (annotator): 201 with the new row, or 200 with the stored row when the
-/// submission id was seen before (safe to retry). Acknowledged only once committed.
-pub async fn submit(
-    State(state): State<AppState>,
-    caller: Caller,
-    ApiJson(sub): ApiJson<Submission>,
-) -> ApiResult<(StatusCode, Json<Rating>)> {
-    let (annotator, campaign_id) = caller.annotator()?;
-    if !(-2..=2).contains(&sub.value) {
-        return Err(ApiError::invalid(format!(
-            "value: must be an integer in -2..=2, got {}",
-            sub.value
-        )));
-    }
-    if sub.submission_id.is_nil() {
-        return Err(ApiError::invalid(
-            "submission_id: the nil UUID is not a submission id; send a random (v4) UUID",
-        ));
-    }
-    if sub.time_on_task_ms.is_some_and(|t| t < 0) {
-        return Err(ApiError::invalid("time_on_task_ms: must be >= 0"));
-    }
-    let job = Job::Rate {
-        annotator,
-        campaign_id,
-        submission: Box::new(sub),
-    };
-    let Outcome::Rate(status, rating) = commit::run(&state, job).await? else {
-        unreachable!("a Rate job answers with Outcome::Rate")
-    };
-    Ok((status, Json(*rating)))
-}
 
 /// Where a rating job writes: the batch's transaction and its late writes.
 pub struct Writes<'a> {
@@ -150,7 +18,7 @@ pub struct Writes<'a> {
     pub tx: &'a mut Transaction<'static, Any>,
     /// The batch's late writes.
     pub deferred: &'a mut Deferred,
-    /// The job's index in the batch.
+    /// The job's index among the batch's rating jobs (the late write answers it by this index).
     pub job: usize,
 }
 
@@ -299,7 +167,7 @@ pub async fn record(
 }
 
 /// The id of the annotator's current (not superseded) rating of a clip in a phase.
-async fn current_rating<'e>(
+pub(crate) async fn current_rating<'e>(
     exec: impl sqlx::Executor<'e, Database = Any>,
 
     annotator: i64,
@@ -318,31 +186,4 @@ async fn current_rating<'e>(
     .fetch_optional(exec)
     .await?;
     Ok(row.map(|r| r.try_get(0)).transpose()?)
-}
-
-/// `GET /api/v1/clips/{clip_id}/prediction`: the model's prediction and attention; for an
-/// annotator only once its blind rating of the clip is stored.
-pub async fn prediction(
-    State(state): State<AppState>,
-    caller: Caller,
-    ApiPath(clip_id): ApiPath<String>,
-) -> ApiResult<Json<Value>> {
-    let (annotator, campaign_id) = caller.annotator()?;
-    if current_rating(&state.db().pool, annotator, campaign_id, &clip_id, Phase::Blind)
-        .await?
-        .is_none()
-    {
-        return Err(ApiError::forbidden(
-            "rate the clip first: the prediction is revealed after your blind rating",
-        ));
-    }
-    let row = sqlx::query("SELECT prediction_json FROM clips WHERE campaign_id = $1 AND clip_id = $2")
-        .bind(campaign_id)
-        .bind(&clip_id)
-        .fetch_optional(&state.db().pool)
-        .await?
-        .ok_or_else(|| ApiError::not_found(format!("no clip {clip_id:?}")))?;
-    let json: Option<String> = row.try_get(0)?;
-    let json = json.ok_or_else(|| ApiError::not_found("no model prediction for this clip yet"))?;
-    Ok(Json(serde_json::from_str(&json).unwrap_or(Value::Null)))
 }

@@ -18,7 +18,7 @@ use crate::auth::Caller;
 use crate::campaigns::{Campaign, load};
 use crate::error::{ApiError, ApiPath, ApiQuery, ApiResult};
 use crate::gold;
-use crate::ratings::{RATING_COLUMNS, Rating};
+use crate::wire::{RATING_COLUMNS, Rating};
 
 /// Response header naming the campaign's label rule.
 const LABEL_RULE_HEADER: HeaderName = HeaderName::from_static("x-scenerisk-label-rule");

@@ -4,7 +4,7 @@
 
 use sqlx::{Any, Transaction};
 
-use crate::ratings::{RATING_COLUMNS, Rating};
+use crate::wire::{RATING_COLUMNS, Rating};
 
 /// Rows per multi-row statement (SQLite allows 32,766 bound values; 11 per rating).
 const CHUNK: usize = 256;

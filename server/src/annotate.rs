@@ -1,0 +1,133 @@
+//! The annotator's routes: `GET next` and `POST ratings` (both through the group commit) and
+//! `GET clips/{id}/prediction` (the reveal, once the blind rating is stored).
+
+use std::sync::Arc;
+
+use axum::Json;
+use axum::extract::State;
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use serde::Deserialize;
+use serde_json::{Value, json};
+use sqlx::Row;
+
+use crate::auth::Caller;
+use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
+use crate::wire::{Phase, Rating, Submission};
+use crate::{AppState, commit, ratings};
+
+/// Query of `GET next`: clip ids the client already has (comma-separated).
+#[derive(Deserialize, Default)]
+pub struct NextQuery {
+    #[serde(default)]
+    skip: String,
+}
+
+/// `GET /api/v1/next?skip=a,b` (annotator).
+pub async fn next(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiQuery(query): ApiQuery<NextQuery>,
+) -> ApiResult<Response> {
+    let (annotator, campaign_id) = caller.annotator()?;
+    let skip = query
+        .skip
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(str::to_owned)
+        .collect();
+    let Some((clip_id, expires_at)) = commit::next(&state, annotator, campaign_id, skip).await? else {
+        return Ok(
+            Json(json!({"done": true, "message": "no clip needs your rating right now; thank you"})).into_response(),
+        );
+    };
+    let view = clip_view(&state, campaign_id, clip_id).await?;
+    // The stored annotator view is spliced in as is (it was written by `Clip::to_json_line`).
+    let head =
+        json!({"done": false, "clip_id": view.clip_id, "media_url": view.media_url, "lease_expires_at": expires_at})
+            .to_string();
+    let body = format!("{},\"clip\":{}}}", &head[..head.len() - 1], view.public_json);
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+}
+
+/// What `next` sends of a clip: the annotator view stored at import, and the media URL.
+#[derive(Clone)]
+pub struct ClipView {
+    clip_id: Arc<str>,
+    public_json: Arc<str>,
+    media_url: Option<Arc<str>>,
+}
+
+/// The clip's annotator view, from [`AppState::clip_views`] or else the database.
+async fn clip_view(state: &AppState, campaign_id: i64, clip_id: String) -> ApiResult<ClipView> {
+    let key = (campaign_id, clip_id);
+    if let Some(view) = state.clip_views().get(&key) {
+        return Ok(view.clone());
+    }
+    let row = sqlx::query("SELECT public_json, media_url FROM clips WHERE campaign_id = $1 AND clip_id = $2")
+        .bind(campaign_id)
+        .bind(&key.1)
+        .fetch_one(&state.db().pool)
+        .await?;
+    let view = ClipView {
+        clip_id: key.1.as_str().into(),
+        public_json: row.try_get::<String, _>(0)?.into(),
+        media_url: row.try_get::<Option<String>, _>(1)?.map(Into::into),
+    };
+    state.clip_views().put(key, view.clone());
+    Ok(view)
+}
+
+/// `POST /api/v1/ratings` (annotator): 201 with the new row, or 200 with the stored row when the
+/// submission id was seen before (safe to retry). Acknowledged only once committed.
+pub async fn submit(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiJson(sub): ApiJson<Submission>,
+) -> ApiResult<(StatusCode, Json<Rating>)> {
+    let (annotator, campaign_id) = caller.annotator()?;
+    if !(-2..=2).contains(&sub.value) {
+        return Err(ApiError::invalid(format!(
+            "value: must be an integer in -2..=2, got {}",
+            sub.value
+        )));
+    }
+    if sub.submission_id.is_nil() {
+        return Err(ApiError::invalid(
+            "submission_id: the nil UUID is not a submission id; send a random (v4) UUID",
+        ));
+    }
+    if sub.time_on_task_ms.is_some_and(|t| t < 0) {
+        return Err(ApiError::invalid("time_on_task_ms: must be >= 0"));
+    }
+    let (status, rating) = commit::rate(&state, annotator, campaign_id, sub).await?;
+    Ok((status, Json(rating)))
+}
+
+/// `GET /api/v1/clips/{clip_id}/prediction`: the model's prediction and attention; for an
+/// annotator only once its blind rating of the clip is stored.
+pub async fn prediction(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(clip_id): ApiPath<String>,
+) -> ApiResult<Json<Value>> {
+    let (annotator, campaign_id) = caller.annotator()?;
+    if ratings::current_rating(&state.db().pool, annotator, campaign_id, &clip_id, Phase::Blind)
+        .await?
+        .is_none()
+    {
+        return Err(ApiError::forbidden(
+            "rate the clip first: the prediction is revealed after your blind rating",
+        ));
+    }
+    let row = sqlx::query("SELECT prediction_json FROM clips WHERE campaign_id = $1 AND clip_id = $2")
+        .bind(campaign_id)
+        .bind(&clip_id)
+        .fetch_optional(&state.db().pool)
+        .await?
+        .ok_or_else(|| ApiError::not_found(format!("no clip {clip_id:?}")))?;
+    let json: Option<String> = row.try_get(0)?;
+    let json = json.ok_or_else(|| ApiError::not_found("no model prediction for this clip yet"))?;
+    Ok(Json(serde_json::from_str(&json).unwrap_or(Value::Null)))
+}
