@@ -60,7 +60,7 @@ start_postgres
 cargo test --workspace --test api --test limits --test serve --test shared_postgres
 
 step "three server processes on one PostgreSQL, one killed with SIGKILL mid-load"
-cargo run --release -q -p scenerisk-server --bin scenerisk-loadtest -- \
+cargo run --release -q -p scenerisk-server --example loadtest -- \
   --database-url "$SCENERISK_TEST_POSTGRES_URL" --processes 3 --kill-one --annotators 20 --submissions 3000
 
 step "WebAssembly tests in headless Chromium"

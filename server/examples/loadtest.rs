@@ -2,7 +2,7 @@
 //! random duplicate sends and abandoned requests (the client hangs up after 1 ms and retries), then
 //! the database is checked to hold exactly the unique set, every acknowledged rating included.
 //!
-//! `scenerisk-loadtest [--annotators 50] [--submissions 10000] [--overlap 5] [--database-url URL]
+//! `cargo run --release -p scenerisk-server --example loadtest -- [--annotators 50] [--submissions 10000] [--overlap 5] [--database-url URL]
 //! [--max-seconds 300] [--processes N [--kill-one]]`; the default is SQLite (WAL,
 //! synchronous=FULL) in a temporary directory, served in this process.
 //!
@@ -107,7 +107,7 @@ fn parse_settings() -> Result<Settings, String> {
     Ok(s)
 }
 
-/// `scenerisk-loadtest --serve URL`: one server process on `URL`, printing its address.
+/// `loadtest --serve URL`: one server process on `URL`, printing its address.
 async fn serve_only(database_url: String) -> Result<(), String> {
     let config = server_config(Some(database_url), std::env::temp_dir());
     let server = Server::bind(config).await.map_err(|e| e.to_string())?;
@@ -289,7 +289,7 @@ async fn run(s: Settings) -> Result<(), String> {
         .as_i64()
         .ok_or(format!("campaign not created: {campaign}"))?;
     let clip_count = s.submissions.div_ceil(s.overlap) + s.annotators;
-    let sample = include_str!("../../../core/samples/lane-change.jsonl").trim();
+    let sample = include_str!("../../core/samples/lane-change.jsonl").trim();
     let clips: String = (0..clip_count)
         .map(|i| sample.replacen("sample-0001", &format!("load-{i:05}"), 1) + "\n")
         .collect();
