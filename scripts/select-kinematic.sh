@@ -43,9 +43,14 @@ declare -A candidates=(
   [no-same-lane]="no-same-lane"
   [visible-25]="visible-25"
   [no-same-lane-hidden-100]="no-same-lane --hidden 100 --lstm-hidden 100"
+  # Round 3, from the preset (`no-same-lane`): the hybrid readout and its regularisation.
+  [summary]="no-same-lane --clip-summary"
+  [summary-dropout-0.3]="no-same-lane --clip-summary --dropout 0.3"
+  [summary-hidden-32]="no-same-lane --clip-summary --hidden 32 --lstm-hidden 32"
+  [summary-patience-40]="no-same-lane --clip-summary --patience 40"
 )
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100)
+[ ${#names[@]} -gt 0 ] || names=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100 summary summary-dropout-0.3 summary-hidden-32 summary-patience-40)
 echo "| candidate | graphs, options | accuracy | ROC AUC | best epochs | seconds |"
 echo "|---|---|---|---|---|---|"
 for name in "${names[@]}"; do

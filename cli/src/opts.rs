@@ -48,6 +48,10 @@ pub struct ModelArgs {
     /// kinematic: edge].
     #[arg(long, value_parser = parse_conv)]
     pub conv: Option<Conv>,
+    /// Hybrid readout: the classifier also reads the clip's kinematic summary (needs graphs with
+    /// attributes; `--clip-summary` alone means true) [paper: false, kinematic: false].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub clip_summary: Option<bool>,
 }
 
 /// Optimisation options; an option left out is the preset's (the paper's for `paper`).
@@ -196,6 +200,7 @@ impl ModelArgs {
             relations: scenerisk_core::Relation::COUNT,
             attributes: self.attributes.unwrap_or(base.attributes),
             conv: self.conv.unwrap_or(base.conv),
+            clip_summary: self.clip_summary.unwrap_or(base.clip_summary),
         };
         config.validate()?;
         Ok(config)

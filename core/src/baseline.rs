@@ -175,6 +175,7 @@ pub(crate) mod tests {
             edges,
             node_attributes: Vec::new(),
             edge_attributes: Vec::new(),
+            frame: None,
         }
     }
 

@@ -10,6 +10,7 @@ mod attributes;
 
 use attributes::{Motion, Vehicle, node_attributes, pair_attributes, wrap_angle};
 
+use crate::baseline::kinematic::{FrameKinematics, frame_kinematics};
 use crate::clip::{Clip, Object};
 use crate::config::{GraphConfig, LaneMode, PairMode};
 use crate::vocab::{NodeType, Relation};
@@ -94,6 +95,9 @@ pub struct SceneGraph {
     pub node_attributes: Vec<[f32; NODE_ATTRIBUTES]>,
     /// [`EDGE_ATTRIBUTES`] of every edge in insertion order; empty without attributes.
     pub edge_attributes: Vec<[f32; EDGE_ATTRIBUTES]>,
+    /// What the frame says about the ego's surroundings, for a clip summary; `None` without
+    /// attributes.
+    pub frame: Option<FrameKinematics>,
 }
 
 /// A tensor-ready view of a scene graph: node type ids, kinematic features and one edge list per
@@ -110,6 +114,9 @@ pub struct GraphTensors {
     pub node_attributes: Vec<[f32; NODE_ATTRIBUTES]>,
     /// `edge_attributes[r][k]` belongs to `edges[r][k]`; empty without attributes.
     pub edge_attributes: Vec<Vec<[f32; EDGE_ATTRIBUTES]>>,
+    /// The frame's ego kinematics ([`SceneGraph::frame`]); `None` without attributes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub frame: Option<FrameKinematics>,
 }
 
 /// One edge as written by `scenerisk graph --format json`.
@@ -213,6 +220,7 @@ impl SceneGraph {
             edges,
             node_attributes: self.node_attributes.clone(),
             edge_attributes,
+            frame: self.frame,
         }
     }
 
@@ -468,11 +476,13 @@ fn build(clip: &Clip, index: usize, config: &GraphConfig) -> Option<SceneGraph> 
         None => Vec::new(),
     };
     let edge_attributes = b.edge_attributes;
+    let frame = config.attributes.and_then(|_| frame_kinematics(clip, index));
     Some(SceneGraph {
         graph: b.graph,
         kinematics,
         node_attributes,
         edge_attributes,
+        frame,
     })
 }
 

@@ -158,3 +158,41 @@ fn removal_drops_are_the_risk_changes_of_the_clips_without_those_vehicles() {
     let again = model.removal_drop(&clip, &graph, 1, &device).unwrap().unwrap();
     assert_eq!(again, drop, "seeded");
 }
+
+#[test]
+fn the_hybrid_readout_reads_the_clip_summary_and_only_with_the_option() {
+    let clip = graphs(&clips(1, 12)[0]);
+    assert!(
+        clip.iter().all(|g| g.frame.is_some()),
+        "kinematic graphs carry the frame's kinematics"
+    );
+    let frames: Vec<_> = clip.iter().map(|g| g.frame.unwrap()).collect();
+    let device = device::seeded(device::inference_device(), 11);
+    let batch = GraphBatch::new(&[clip.as_slice()], &device);
+    let expected = scenerisk_core::baseline::kinematic::scaled_summary(&frames);
+    assert_eq!(floats(batch.clip_summary.clone()), expected);
+    assert!(expected.iter().any(|v| v.abs() > 1e-3), "a summary that is not zero");
+    let mut blind = clip.clone();
+    blind.iter_mut().for_each(|g| g.frame = None);
+    for clip_summary in [false, true] {
+        let config = ModelConfig {
+            clip_summary,
+            ..ModelConfig::kinematic()
+        };
+        let model = config.init(&device).valid();
+        let risk = |c: &[GraphTensors]| -> f32 { model.forward(&GraphBatch::new(&[c], &device)).risk.into_scalar() };
+        let (seen, unseen) = (risk(&clip), risk(&blind));
+        assert_eq!(
+            (seen - unseen).abs() > 1e-7,
+            clip_summary,
+            "{clip_summary}: {seen} vs {unseen}"
+        );
+        let header = ModelHeader::new(config.clone(), GraphConfig::kinematic(), serde_json::json!({}));
+        let (loaded, back) = file::from_bytes(&file::to_bytes(&model, &header).unwrap(), &device).unwrap();
+        assert_eq!(back.model, config);
+        assert_eq!(
+            loaded.predict(&[clip.as_slice()], 1, &device),
+            model.predict(&[clip.as_slice()], 1, &device)
+        );
+    }
+}

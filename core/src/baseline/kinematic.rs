@@ -9,6 +9,8 @@
 //! simple learner gets from the same frames the graphs are built from.
 
 use super::CORRIDOR_LANE_WIDTHS;
+use serde::Serialize;
+
 use crate::clip::{Clip, Object};
 
 /// Gaps are capped at this (m): no vehicle in the corridor reads as this far.
@@ -22,9 +24,20 @@ const STATISTICS: usize = 5;
 /// Number of values in a [`kinematic_summary`].
 pub const KINEMATIC_SUMMARY_LEN: usize = QUANTITIES * STATISTICS + 4;
 
-/// What one frame says about the ego and its surroundings.
-#[derive(Debug, Clone, Copy)]
-struct FrameKinematics {
+/// Fixed scales of the summary's values as the model reads them ([`scaled_summary`]): one per
+/// quantity (gaps and the footprint gap 60 m, closing speeds 10 m/s, times 10 s, the ego's speed
+/// 30 m/s, vehicles within 10 / 25 m 5 / 10, decelerations 5 m/s², DRAC 10 m/s²).
+const QUANTITY_SCALES: [f64; QUANTITIES] = [60.0, 60.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 30.0, 5.0, 10.0];
+/// Scales of the four values after the quantities' statistics: DRAC, ego and follower
+/// decelerations, footprint gap.
+const EXTRA_SCALES: [f64; 4] = [10.0, 5.0, 5.0, 60.0];
+/// A scaled value is clipped to ± this, so a heavy tail (a DRAC of 500 m/s²) stays in range.
+const SCALED_CLIP: f64 = 5.0;
+
+/// What one frame says about the ego and its surroundings (the scene graphs of the `kinematic`
+/// encoding carry it, so a model can read the clip's summary).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FrameKinematics {
     /// [`QUANTITIES`] values: gap ahead, gap behind, closing speed ahead, closing speed behind,
     /// TTC ahead, TTC behind, ego headway, follower headway, ego speed, vehicles within 10 m,
     /// vehicles within 25 m.
@@ -33,19 +46,25 @@ struct FrameKinematics {
     drac: f64,
     /// Smallest gap between the ego's footprint and another's (m).
     footprint_gap: f64,
+    /// The ego's deceleration to the next frame that holds it (m/s², 0 at the last).
+    ego_decel: f64,
+    /// The largest deceleration to the next frame of a vehicle behind the ego in its corridor.
+    follower_decel: f64,
 }
 
 /// The summary of `clip`: [`KINEMATIC_SUMMARY_LEN`] finite values (zeros for a clip whose ego
 /// is in no frame).
 pub fn kinematic_summary(clip: &Clip) -> Vec<f64> {
-    let frames: Vec<(f64, FrameKinematics, f64)> = clip
-        .frames
-        .iter()
-        .filter_map(|f| {
-            let ego = f.object(&clip.ego_id)?;
-            Some((f.t, frame_kinematics(clip, ego, &f.objects), ego.speed))
-        })
+    let frames: Vec<FrameKinematics> = (0..clip.frames.len())
+        .filter_map(|i| frame_kinematics(clip, i))
         .collect();
+    summarise(&frames)
+}
+
+/// The summary of a clip's frames (as [`kinematic_summary`]): each quantity's minimum, maximum,
+/// mean and means over the first and last third, then the largest DRAC, ego and follower
+/// decelerations and the smallest footprint gap.
+pub fn summarise(frames: &[FrameKinematics]) -> Vec<f64> {
     if frames.is_empty() {
         return vec![0.0; KINEMATIC_SUMMARY_LEN];
     }
@@ -54,32 +73,62 @@ pub fn kinematic_summary(clip: &Clip) -> Vec<f64> {
     let third = n.div_ceil(3);
     let mean = |values: &[f64]| values.iter().sum::<f64>() / values.len().max(1) as f64;
     for q in 0..QUANTITIES {
-        let series: Vec<f64> = frames.iter().map(|(_, k, _)| k.values[q]).collect();
+        let series: Vec<f64> = frames.iter().map(|k| k.values[q]).collect();
         out.push(series.iter().copied().fold(f64::INFINITY, f64::min));
         out.push(series.iter().copied().fold(f64::NEG_INFINITY, f64::max));
         out.push(mean(&series));
         out.push(mean(&series[..third]));
         out.push(mean(&series[n - third..]));
     }
-    out.push(frames.iter().map(|(_, k, _)| k.drac).fold(0.0, f64::max));
-    let ego_decel = frames
-        .windows(2)
-        .map(|w| {
-            let dt = w[1].0 - w[0].0;
-            if dt > 0.0 { (w[0].2 - w[1].2) / dt } else { 0.0 }
-        })
-        .fold(0.0, f64::max);
-    out.push(ego_decel);
-    out.push(follower_decel(clip));
-    out.push(frames.iter().map(|(_, k, _)| k.footprint_gap).fold(GAP_CAP_M, f64::min));
+    let largest = |f: fn(&FrameKinematics) -> f64| frames.iter().map(f).fold(0.0, f64::max);
+    out.push(largest(|k| k.drac));
+    out.push(largest(|k| k.ego_decel));
+    out.push(largest(|k| k.follower_decel));
+    out.push(frames.iter().map(|k| k.footprint_gap).fold(GAP_CAP_M, f64::min));
     out
+}
+
+/// [`summarise`] with every value divided by its fixed scale and clipped to ±5: the clip summary
+/// a model with `clip_summary` reads (no statistics of the training data, so nothing to store).
+pub fn scaled_summary(frames: &[FrameKinematics]) -> Vec<f32> {
+    let scales = QUANTITY_SCALES
+        .iter()
+        .flat_map(|&s| [s; STATISTICS])
+        .chain(EXTRA_SCALES);
+    summarise(frames)
+        .iter()
+        .zip(scales)
+        .map(|(v, s)| (v / s).clamp(-SCALED_CLIP, SCALED_CLIP) as f32)
+        .collect()
+}
+
+/// What frame `index` of `clip` says about its ego; `None` when the ego is not in it.
+pub fn frame_kinematics(clip: &Clip, index: usize) -> Option<FrameKinematics> {
+    let frame = &clip.frames[index];
+    let ego = frame.object(&clip.ego_id)?;
+    let mut kinematics = surroundings(clip, ego, &frame.objects);
+    let next = clip.frames.get(index + 1).filter(|next| next.t > frame.t);
+    if let Some(next) = next {
+        let dt = next.t - frame.t;
+        if let Some(after) = next.object(&ego.id) {
+            kinematics.ego_decel = (ego.speed - after.speed) / dt;
+        }
+        let corridor = CORRIDOR_LANE_WIDTHS * clip.lane_width_m;
+        for before in frame.objects.iter().filter(|o| o.id != ego.id) {
+            let behind = before.x < ego.x && (before.y - ego.y).abs() < corridor;
+            if let (true, Some(after)) = (behind, next.object(&before.id)) {
+                kinematics.follower_decel = kinematics.follower_decel.max((before.speed - after.speed) / dt);
+            }
+        }
+    }
+    Some(kinematics)
 }
 
 /// The nearest vehicle on one side of the ego in its corridor: its bumper gap (m) and itself.
 type Nearest<'a> = Option<(f64, &'a Object)>;
 
-/// The quantities of one frame with ego `ego` among `objects`.
-fn frame_kinematics(clip: &Clip, ego: &Object, objects: &[Object]) -> FrameKinematics {
+/// The quantities of one frame with ego `ego` among `objects` (no decelerations).
+fn surroundings(clip: &Clip, ego: &Object, objects: &[Object]) -> FrameKinematics {
     let corridor = CORRIDOR_LANE_WIDTHS * clip.lane_width_m;
     let vx = |o: &Object| o.speed * o.heading.cos();
     let (mut ahead, mut behind): (Nearest, Nearest) = (None, None);
@@ -134,29 +183,9 @@ fn frame_kinematics(clip: &Clip, ego: &Object, objects: &[Object]) -> FrameKinem
         ],
         drac,
         footprint_gap,
+        ego_decel: 0.0,
+        follower_decel: 0.0,
     }
-}
-
-/// The largest deceleration (m/s²) of any vehicle while it was behind the ego in its corridor.
-fn follower_decel(clip: &Clip) -> f64 {
-    let corridor = CORRIDOR_LANE_WIDTHS * clip.lane_width_m;
-    let mut largest: f64 = 0.0;
-    for pair in clip.frames.windows(2) {
-        let dt = pair[1].t - pair[0].t;
-        let Some(ego) = pair[0].object(&clip.ego_id) else {
-            continue;
-        };
-        if dt <= 0.0 {
-            continue;
-        }
-        for before in pair[0].objects.iter().filter(|o| o.id != ego.id) {
-            let behind = before.x < ego.x && (before.y - ego.y).abs() < corridor;
-            if let (true, Some(after)) = (behind, pair[1].object(&before.id)) {
-                largest = largest.max((before.speed - after.speed) / dt);
-            }
-        }
-    }
-    largest
 }
 
 #[cfg(test)]
@@ -187,5 +216,39 @@ mod tests {
         assert_eq!(summary[STATISTICS], GAP_CAP_M);
         // DRAC: 25 / (2 · 9.5).
         assert!((summary[QUANTITIES * STATISTICS] - 25.0 / 19.0).abs() < 1e-9);
+    }
+
+    /// The ego brakes from 20 to 19 m/s in 0.1 s while a follower 8 m behind brakes by 3 m/s:
+    /// frame 0 holds both decelerations, the summary their largest, and the scaled summary
+    /// divides by the fixed scales and clips.
+    #[test]
+    fn decelerations_belong_to_the_frame_before_and_the_scaled_summary_clips() {
+        let line = r#"{"clip_id":"c","source":"test","fps":10,"lane_width_m":3.5,"lanes":[{"id":0,"y_center_m":0}],"ego_id":"ego","frames":[
+            {"t":0,"objects":[
+                {"id":"ego","class":"car","x":0,"y":0,"heading":0,"speed":20,"length":4,"width":2},
+                {"id":"back","class":"car","x":-12,"y":0,"heading":0,"speed":25,"length":4,"width":2},
+                {"id":"lead","class":"car","x":4.2,"y":0,"heading":0,"speed":5,"length":4,"width":2}]},
+            {"t":0.1,"objects":[
+                {"id":"ego","class":"car","x":2,"y":0,"heading":0,"speed":19,"length":4,"width":2},
+                {"id":"back","class":"car","x":-9.5,"y":0,"heading":0,"speed":22,"length":4,"width":2},
+                {"id":"lead","class":"car","x":4.7,"y":0,"heading":0,"speed":5,"length":4,"width":2}]}]}"#
+            .replace('\n', "");
+        let clip = crate::parse_clip_line("test", 1, &line).unwrap();
+        let first = frame_kinematics(&clip, 0).unwrap();
+        assert!((first.ego_decel - 10.0).abs() < 1e-9 && (first.follower_decel - 30.0).abs() < 1e-9);
+        let last = frame_kinematics(&clip, 1).unwrap();
+        assert_eq!((last.ego_decel, last.follower_decel), (0.0, 0.0));
+        let frames = [first, last];
+        let summary = summarise(&frames);
+        assert_eq!(summary, kinematic_summary(&clip));
+        let extras = QUANTITIES * STATISTICS;
+        assert!((summary[extras + 1] - 10.0).abs() < 1e-9 && (summary[extras + 2] - 30.0).abs() < 1e-9);
+        let scaled = scaled_summary(&frames);
+        assert_eq!(scaled.len(), KINEMATIC_SUMMARY_LEN);
+        // Ego speed (quantity 8) at most 20 m/s over a 30 m/s scale; the follower's 30 m/s² over
+        // 5 m/s² clipped to 5; DRAC (hundreds of m/s², the gap all but closed) clipped to 5.
+        assert!((scaled[8 * STATISTICS + 1] - 20.0 / 30.0).abs() < 1e-6);
+        assert_eq!((scaled[extras], scaled[extras + 2]), (5.0, 5.0));
+        assert!((scaled[extras + 1] - 2.0).abs() < 1e-6);
     }
 }

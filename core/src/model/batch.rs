@@ -15,6 +15,7 @@ use std::ops::Range;
 
 use burn::prelude::*;
 
+use crate::baseline::kinematic::{KINEMATIC_SUMMARY_LEN, scaled_summary};
 use crate::graph::{EDGE_ATTRIBUTES, GraphTensors, KINEMATIC_FEATURES, NODE_ATTRIBUTES};
 use crate::vocab::{NodeType, Relation};
 
@@ -101,6 +102,10 @@ pub struct GraphBatch {
     pub slot_empty: Tensor<2, Bool>,
     /// 1 for real frames, 0 for padding, `[B, T_max]`.
     pub frame_mask: Tensor<2>,
+    /// Every clip's scaled kinematic summary of its frames
+    /// ([`crate::baseline::kinematic::scaled_summary`]), `[B, KINEMATIC_SUMMARY_LEN]`; zeros
+    /// for a clip whose graphs lack [`GraphTensors::frame`].
+    pub clip_summary: Tensor<2>,
     /// Index of every clip's last frame, `[B]`.
     pub last_frame: Tensor<1, Int>,
     /// `layout.frame_graph` as a tensor, `[B * T_max]`; `None` where every slot has its own graph.
@@ -207,6 +212,7 @@ impl GraphBatch {
             .flat_map(|&len| (0..t_max).map(move |t| if t < len { 1.0 } else { 0.0 }))
             .collect();
         let last: Vec<i64> = lengths.iter().map(|&len| len as i64 - 1).collect();
+        let summaries: Vec<f32> = clips.iter().flat_map(|c| clip_summary(c)).collect();
         let ints = |v: Vec<i64>, len: usize| Tensor::<1, Int>::from_data(TensorData::new(v, [len]), device);
         let layout = BatchLayout {
             clips: clips.len(),
@@ -240,6 +246,7 @@ impl GraphBatch {
             slot_empty: Tensor::from_data(TensorData::new(slot_empty, [graphs, n_max]), device),
             frame_mask: Tensor::from_data(TensorData::new(frame_mask, [clips.len(), t_max]), device),
             last_frame: ints(last, clips.len()),
+            clip_summary: Tensor::from_data(TensorData::new(summaries, [clips.len(), KINEMATIC_SUMMARY_LEN]), device),
             frame_graph: (!own_graphs).then(|| {
                 let slots = layout.frame_graph.len();
                 ints(layout.frame_graph.iter().map(|&g| g as i64).collect(), slots)
@@ -409,6 +416,15 @@ struct EdgeBlocks {
     relation: Vec<i64>,
     fill: Vec<i64>,
     block_size: usize,
+}
+
+/// The scaled kinematic summary of a clip's frames; zeros unless every frame carries its
+/// [`GraphTensors::frame`].
+fn clip_summary(frames: &[GraphTensors]) -> Vec<f32> {
+    match frames.iter().map(|g| g.frame).collect::<Option<Vec<_>>>() {
+        Some(frames) => scaled_summary(&frames),
+        None => vec![0.0; KINEMATIC_SUMMARY_LEN],
+    }
 }
 
 /// Whether frame `b` has the graph of frame `a` as the model sees it (the continuous features

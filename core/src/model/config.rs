@@ -106,6 +106,11 @@ pub struct ModelConfig {
     /// The relational layer.
     #[config(default = "Conv::MrGcn")]
     pub conv: Conv,
+    /// Hybrid readout (not in the paper): the classifier also reads the clip's kinematic summary
+    /// (`baseline::kinematic::scaled_summary`, from graphs built with attributes) beside the
+    /// temporal model's clip embedding (off: the clip embedding alone).
+    #[config(default = false)]
+    pub clip_summary: bool,
 }
 
 impl ModelConfig {
@@ -136,6 +141,15 @@ impl ModelConfig {
             attributes: true,
             conv: Conv::Edge,
             ..Self::new()
+        }
+    }
+
+    /// Width of the classifier's input beyond the clip embedding: the clip summary, if read.
+    pub fn summary_dim(&self) -> usize {
+        if self.clip_summary {
+            crate::baseline::kinematic::KINEMATIC_SUMMARY_LEN
+        } else {
+            0
         }
     }
 

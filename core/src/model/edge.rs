@@ -84,6 +84,7 @@ mod tests {
                 edges,
                 node_attributes: vec![[0.0; crate::graph::NODE_ATTRIBUTES]; 3],
                 edge_attributes,
+                frame: None,
             }
         };
         let x = Tensor::<2>::ones([3, 5], &*device);

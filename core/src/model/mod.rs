@@ -98,7 +98,7 @@ impl ModelConfig {
             node_mlp: (self.layers == 0).then(|| LinearConfig::new(f, h).init(device)),
             pool: Pool::new(self, dim, device),
             temporal: TemporalModel::new(self, dim, device),
-            head: LinearConfig::new(clip_dim, h).init(device),
+            head: LinearConfig::new(clip_dim + self.summary_dim(), h).init(device),
             out: LinearConfig::new(h, 2).init(device),
             dropout: Dropout::new(self.dropout),
             config: self.clone(),
@@ -156,7 +156,10 @@ impl RiskModel {
         let b = batch.layout.clips;
         let pooled = self.pool.forward(self.embed(batch), batch);
         let graphs = pool::readout(self.config.readout, &pooled, batch);
-        let (clip, beta) = self.temporal.forward(graphs, batch);
+        let (mut clip, beta) = self.temporal.forward(graphs, batch);
+        if self.config.clip_summary {
+            clip = Tensor::cat(vec![clip, batch.clip_summary.clone()], 1);
+        }
         let hidden = self.dropout.forward(relu(self.head.forward(clip)));
         let logits = self.out.forward(hidden);
         let risk = softmax(logits.clone(), 1).slice(s![.., 1..2]).reshape([b]);

@@ -157,6 +157,7 @@ mod tests {
             edges,
             node_attributes: Vec::new(),
             edge_attributes: Vec::new(),
+            frame: None,
         };
         let batch = GraphBatch::new(&[std::slice::from_ref(&graph)], &device);
         for (d_in, d_out) in [(40, 1), (8, 30)] {
@@ -191,6 +192,7 @@ mod tests {
             edges,
             node_attributes: Vec::new(),
             edge_attributes: Vec::new(),
+            frame: None,
         };
         let mut with = without.clone();
         with.edges[Relation::SameLane.id()] = vec![(2, 0), (0, 2)];
