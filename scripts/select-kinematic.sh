@@ -48,9 +48,11 @@ declare -A candidates=(
   [summary-dropout-0.3]="no-same-lane --clip-summary --dropout 0.3"
   [summary-hidden-32]="no-same-lane --clip-summary --hidden 32 --lstm-hidden 32"
   [summary-patience-40]="no-same-lane --clip-summary --patience 40"
+  [summary-wd-5e-3]="no-same-lane --clip-summary --weight-decay 5e-3"
+  [summary-lr-5e-4]="no-same-lane --clip-summary --lr 5e-4"
 )
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100 summary summary-dropout-0.3 summary-hidden-32 summary-patience-40)
+[ ${#names[@]} -gt 0 ] || names=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100 summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4)
 echo "| candidate | graphs, options | accuracy | ROC AUC | best epochs | seconds |"
 echo "|---|---|---|---|---|---|"
 for name in "${names[@]}"; do

@@ -52,6 +52,10 @@ pub struct ModelArgs {
     /// attributes; `--clip-summary` alone means true) [paper: false, kinematic: false].
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub clip_summary: Option<bool>,
+    /// Ensemble size: models trained apart from one seed stream, stored in one file, their
+    /// outputs averaged (1..=8) [1].
+    #[arg(long)]
+    pub members: Option<usize>,
 }
 
 /// Optimisation options; an option left out is the preset's (the paper's for `paper`).
@@ -201,6 +205,7 @@ impl ModelArgs {
             attributes: self.attributes.unwrap_or(base.attributes),
             conv: self.conv.unwrap_or(base.conv),
             clip_summary: self.clip_summary.unwrap_or(base.clip_summary),
+            members: self.members.unwrap_or(base.members),
         };
         config.validate()?;
         Ok(config)

@@ -196,3 +196,54 @@ fn the_hybrid_readout_reads_the_clip_summary_and_only_with_the_option() {
         );
     }
 }
+
+#[test]
+fn an_ensemble_averages_its_members_and_trains_each_one() {
+    let data: Vec<Vec<GraphTensors>> = clips(4, 21).iter().map(graphs).collect();
+    let refs: Vec<&[GraphTensors]> = data.iter().map(Vec::as_slice).collect();
+    let config = ModelConfig {
+        members: 2,
+        hidden: 16,
+        lstm_hidden: 16,
+        ..ModelConfig::kinematic()
+    };
+    let device = device::seeded(device::inference_device(), 13);
+    let model = config.init(&device).valid();
+    assert_eq!(model.members.len(), 1);
+    assert_eq!(model.members[0].config.members, 1);
+    let batch = GraphBatch::new(&refs, &device);
+    let out = model.forward(&batch);
+    let (own, other) = (first_alone(&model).forward(&batch), model.members[0].forward(&batch));
+    let mean = floats((own.logits + other.logits) / 2.0);
+    let logits = floats(out.logits.clone());
+    for (a, b) in mean.iter().zip(&logits) {
+        assert!((a - b).abs() < 1e-6, "logits {b} vs the members' mean {a}");
+    }
+    assert_eq!(out.member_logits.len(), 2);
+    let explained = model.explain(&[refs[0]], &device).remove(0);
+    for scores in &explained.node_scores {
+        assert!(
+            (scores.iter().sum::<f32>() - 1.0).abs() < 1e-5,
+            "the averaged α sums to 1"
+        );
+    }
+    let header = ModelHeader::new(config.clone(), GraphConfig::kinematic(), serde_json::json!({}));
+    let (loaded, back) = file::from_bytes(&file::to_bytes(&model, &header).unwrap(), &device).unwrap();
+    assert_eq!(back.model.members, 2);
+    assert_eq!(loaded.predict(&refs, 4, &device), model.predict(&refs, 4, &device));
+    let labels: Vec<u8> = (0..4).map(|i| (i % 2) as u8).collect();
+    let mut trainer = Trainer::new(&config, &TrainConfig::new().with_lr(1e-3), class_weights(&labels));
+    let before = values(&trainer.model);
+    trainer.step(&refs, &labels);
+    for (k, (a, b)) in before.iter().zip(&values(&trainer.model)).enumerate() {
+        assert_ne!(a, b, "parameter {k} of the ensemble did not change");
+    }
+}
+
+/// The first member of `model` alone: the ensemble without its other members.
+fn first_alone(model: &scenerisk_core::model::RiskModel) -> scenerisk_core::model::RiskModel {
+    scenerisk_core::model::RiskModel {
+        members: Vec::new(),
+        ..model.clone()
+    }
+}

@@ -111,6 +111,10 @@ pub struct ModelConfig {
     /// temporal model's clip embedding (off: the clip embedding alone).
     #[config(default = false)]
     pub clip_summary: bool,
+    /// Ensemble size (not in the paper): this many models of this configuration, initialised and
+    /// trained apart (each on its own loss) in one file; their logits, α and β are averaged.
+    #[config(default = 1)]
+    pub members: usize,
 }
 
 impl ModelConfig {
@@ -175,6 +179,9 @@ impl ModelConfig {
                 crate::vocab::Relation::COUNT,
                 self.relations
             ));
+        }
+        if !(1..=8).contains(&self.members) {
+            return Err(format!("members must be 1..=8, got {}", self.members));
         }
         if !(0.0..1.0).contains(&self.dropout) {
             return Err(format!("dropout must be in [0, 1), got {}", self.dropout));

@@ -17,7 +17,14 @@ pub const FORMAT_VERSION: u32 = 1;
 
 /// Model options added within format version 1; a file written before one existed gets the
 /// option's default (its behaviour at the time).
-const ADDED_OPTIONS: &[&str] = &["kinematic", "aggregation", "attributes", "conv", "clip_summary"];
+const ADDED_OPTIONS: &[&str] = &[
+    "kinematic",
+    "aggregation",
+    "attributes",
+    "conv",
+    "clip_summary",
+    "members",
+];
 
 /// Adds the [`ADDED_OPTIONS`] a header's model config lacks, with their default values, and the
 /// relation count, which files from before it was an option take from their relation vocabulary.

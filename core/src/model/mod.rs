@@ -53,6 +53,8 @@ pub struct RiskModel {
     pub out: Linear,
     /// Dropout after every hidden layer.
     pub dropout: Dropout,
+    /// The ensemble's other members (`members - 1` models of one member each; empty for one).
+    pub members: Vec<RiskModel>,
     /// The configuration the model was built from.
     #[module(skip)]
     pub config: ModelConfig,
@@ -72,6 +74,9 @@ pub struct RiskOutput {
     pub kept: Tensor<1>,
     /// Temporal weights β `[B, T_max]` (attention; uniform for `mean`, one-hot for `lstm_last`).
     pub frame_weights: Tensor<2>,
+    /// Every ensemble member's logits `[B, 2]` (one entry, equal to `logits`, for one member):
+    /// training fits each member to its own loss.
+    pub member_logits: Vec<Tensor<2>>,
 }
 
 impl ModelConfig {
@@ -101,6 +106,15 @@ impl ModelConfig {
             head: LinearConfig::new(clip_dim + self.summary_dim(), h).init(device),
             out: LinearConfig::new(h, 2).init(device),
             dropout: Dropout::new(self.dropout),
+            members: (1..self.members)
+                .map(|_| {
+                    Self {
+                        members: 1,
+                        ..self.clone()
+                    }
+                    .init(device)
+                })
+                .collect(),
             config: self.clone(),
         }
     }
@@ -116,6 +130,7 @@ impl RiskModel {
         };
         Self {
             layers: self.layers.into_iter().map(MrGcnLayer::with_all_relations).collect(),
+            members: self.members.into_iter().map(Self::with_all_relations).collect(),
             pool: Pool {
                 sag: self.pool.sag.map(MrGcnLayer::with_all_relations),
                 ..self.pool
@@ -151,8 +166,34 @@ impl RiskModel {
         Tensor::cat(all, 1)
     }
 
-    /// The forward pass over `batch`.
+    /// The forward pass over `batch`: one member's, or the ensemble's average (logits, α, β; a
+    /// node is kept where a member kept it).
     pub fn forward(&self, batch: &GraphBatch) -> RiskOutput {
+        let own = self.member_forward(batch);
+        if self.members.is_empty() {
+            return own;
+        }
+        let outputs: Vec<RiskOutput> = std::iter::once(own)
+            .chain(self.members.iter().map(|m| m.member_forward(batch)))
+            .collect();
+        let mean = |f: fn(&RiskOutput) -> Tensor<2>| mean_of(outputs.iter().map(f));
+        let logits = mean(|o| o.logits.clone());
+        let b = batch.layout.clips;
+        let risk = softmax(logits.clone(), 1).slice(s![.., 1..2]).reshape([b]);
+        let scores: Option<Vec<Tensor<1>>> = outputs.iter().map(|o| o.node_scores.clone()).collect();
+        let kept = outputs.iter().map(|o| o.kept.clone()).reduce(|a, b| a.max_pair(b));
+        RiskOutput {
+            logits,
+            risk,
+            node_scores: scores.map(|s| mean_of(s.into_iter())),
+            kept: kept.expect("an ensemble has members"),
+            frame_weights: mean(|o| o.frame_weights.clone()),
+            member_logits: outputs.into_iter().map(|o| o.logits).collect(),
+        }
+    }
+
+    /// One member's forward pass over `batch`.
+    fn member_forward(&self, batch: &GraphBatch) -> RiskOutput {
         let b = batch.layout.clips;
         let pooled = self.pool.forward(self.embed(batch), batch);
         let graphs = pool::readout(self.config.readout, &pooled, batch);
@@ -165,6 +206,7 @@ impl RiskModel {
         let risk = softmax(logits.clone(), 1).slice(s![.., 1..2]).reshape([b]);
         let n = batch.num_nodes();
         RiskOutput {
+            member_logits: vec![logits.clone()],
             logits,
             risk,
             node_scores: pooled.scores.map(|s| batch.per_output_node(s)),
@@ -172,4 +214,10 @@ impl RiskModel {
             frame_weights: beta,
         }
     }
+}
+
+/// The mean of a non-empty sequence of equally shaped tensors.
+fn mean_of<const D: usize>(tensors: impl ExactSizeIterator<Item = Tensor<D>>) -> Tensor<D> {
+    let k = tensors.len() as f32;
+    tensors.reduce(|a, b| a + b).expect("at least one tensor") / k
 }

@@ -247,9 +247,15 @@ impl Trainer {
     ) -> (f32, GradientsParams) {
         let batch = GraphBatch::new(clips, &self.device);
         let out = model.forward(&batch);
-        let loss = weighted_cross_entropy_over(out.logits, labels, self.weights, total);
+        // Every member fits its own loss (one member: the model's loss as it always was).
+        let k = out.member_logits.len();
+        let losses = out
+            .member_logits
+            .into_iter()
+            .map(|logits| weighted_cross_entropy_over(logits, labels, self.weights, total));
+        let loss = losses.reduce(|a, b| a + b).expect("a model has a member");
         let grads = loss.backward();
-        let value: f32 = loss.into_scalar();
+        let value = loss.into_scalar::<f32>() / k as f32;
         (value, GradientsParams::from_grads(grads, model))
     }
 
