@@ -50,9 +50,12 @@ declare -A candidates=(
   [summary-patience-40]="no-same-lane --clip-summary --patience 40"
   [summary-wd-5e-3]="no-same-lane --clip-summary --weight-decay 5e-3"
   [summary-lr-5e-4]="no-same-lane --clip-summary --lr 5e-4"
+  # Round 4: ensembles of the cheaper 32-unit hybrid (the browser scores every member).
+  [summary-hidden-32-members-3]="no-same-lane --clip-summary --hidden 32 --lstm-hidden 32 --members 3"
+  [summary-hidden-32-members-5]="no-same-lane --clip-summary --hidden 32 --lstm-hidden 32 --members 5"
 )
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100 summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4)
+[ ${#names[@]} -gt 0 ] || names=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100 summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3 summary-hidden-32-members-5)
 echo "| candidate | graphs, options | accuracy | ROC AUC | best epochs | seconds |"
 echo "|---|---|---|---|---|---|"
 for name in "${names[@]}"; do
