@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
 # Chooses the options of the `kinematic` preset on validation data only: a data set of its own
 # (`1043-syn --seed 11`, never used for the figures in core/docs/model-card.md), three stratified
-# 7:3 splits per candidate. Every candidate changes one thing from the starting point (`start`: the
-# preset's model and training, on graphs with `same_lane_relation = true`), then the best graph
-# change is tried with the best model change (`no-same-lane-hidden-100`). Prints one markdown row
-# per candidate (mean ± sd over the splits) and keeps every eval summary in $OUT.
+# 7:3 splits per candidate. Rounds 1-2: every candidate changes one thing from the starting point
+# (`start`: 64 units, no clip summary, graphs with `same_lane_relation = true`), then the best
+# graph change is tried with the best model change (`no-same-lane-hidden-100`). Rounds 3-4, from
+# round 2's winner: the hybrid readout (`--clip-summary`), one change each, and an ensemble. The
+# rule: the highest mean validation AUC; a cheaper candidate within 0.001 of it wins the tie.
+# Prints one markdown row per candidate (mean ± sd over the splits) and keeps every eval summary
+# in $OUT.
 # Usage: scripts/select-kinematic.sh [candidate-name ...]   (default: all candidates)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,35 +30,39 @@ graphs lanes-relative relative true 50.0
 graphs no-same-lane adjacent false 50.0
 graphs visible-25 adjacent true 25.0
 
-# name → graphs, then model and training options.
+# name → graphs, then model and training options. Every row spells out what differs from the
+# preset now, so it reruns as it ran: rounds 1 and 2 ran before the hybrid readout, on the preset
+# of then (64 units, no clip summary).
+then="--hidden 64 --lstm-hidden 64 --clip-summary false"
 declare -A candidates=(
-  [start]="start"
-  [hidden-100]="start --hidden 100 --lstm-hidden 100"
-  [hidden-32]="start --hidden 32 --lstm-hidden 32"
-  [layers-1]="start --layers 1"
-  [layers-3]="start --layers 3"
-  [sum]="start --aggregation sum"
-  [lr-3e-4]="start --lr 3e-4"
-  [no-mirror]="start --mirror false"
-  [sagpool]="start --pooling sagpool"
-  [mr-gcn]="start --conv mr-gcn"
-  [lanes-relative]="lanes-relative"
-  [no-same-lane]="no-same-lane"
-  [visible-25]="visible-25"
-  [no-same-lane-hidden-100]="no-same-lane --hidden 100 --lstm-hidden 100"
-  # Round 3, from the preset (`no-same-lane`): the hybrid readout and its regularisation.
-  [summary]="no-same-lane --clip-summary"
-  [summary-dropout-0.3]="no-same-lane --clip-summary --dropout 0.3"
-  [summary-hidden-32]="no-same-lane --clip-summary --hidden 32 --lstm-hidden 32"
-  [summary-patience-40]="no-same-lane --clip-summary --patience 40"
-  [summary-wd-5e-3]="no-same-lane --clip-summary --weight-decay 5e-3"
-  [summary-lr-5e-4]="no-same-lane --clip-summary --lr 5e-4"
-  # Round 4: ensembles of the cheaper 32-unit hybrid (the browser scores every member).
-  [summary-hidden-32-members-3]="no-same-lane --clip-summary --hidden 32 --lstm-hidden 32 --members 3"
-  [summary-hidden-32-members-5]="no-same-lane --clip-summary --hidden 32 --lstm-hidden 32 --members 5"
+  [start]="start $then"
+  [hidden-100]="start --hidden 100 --lstm-hidden 100 --clip-summary false"
+  [hidden-32]="start --hidden 32 --lstm-hidden 32 --clip-summary false"
+  [layers-1]="start --layers 1 $then"
+  [layers-3]="start --layers 3 $then"
+  [sum]="start --aggregation sum $then"
+  [lr-3e-4]="start --lr 3e-4 $then"
+  [no-mirror]="start --mirror false $then"
+  [sagpool]="start --pooling sagpool $then"
+  [mr-gcn]="start --conv mr-gcn $then"
+  [lanes-relative]="lanes-relative $then"
+  [no-same-lane]="no-same-lane $then"
+  [visible-25]="visible-25 $then"
+  [no-same-lane-hidden-100]="no-same-lane --hidden 100 --lstm-hidden 100 --clip-summary false"
+  # Round 3, from round 2's winner (`no-same-lane`): the hybrid readout, then one change each.
+  [summary]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary"
+  [summary-dropout-0.3]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --dropout 0.3"
+  [summary-hidden-32]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary"
+  [summary-patience-40]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --patience 40"
+  [summary-wd-5e-3]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --weight-decay 5e-3"
+  [summary-lr-5e-4]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --lr 5e-4"
+  # Round 4: an ensemble of three of the cheaper 32-unit hybrids in one file.
+  [summary-hidden-32-members-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --members 3"
 )
+round12=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100)
+round34=(summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3)
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100 summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3 summary-hidden-32-members-5)
+[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}")
 echo "| candidate | graphs, options | accuracy | ROC AUC | best epochs | seconds |"
 echo "|---|---|---|---|---|---|"
 for name in "${names[@]}"; do

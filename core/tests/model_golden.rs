@@ -56,3 +56,20 @@ fn a_model_from_before_same_lane_loads_with_zero_matrices_for_it_and_keeps_its_r
         risk[0]
     );
 }
+
+/// The `kinematic` default model of commit `fd9f70e` (one member, no clip summary), written
+/// before `clip_summary` and `members` existed.
+const MODEL_KINEMATIC_ONE_MEMBER: &[u8] = include_bytes!("fixtures/model-kinematic-one-member.srm");
+
+/// A `kinematic` file from before the hybrid readout and ensembles loads as one member without
+/// the clip summary and gives the sample clip the risk it gave when it was shipped.
+#[test]
+fn a_kinematic_model_from_before_the_clip_summary_loads_and_keeps_its_risk() {
+    use scenerisk_core::model::{device, file};
+    let (model, header) = file::from_bytes(MODEL_KINEMATIC_ONE_MEMBER, &device::inference_device()).unwrap();
+    assert!(!header.model.clip_summary && header.model.members == 1);
+    assert!(model.members.is_empty());
+    let risk = common::sample_risks_of(MODEL_KINEMATIC_ONE_MEMBER);
+    assert_eq!(risk.len(), 1, "the sample holds one clip");
+    assert!((risk[0] - 0.576_904).abs() < 1e-5, "risk {} vs 0.576904 when it was shipped", risk[0]);
+}
