@@ -71,5 +71,9 @@ fn a_kinematic_model_from_before_the_clip_summary_loads_and_keeps_its_risk() {
     assert!(model.members.is_empty());
     let risk = common::sample_risks_of(MODEL_KINEMATIC_ONE_MEMBER);
     assert_eq!(risk.len(), 1, "the sample holds one clip");
-    assert!((risk[0] - 0.576_904).abs() < 1e-5, "risk {} vs 0.576904 when it was shipped", risk[0]);
+    assert!(
+        (risk[0] - 0.576_904).abs() < 1e-5,
+        "risk {} vs 0.576904 when it was shipped",
+        risk[0]
+    );
 }
