@@ -12,7 +12,7 @@ pub struct ModelArgs {
     /// Relational layers, 0..=3 (0 = "No MR-GCN") [paper: 2, kinematic: 2].
     #[arg(long)]
     pub layers: Option<usize>,
-    /// Width of every relational layer [paper: 100, kinematic: 32].
+    /// Width of every relational layer [paper: 100, kinematic: 64].
     #[arg(long)]
     pub hidden: Option<usize>,
     /// Node pooling: none, topk, sagpool or attention [paper: sagpool, kinematic: attention].
@@ -27,7 +27,7 @@ pub struct ModelArgs {
     /// Temporal model: mean, lstm-last or lstm-attn [lstm-attn].
     #[arg(long, value_parser = parse_temporal)]
     pub temporal: Option<Temporal>,
-    /// LSTM width [paper: 100, kinematic: 32].
+    /// LSTM width [paper: 100, kinematic: 64].
     #[arg(long)]
     pub lstm_hidden: Option<usize>,
     /// Dropout probability [0.1].
@@ -49,7 +49,7 @@ pub struct ModelArgs {
     #[arg(long, value_parser = parse_conv)]
     pub conv: Option<Conv>,
     /// Hybrid readout: the classifier also reads the clip's kinematic summary (needs graphs with
-    /// attributes; `--clip-summary` alone means true) [paper: false, kinematic: true].
+    /// attributes; `--clip-summary` alone means true) [paper: false, kinematic: false].
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub clip_summary: Option<bool>,
     /// Ensemble size: models trained apart from one seed stream, stored in one file, their

@@ -134,14 +134,13 @@ impl ModelConfig {
     }
 
     /// Beyond the paper, for graphs of [`crate::GraphConfig::kinematic`]: the node and edge
-    /// attributes read by two edge-conditioned layers of 32 units, attention over the nodes and
-    /// attention over the frames, and a classifier that also reads the clip's kinematic summary
-    /// (chosen on validation data: see `core/docs/model-card.md`).
+    /// attributes read by two edge-conditioned layers of 64 units, attention over the nodes and
+    /// attention over the frames (chosen on validation data: see `core/docs/model-card.md`; the
+    /// hybrid readout, `clip_summary`, measured better but less faithful, so it is not the preset).
     pub fn kinematic() -> Self {
         Self {
-            hidden: 32,
-            lstm_hidden: 32,
-            clip_summary: true,
+            hidden: 64,
+            lstm_hidden: 64,
             pooling: Pooling::Attention,
             kinematic: true,
             attributes: true,
