@@ -5,7 +5,10 @@
 # (`start`: 64 units, no clip summary, graphs with `same_lane_relation = true`), then the best
 # graph change is tried with the best model change (`no-same-lane-hidden-100`). Rounds 3-4, from
 # round 2's winner: the hybrid readout (`--clip-summary`), one change each, and an ensemble. The
-# rule: the highest mean validation AUC; a cheaper candidate within 0.001 of it wins the tie.
+# rule: the highest mean validation AUC among candidates whose top-α removal lowers the risk more
+# than a random vehicle's on at least 80 % of risky validation clips (`--faithfulness`; with a
+# margin: round 3's winner had 80.7 % here and 72.2 % on the test splits); a cheaper candidate
+# within 0.001 of the best wins the tie.
 # Prints one markdown row per candidate (mean ± sd over the splits) and keeps every eval summary
 # in $OUT.
 # Usage: scripts/select-kinematic.sh [candidate-name ...]   (default: all candidates)
@@ -63,14 +66,14 @@ round12=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagp
 round34=(summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3)
 names=("$@")
 [ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}")
-echo "| candidate | graphs, options | accuracy | ROC AUC | best epochs | seconds |"
-echo "|---|---|---|---|---|---|"
+echo "| candidate | graphs, options | accuracy | ROC AUC | faithfulness | best epochs | seconds |"
+echo "|---|---|---|---|---|---|---|"
 for name in "${names[@]}"; do
   read -r graph opts <<< "${candidates[$name]}"
   start=$(date +%s)
   # shellcheck disable=SC2086
   "$bin" eval --data data/selection-seed11.jsonl --splits 3 --jobs 2 --graph-config "$out/$graph.toml" $opts \
-    --summary "$out/$name.json" > "$out/$name.txt" 2> "$out/$name.err"
+    --faithfulness --summary "$out/$name.json" > "$out/$name.txt" 2> "$out/$name.err"
   seconds=$(( $(date +%s) - start ))
   python3 - "$out/$name.json" "$name" "$graph ${opts:-}" "$seconds" <<'PY'
 import json, statistics, sys
@@ -80,6 +83,7 @@ def cell(metric):
     values = [s[metric] for s in row["splits"]]
     return f"{statistics.mean(values):.3f}±{statistics.stdev(values):.3f}"
 epochs = ", ".join(str(e) for e in row["best_epochs"])
-print(f"| {name} | `{opts.strip()}` | {cell('accuracy')} | {cell('auc')} | {epochs} | {seconds} |")
+faithful = f"{100 * row['faithfulness']['top_lowers_more']:.1f} %" if row.get("faithfulness") else "—"
+print(f"| {name} | `{opts.strip()}` | {cell('accuracy')} | {cell('auc')} | {faithful} | {epochs} | {seconds} |")
 PY
 done
