@@ -52,6 +52,9 @@ pub struct ModelArgs {
     /// attributes; `--clip-summary` alone means true) [paper: false, kinematic: false].
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub clip_summary: Option<bool>,
+    /// With `--clip-summary`: probability of hiding a clip's summary in a training step [0].
+    #[arg(long)]
+    pub summary_dropout: Option<f64>,
     /// Ensemble size: models trained apart from one seed stream, stored in one file, their
     /// outputs averaged (1..=8) [1].
     #[arg(long)]
@@ -206,6 +209,7 @@ impl ModelArgs {
             conv: self.conv.unwrap_or(base.conv),
             clip_summary: self.clip_summary.unwrap_or(base.clip_summary),
             members: self.members.unwrap_or(base.members),
+            summary_dropout: self.summary_dropout.unwrap_or(base.summary_dropout),
         };
         config.validate()?;
         Ok(config)

@@ -247,3 +247,38 @@ fn first_alone(model: &scenerisk_core::model::RiskModel) -> scenerisk_core::mode
         ..model.clone()
     }
 }
+
+#[test]
+fn summary_dropout_hides_whole_summaries_in_training_only() {
+    let clip = graphs(&clips(1, 14)[0]);
+    let config = |summary_dropout| ModelConfig {
+        clip_summary: true,
+        summary_dropout,
+        dropout: 0.0,
+        ..ModelConfig::kinematic()
+    };
+    let device = device::seeded(device::inference_device(), 15);
+    let model = config(0.5).init(&device).valid();
+    let same = scenerisk_core::model::RiskModel {
+        config: config(0.0),
+        ..model.clone()
+    };
+    let refs = [clip.as_slice()];
+    assert_eq!(
+        model.predict(&refs, 1, &device),
+        same.predict(&refs, 1, &device),
+        "no summary dropout in inference"
+    );
+    // In training (no other dropout), 32 copies of one clip differ only where a summary was
+    // hidden: two distinct outputs with summary dropout, one without.
+    let many: Vec<&[GraphTensors]> = std::iter::repeat_n(clip.as_slice(), 32).collect();
+    let distinct = |p: f64| {
+        let train = device::seeded(device::training_device(), 16);
+        let model = config(p).init(&train);
+        let risks = floats(model.forward(&GraphBatch::new(&many, &train)).risk);
+        let rounded: std::collections::BTreeSet<i64> = risks.iter().map(|m| (m * 1e5).round() as i64).collect();
+        rounded.len()
+    };
+    assert_eq!(distinct(0.0), 1);
+    assert_eq!(distinct(0.5), 2);
+}

@@ -111,6 +111,10 @@ pub struct ModelConfig {
     /// temporal model's clip embedding (off: the clip embedding alone).
     #[config(default = false)]
     pub clip_summary: bool,
+    /// Probability of hiding a clip's whole summary from the classifier in a training step
+    /// (`clip_summary` only; inverted dropout per clip), so the graph path must carry the risk too.
+    #[config(default = 0.0)]
+    pub summary_dropout: f64,
     /// Ensemble size (not in the paper): this many models of this configuration, initialised and
     /// trained apart (each on its own loss) in one file; their logits, α and β are averaged.
     #[config(default = 1)]
@@ -183,6 +187,12 @@ impl ModelConfig {
         }
         if !(1..=8).contains(&self.members) {
             return Err(format!("members must be 1..=8, got {}", self.members));
+        }
+        if !(0.0..1.0).contains(&self.summary_dropout) {
+            return Err(format!(
+                "summary_dropout must be in [0, 1), got {}",
+                self.summary_dropout
+            ));
         }
         if !(0.0..1.0).contains(&self.dropout) {
             return Err(format!("dropout must be in [0, 1), got {}", self.dropout));

@@ -199,7 +199,12 @@ impl RiskModel {
         let graphs = pool::readout(self.config.readout, &pooled, batch);
         let (mut clip, beta) = self.temporal.forward(graphs, batch);
         if self.config.clip_summary {
-            clip = Tensor::cat(vec![clip, batch.clip_summary.clone()], 1);
+            let mut summary = batch.clip_summary.clone();
+            if self.config.summary_dropout > 0.0 {
+                let shown = Dropout::new(self.config.summary_dropout).forward(Tensor::ones([b, 1], &batch.device()));
+                summary = summary * shown;
+            }
+            clip = Tensor::cat(vec![clip, summary], 1);
         }
         let hidden = self.dropout.forward(relu(self.head.forward(clip)));
         let logits = self.out.forward(hidden);
