@@ -61,9 +61,12 @@ declare -A candidates=(
   [summary-lr-5e-4]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --lr 5e-4"
   # Round 4: an ensemble of three of the cheaper 32-unit hybrids in one file.
   [summary-hidden-32-members-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --members 3"
+  # Round 5 (after round 3's winner failed faithfulness on the test splits): its summary hidden
+  # from the classifier in half the training steps.
+  [summary-hidden-32-sdrop-0.5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5"
 )
 round12=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100)
-round34=(summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3)
+round34=(summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3 summary-hidden-32-sdrop-0.5)
 names=("$@")
 [ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}")
 echo "| candidate | graphs, options | accuracy | ROC AUC | faithfulness | best epochs | seconds |"
