@@ -158,3 +158,127 @@ fn removal_drops_are_the_risk_changes_of_the_clips_without_those_vehicles() {
     let again = model.removal_drop(&clip, &graph, 1, &device).unwrap().unwrap();
     assert_eq!(again, drop, "seeded");
 }
+
+#[test]
+fn the_hybrid_readout_reads_the_clip_summary_and_only_with_the_option() {
+    let clip = graphs(&clips(1, 12)[0]);
+    assert!(
+        clip.iter().all(|g| g.frame.is_some()),
+        "kinematic graphs carry the frame's kinematics"
+    );
+    let frames: Vec<_> = clip.iter().map(|g| g.frame.unwrap()).collect();
+    let device = device::seeded(device::inference_device(), 11);
+    let batch = GraphBatch::new(&[clip.as_slice()], &device);
+    let expected = scenerisk_core::baseline::kinematic::scaled_summary(&frames);
+    assert_eq!(floats(batch.clip_summary.clone()), expected);
+    assert!(expected.iter().any(|v| v.abs() > 1e-3), "a summary that is not zero");
+    let mut blind = clip.clone();
+    blind.iter_mut().for_each(|g| g.frame = None);
+    for clip_summary in [false, true] {
+        let config = ModelConfig {
+            clip_summary,
+            ..ModelConfig::kinematic()
+        };
+        let model = config.init(&device).valid();
+        let risk = |c: &[GraphTensors]| -> f32 { model.forward(&GraphBatch::new(&[c], &device)).risk.into_scalar() };
+        let (seen, unseen) = (risk(&clip), risk(&blind));
+        assert_eq!(
+            (seen - unseen).abs() > 1e-7,
+            clip_summary,
+            "{clip_summary}: {seen} vs {unseen}"
+        );
+        let header = ModelHeader::new(config.clone(), GraphConfig::kinematic(), serde_json::json!({}));
+        let (loaded, back) = file::from_bytes(&file::to_bytes(&model, &header).unwrap(), &device).unwrap();
+        assert_eq!(back.model, config);
+        assert_eq!(
+            loaded.predict(&[clip.as_slice()], 1, &device),
+            model.predict(&[clip.as_slice()], 1, &device)
+        );
+    }
+}
+
+#[test]
+fn an_ensemble_averages_its_members_and_trains_each_one() {
+    let data: Vec<Vec<GraphTensors>> = clips(4, 21).iter().map(graphs).collect();
+    let refs: Vec<&[GraphTensors]> = data.iter().map(Vec::as_slice).collect();
+    let config = ModelConfig {
+        members: 2,
+        hidden: 16,
+        lstm_hidden: 16,
+        ..ModelConfig::kinematic()
+    };
+    let device = device::seeded(device::inference_device(), 13);
+    let model = config.init(&device).valid();
+    assert_eq!(model.members.len(), 1);
+    assert_eq!(model.members[0].config.members, 1);
+    let batch = GraphBatch::new(&refs, &device);
+    let out = model.forward(&batch);
+    let (own, other) = (first_alone(&model).forward(&batch), model.members[0].forward(&batch));
+    let mean = floats((own.logits + other.logits) / 2.0);
+    let logits = floats(out.logits.clone());
+    for (a, b) in mean.iter().zip(&logits) {
+        assert!((a - b).abs() < 1e-6, "logits {b} vs the members' mean {a}");
+    }
+    assert_eq!(out.member_logits.len(), 2);
+    let explained = model.explain(&[refs[0]], &device).remove(0);
+    for scores in &explained.node_scores {
+        assert!(
+            (scores.iter().sum::<f32>() - 1.0).abs() < 1e-5,
+            "the averaged α sums to 1"
+        );
+    }
+    let header = ModelHeader::new(config.clone(), GraphConfig::kinematic(), serde_json::json!({}));
+    let (loaded, back) = file::from_bytes(&file::to_bytes(&model, &header).unwrap(), &device).unwrap();
+    assert_eq!(back.model.members, 2);
+    assert_eq!(loaded.predict(&refs, 4, &device), model.predict(&refs, 4, &device));
+    let labels: Vec<u8> = (0..4).map(|i| (i % 2) as u8).collect();
+    let mut trainer = Trainer::new(&config, &TrainConfig::new().with_lr(1e-3), class_weights(&labels));
+    let before = values(&trainer.model);
+    trainer.step(&refs, &labels);
+    for (k, (a, b)) in before.iter().zip(&values(&trainer.model)).enumerate() {
+        assert_ne!(a, b, "parameter {k} of the ensemble did not change");
+    }
+}
+
+/// The first member of `model` alone: the ensemble without its other members.
+fn first_alone(model: &scenerisk_core::model::RiskModel) -> scenerisk_core::model::RiskModel {
+    scenerisk_core::model::RiskModel {
+        members: Vec::new(),
+        ..model.clone()
+    }
+}
+
+#[test]
+fn summary_dropout_hides_whole_summaries_in_training_only() {
+    let clip = graphs(&clips(1, 14)[0]);
+    let config = |summary_dropout| ModelConfig {
+        clip_summary: true,
+        summary_dropout,
+        dropout: 0.0,
+        ..ModelConfig::kinematic()
+    };
+    let device = device::seeded(device::inference_device(), 15);
+    let model = config(0.5).init(&device).valid();
+    let same = scenerisk_core::model::RiskModel {
+        config: config(0.0),
+        ..model.clone()
+    };
+    let refs = [clip.as_slice()];
+    assert_eq!(
+        model.predict(&refs, 1, &device),
+        same.predict(&refs, 1, &device),
+        "no summary dropout in inference"
+    );
+    // In training (no other dropout), 32 copies of one clip differ only where a summary was
+    // hidden: two distinct outputs with summary dropout, one without.
+    let many: Vec<&[GraphTensors]> = std::iter::repeat_n(clip.as_slice(), 32).collect();
+    let distinct = |p: f64| {
+        let train = device::seeded(device::training_device(), 16);
+        let model = config(p).init(&train);
+        let risks = floats(model.forward(&GraphBatch::new(&many, &train)).risk);
+        let rounded: std::collections::BTreeSet<i64> = risks.iter().map(|m| (m * 1e5).round() as i64).collect();
+        rounded.len()
+    };
+    assert_eq!(distinct(0.0), 1);
+    assert_eq!(distinct(0.5), 2);
+}

@@ -106,6 +106,19 @@ pub struct ModelConfig {
     /// The relational layer.
     #[config(default = "Conv::MrGcn")]
     pub conv: Conv,
+    /// Hybrid readout (not in the paper): the classifier also reads the clip's kinematic summary
+    /// (`baseline::kinematic::scaled_summary`, from graphs built with attributes) beside the
+    /// temporal model's clip embedding (off: the clip embedding alone).
+    #[config(default = false)]
+    pub clip_summary: bool,
+    /// Probability of hiding a clip's whole summary from the classifier in a training step
+    /// (`clip_summary` only; inverted dropout per clip), so the graph path must carry the risk too.
+    #[config(default = 0.0)]
+    pub summary_dropout: f64,
+    /// Ensemble size (not in the paper): this many models of this configuration, initialised and
+    /// trained apart (each on its own loss) in one file; their logits, α and β are averaged.
+    #[config(default = 1)]
+    pub members: usize,
 }
 
 impl ModelConfig {
@@ -126,7 +139,8 @@ impl ModelConfig {
 
     /// Beyond the paper, for graphs of [`crate::GraphConfig::kinematic`]: the node and edge
     /// attributes read by two edge-conditioned layers of 64 units, attention over the nodes and
-    /// attention over the frames (chosen on validation data: see `core/docs/model-card.md`).
+    /// attention over the frames (chosen on validation data: see `core/docs/model-card.md`; the
+    /// hybrid readout, `clip_summary`, measured better but less faithful, so it is not the preset).
     pub fn kinematic() -> Self {
         Self {
             hidden: 64,
@@ -136,6 +150,15 @@ impl ModelConfig {
             attributes: true,
             conv: Conv::Edge,
             ..Self::new()
+        }
+    }
+
+    /// Width of the classifier's input beyond the clip embedding: the clip summary, if read.
+    pub fn summary_dim(&self) -> usize {
+        if self.clip_summary {
+            crate::baseline::kinematic::KINEMATIC_SUMMARY_LEN
+        } else {
+            0
         }
     }
 
@@ -160,6 +183,15 @@ impl ModelConfig {
                 "relations must be 1..={}, got {}",
                 crate::vocab::Relation::COUNT,
                 self.relations
+            ));
+        }
+        if !(1..=8).contains(&self.members) {
+            return Err(format!("members must be 1..=8, got {}", self.members));
+        }
+        if !(0.0..1.0).contains(&self.summary_dropout) {
+            return Err(format!(
+                "summary_dropout must be in [0, 1), got {}",
+                self.summary_dropout
             ));
         }
         if !(0.0..1.0).contains(&self.dropout) {
