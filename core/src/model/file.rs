@@ -23,6 +23,7 @@ const ADDED_OPTIONS: &[&str] = &[
     "attributes",
     "conv",
     "clip_summary",
+    "summary_dropout",
     "members",
 ];
 
