@@ -173,10 +173,11 @@ impl RateLimiter {
         Ok(())
     }
 
-    /// Counts an event for `key`.
-    pub fn record(&self, key: &str) {
+    /// Counts a try with an unknown invite token from `key`; the 401 to answer it with.
+    pub fn failed_join(&self, key: &str) -> ApiError {
         let mut seen = self.seen.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         seen.entry(key.to_owned()).or_insert((0, Instant::now())).0 += 1;
+        ApiError::new(StatusCode::UNAUTHORIZED, "unauthorized", "unknown invite token")
     }
 }
 

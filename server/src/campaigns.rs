@@ -294,12 +294,7 @@ pub async fn join(
         .fetch_optional(&mut *tx)
         .await?;
     let Some(invite) = invite else {
-        state.join_limiter().record(&client);
-        return Err(ApiError::new(
-            StatusCode::UNAUTHORIZED,
-            "unauthorized",
-            "unknown invite token",
-        ));
+        return Err(state.join_limiter().failed_join(&client));
     };
     let (campaign_id, uses, max_uses): (i64, i64, Option<i64>) =
         (invite.try_get(0)?, invite.try_get(1)?, invite.try_get(2)?);

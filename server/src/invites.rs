@@ -3,7 +3,7 @@
 
 use axum::Json;
 use axum::extract::State;
-use axum::http::{Extensions, HeaderMap, StatusCode};
+use axum::http::{Extensions, HeaderMap};
 use serde::Deserialize;
 use serde_json::{Value, json};
 use sqlx::Row;
@@ -37,12 +37,7 @@ pub async fn check(
     .fetch_optional(&state.db().pool)
     .await?;
     let Some(row) = row else {
-        state.join_limiter().record(&client);
-        return Err(ApiError::new(
-            StatusCode::UNAUTHORIZED,
-            "unauthorized",
-            "unknown invite token",
-        ));
+        return Err(state.join_limiter().failed_join(&client));
     };
     let (name, uses, max_uses): (String, i64, Option<i64>) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
     if max_uses.is_some_and(|max| uses >= max) {
