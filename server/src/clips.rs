@@ -64,19 +64,19 @@ struct ClipRow {
     media_url: Option<String>,
 }
 
-/// One line of an import as a row, or what is wrong with it (size first, so an oversize line is
-/// never parsed).
+/// One line of an import as a row, or what is wrong with it, located as the parser locates its
+/// errors (`body:LINE (clip ID): field: message`); size first, so an oversize line is never parsed.
 fn clip_row(number: usize, line: &str) -> Result<ClipRow, String> {
     if line.len() > MAX_CLIP_BYTES {
         return Err(format!(
-            "line {number}: {} bytes; a clip may have at most {MAX_CLIP_BYTES} bytes",
+            "body:{number}: {} bytes; a clip may have at most {MAX_CLIP_BYTES} bytes",
             line.len()
         ));
     }
     let clip = parse_clip_line("body", number, line).map_err(|e| e.to_string())?;
     if clip.frames.len() > MAX_FRAMES {
         return Err(format!(
-            "clip {}: frames: {} frames; at most {MAX_FRAMES} per clip",
+            "body:{number} (clip {}): frames: {} frames; at most {MAX_FRAMES} per clip",
             clip.clip_id,
             clip.frames.len()
         ));
@@ -88,7 +88,7 @@ fn clip_row(number: usize, line: &str) -> Result<ClipRow, String> {
         .find(|(_, frame)| frame.objects.len() > MAX_OBJECTS_PER_FRAME)
     {
         return Err(format!(
-            "clip {}: frames[{f}].objects: {} objects; at most {MAX_OBJECTS_PER_FRAME} per frame",
+            "body:{number} (clip {}): frames[{f}].objects: {} objects; at most {MAX_OBJECTS_PER_FRAME} per frame",
             clip.clip_id,
             frame.objects.len()
         ));
