@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Chooses the options of the `kinematic` preset on validation data only: a data set of its own
-# (`1043-syn --seed 11`, never used for the figures in core/docs/model-card.md), three stratified
+# (`1043-syn --seed 11`, never used for the figures in docs/model-card.md), three stratified
 # 7:3 splits per candidate. Rounds 1-2: every candidate changes one thing from the starting point
 # (`start`: 64 units, no clip summary, graphs with `same_lane_relation = true`), then the best
 # graph change is tried with the best model change (`no-same-lane-hidden-100`). Rounds 3-4, from

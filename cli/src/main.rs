@@ -19,7 +19,7 @@ unsafe extern "C" {
 
 /// Keeps the memory that training frees committed instead of handing it back to the OS after
 /// mimalloc's purge delay: every training step frees and allocates the same large tensor buffers
-/// again, and faulting their pages back in cost 5–15 % of a step (README, Speed).
+/// again, and faulting their pages back in cost 5–15 % of a step (docs/speed.md).
 fn keep_freed_memory() {
     // SAFETY: mimalloc's options are atomics that may be set at any time, to any value.
     unsafe { mi_option_set(PURGE_DELAY, -1) }

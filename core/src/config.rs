@@ -200,7 +200,7 @@ impl GraphConfig {
     /// Beyond the paper: the graphs of [`Self::paper`] over a wider field of view (50 m), with
     /// lane nodes for the adjacent lanes only and the continuous attributes of [`AttributeScales`]
     /// on vehicles and their relations (chosen on validation data against relative lanes, a
-    /// `same_lane` relation and a 25 m field of view: see `core/docs/model-card.md`).
+    /// `same_lane` relation and a 25 m field of view: see `docs/model-card.md`).
     pub fn kinematic() -> Self {
         Self {
             thresholds: DistanceThresholds {

@@ -1,6 +1,6 @@
 //! SceneRisk annotation server: campaigns, invite-only annotators, fair assignment with leases,
 //! durable idempotent ratings, gold clips, agreement and exports. The JSON API lives under
-//! `/api/v1/` (see `server/API.md`); the built web app is served from `dist/` with SPA fallback,
+//! `/api/v1/` (see `docs/api.md`); the built web app is served from `dist/` with SPA fallback,
 //! precompressed and with cache headers ([`web`], [`precompress`]).
 
 pub mod annotate;
@@ -163,7 +163,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
             ApiError::new(
                 StatusCode::METHOD_NOT_ALLOWED,
                 "method_not_allowed",
-                "this route does not take that method (see API.md)",
+                "this route does not take that method (see docs/api.md)",
             )
         })
         .layer(DefaultBodyLimit::max(BODY_LIMIT));

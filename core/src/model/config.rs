@@ -139,7 +139,7 @@ impl ModelConfig {
 
     /// Beyond the paper, for graphs of [`crate::GraphConfig::kinematic`]: the node and edge
     /// attributes read by two edge-conditioned layers of 64 units, attention over the nodes and
-    /// attention over the frames (chosen on validation data: see `core/docs/model-card.md`; the
+    /// attention over the frames (chosen on validation data: see `docs/model-card.md`; the
     /// hybrid readout, `clip_summary`, measured better but less faithful, so it is not the preset).
     pub fn kinematic() -> Self {
         Self {

@@ -46,7 +46,7 @@ pub struct TrainConfig {
 
 impl TrainConfig {
     /// The training of [`ModelConfig::kinematic`], chosen on validation data (see
-    /// `core/docs/model-card.md`): a larger learning rate, early stopping after 20 epochs without a
+    /// `docs/model-card.md`): a larger learning rate, early stopping after 20 epochs without a
     /// better validation loss, and mirror images.
     pub fn kinematic() -> Self {
         Self {

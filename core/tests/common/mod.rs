@@ -68,7 +68,7 @@ pub fn sample_graph_lines() -> String {
         .collect()
 }
 
-/// The shipped default model file (see README, "Model").
+/// The shipped default model file (see docs/models.md).
 #[cfg(feature = "model")]
 pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../../public/models/default.srm");
 
