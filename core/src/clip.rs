@@ -121,6 +121,17 @@ impl ObjectClass {
             Self::Pedestrian => "pedestrian",
         }
     }
+
+    /// Typical footprint (length, width) in metres, for sources that give no size.
+    pub fn typical_size(self) -> (f64, f64) {
+        match self {
+            Self::Car => (4.5, 1.8),
+            Self::Truck => (10.0, 2.5),
+            Self::Motorcycle => (2.2, 0.8),
+            Self::Bicycle => (1.8, 0.6),
+            Self::Pedestrian => (0.5, 0.5),
+        }
+    }
 }
 
 impl Clip {

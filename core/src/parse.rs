@@ -14,8 +14,8 @@ use serde::Deserialize;
 use crate::clip::Clip;
 use crate::validate::{Problem, validate_clip};
 
-/// Marker that stands in for a non-finite number literal while decoding.
-pub(crate) const NON_FINITE_MARKER: &str = "__scenerisk_non_finite_number__";
+/// Marker that stands in for a non-finite number literal while decoding (never leaves this file).
+const NON_FINITE_MARKER: &str = "__scenerisk_non_finite_number__";
 
 /// Where a clip came from: file name, 1-based line number and clip id when known.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -79,8 +79,12 @@ pub fn parse_clip_line(file: &str, line_number: usize, line: &str) -> Result<Cli
             vec![Problem::new("", format!("trailing characters after the clip: {err}"))],
         );
     }
-    location.clip_id = Some(clip.clip_id.clone());
-    let problems = validate_clip(&clip);
+    location.clip_id = Some(clip.clip_id.clone()).filter(|id| id != NON_FINITE_MARKER);
+    let mut problems = match text {
+        Cow::Owned(_) => marked_fields(&clip),
+        Cow::Borrowed(_) => Vec::new(),
+    };
+    problems.extend(validate_clip(&clip));
     if problems.is_empty() {
         Ok(clip)
     } else {
@@ -109,13 +113,63 @@ fn decode_problem(err: serde_path_to_error::Error<serde_json::Error>) -> Problem
     Problem::new(path, message)
 }
 
+/// The fields of a decoded clip that hold the marker (text and free-form fields decode it as a
+/// string), each a problem at its field path.
+fn marked_fields(clip: &Clip) -> Vec<Problem> {
+    let mut paths = Vec::new();
+    if let Ok(value) = serde_json::to_value(clip) {
+        find_marker(&value, &mut String::new(), &mut paths);
+    }
+    paths
+        .into_iter()
+        .map(|path| {
+            let message = if path.starts_with("metrics") {
+                "not a finite number"
+            } else {
+                "expected a string, found a non-finite number"
+            };
+            Problem::new(path, message)
+        })
+        .collect()
+}
+
+/// Collects the paths (`frames[3].objects[2].id`, as the decoder writes them) holding the marker.
+fn find_marker(value: &serde_json::Value, path: &mut String, found: &mut Vec<String>) {
+    use serde_json::Value;
+    let start = path.len();
+    match value {
+        Value::String(text) if text == NON_FINITE_MARKER => found.push(path.clone()),
+        Value::Array(items) => {
+            for (index, item) in items.iter().enumerate() {
+                path.push_str(&format!("[{index}]"));
+                find_marker(item, path, found);
+                path.truncate(start);
+            }
+        }
+        Value::Object(fields) => {
+            for (key, item) in fields {
+                if !path.is_empty() {
+                    path.push('.');
+                }
+                path.push_str(key);
+                find_marker(item, path, found);
+                path.truncate(start);
+            }
+        }
+        _ => {}
+    }
+}
+
 /// Reads just the clip id of a line, for error messages; `None` if unreadable.
 fn read_clip_id(text: &str) -> Option<String> {
     #[derive(Deserialize)]
     struct IdOnly {
         clip_id: String,
     }
-    serde_json::from_str::<IdOnly>(text).ok().map(|c| c.clip_id)
+    serde_json::from_str::<IdOnly>(text)
+        .ok()
+        .map(|c| c.clip_id)
+        .filter(|id| id != NON_FINITE_MARKER)
 }
 
 /// Replaces `NaN`, `Infinity`, `-Infinity` and overflowing number literals outside strings by a

@@ -4,7 +4,6 @@ use std::collections::HashSet;
 use std::fmt;
 
 use crate::clip::{Clip, Frame, Object};
-use crate::parse::NON_FINITE_MARKER;
 
 /// At most this many problems are reported per clip; the rest are summarised.
 const MAX_PROBLEMS: usize = 20;
@@ -65,8 +64,6 @@ impl Problems {
     fn text(&mut self, path: &str, value: &str) {
         if value.is_empty() {
             self.push(path, "must not be empty");
-        } else if value == NON_FINITE_MARKER {
-            self.push(path, "expected a string, found a non-finite number");
         } else if value.chars().any(char::is_control) {
             // A newline in an id would forge lines in exports such as labels.txt.
             self.push(path, "must not contain control characters (newlines, tabs, ...)");

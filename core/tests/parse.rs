@@ -50,6 +50,24 @@ fn non_finite_numbers_are_named_by_field_path() {
 }
 
 #[test]
+fn non_finite_numbers_in_text_and_free_form_fields_are_named_by_field_path() {
+    let mut clip = sample();
+    clip["source"] = json!("@source");
+    clip["metrics"] = json!({"min_ttc_s": "@ttc"});
+    let line = clip
+        .to_string()
+        .replace("\"@source\"", "NaN")
+        .replace("\"@ttc\"", "-Infinity");
+    assert_eq!(
+        errors_of(&line),
+        [
+            format!("{AT}: metrics.min_ttc_s: not a finite number"),
+            format!("{AT}: source: expected a string, found a non-finite number"),
+        ]
+    );
+}
+
+#[test]
 fn non_finite_inside_strings_is_left_alone() {
     let mut clip = sample();
     clip["source"] = json!("NaN Infinity 1e999 \"quoted\"");

@@ -56,17 +56,6 @@ impl ClassMap {
     }
 }
 
-/// Typical footprint (length, width) in metres of a class.
-pub fn class_size(class: ObjectClass) -> (f64, f64) {
-    match class {
-        ObjectClass::Car => (4.5, 1.8),
-        ObjectClass::Truck => (10.0, 2.5),
-        ObjectClass::Motorcycle => (2.2, 0.8),
-        ObjectClass::Bicycle => (1.8, 0.6),
-        ObjectClass::Pedestrian => (0.5, 0.5),
-    }
-}
-
 /// Settings of [`build_clip`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ImageClipConfig {
@@ -160,7 +149,7 @@ pub fn build_clip(
             stats.unmapped_class += 1;
             continue;
         };
-        let (length, width) = class_size(class);
+        let (length, width) = class.typical_size();
         let Some(center) = box_center(d.bbox, projector, length, width)
             .filter(|&[gx, gy]| gx > length / 2.0 && gx.hypot(gy) <= config.max_range_m)
         else {
@@ -249,7 +238,7 @@ fn assemble(
 ) -> Clip {
     let dt = 1.0 / config.fps;
     let w = config.lane_width_m;
-    let (ego_length, ego_width) = class_size(ObjectClass::Car);
+    let (ego_length, ego_width) = ObjectClass::Car.typical_size();
     let ego = Object {
         id: EGO_ID.into(),
         class: ObjectClass::Car,
@@ -289,7 +278,7 @@ fn assemble(
             let heading = if vx_world > 1.0 { vy.atan2(vx_world) } else { 0.0 };
             let lane = (p.center[1] / w).round() as i64;
             max_lane = max_lane.max(lane.abs());
-            let (length, width) = class_size(p.class);
+            let (length, width) = p.class.typical_size();
             frames[f].objects.push(Object {
                 id: (*name).to_owned(),
                 class: p.class,

@@ -13,7 +13,6 @@ use serde::Deserialize;
 use serde_json::value::RawValue;
 
 use crate::clip::{Clip, Frame, Lane, Object, ObjectClass};
-use crate::image::pipeline::class_size;
 use crate::import::{RowError, Rows, decode, parse_json};
 
 /// One CARLA raw clip folder, as read by the caller.
@@ -185,7 +184,7 @@ pub fn import_folder(folder: &CarlaFolder, config: &CarlaConfig, rows: &mut Rows
             (None, Some(kmh)) => kmh / 3.6,
             (None, None) => 0.0,
         };
-        let (length, width) = class_size(class);
+        let (length, width) = class.typical_size();
         Object {
             id: id.to_owned(),
             class,

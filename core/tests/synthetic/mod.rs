@@ -4,7 +4,6 @@
 
 use scenerisk_core::image::Pinhole;
 use scenerisk_core::image::detections::Detection;
-use scenerisk_core::image::pipeline::class_size;
 use scenerisk_core::{Clip, Frame, Lane, Object, ObjectClass};
 
 /// Image size of the test camera (the paper's Honda clips are 1280 × 720).
@@ -55,7 +54,7 @@ pub fn clip(id: &str, plans: &[Plan]) -> Clip {
                 .iter()
                 .map(|p| {
                     let (dy, vy) = lateral(t, p.change);
-                    let (length, width) = class_size(p.class);
+                    let (length, width) = p.class.typical_size();
                     Object {
                         id: p.id.into(),
                         class: p.class,
