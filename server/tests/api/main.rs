@@ -1,0 +1,15 @@
+//! The annotation API end to end through the router (`tower::ServiceExt::oneshot`), one behaviour
+//! per test: auth, assignment, ratings, the reveal, bad input, imports, reports, invites.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+mod assignment;
+mod auth;
+mod bad_input;
+mod batching;
+mod imports;
+mod invites;
+mod ratings;
+mod reports;
+mod reveal;
