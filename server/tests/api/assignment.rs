@@ -45,7 +45,11 @@ async fn an_expired_lease_returns_to_the_pool_and_its_holder_is_refused() {
     );
     assert_eq!(app.rate(&b, &clip, 0).await.0, StatusCode::CREATED);
     let (status, err) = app.rate(&a, &clip, 1).await;
-    assert_eq!(status, StatusCode::CONFLICT, "a's lease expired and the clip is full: {err}");
+    assert_eq!(
+        status,
+        StatusCode::CONFLICT,
+        "a's lease expired and the clip is full: {err}"
+    );
     assert_eq!(app.next(&a).await, None);
 }
 

@@ -52,7 +52,13 @@ async fn one_batch() -> Batch {
         after.0,
         after.1
     );
-    Batch { app, token, first, second, revealed: after.0 }
+    Batch {
+        app,
+        token,
+        first,
+        second,
+        revealed: after.0,
+    }
 }
 
 #[tokio::test]
@@ -65,7 +71,10 @@ async fn a_batch_stores_each_submission_once() {
 #[tokio::test]
 async fn after_a_batch_a_second_blind_rating_of_its_clip_is_a_conflict() {
     let batch = one_batch().await;
-    let (status, err) = batch.app.post("/api/v1/ratings", &batch.token, blind(&batch.first)).await;
+    let (status, err) = batch
+        .app
+        .post("/api/v1/ratings", &batch.token, blind(&batch.first))
+        .await;
     assert_eq!(status, StatusCode::CONFLICT, "a second blind rating of a clip: {err}");
 }
 
@@ -83,7 +92,11 @@ async fn a_batch_completes_each_assignment_when_its_blind_rating_arrived() {
     assert_eq!(rows.len(), 2);
     for row in rows {
         let (completed, received): (Option<i64>, i64) = (row.try_get(1).unwrap(), row.try_get(2).unwrap());
-        assert_eq!(completed, Some(received), "assignment completed when its blind rating arrived");
+        assert_eq!(
+            completed,
+            Some(received),
+            "assignment completed when its blind rating arrived"
+        );
     }
 }
 
@@ -92,5 +105,8 @@ async fn the_assignment_state_reloaded_after_a_batch_is_the_same() {
     let batch = one_batch().await;
     batch.app.state.write_lock().await.clear();
     let third = batch.app.next(&batch.token).await.unwrap();
-    assert!(third != batch.first && third != batch.second, "{third} was handed out again");
+    assert!(
+        third != batch.first && third != batch.second,
+        "{third} was handed out again"
+    );
 }

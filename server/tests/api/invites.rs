@@ -39,7 +39,9 @@ async fn a_forged_invite_is_unauthorized() {
 async fn a_started_server_keeps_the_stored_admin_token() {
     let app = TestApp::new().await;
     assert_eq!(
-        scenerisk_server::auth::ensure_admin_token(app.state.db(), None).await.unwrap(),
+        scenerisk_server::auth::ensure_admin_token(app.state.db(), None)
+            .await
+            .unwrap(),
         scenerisk_server::auth::AdminToken::Stored,
         "an admin token exists"
     );

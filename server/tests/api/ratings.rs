@@ -47,7 +47,10 @@ async fn a_resend_after_a_restart_finds_the_stored_row() {
 async fn another_annotator_of_another_campaign_cannot_reuse_a_submission_id() {
     let (app, _, token, clip) = holding_a_clip().await;
     let body = blind(&clip, 1);
-    assert_eq!(app.post("/api/v1/ratings", &token, body.clone()).await.0, StatusCode::CREATED);
+    assert_eq!(
+        app.post("/api/v1/ratings", &token, body.clone()).await.0,
+        StatusCode::CREATED
+    );
     let other_campaign = app.campaign(json!({"gold_rate": 0.0})).await;
     app.import_clips(other_campaign, 1).await;
     let other = app.annotator(other_campaign, "other").await;

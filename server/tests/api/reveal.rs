@@ -63,8 +63,15 @@ async fn a_revealed_rating_after_the_blind_one_is_stored_with_its_visibility() {
 async fn a_refused_revealed_rating_is_accepted_when_sent_again_after_the_blind_one() {
     let (app, token, clip) = predicted_clip_held().await;
     let early = revealed(&clip);
-    assert_eq!(app.post("/api/v1/ratings", &token, early.clone()).await.0, StatusCode::CONFLICT);
+    assert_eq!(
+        app.post("/api/v1/ratings", &token, early.clone()).await.0,
+        StatusCode::CONFLICT
+    );
     assert_eq!(app.rate(&token, &clip, 1).await.0, StatusCode::CREATED);
     let (status, stored) = app.post("/api/v1/ratings", &token, early).await;
-    assert_eq!(status, StatusCode::CREATED, "a refusal stores nothing under its id: {stored}");
+    assert_eq!(
+        status,
+        StatusCode::CREATED,
+        "a refusal stores nothing under its id: {stored}"
+    );
 }
