@@ -1,4 +1,4 @@
-//! Bird's-eye-view drawing of one frame on a canvas, mirroring `core::sim::render` (ego-centred,
+//! Bird's-eye-view drawing of one frame on a canvas, mirroring `core::render` (ego-centred,
 //! +y up, heading drawn as a rotation of −θ), plus the colour ramps. A [`View`] fixes the scale:
 //! ±40 m at 10 px/m on a wide screen, zoomed to the ego's surroundings on a narrow one.
 

@@ -11,7 +11,7 @@ use scenerisk_core::baseline::{GapThreshold, SUMMARY_L2, Vehicles, closest_relat
 use scenerisk_core::metrics::{Metrics, mean_sd};
 use scenerisk_core::model::faithfulness::{Faithfulness, RemovalDrop};
 use scenerisk_core::model::train::{Dataset, TrainConfig};
-use scenerisk_core::model::{ModelConfig, Pooling, Temporal, device};
+use scenerisk_core::model::{ModelConfig, device};
 use scenerisk_core::split::{Rng, stratified_split};
 use scenerisk_core::{Clip, GraphConfig, GraphTensors};
 use serde::Serialize;
@@ -338,31 +338,6 @@ fn learned_baseline_row(
     row
 }
 
-/// The paper's ablation rows, built on `best` (the best configuration).
-fn ablation_rows(best: &ModelConfig) -> Vec<(String, ModelConfig)> {
-    let plain = |layers, temporal| ModelConfig {
-        layers,
-        pooling: Pooling::None,
-        temporal,
-        ..best.clone()
-    };
-    let pooled = |pooling| ModelConfig {
-        pooling,
-        ..plain(1, Temporal::Mean)
-    };
-    vec![
-        ("No MR-GCN + mean".into(), plain(0, Temporal::Mean)),
-        ("No MR-GCN + LSTM-last".into(), plain(0, Temporal::LstmLast)),
-        ("No MR-GCN + LSTM-attn".into(), plain(0, Temporal::LstmAttn)),
-        ("1 MR-GCN + mean".into(), plain(1, Temporal::Mean)),
-        ("1 MR-GCN + LSTM-last".into(), plain(1, Temporal::LstmLast)),
-        ("1 MR-GCN + LSTM-attn".into(), plain(1, Temporal::LstmAttn)),
-        ("1 MR-GCN + TopkPool + mean".into(), pooled(Pooling::TopK)),
-        ("1 MR-GCN + SAGPool + mean".into(), pooled(Pooling::SagPool)),
-        ("best config".into(), best.clone()),
-    ]
-}
-
 /// Trains on `train` and predicts `test` (whose clips are `test_clips`, for `--faithfulness`); a
 /// worker process reports the run on stderr as it ends.
 fn train_and_predict(
@@ -436,7 +411,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let (graph, best, train_config) = (configs.graph, configs.model, configs.train);
     let loading = (&graph, train_config.mirror);
     let rows = if args.ablation {
-        ablation_rows(&best)
+        best.ablation()
     } else {
         vec![("model".into(), best)]
     };

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use scenerisk_core::sim::render::render_svg;
+use scenerisk_core::render::render_svg;
 
 use crate::clips::{CliError, ClipChoice};
 

@@ -4,7 +4,7 @@ use crate::output::{out, outln};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use scenerisk_core::sim::stats::ClipStats;
+use scenerisk_core::stats::ClipStats;
 
 use crate::clips::{CliError, open};
 

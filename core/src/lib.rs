@@ -1,5 +1,5 @@
-//! SceneRisk core: the clip format, scene-graph extraction and (in later modules) the lane-change
-//! simulator, the risk model and label statistics. No I/O beyond parsing: compiles natively and to
+//! SceneRisk core: the clip format, scene-graph extraction, the lane-change simulator, the risk
+//! model and label statistics. No I/O beyond parsing: compiles natively and to
 //! `wasm32-unknown-unknown`.
 
 pub mod agreement;
@@ -11,7 +11,9 @@ pub mod image;
 pub mod import;
 pub mod labels;
 pub mod parse;
+pub mod render;
 pub mod sim;
+pub mod stats;
 pub mod validate;
 pub mod vocab;
 

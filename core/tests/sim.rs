@@ -3,9 +3,9 @@
 
 use std::sync::OnceLock;
 
-use scenerisk_core::sim::render::render_svg;
-use scenerisk_core::sim::stats::{ClipStats, sd};
+use scenerisk_core::render::render_svg;
 use scenerisk_core::sim::{LabelRule, SimConfig, Target, simulate};
+use scenerisk_core::stats::{ClipStats, sd};
 use scenerisk_core::validate::validate_clip;
 use scenerisk_core::{Clip, Object};
 

@@ -153,6 +153,32 @@ impl ModelConfig {
         }
     }
 
+    /// The rows of the paper's ablation study, each this configuration with one
+    /// part taken away or swapped, the configuration itself last ("best config").
+    pub fn ablation(&self) -> Vec<(String, ModelConfig)> {
+        let plain = |layers, temporal| ModelConfig {
+            layers,
+            pooling: Pooling::None,
+            temporal,
+            ..self.clone()
+        };
+        let pooled = |pooling| ModelConfig {
+            pooling,
+            ..plain(1, Temporal::Mean)
+        };
+        vec![
+            ("No MR-GCN + mean".into(), plain(0, Temporal::Mean)),
+            ("No MR-GCN + LSTM-last".into(), plain(0, Temporal::LstmLast)),
+            ("No MR-GCN + LSTM-attn".into(), plain(0, Temporal::LstmAttn)),
+            ("1 MR-GCN + mean".into(), plain(1, Temporal::Mean)),
+            ("1 MR-GCN + LSTM-last".into(), plain(1, Temporal::LstmLast)),
+            ("1 MR-GCN + LSTM-attn".into(), plain(1, Temporal::LstmAttn)),
+            ("1 MR-GCN + TopkPool + mean".into(), pooled(Pooling::TopK)),
+            ("1 MR-GCN + SAGPool + mean".into(), pooled(Pooling::SagPool)),
+            ("best config".into(), self.clone()),
+        ]
+    }
+
     /// Width of the classifier's input beyond the clip embedding: the clip summary, if read.
     pub fn summary_dim(&self) -> usize {
         if self.clip_summary {
@@ -198,5 +224,26 @@ impl ModelConfig {
             return Err(format!("dropout must be in [0, 1), got {}", self.dropout));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ablation_takes_one_part_away_per_row_and_ends_with_the_configuration_itself() {
+        let best = ModelConfig::new();
+        let rows = best.ablation();
+        assert_eq!(rows.len(), 9);
+        assert_eq!(rows[0].1.layers, 0);
+        assert_eq!(rows[0].1.temporal, Temporal::Mean);
+        assert_eq!(rows[7].1.pooling, Pooling::SagPool);
+        assert_eq!(rows[7].1.layers, 1);
+        let (name, last) = rows.last().unwrap();
+        assert_eq!(
+            (name.as_str(), last.pooling, last.layers),
+            ("best config", best.pooling, best.layers)
+        );
     }
 }

@@ -23,8 +23,6 @@ pub mod metrics;
 pub mod mobil;
 pub mod num;
 pub mod raters;
-pub mod render;
-pub mod stats;
 pub mod traffic;
 pub mod world;
 
