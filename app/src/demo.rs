@@ -6,7 +6,7 @@ use leptos::prelude::*;
 use leptos::task::spawn_local;
 use scenerisk_core::Clip;
 
-use crate::infer::{self, Reveal};
+use crate::infer::{self, Prediction};
 use crate::join::{parse_lines, samples};
 use crate::player::{Drag, Player};
 use crate::webgpu::{self, WebGpuPanel};
@@ -123,7 +123,7 @@ pub fn Demo() -> impl IntoView {
     let clips = RwSignal::new(Vec::<Arc<Clip>>::new());
     let selected = RwSignal::new(0_usize);
     let clip = RwSignal::new(None::<Arc<Clip>>);
-    let reveal = RwSignal::new(None::<Arc<Reveal>>);
+    let reveal = RwSignal::new(None::<Arc<Prediction>>);
     let frame = RwSignal::new(0_usize);
     let millis = RwSignal::new(None::<f64>);
     let backend = RwSignal::new(infer::BACKEND);
@@ -147,7 +147,7 @@ pub fn Demo() -> impl IntoView {
             match result.await {
                 Ok((r, ms)) => {
                     if fresh {
-                        unedited.set(Some(r.risk));
+                        unedited.set(Some(r.risk_f32()));
                     }
                     reveal.set(Some(Arc::new(r)));
                     millis.set(Some(ms));
@@ -232,7 +232,7 @@ pub fn Demo() -> impl IntoView {
         clip.set(Some(Arc::new(edited)));
         score(false);
     };
-    let on_webgpu_run = Callback::new(move |(r, ms): (Arc<Reveal>, f64)| {
+    let on_webgpu_run = Callback::new(move |(r, ms): (Arc<Prediction>, f64)| {
         reveal.set(Some(r));
         millis.set(Some(ms));
         backend.set(webgpu::BACKEND);
@@ -262,9 +262,9 @@ pub fn Demo() -> impl IntoView {
             <button on:click=move |_| pick(selected.get_untracked()) aria-label="Reset the clip">"Reset"</button>
         </div>
         <dl class="stats">
-            <dt>"Model risk"</dt><dd class="risk" data-testid="risk" data-risk=move || reveal.get().map(|r| r.risk.to_string())>{move || reveal.get().map_or("—".into(), |r| risk_text(r.risk))}</dd>
+            <dt>"Model risk"</dt><dd class="risk" data-testid="risk" data-risk=move || reveal.get().map(|r| r.risk_f32().to_string())>{move || reveal.get().map_or("—".into(), |r| risk_text(r.risk_f32()))}</dd>
             <dt>"Change"</dt><dd data-testid="risk-change">{move || match (reveal.get(), unedited.get()) {
-                (Some(r), Some(u)) => format!("{} against the unedited clip ({})", risk_change(r.risk, u), risk_text(u)),
+                (Some(r), Some(u)) => format!("{} against the unedited clip ({})", risk_change(r.risk_f32(), u), risk_text(u)),
                 _ => "—".into(),
             }}</dd>
             <dt>"Backend"</dt><dd data-testid="backend">{move || backend.get()}</dd>

@@ -6,7 +6,7 @@ use scenerisk_core::{Clip, Object, ObjectClass};
 use wasm_bindgen::JsCast;
 use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement};
 
-use crate::infer::Reveal;
+use crate::infer::Prediction;
 
 /// Metres shown either side of the ego along the road on a wide screen.
 pub const HALF_SPAN_M: f64 = 40.0;
@@ -160,8 +160,8 @@ pub const EGO: &str = "#5e3c99";
 pub const ASKED: &str = "#00b4d8";
 
 /// Fill of an object: the ego always [`EGO`]; class colours blind; after a reveal, the vehicle's
-/// α·β relative to `max` ([`Reveal::weight_max`]) on [`attention_colour`], pooled out [`POOLED_OUT`].
-pub fn fill(clip: &Clip, frame: usize, o: &Object, reveal: Option<&Reveal>, max: f32) -> String {
+/// α·β relative to `max` ([`Prediction::weight_max`]) on [`attention_colour`], pooled out [`POOLED_OUT`].
+pub fn fill(clip: &Clip, frame: usize, o: &Object, reveal: Option<&Prediction>, max: f32) -> String {
     if o.id == clip.ego_id {
         return EGO.into();
     }
@@ -205,7 +205,7 @@ pub fn ring(ctx: &CanvasRenderingContext2d, view: &View, clip: &Clip, frame: usi
 
 /// Draws frame `frame` of `clip` on `canvas` at `view` (backing store at the device pixel ratio),
 /// coloured by `reveal` if given, with the vehicle it asks about ringed in [`ASKED`].
-pub fn draw(canvas: &HtmlCanvasElement, view: &View, clip: &Clip, frame: usize, reveal: Option<&Reveal>) {
+pub fn draw(canvas: &HtmlCanvasElement, view: &View, clip: &Clip, frame: usize, reveal: Option<&Prediction>) {
     let ratio = web_sys::window().map_or(1.0, |w| w.device_pixel_ratio()).max(1.0);
     let (width, height) = (view.width_px, view.height_px(clip));
     canvas.set_width((width * ratio).round() as u32);

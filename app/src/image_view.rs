@@ -11,7 +11,7 @@ use wasm_bindgen::closure::Closure;
 use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement, HtmlImageElement};
 
 use crate::draw;
-use crate::infer::Reveal;
+use crate::infer::Prediction;
 
 /// Box outline width in image pixels.
 pub const BOX_LINE_PX: f64 = 3.0;
@@ -45,7 +45,7 @@ pub fn draw_boxes(
     image: &HtmlImageElement,
     clip: &Clip,
     frame: usize,
-    reveal: Option<&Reveal>,
+    reveal: Option<&Prediction>,
 ) {
     let Some(f) = clip.frames.get(frame) else { return };
     let Some(img) = &f.image else { return };
@@ -68,7 +68,7 @@ pub fn draw_boxes(
 pub fn ImageView(
     clip: Signal<Option<Arc<Clip>>>,
     frame: RwSignal<usize>,
-    reveal: Signal<Option<Arc<Reveal>>>,
+    reveal: Signal<Option<Arc<Prediction>>>,
 ) -> impl IntoView {
     let canvas = NodeRef::<leptos::html::Canvas>::new();
     let loaded = RwSignal::new(0_u32);

@@ -9,7 +9,7 @@ use wasm_bindgen::JsCast;
 
 use crate::draw::{self, View};
 use crate::image_view::ImageView;
-use crate::infer::Reveal;
+use crate::infer::Prediction;
 use crate::select;
 use crate::widgets::AttentionReadout;
 
@@ -44,7 +44,7 @@ pub fn from_text_field(ev: &web_sys::KeyboardEvent) -> bool {
 pub fn Player(
     clip: Signal<Option<Arc<Clip>>>,
     frame: RwSignal<usize>,
-    #[prop(into, optional)] reveal: Signal<Option<Arc<Reveal>>>,
+    #[prop(into, optional)] reveal: Signal<Option<Arc<Prediction>>>,
     #[prop(optional)] keys: bool,
     #[prop(optional)] on_drag: Option<Callback<Drag>>,
     #[prop(optional)] selected: Option<RwSignal<Option<String>>>,

@@ -7,30 +7,9 @@ use std::time::Duration;
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
-use serde::{Deserialize, Serialize};
+pub use scenerisk_core::wire::Submission;
 
 use crate::{api, store};
-
-/// One rating as `POST /api/v1/ratings` takes it.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Submission {
-    /// Client-chosen UUID v4: the idempotency key.
-    pub submission_id: String,
-    /// Rated clip.
-    pub clip_id: String,
-    /// -2 ..= 2.
-    pub value: i64,
-    /// `blind` or `revealed`.
-    pub phase: String,
-    /// Whether the model's prediction was on screen.
-    pub prediction_visible: bool,
-    /// "Does the highlighted vehicle explain the risk?"
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub explains_risk: Option<bool>,
-    /// Time on task in ms.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub time_on_task_ms: Option<i64>,
-}
 
 /// Where a submission stands.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,7 +50,7 @@ impl Outbox {
         let queue = load();
         let status = queue
             .iter()
-            .map(|s| (s.submission_id.clone(), Status::Pending))
+            .map(|s| (s.submission_id.to_string(), Status::Pending))
             .collect();
         let outbox = Self {
             status: RwSignal::new(status),
@@ -88,7 +67,7 @@ impl Outbox {
     pub fn submit(&self, sub: Submission) {
         let mut queue = load();
         self.status
-            .update(|m| _ = m.insert(sub.submission_id.clone(), Status::Pending));
+            .update(|m| _ = m.insert(sub.submission_id.to_string(), Status::Pending));
         queue.push(sub);
         save(&queue);
         self.pending.set(queue.len());
@@ -124,7 +103,8 @@ impl Outbox {
             queue.retain(|s| s.submission_id != sub.submission_id);
             save(&queue);
             self.pending.set(queue.len());
-            self.status.update(|m| _ = m.insert(sub.submission_id, outcome));
+            self.status
+                .update(|m| _ = m.insert(sub.submission_id.to_string(), outcome));
         }
     }
 }

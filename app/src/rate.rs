@@ -7,11 +7,12 @@ use leptos::prelude::*;
 use leptos::task::spawn_local;
 use scenerisk_core::Clip;
 
-use crate::infer::{self, Reveal};
+use crate::infer::{self, Prediction};
 use crate::player::{Player, from_text_field};
 use crate::queue::{Outbox, Status, Submission};
 use crate::widgets::{FrameChart, Legend, RatingScale, rating_text, risk_text, value_of_key};
 use crate::{api, sleep, store};
+use scenerisk_core::wire::Phase;
 
 /// A leased clip.
 #[derive(Debug, Clone)]
@@ -92,11 +93,11 @@ async fn reveal_of(
     outbox: Outbox,
     blind_id: String,
     model: StoredValue<Option<String>>,
-) -> Result<(Reveal, String), String> {
+) -> Result<(Prediction, String), String> {
     let stored = acknowledged(outbox, &blind_id).await;
     if stored {
         let url = format!("/api/v1/clips/{}/prediction", js_sys::encode_uri_component(&a.clip_id));
-        if let Ok(r) = api::get::<Reveal>(&url, Some(&me.token)).await {
+        if let Ok(r) = api::get::<Prediction>(&url, Some(&me.token)).await {
             return Ok((r, "prediction stored on the server".into()));
         }
     }
@@ -138,7 +139,7 @@ pub fn Rate() -> impl IntoView {
     let blind = RwSignal::new(None::<i64>);
     let after = RwSignal::new(None::<i64>);
     let explains = RwSignal::new(None::<bool>);
-    let reveal = RwSignal::new(None::<Arc<Reveal>>);
+    let reveal = RwSignal::new(None::<Arc<Prediction>>);
     let caption = RwSignal::new(String::new());
     let message = RwSignal::new("Loading your next clip…".to_owned());
     let subs = RwSignal::new(Vec::<(String, &'static str)>::new());
@@ -222,20 +223,22 @@ pub fn Rate() -> impl IntoView {
         }
     });
 
-    let send = move |value: i64, phase: &'static str| -> Option<String> {
+    let send = move |value: i64, phase: Phase| -> Option<String> {
         let cur = current.get_untracked()?;
-        let id = store::uuid_v4();
-        let visible = phase == "revealed";
+        let uuid = store::uuid_v4();
+        let id = uuid.to_string();
+        let visible = phase == Phase::Revealed;
         outbox.submit(Submission {
-            submission_id: id.clone(),
+            submission_id: uuid,
             clip_id: cur.clip_id,
             value,
-            phase: phase.into(),
+            phase,
             prediction_visible: visible,
             explains_risk: if visible { explains.get_untracked() } else { None },
             time_on_task_ms: Some((infer::now_ms() - started.get_value()) as i64),
+            supersedes: None,
         });
-        subs.update(|s| s.push((id.clone(), phase)));
+        subs.update(|s| s.push((id.clone(), phase.as_str())));
         Some(id)
     };
     let submit_blind = move || {
@@ -245,7 +248,7 @@ pub fn Rate() -> impl IntoView {
         if revealed.get_untracked() {
             return;
         }
-        let Some(blind_id) = send(v, "blind") else { return };
+        let Some(blind_id) = send(v, Phase::Blind) else { return };
         seen.update_value(|s| s.push(cur.clip_id.clone()));
         rated.update(|n| *n += 1);
         revealed.set(true);
@@ -262,7 +265,7 @@ pub fn Rate() -> impl IntoView {
     };
     let finish = move || {
         if let Some(v) = after.get_untracked() {
-            send(v, "revealed");
+            send(v, Phase::Revealed);
         }
         load_next();
     };
@@ -282,7 +285,7 @@ pub fn Rate() -> impl IntoView {
                 && reveal
                     .get_untracked()
                     .zip(current.get_untracked())
-                    .is_some_and(|(r, c)| r.explains_question(&c.clip).is_some())
+                    .is_some_and(|(r, c)| infer::explains_question(&r, &c.clip).is_some())
         };
         match key.as_str() {
             k if value_of_key(k).is_some() => target.set(value_of_key(k)),
@@ -330,7 +333,7 @@ pub fn Rate() -> impl IntoView {
                 <section class="reveal" aria-live="polite">
                     <h2>"The model's view"</h2>
                     <p class="risk">
-                        <span data-testid="model-risk">{move || reveal.get().map(|r| format!("Model risk: {}", risk_text(r.risk)))}</span>
+                        <span data-testid="model-risk">{move || reveal.get().map(|r| format!("Model risk: {}", risk_text(r.risk_f32())))}</span>
                         <span class="own" data-testid="own-rating">{move || blind.get().map(|v| format!("Your blind rating: {}", rating_text(v)))}</span>
                     </p>
                     <p class="muted">{move || caption.get()}</p>
@@ -343,9 +346,9 @@ pub fn Rate() -> impl IntoView {
                     <FrameChart reveal=reveal.into() frame=frame />
                     <h3>"Optional: your rating after seeing the model"</h3>
                     <RatingScale value=after name="Risk rating after seeing the model" />
-                    <Show when=move || reveal.get().zip(current.get()).is_some_and(|(r, c)| r.explains_question(&c.clip).is_some())>
+                    <Show when=move || reveal.get().zip(current.get()).is_some_and(|(r, c)| infer::explains_question(&r, &c.clip).is_some())>
                     <p data-testid="explains">
-                        {move || reveal.get().zip(current.get()).and_then(|(r, c)| r.explains_question(&c.clip))}
+                        {move || reveal.get().zip(current.get()).and_then(|(r, c)| infer::explains_question(&r, &c.clip))}
                         <button class:selected=move || explains.get() == Some(true) aria-pressed=move || (explains.get() == Some(true)).to_string() on:click=move |_| explains.set(Some(true)) aria-label="Yes, it explains the risk (key y)">"Yes (y)"</button>
                         <button class:selected=move || explains.get() == Some(false) aria-pressed=move || (explains.get() == Some(false)).to_string() on:click=move |_| explains.set(Some(false)) aria-label="No, it does not explain the risk (key n)">"No (n)"</button>
                         <span class="muted">" (sent with the second rating)"</span>

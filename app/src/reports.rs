@@ -2,37 +2,11 @@
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
-use serde::Deserialize;
+pub use scenerisk_core::wire::Aggregate;
 use serde_json::Value;
 
 use crate::api;
 use crate::roc::RocChart;
-
-/// One clip's aggregate (GET aggregates).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct Aggregate {
-    /// Clip id.
-    pub clip_id: String,
-    /// Gold clip?
-    pub gold: bool,
-    /// Blind ratings.
-    pub n: usize,
-    /// Mean rating.
-    pub mean: Option<f64>,
-    /// Standard deviation.
-    pub sd: Option<f64>,
-    /// Open leases.
-    pub open_leases: i64,
-    /// Crowd label under the campaign's rule (rated clips).
-    #[serde(default)]
-    pub label: Option<u8>,
-    /// The rule's name.
-    #[serde(default)]
-    pub label_rule: String,
-    /// The stored model prediction's risk.
-    #[serde(default)]
-    pub model_risk: Option<f64>,
-}
 
 fn num(v: Option<f64>) -> String {
     v.map_or("—".into(), |x| format!("{x:.2}"))

@@ -1,5 +1,6 @@
 //! Browser storage (localStorage): tokens and the rating queue survive reloads.
 
+use scenerisk_core::wire::Uuid;
 use serde::{Deserialize, Serialize};
 
 /// localStorage key of the annotator session.
@@ -74,7 +75,7 @@ pub fn admin_token() -> Option<String> {
 }
 
 /// A new random UUID v4 (from `crypto.randomUUID`).
-pub fn uuid_v4() -> String {
+pub fn uuid_v4() -> Uuid {
     let crypto = web_sys::window().and_then(|w| w.crypto().ok()).expect("window.crypto");
-    crypto.random_uuid()
+    Uuid::parse_str(&crypto.random_uuid()).expect("crypto.randomUUID gives a UUID")
 }

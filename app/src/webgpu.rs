@@ -10,7 +10,7 @@ use scenerisk_core::Clip;
 use wasm_bindgen::JsCast;
 use wasm_bindgen::prelude::*;
 
-use crate::infer::{self, DEFAULT_MODEL_URL, Reveal};
+use crate::infer::{self, DEFAULT_MODEL_URL, Prediction};
 
 /// Where Trunk puts the WebGPU module's JS glue (`data-type="worker"`: the name is not hashed).
 pub const MODULE_URL: &str = "/scenerisk-webgpu.js";
@@ -71,7 +71,7 @@ async fn module() -> Result<Module, String> {
 
 /// The risk and attention of `clip` on WebGPU and the milliseconds inference took (module loading
 /// excluded).
-pub async fn run(clip: &Clip) -> Result<(Reveal, f64), String> {
+pub async fn run(clip: &Clip) -> Result<(Prediction, f64), String> {
     let m = module().await?;
     let json = serde_json::to_string(clip).map_err(|e| e.to_string())?;
     let t0 = infer::now_ms();
@@ -84,7 +84,7 @@ pub async fn run(clip: &Clip) -> Result<(Reveal, f64), String> {
 
 /// The largest differences between two explanations of one clip: (α of kept nodes, β), and
 /// whether pooling kept the same nodes in every frame.
-pub fn largest_differences(a: &Reveal, b: &Reveal) -> (f32, f32, bool) {
+pub fn largest_differences(a: &Prediction, b: &Prediction) -> (f32, f32, bool) {
     let mut alpha = 0.0_f32;
     let mut beta = 0.0_f32;
     let mut same_kept = a.frames.len() == b.frames.len();
@@ -111,7 +111,7 @@ struct Compared {
 /// gets each run's explanation and milliseconds (so the page can show WebGPU's attention), and the
 /// panel says how far that attention differs from the CPU's.
 #[component]
-pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>, on_run: Callback<(Arc<Reveal>, f64)>) -> impl IntoView {
+pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>, on_run: Callback<(Arc<Prediction>, f64)>) -> impl IntoView {
     let ready = RwSignal::new(false);
     let busy = RwSignal::new(false);
     let result = RwSignal::new(None::<Arc<Compared>>);
@@ -140,7 +140,7 @@ pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>, on_run: Callback<(Arc<Reveal
                 let cpu = infer::engine().await?.explain(&c)?;
                 let (gpu, ms) = run(&c).await?;
                 let differences = largest_differences(&gpu, &cpu);
-                let risk = gpu.risk;
+                let risk = gpu.risk_f32();
                 on_run.run((Arc::new(gpu), ms));
                 Ok::<_, String>(Compared { risk, ms, differences })
             };

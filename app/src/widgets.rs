@@ -7,7 +7,7 @@ use leptos::prelude::*;
 use scenerisk_core::Clip;
 
 use crate::draw;
-use crate::infer::Reveal;
+use crate::infer::Prediction;
 
 /// The scale's values with their verbal anchors, in key order 1..=5.
 pub const ANCHORS: [(i64, &str); 5] = [
@@ -64,7 +64,7 @@ pub fn RatingScale(value: RwSignal<Option<i64>>, name: &'static str) -> impl Int
 
 /// Bars of the temporal attention β, white → red, the player's frame outlined; click to seek.
 #[component]
-pub fn FrameChart(reveal: Signal<Option<Arc<Reveal>>>, frame: RwSignal<usize>) -> impl IntoView {
+pub fn FrameChart(reveal: Signal<Option<Arc<Prediction>>>, frame: RwSignal<usize>) -> impl IntoView {
     move || {
         let r = reveal.get().filter(|r| !r.frames.is_empty())?;
         let n = r.frames.len().max(1);
@@ -137,7 +137,7 @@ pub fn Legend() -> impl IntoView {
 pub fn AttentionReadout(
     clip: Signal<Option<Arc<Clip>>>,
     frame: RwSignal<usize>,
-    reveal: Signal<Option<Arc<Reveal>>>,
+    reveal: Signal<Option<Arc<Prediction>>>,
     hovered: RwSignal<Option<String>>,
 ) -> impl IntoView {
     move || {

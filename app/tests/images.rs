@@ -78,7 +78,7 @@ async fn the_player_shows_the_frame_image_with_boxes_coloured_like_the_bev() {
     assert!(scenerisk_core::validate::validate_clip(&clip).is_empty());
     let reveal = Arc::new(Engine::from_bytes(MODEL).unwrap().explain(&clip).unwrap());
     let clip = Arc::new(clip);
-    let shown = RwSignal::new(None::<Arc<scenerisk_app::infer::Reveal>>);
+    let shown = RwSignal::new(None::<Arc<scenerisk_app::infer::Prediction>>);
     let frame = RwSignal::new(0_usize);
     let host: web_sys::HtmlElement = document().create_element("div").unwrap().unchecked_into();
     document().body().unwrap().append_child(&host).unwrap();

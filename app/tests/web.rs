@@ -10,9 +10,10 @@
 use std::sync::Arc;
 
 use leptos::prelude::*;
-use scenerisk_app::infer::{Engine, Reveal};
+use scenerisk_app::infer::{Engine, Prediction, explains_question};
 use scenerisk_app::queue::{self, Outbox, Status, Submission};
 use scenerisk_app::{demo, draw, join, player, select, store, widgets};
+use scenerisk_core::wire::Phase;
 use wasm_bindgen::JsCast;
 use wasm_bindgen_test::{console_log, wasm_bindgen_test, wasm_bindgen_test_configure};
 
@@ -61,7 +62,11 @@ fn the_bundled_model_explains_every_sample_clip() {
                     r.frames.iter().any(|f| f.kept.contains(&id)),
                     "{id} was kept in a frame"
                 );
-                assert!(r.explains_question(&clip).unwrap().contains(&format!("vehicle ({id})")));
+                assert!(
+                    explains_question(&r, &clip)
+                        .unwrap()
+                        .contains(&format!("vehicle ({id})"))
+                );
             }
             None => {
                 assert!(
@@ -70,7 +75,7 @@ fn the_bundled_model_explains_every_sample_clip() {
                     clip.clip_id
                 );
                 assert!(
-                    r.explains_question(&clip)
+                    explains_question(&r, &clip)
                         .unwrap()
                         .contains("kept no other vehicle in any frame")
                 );
@@ -87,7 +92,7 @@ fn the_bundled_model_explains_every_sample_clip() {
 #[wasm_bindgen_test]
 fn a_server_prediction_line_parses_as_a_reveal() {
     let line = r#"{"clip_id":"c","risk":0.8,"label":1,"frames":[{"frame":0,"beta":1.0,"alpha":{"ego":0.5,"v1":0.9},"kept":["v1"]}]}"#;
-    let r: Reveal = serde_json::from_str(line).unwrap();
+    let r: Prediction = serde_json::from_str(line).unwrap();
     assert_eq!(r.risk, 0.8);
     assert_eq!(r.frames[0].kept, vec!["v1".to_owned()]);
     assert_eq!(r.frames[0].alpha["v1"], 0.9);
@@ -202,7 +207,7 @@ fn the_reveal_colours_the_asked_vehicle_reddest_where_it_matters_and_the_ego_apa
         "the asked vehicle is ringed"
     );
     assert!(
-        r.explains_question(&clip)
+        explains_question(&r, &clip)
             .unwrap()
             .contains(&format!("ringed vehicle ({top})"))
     );
@@ -221,9 +226,9 @@ fn the_reveal_colours_the_asked_vehicle_reddest_where_it_matters_and_the_ego_apa
 #[wasm_bindgen_test]
 fn a_risk_only_prediction_has_no_attention_to_ask_about() {
     let clip = samples().remove(0);
-    let r: Reveal = serde_json::from_str(r#"{"risk": 0.42}"#).unwrap();
+    let r: Prediction = serde_json::from_str(r#"{"risk": 0.42}"#).unwrap();
     assert!(!r.has_attention());
-    assert_eq!(r.explains_question(&clip), None);
+    assert_eq!(explains_question(&r, &clip), None);
     let car = clip.frames[0].objects.iter().find(|o| o.id != clip.ego_id).unwrap();
     assert_eq!(
         draw::fill(&clip, 0, car, Some(&r), r.weight_max(&clip)),
@@ -429,22 +434,24 @@ async fn submissions_stay_queued_in_local_storage_until_acknowledged() {
     store::remove(store::ANNOTATOR_KEY);
     store::remove(store::QUEUE_KEY);
     let outbox = Outbox::start();
-    let id = store::uuid_v4();
+    let uuid = store::uuid_v4();
+    let id = uuid.to_string();
     assert_eq!(id.len(), 36);
     assert_eq!(&id[14..15], "4", "UUID v4");
     outbox.submit(Submission {
-        submission_id: id.clone(),
+        submission_id: uuid,
         clip_id: "c1".into(),
         value: 1,
-        phase: "blind".into(),
+        phase: Phase::Blind,
         prediction_visible: false,
         explains_risk: None,
         time_on_task_ms: Some(1200),
+        supersedes: None,
     });
     scenerisk_app::sleep(50).await;
     let stored = queue::load();
     assert_eq!(stored.len(), 1, "kept: no session to send it with");
-    assert_eq!(stored[0].submission_id, id);
+    assert_eq!(stored[0].submission_id, uuid);
     assert_eq!(outbox.status.get_untracked().get(&id), Some(&Status::Pending));
     assert_eq!(outbox.pending.get_untracked(), 1);
     let again = Outbox::start();

@@ -10,7 +10,7 @@ use scenerisk_core::model::explain::Explanation;
 use scenerisk_core::{Clip, SceneGraph};
 
 use crate::clips::{CliError, ClipChoice};
-use crate::predict_cmd::{explain_clips, load_model};
+use crate::predict_cmd::load_model;
 
 /// Arguments of `scenerisk explain`.
 #[derive(clap::Args)]
@@ -44,12 +44,15 @@ fn mix(a: (u8, u8, u8), b: (u8, u8, u8), t: f64) -> String {
 
 /// Writes the figure.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
-    let (model, header) = load_model(&args.model)?;
+    let predictor = load_model(&args.model)?;
     let clip = args.chosen.load()?;
-    let (graphs, e) = explain_clips(&model, &header, std::slice::from_ref(&clip), 1)?
+    let explained = predictor
+        .explain(std::slice::from_ref(&clip))
+        .map_err(|e| e.to_string())?
         .pop()
         .ok_or("no explanation")?;
-    std::fs::write(&args.out, figure(&clip, &graphs, &e)).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    std::fs::write(&args.out, figure(&clip, &explained.graphs, &explained.explanation))
+        .map_err(|e| format!("{}: {e}", args.out.display()))?;
     outln!("wrote {}", args.out.display());
     Ok(ExitCode::SUCCESS)
 }

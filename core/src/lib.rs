@@ -14,6 +14,7 @@ pub mod parse;
 pub mod sim;
 pub mod validate;
 pub mod vocab;
+pub mod wire;
 
 pub use clip::{Clip, Frame, FrameImage, Lane, Object, ObjectClass};
 pub use config::{DistanceThresholds, GraphConfig, LaneMode, PairMode};

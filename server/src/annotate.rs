@@ -13,8 +13,9 @@ use sqlx::Row;
 
 use crate::auth::Caller;
 use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
-use crate::wire::{Phase, Rating, Submission};
+use crate::wire::{Rating, Submission};
 use crate::{AppState, commit, ratings};
+use scenerisk_core::wire::Phase;
 
 /// Query of `GET next`: clip ids the client already has (comma-separated).
 #[derive(Deserialize, Default)]

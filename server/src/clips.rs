@@ -6,6 +6,7 @@ use axum::Json;
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::StatusCode;
+use scenerisk_core::wire::Prediction;
 use scenerisk_core::{Clip, parse_clip_line};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -260,8 +261,11 @@ pub async fn mark_gold(
     Ok(Json(json!({"marked": golds.len()})))
 }
 
+/// What a prediction line must hold at least.
+const EXPECTED_PREDICTION: &str = "expected `clip_id` (string) and `risk` in [0, 1]";
+
 /// `POST /api/v1/campaigns/{id}/predictions` (admin): JSON Lines from `scenerisk predict`, each with
-/// at least `clip_id` and `risk` in [0, 1]; stored whole, shown to an annotator only after its blind rating.
+/// at least `clip_id` and `risk` in [0, 1] (core's `Prediction`); stored whole, shown to an annotator only after its blind rating.
 pub async fn import_predictions(
     State(state): State<AppState>,
     caller: Caller,
@@ -274,26 +278,27 @@ pub async fn import_predictions(
     let mut parsed = Vec::new();
     let mut errors = Vec::new();
     for (index, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let value: Value = match serde_json::from_str(line) {
-            Ok(v) => v,
-            Err(e) => {
-                errors.push(LineError {
-                    line: index + 1,
-                    message: format!("invalid JSON: {e}"),
-                });
-                continue;
-            }
-        };
-        let clip_id = value.get("clip_id").and_then(Value::as_str).map(str::to_owned);
-        let risk = value
-            .get("risk")
-            .and_then(Value::as_f64)
-            .filter(|r| (0.0..=1.0).contains(r));
-        match (clip_id, risk) {
-            (Some(clip_id), Some(_)) => parsed.push((index + 1, clip_id, line.to_owned())),
-            _ => errors.push(LineError {
+        if let Err(e) = serde_json::from_str::<Value>(line) {
+            errors.push(LineError {
                 line: index + 1,
-                message: "expected `clip_id` (string) and `risk` in [0, 1]".into(),
+                message: format!("invalid JSON: {e}"),
+            });
+            continue;
+        }
+        match serde_json::from_str::<Prediction>(line) {
+            Ok(Prediction {
+                clip_id: Some(clip_id),
+                risk,
+                ..
+            }) if (0.0..=1.0).contains(&risk) => parsed.push((index + 1, clip_id, line.to_owned())),
+            Ok(_) => errors.push(LineError {
+                line: index + 1,
+                message: EXPECTED_PREDICTION.into(),
+            }),
+            // A wrong type anywhere, `frames` and `label` included: the web app could not read it.
+            Err(e) => errors.push(LineError {
+                line: index + 1,
+                message: format!("{EXPECTED_PREDICTION}, in the shape `scenerisk predict` writes: {e}"),
             }),
         }
     }

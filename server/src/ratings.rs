@@ -9,8 +9,9 @@ use crate::AppState;
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiResult};
 use crate::ledger::Ledger;
-use crate::wire::{Phase, RATING_COLUMNS, Rating, Submission};
+use crate::wire::{RATING_COLUMNS, Rating, Submission, rating_from_row};
 use crate::writes::{Deferred, RatingRow};
+use scenerisk_core::wire::Phase;
 
 /// Where a rating job writes: the batch's transaction and its late writes.
 pub struct Writes<'a> {
@@ -50,7 +51,7 @@ pub async fn record(
     if replay {
         let select = format!("SELECT {RATING_COLUMNS} FROM ratings WHERE submission_id = $1");
         let row = sqlx::query(&select).bind(&submission_id).fetch_one(&mut **tx).await?;
-        let stored = Rating::from_row(&row)?;
+        let stored = rating_from_row(&row)?;
         if stored.annotator_id != annotator {
             return Err(ApiError::conflict("submission_id: already used by another annotator"));
         }
@@ -163,7 +164,7 @@ pub async fn record(
         }
     }
     ledger.note_submission(sub.submission_id);
-    Ok(Some((StatusCode::CREATED, Rating::from_row(&row)?)))
+    Ok(Some((StatusCode::CREATED, rating_from_row(&row)?)))
 }
 
 /// The id of the annotator's current (not superseded) rating of a clip in a phase.

@@ -9,6 +9,7 @@ use axum::response::{IntoResponse, Response};
 use scenerisk_core::Clip;
 use scenerisk_core::agreement::{Level, krippendorff_alpha, rater_alpha};
 use scenerisk_core::labels::RatingSummary;
+use scenerisk_core::wire::{Aggregate, Prediction};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use sqlx::Row;
@@ -18,7 +19,7 @@ use crate::auth::Caller;
 use crate::campaigns::{Campaign, load};
 use crate::error::{ApiError, ApiPath, ApiQuery, ApiResult};
 use crate::gold;
-use crate::wire::{RATING_COLUMNS, Rating};
+use crate::wire::{RATING_COLUMNS, Rating, rating_from_row};
 
 /// Response header naming the campaign's label rule.
 const LABEL_RULE_HEADER: HeaderName = HeaderName::from_static("x-scenerisk-label-rule");
@@ -44,31 +45,6 @@ pub struct FormatQuery {
 /// Current blind ratings of a campaign: clip id → [(annotator, value)] (every clip present), and
 /// clip id → whether it is a gold clip.
 type CampaignRatings = (BTreeMap<String, Vec<(i64, i8)>>, BTreeMap<String, bool>);
-
-/// Aggregate of one clip's current blind ratings.
-#[derive(Debug, Clone, Serialize)]
-pub struct ClipAggregate {
-    /// Clip id.
-    pub clip_id: String,
-    /// Whether it is a gold clip.
-    pub gold: bool,
-    /// Number of current blind ratings.
-    pub n: usize,
-    /// Mean rating.
-    pub mean: Option<f64>,
-    /// Median rating.
-    pub median: Option<f64>,
-    /// Sample standard deviation.
-    pub sd: Option<f64>,
-    /// Label under the campaign's rule (only for rated clips).
-    pub label: Option<u8>,
-    /// The rule's name, e.g. `gt0`.
-    pub label_rule: String,
-    /// Open leases right now.
-    pub open_leases: i64,
-    /// The stored model prediction's `risk` (POST predictions), if any.
-    pub model_risk: Option<f64>,
-}
 
 /// Current blind ratings of a campaign: clip id → [(annotator, value)], every clip present.
 async fn blind_ratings(state: &AppState, campaign_id: i64) -> ApiResult<CampaignRatings> {
@@ -99,7 +75,7 @@ async fn blind_ratings(state: &AppState, campaign_id: i64) -> ApiResult<Campaign
 }
 
 /// Aggregates of every clip of the campaign, in clip-id order.
-pub async fn aggregates(state: &AppState, campaign: &Campaign) -> ApiResult<Vec<ClipAggregate>> {
+pub async fn aggregates(state: &AppState, campaign: &Campaign) -> ApiResult<Vec<Aggregate>> {
     let ratings = blind_ratings(state, campaign.id).await?;
     summarise(state, campaign, &ratings).await
 }
@@ -109,7 +85,7 @@ async fn summarise(
     state: &AppState,
     campaign: &Campaign,
     (by_clip, gold): &CampaignRatings,
-) -> ApiResult<Vec<ClipAggregate>> {
+) -> ApiResult<Vec<Aggregate>> {
     let leases = sqlx::query(
         "SELECT clip_id, COUNT(*) FROM assignments WHERE campaign_id = $1 AND completed_at IS NULL AND expires_at > $2 GROUP BY clip_id",
     )
@@ -135,7 +111,7 @@ async fn summarise(
     let mut labels = campaign.rule().apply(&rated_means).into_iter();
     Ok(summaries
         .into_iter()
-        .map(|(clip_id, s)| ClipAggregate {
+        .map(|(clip_id, s)| Aggregate {
             gold: gold.get(&clip_id).copied().unwrap_or(false),
             n: s.map_or(0, |s| s.n),
             mean: s.map(|s| s.mean),
@@ -161,9 +137,7 @@ async fn model_risks(state: &AppState, campaign_id: i64) -> ApiResult<BTreeMap<S
     let mut out = BTreeMap::new();
     for row in rows {
         let (clip_id, json): (String, String) = (row.try_get(0)?, row.try_get(1)?);
-        let risk = serde_json::from_str::<Value>(&json)
-            .ok()
-            .and_then(|v| v["risk"].as_f64());
+        let risk = serde_json::from_str::<Prediction>(&json).ok().map(|p| p.risk);
         out.extend(risk.map(|r| (clip_id, r)));
     }
     Ok(out)
@@ -251,7 +225,7 @@ pub async fn get_ratings(
     .bind(id)
     .fetch_all(&state.db().pool)
     .await?;
-    let ratings: Vec<Rating> = rows.iter().map(Rating::from_row).collect::<Result<_, _>>()?;
+    let ratings: Vec<Rating> = rows.iter().map(rating_from_row).collect::<Result<_, _>>()?;
     table(&ratings, q.format, &campaign.label_rule)
 }
 

@@ -4,7 +4,7 @@
 
 use sqlx::{Any, Transaction};
 
-use crate::wire::{RATING_COLUMNS, Rating};
+use crate::wire::{RATING_COLUMNS, Rating, rating_from_row};
 
 /// Rows per multi-row statement (SQLite allows 32,766 bound values; 11 per rating).
 const CHUNK: usize = 256;
@@ -121,7 +121,7 @@ async fn insert_ratings(
     let stored = query.fetch_all(&mut **tx).await?;
     let mut by_submission = std::collections::HashMap::with_capacity(stored.len());
     for row in &stored {
-        let rating = Rating::from_row(row)?;
+        let rating = rating_from_row(row)?;
         by_submission.insert(rating.submission_id.clone(), rating);
     }
     rows.iter()

@@ -3,12 +3,13 @@
 use std::collections::BTreeMap;
 
 use burn::prelude::*;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use super::batch::BatchLayout;
 use super::{GraphBatch, RiskModel};
 use crate::clip::Clip;
 use crate::graph::{GraphTensors, SceneGraph};
+use crate::wire::{FrameAttention, Prediction};
 
 /// One clip's prediction and attention.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -21,21 +22,6 @@ pub struct Explanation {
     pub kept: Vec<Vec<bool>>,
     /// Temporal weight β of every frame.
     pub frame_weights: Vec<f32>,
-}
-
-/// One frame's attention keyed by node id (object id, lane or road name), as `scenerisk predict`
-/// writes it and the web app draws it.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct FrameAttention {
-    /// Temporal weight β.
-    #[serde(default)]
-    pub beta: f32,
-    /// Pooling score α by node id (empty without pooling).
-    #[serde(default)]
-    pub alpha: BTreeMap<String, f32>,
-    /// Ids of the nodes pooling kept.
-    #[serde(default)]
-    pub kept: Vec<String>,
 }
 
 impl Explanation {
@@ -57,27 +43,26 @@ impl Explanation {
                     .filter(|(_, k)| **k)
                     .map(|(id, _)| (*id).clone())
                     .collect();
-                FrameAttention { beta, alpha, kept }
+                FrameAttention {
+                    frame: t,
+                    beta,
+                    alpha,
+                    kept,
+                }
             })
             .collect()
     }
-}
 
-/// The vehicle the model attends to most in `clip`, given its per-frame `attention`: the object
-/// other than the ego with the largest `Σ_t β_t α_t` over the frames where pooling kept it (the
-/// reveal's "highlighted vehicle"); `None` when no such object was kept.
-pub fn top_vehicle(clip: &Clip, attention: &[FrameAttention]) -> Option<String> {
-    let mut sum: BTreeMap<&str, f32> = BTreeMap::new();
-    for (frame, att) in clip.frames.iter().zip(attention) {
-        for o in frame.objects.iter().filter(|o| o.id != clip.ego_id) {
-            if let Some(a) = att.alpha.get(&o.id).filter(|_| att.kept.contains(&o.id)) {
-                *sum.entry(&o.id).or_default() += a * att.beta;
-            }
+    /// The prediction of `clip`, whose scene graphs are `graphs`: what every caller of the
+    /// model hands on, from [`RiskModel::explain`] and [`RiskModel::explain_async`] alike.
+    pub fn prediction(&self, clip: &Clip, graphs: &[SceneGraph]) -> Prediction {
+        Prediction {
+            clip_id: Some(clip.clip_id.clone()),
+            risk: f64::from(self.risk),
+            label: clip.label,
+            frames: self.by_node_id(graphs),
         }
     }
-    sum.into_iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(id, _)| id.to_owned())
 }
 
 /// Reads a float tensor back to the host.

@@ -6,11 +6,11 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::RiskModel;
-use super::explain::{FrameAttention, top_vehicle};
 use crate::clip::Clip;
 use crate::config::GraphConfig;
 use crate::graph::{GraphError, GraphTensors, SceneGraph};
 use crate::split::Rng;
+use crate::wire::{FrameAttention, top_vehicle};
 
 /// What removing one clip's top-α vehicle and a random kept one did to its risk.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -16,6 +16,7 @@ pub mod fused;
 mod gemm;
 pub mod mrgcn;
 pub mod pool;
+pub mod predict;
 pub mod scatter;
 pub mod synthetic;
 pub mod temporal;
