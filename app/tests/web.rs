@@ -361,7 +361,7 @@ async fn the_keyboard_selects_a_vehicle_moves_it_and_rescores() {
     let on_drag = Callback::new(move |d: player::Drag| {
         let mut edited = (*clip.get_untracked().unwrap()).clone();
         demo::move_object(&mut edited, 0, &d.id, d.x, d.y, false);
-        let risk = engine.explain(&edited).unwrap().risk;
+        let risk = engine.explain(&edited).unwrap().risk_f32();
         risks.update(|r| r.push(risk));
         clip.set(Some(Arc::new(edited)));
     });
