@@ -16,6 +16,7 @@ pub mod sim;
 pub mod stats;
 pub mod validate;
 pub mod vocab;
+pub mod wire;
 
 pub use clip::{Clip, Frame, FrameImage, Lane, Object, ObjectClass};
 pub use config::{DistanceThresholds, GraphConfig, LaneMode, PairMode};
