@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use scenerisk_core::image::{Camera, Pinhole};
 
-use crate::clips::CliError;
+use crate::input::CliError;
 use crate::output::write_atomic;
 
 /// Arguments of `scenerisk calibrate`.

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use clap::Subcommand;
 use serde_json::Value;
 
-use crate::clips::CliError;
+use crate::input::CliError;
 
 /// Arguments of `scenerisk campaign`.
 #[derive(clap::Args)]

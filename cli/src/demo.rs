@@ -7,7 +7,7 @@ use std::path::Path;
 
 use serde_json::{Value, json};
 
-use crate::clips::CliError;
+use crate::input::CliError;
 
 /// Name of the seeded campaign (reused on later starts with the same data dir).
 const DEMO_NAME: &str = "Demo campaign";

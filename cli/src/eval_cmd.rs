@@ -16,9 +16,10 @@ use scenerisk_core::split::{Rng, stratified_split};
 use scenerisk_core::{Clip, GraphConfig, GraphTensors};
 use serde::Serialize;
 
-use crate::clips::CliError;
-use crate::data::{GraphArgs, labelled, require_both_classes};
+use crate::data::{labelled, require_both_classes};
 use crate::fit::fit;
+use crate::input::CliError;
+use crate::opts::GraphArgs;
 use crate::opts::{ModelArgs, TrainArgs};
 use crate::workers::{RunResult, run_in_workers, runs_of, write_worker_results};
 

@@ -9,7 +9,8 @@ use std::process::ExitCode;
 use scenerisk_core::model::explain::Explanation;
 use scenerisk_core::{Clip, SceneGraph};
 
-use crate::clips::{CliError, ClipChoice};
+use crate::input::CliError;
+use crate::opts::ClipChoice;
 use crate::predict_cmd::load_model;
 
 /// Arguments of `scenerisk explain`.

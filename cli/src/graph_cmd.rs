@@ -6,8 +6,9 @@ use std::process::ExitCode;
 
 use scenerisk_core::SceneGraph;
 
-use crate::clips::{CliError, ClipChoice};
-use crate::data::graph_config;
+use crate::input::CliError;
+use crate::opts::ClipChoice;
+use crate::opts::graph_config;
 
 /// Output format of `scenerisk graph`.
 #[derive(Clone, Copy, clap::ValueEnum)]

@@ -10,8 +10,10 @@ use scenerisk_core::image::pipeline::{ClassMap, ImageClipConfig, build_clip};
 use scenerisk_core::image::tracking::TrackerConfig;
 use scenerisk_core::import::Rows;
 
-use crate::clips::CliError;
-use crate::output::{OnErrorArg, read_text, report_skipped, write_clips};
+use crate::input::CliError;
+use crate::input::read_text;
+use crate::opts::OnErrorArg;
+use crate::output::{report_skipped, write_clips};
 
 /// Detection file format.
 #[derive(Clone, Copy, clap::ValueEnum)]

@@ -8,8 +8,10 @@ use scenerisk_core::import::Rows;
 use scenerisk_core::import::carla::{CarlaConfig, CarlaFolder, import_folder};
 use scenerisk_core::import::highd::{HighdConfig, HighdInput, import, parse_markings};
 
-use crate::clips::CliError;
-use crate::output::{OnErrorArg, read_text, report_skipped, write_clips};
+use crate::input::CliError;
+use crate::input::read_text;
+use crate::opts::OnErrorArg;
+use crate::output::{report_skipped, write_clips};
 
 /// Arguments of `scenerisk import`.
 #[derive(clap::Args)]

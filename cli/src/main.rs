@@ -27,7 +27,6 @@ fn keep_freed_memory() {
 
 mod calibrate_cmd;
 mod campaign_cmd;
-mod clips;
 mod data;
 mod demo;
 mod eval_cmd;
@@ -36,6 +35,7 @@ mod fit;
 mod graph_cmd;
 mod image_clip_cmd;
 mod import_cmd;
+mod input;
 mod opts;
 mod output;
 mod predict_cmd;

@@ -1,9 +1,122 @@
-//! Model and training options shared by `train` and `eval`.
+//! Command-line options shared by several subcommands: the clip to use, the scene-graph,
+//! model and training settings, and `--on-error`.
 
+use std::path::{Path, PathBuf};
+
+use scenerisk_core::import::OnError;
 use scenerisk_core::model::train::TrainConfig;
 use scenerisk_core::model::{Aggregation, Conv, ModelConfig, Pooling, Readout, Temporal};
+use scenerisk_core::{Clip, GraphConfig};
 
-use crate::clips::CliError;
+use crate::input::{CliError, find, read_text};
+
+/// One clip of a clip file, as `render`, `graph` and `explain` take it.
+#[derive(clap::Args)]
+pub struct ClipChoice {
+    /// Clip file in JSON Lines format.
+    file: PathBuf,
+    /// Id of the clip.
+    #[arg(long)]
+    clip: String,
+}
+
+impl ClipChoice {
+    /// The chosen clip (see [`find`]).
+    pub fn load(&self) -> Result<Clip, CliError> {
+        find(&self.file, &self.clip)
+    }
+}
+
+/// Scene-graph settings shared by the subcommands that build graphs.
+#[derive(clap::Args, Clone)]
+pub struct GraphArgs {
+    /// Graph preset: `paper` (the paper's thresholds in metres), `paper-ft` (in feet) or
+    /// `kinematic` (beyond the paper: continuous attributes on vehicles and their relations).
+    /// Graphs with attributes (this preset's, or a `--graph-config` with `[attributes]`) take the
+    /// `kinematic` model and training defaults, the others the paper's.
+    #[arg(long, default_value = "paper", conflicts_with = "graph_config")]
+    pub preset: String,
+    /// A TOML graph configuration (thresholds, pairs, lanes, is_in_both_ways, same_lane_relation)
+    /// instead of a preset.
+    #[arg(long)]
+    pub graph_config: Option<PathBuf>,
+}
+
+impl GraphArgs {
+    /// The graph configuration these arguments name.
+    pub fn config(&self) -> Result<GraphConfig, CliError> {
+        graph_config(&self.preset, self.graph_config.as_deref())
+    }
+
+    /// The model and training defaults for graphs of `graph`: those of the `kinematic` preset for
+    /// graphs with attributes, the paper's otherwise.
+    pub fn defaults(graph: &GraphConfig) -> (ModelConfig, TrainConfig) {
+        match graph.attributes {
+            Some(_) => (ModelConfig::kinematic(), TrainConfig::kinematic()),
+            None => (ModelConfig::new(), TrainConfig::new()),
+        }
+    }
+
+    /// The graph, model and training configurations of these arguments and `model` and `train`'s
+    /// (with `--seed` as the seed).
+    pub fn configs(&self, model: &ModelArgs, train: &TrainArgs) -> Result<Configs, CliError> {
+        let graph = self.config()?;
+        let (model_base, train_base) = Self::defaults(&graph);
+        let model = model.config(&model_base)?;
+        if model.attributes && graph.attributes.is_none() {
+            return Err(
+                "--attributes needs graphs with attributes (`--preset kinematic`, or `[attributes]` in --graph-config)"
+                    .into(),
+            );
+        }
+        let train_config = train.config(&train_base);
+        Ok(Configs {
+            graph,
+            model,
+            train: train_config,
+        })
+    }
+}
+
+/// What the model subcommands train with.
+#[derive(Debug, Clone)]
+pub struct Configs {
+    /// The scene-graph settings.
+    pub graph: GraphConfig,
+    /// The model's hyper-parameters.
+    pub model: ModelConfig,
+    /// The optimisation settings (the seed is `--seed`).
+    pub train: TrainConfig,
+}
+
+/// The graph configuration of the TOML file `path`, or else of the preset named `preset`.
+pub fn graph_config(preset: &str, path: Option<&Path>) -> Result<GraphConfig, CliError> {
+    match path {
+        Some(path) => {
+            let text = read_text(path)?;
+            GraphConfig::from_toml_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+        }
+        None => GraphConfig::preset(preset).map_err(|e| e.to_string()),
+    }
+}
+
+/// `--on-error skip|stop`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum OnErrorArg {
+    /// Report each bad row and leave it out.
+    Skip,
+    /// Report the first bad row and stop.
+    Stop,
+}
+
+impl From<OnErrorArg> for OnError {
+    fn from(arg: OnErrorArg) -> Self {
+        match arg {
+            OnErrorArg::Skip => OnError::Skip,
+            OnErrorArg::Stop => OnError::Stop,
+        }
+    }
+}
 
 /// Model hyper-parameters; an option left out is the preset's (`--preset`): the paper's best
 /// configuration for `paper` and `paper-ft`, [`ModelConfig::kinematic`] for `kinematic`.

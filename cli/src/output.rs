@@ -1,30 +1,13 @@
-//! Writing outputs atomically (temp file beside the target, then rename), and `--on-error`.
+//! Writing outputs: command output to stdout, files atomically (temp file beside the target,
+//! then rename), skipped rows to stderr.
 
 use std::path::Path;
 
 use scenerisk_core::Clip;
-use scenerisk_core::import::{OnError, RowError};
+use scenerisk_core::import::RowError;
 use scenerisk_core::validate::validate_clip;
 
-use crate::clips::CliError;
-
-/// `--on-error skip|stop`.
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum OnErrorArg {
-    /// Report each bad row and leave it out.
-    Skip,
-    /// Report the first bad row and stop.
-    Stop,
-}
-
-impl From<OnErrorArg> for OnError {
-    fn from(arg: OnErrorArg) -> Self {
-        match arg {
-            OnErrorArg::Skip => OnError::Skip,
-            OnErrorArg::Stop => OnError::Stop,
-        }
-    }
-}
+use crate::input::CliError;
 
 /// `print!` for command output, through [`write_stdout`].
 macro_rules! out {
@@ -85,11 +68,6 @@ pub fn write_clips(path: &Path, clips: &[Clip]) -> Result<(), CliError> {
         text.push('\n');
     }
     write_atomic(path, &text)
-}
-
-/// Reads a text file, naming it on failure.
-pub fn read_text(path: &Path) -> Result<String, CliError> {
-    std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))
 }
 
 /// Prints the skipped rows to stderr.

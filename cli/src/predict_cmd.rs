@@ -7,8 +7,8 @@ use std::process::ExitCode;
 use scenerisk_core::model::device;
 use scenerisk_core::model::predict::Predictor;
 
-use crate::clips::CliError;
-use crate::data::read_clips;
+use crate::input::CliError;
+use crate::input::read_clips;
 
 /// Arguments of `scenerisk predict`.
 #[derive(clap::Args)]

@@ -5,7 +5,8 @@ use std::process::ExitCode;
 
 use scenerisk_core::render::render_svg;
 
-use crate::clips::{CliError, ClipChoice};
+use crate::input::CliError;
+use crate::opts::ClipChoice;
 
 /// Arguments of `scenerisk render`.
 #[derive(clap::Args)]

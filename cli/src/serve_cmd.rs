@@ -10,7 +10,7 @@ use scenerisk_server::auth::{AdminToken, process_admin_token};
 use scenerisk_server::precompress;
 use scenerisk_server::serve::{ConnectionLimits, ServeConfig, Server};
 
-use crate::clips::CliError;
+use crate::input::CliError;
 
 /// Arguments of `scenerisk serve`.
 #[derive(clap::Args)]

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use indicatif::{ProgressBar, ProgressStyle};
 use scenerisk_core::sim::{LabelRule, SimConfig, Target, simulate_with_progress};
 
-use crate::clips::CliError;
+use crate::input::CliError;
 
 /// Arguments of `scenerisk simulate`.
 #[derive(clap::Args)]

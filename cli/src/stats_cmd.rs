@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use scenerisk_core::stats::ClipStats;
 
-use crate::clips::{CliError, open};
+use crate::input::{CliError, open};
 
 /// Arguments of `scenerisk stats`.
 #[derive(clap::Args)]

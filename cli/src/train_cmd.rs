@@ -6,9 +6,10 @@ use std::process::ExitCode;
 
 use scenerisk_core::model::file::{ModelHeader, to_bytes};
 
-use crate::clips::CliError;
-use crate::data::{GraphArgs, labelled, require_both_classes};
+use crate::data::{labelled, require_both_classes};
 use crate::fit::fit;
+use crate::input::CliError;
+use crate::opts::GraphArgs;
 use crate::opts::{ModelArgs, TrainArgs};
 
 /// Arguments of `scenerisk train`.

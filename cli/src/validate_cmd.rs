@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use scenerisk_core::ReadError;
 
-use crate::clips::{CliError, open};
+use crate::input::{CliError, open};
 
 /// Arguments of `scenerisk validate`.
 #[derive(clap::Args)]

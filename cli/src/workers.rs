@@ -8,7 +8,7 @@ use std::process::{Command, Stdio};
 use scenerisk_core::model::faithfulness::RemovalDrop;
 use serde::{Deserialize, Serialize};
 
-use crate::clips::CliError;
+use crate::input::CliError;
 
 /// What one training run gives: the test clips' risks and the selected epoch.
 #[derive(Serialize, Deserialize)]

@@ -1,4 +1,4 @@
-//! Opening clip files for the subcommands.
+//! Reading the subcommands' inputs: clip files and text files, each named in its errors.
 
 use std::fs::File;
 use std::io::BufReader;
@@ -15,23 +15,6 @@ pub fn open(path: &Path) -> Result<ClipReader<BufReader<File>>, CliError> {
     Ok(ClipReader::new(path.display().to_string(), BufReader::new(file)))
 }
 
-/// One clip of a clip file, as `render`, `graph` and `explain` take it.
-#[derive(clap::Args)]
-pub struct ClipChoice {
-    /// Clip file in JSON Lines format.
-    file: std::path::PathBuf,
-    /// Id of the clip.
-    #[arg(long)]
-    clip: String,
-}
-
-impl ClipChoice {
-    /// The chosen clip (see [`find`]).
-    pub fn load(&self) -> Result<Clip, CliError> {
-        find(&self.file, &self.clip)
-    }
-}
-
 /// Finds clip `id` in `path`; bad lines of other clips are reported as warnings and skipped.
 pub fn find(path: &Path, id: &str) -> Result<Clip, CliError> {
     for item in open(path)? {
@@ -46,4 +29,22 @@ pub fn find(path: &Path, id: &str) -> Result<Clip, CliError> {
         }
     }
     Err(format!("{}: no clip with id {id:?}", path.display()))
+}
+
+/// Every valid clip of `path`; bad lines are reported as warnings and skipped.
+pub fn read_clips(path: &Path) -> Result<Vec<Clip>, CliError> {
+    let mut clips = Vec::new();
+    for item in open(path)? {
+        match item {
+            Ok(clip) => clips.push(clip),
+            Err(err @ ReadError::Io { .. }) => return Err(err.to_string()),
+            Err(err) => eprintln!("warning: skipping a bad line:\n{err}"),
+        }
+    }
+    Ok(clips)
+}
+
+/// Reads a text file, naming it on failure.
+pub fn read_text(path: &Path) -> Result<String, CliError> {
+    std::fs::read_to_string(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))
 }
