@@ -10,14 +10,13 @@ use crate::clip::Clip;
 use crate::config::GraphConfig;
 use crate::graph::{GraphError, GraphTensors, SceneGraph};
 use crate::split::Rng;
-use crate::wire::{FrameAttention, top_vehicle};
 
 /// What removing one clip's top-α vehicle and a random kept one did to its risk.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RemovalDrop {
     /// The clip.
     pub clip_id: String,
-    /// The vehicle with the largest β-weighted α ([`top_vehicle`]).
+    /// The vehicle with the largest β-weighted α ([`crate::wire::Prediction::top_vehicle`]).
     pub top: String,
     /// A vehicle drawn at random from the other vehicles pooling kept in some frame.
     pub random: String,
@@ -51,11 +50,12 @@ impl RiskModel {
         let Some(explanation) = self.explain(&[frames.as_slice()], device).pop() else {
             return Ok(None);
         };
-        let attention: Vec<FrameAttention> = explanation.by_node_id(&graphs);
-        let Some(top) = top_vehicle(clip, &attention) else {
+        let prediction = explanation.prediction(clip, &graphs);
+        let Some(top) = prediction.top_vehicle(clip) else {
             return Ok(None);
         };
-        let mut others: Vec<&String> = attention
+        let mut others: Vec<&String> = prediction
+            .frames
             .iter()
             .flat_map(|a| &a.kept)
             .filter(|id| **id != top && **id != clip.ego_id && is_object(clip, id))
