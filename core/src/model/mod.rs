@@ -2,22 +2,18 @@
 //! knowledge, node pooling and readout per frame, a temporal model per clip, and an MLP to two
 //! logits. One code path for every burn backend; see [`device`] for the backend choice.
 
+mod backend;
 pub mod batch;
-pub mod block_matmul;
 pub mod config;
 pub mod device;
-pub mod distinct_linear;
 pub mod dropout;
 pub mod edge;
 pub mod explain;
 pub mod faithfulness;
 pub mod file;
-pub mod fused;
-mod gemm;
 pub mod mrgcn;
 pub mod pool;
 pub mod predict;
-pub mod scatter;
 pub mod synthetic;
 pub mod temporal;
 #[cfg(feature = "train")]

@@ -7,11 +7,9 @@ use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::{Distribution, IndexingUpdateOp};
 
+use super::backend::{block_matmul, gather_scatter, linear_distinct_rows};
 use super::batch::GraphBatch;
-use super::block_matmul::block_matmul;
 use super::config::Aggregation;
-use super::distinct_linear::linear_distinct_rows;
-use super::scatter::gather_scatter;
 use crate::vocab::Relation;
 
 /// One MR-GCN layer: a self transform `Φ0` (with bias) and one weight matrix per relation.

@@ -4,9 +4,9 @@ use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
 
+use super::backend::{lstm_cell, lstm_sequence};
 use super::batch::GraphBatch;
 use super::config::{ModelConfig, Temporal};
-use super::fused;
 
 /// Stands for minus infinity in masked softmaxes.
 const NEG_LARGE: f32 = -1e9;
@@ -31,14 +31,14 @@ impl LstmCell {
 
     /// One step from the projected input `gx` (`[B, 4H]`) and state `(h, c)`.
     pub fn step(&self, gx: Tensor<2>, h: Tensor<2>, c: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
-        fused::lstm_cell(gx, h.matmul(self.hidden.weight.val()), c)
+        lstm_cell(gx, h.matmul(self.hidden.weight.val()), c)
     }
 
     /// Runs over the projected inputs `gx` (`[B, T, 4H]`, from [`Self::input`]) from a zero
     /// state: all hidden and all cell states `[B, T, H]`.
     pub fn run(&self, gx: Tensor<3>) -> (Tensor<3>, Tensor<3>) {
         let d = self.hidden.weight.dims()[0];
-        let joint = fused::lstm_sequence(gx, self.hidden.weight.val());
+        let joint = lstm_sequence(gx, self.hidden.weight.val());
         (joint.clone().slice(s![.., .., 0..d]), joint.slice(s![.., .., d..2 * d]))
     }
 }

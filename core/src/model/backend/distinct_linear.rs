@@ -11,8 +11,8 @@ use burn::backend::{Backend, Dispatch, Flex, TensorMetadata, backend_extension, 
 use burn::nn::Linear;
 use burn::prelude::*;
 
-use super::fused::{contiguous_f32, floats};
 use super::gemm::{Strided, gemm_distinct_rows};
+use super::{contiguous_f32, floats};
 
 /// Backends that can apply a linear layer computing each distinct row once.
 #[backend_extension(Flex, Cube: cfg(feature = "wgpu"), Autodiff: cfg(feature = "train"))]

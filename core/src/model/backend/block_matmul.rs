@@ -15,7 +15,7 @@ use burn::backend::{
 };
 use burn::prelude::*;
 
-use super::fused::contiguous_f32;
+use super::contiguous_f32;
 use super::gemm::{Strided, gemm_distinct_rows, gemm_into};
 
 #[cfg(feature = "train")]

@@ -9,9 +9,8 @@ use burn::backend::flex::FlexTensor;
 use burn::backend::{Autodiff, DType, Flex, TensorMetadata, ops::FloatTensorOps, tensor::FloatTensor};
 
 use super::sequence::{self, SequenceRows};
-use super::{
-    LstmCellBackend, columns, composed, composed_sequence, contiguous, flex_forward, flex_tensor, floats, kernels,
-};
+use super::{LstmCellBackend, columns, composed, composed_sequence, flex_forward, flex_tensor, kernels};
+use crate::model::backend::{contiguous, floats};
 
 impl<C: CheckpointStrategy> LstmCellBackend for Autodiff<Flex, C> {
     fn lstm_cell(

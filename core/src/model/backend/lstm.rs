@@ -2,23 +2,25 @@
 //! also in the browser's CPU module) it is one pass over the gates, eight lanes at a time with
 //! `wide`'s vectorised `exp` and `tanh`, instead of a dozen tensor operations with their own
 //! output buffers and burn-flex's scalar `tanh` (34 ns a value on an AMD EPYC); under autodiff on
-//! Flex (training) one node whose backward pass is a second such loop (`fused/autodiff.rs`). On
+//! Flex (training) one node whose backward pass is a second such loop (`lstm/autodiff.rs`). On
 //! every other backend it runs the tensor operations (the trait's default body).
 //!
 //! The second operation runs a whole sequence: on Flex every step's hidden-state product is a
 //! gemm call on the previous step's rows and the cell update the same loop, with no tensor or
 //! autodiff node per step; under autodiff on Flex one node whose backward pass runs back through
-//! time (`fused/sequence.rs`).
+//! time (`lstm/sequence.rs`).
 //!
 //! The Flex paths agree with the tensor operations to float rounding (the tests check the cell
 //! to 1e-6, the sequence and every gradient to 1e-5); the fused loops are deterministic for a
 //! build, as `wide` picks its instructions when compiling, not at run time (the AVX2 forward loop,
-//! picked at run time, gives wide's bits: `fused/kernels/avx2.rs`).
+//! picked at run time, gives wide's bits: `lstm/kernels/avx2.rs`).
 
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Backend, DType, Dispatch, Flex, TensorMetadata, backend_extension, tensor::FloatTensor};
 use burn::prelude::*;
 use burn::tensor::Slice;
+
+use super::{contiguous, floats};
 
 #[cfg(feature = "train")]
 mod autodiff;
@@ -126,26 +128,6 @@ fn flex_forward(gx: FlexTensor, gh: FlexTensor, c: FlexTensor, taped: bool) -> (
 /// A Flex tensor of `values` in row-major order.
 fn flex_tensor<const N: usize>(values: Vec<f32>, shape: [usize; N]) -> FlexTensor {
     FlexTensor::from_data(TensorData::new(values, shape))
-}
-
-/// `t`, copied into row-major order if it is a strided view (a time step of a batch).
-pub(super) fn contiguous(t: FlexTensor) -> FlexTensor {
-    if t.as_slice::<f32>().is_some() {
-        t
-    } else {
-        t.to_contiguous()
-    }
-}
-
-/// `t` as contiguous `f32` values (copied into row-major order if it is a strided view), or
-/// `None` if it holds another type.
-pub(super) fn contiguous_f32(t: FlexTensor) -> Option<FlexTensor> {
-    (t.dtype() == DType::F32).then(|| contiguous(t))
-}
-
-/// The values of a contiguous `f32` Flex tensor.
-pub(super) fn floats(t: &FlexTensor) -> &[f32] {
-    t.as_slice::<f32>().expect("an f32 tensor made contiguous")
 }
 
 /// `[h_t | c_t]` of every step of an LSTM sequence (see [`LstmCellBackend::lstm_sequence`]) on

@@ -4,7 +4,7 @@
 //! the weight gradient is one product over every step.
 
 use super::kernels;
-use crate::model::gemm::{Strided, gemm_into, row_times_matrix};
+use crate::model::backend::gemm::{Strided, gemm_into, row_times_matrix};
 
 /// The states of every step of a sequence of `b` rows, `t` steps and `d` units, step-major.
 #[derive(Debug, Clone)]

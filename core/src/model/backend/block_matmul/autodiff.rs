@@ -10,8 +10,8 @@ use burn::backend::{Autodiff, Flex, TensorMetadata, tensor::FloatTensor, tensor:
 use burn::prelude::TensorData;
 
 use super::{BlockMatmulBackend, FlexOperands, composed};
-use crate::model::fused::contiguous_f32;
-use crate::model::gemm::{Strided, gemm_into};
+use crate::model::backend::contiguous_f32;
+use crate::model::backend::gemm::{Strided, gemm_into};
 
 impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
     fn block_matmul(
