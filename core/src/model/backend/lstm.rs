@@ -12,8 +12,7 @@
 //!
 //! The Flex paths agree with the tensor operations to float rounding (the tests check the cell
 //! to 1e-6, the sequence and every gradient to 1e-5); the fused loops are deterministic for a
-//! build, as `wide` picks its instructions when compiling, not at run time (the AVX2 forward loop,
-//! picked at run time, gives wide's bits: `lstm/kernels/avx2.rs`).
+//! build, as `wide` picks its instructions when compiling, not at run time.
 
 use burn::backend::flex::FlexTensor;
 use burn::backend::{Backend, DType, Dispatch, Flex, TensorMetadata, backend_extension, tensor::FloatTensor};

@@ -1,12 +1,8 @@
 //! The LSTM cell's loops on row-major `f32` rows, eight lanes at a time with `wide` (its `exp`
 //! and `tanh` are vectorised; deterministic for a build, as `wide` picks its instructions when
-//! compiling). On x86-64 with AVX2 the forward loop runs as `avx2`'s port of the same
-//! arithmetic, which gives the same bits with one 256-bit register where wide uses two halves.
+//! compiling, not at run time).
 
 use wide::f32x8;
-
-#[cfg(target_arch = "x86_64")]
-mod avx2;
 
 /// Width of the vectors the loops work on.
 const LANES: usize = 8;
@@ -27,19 +23,6 @@ pub fn forward(gx: &[f32], gh: &[f32], c: &[f32], b: usize, d: usize, taped: boo
         joint: vec![0.0; b * 2 * d],
         tape: if taped { vec![0.0; b * 5 * d] } else { Vec::new() },
     };
-    #[cfg(target_arch = "x86_64")]
-    if avx2::available() {
-        // SAFETY: the CPU has AVX2.
-        unsafe { avx2::forward(gx, gh, c, [b, d], &mut rows) };
-        return rows;
-    }
-    portable_forward(gx, gh, c, [b, d], &mut rows);
-    rows
-}
-
-/// [`forward`]'s loop with `wide` into `rows` (zeroed, with a tape to fill if it is not empty).
-fn portable_forward(gx: &[f32], gh: &[f32], c: &[f32], [b, d]: [usize; 2], rows: &mut CellRows) {
-    let taped = !rows.tape.is_empty();
     for row in 0..b {
         let z = |gate: usize, lanes: &Lanes| {
             load(&gx[lanes.at(row * 4 * d + gate * d)]) + load(&gh[lanes.at(row * 4 * d + gate * d)])
@@ -62,6 +45,7 @@ fn portable_forward(gx: &[f32], gh: &[f32], c: &[f32], [b, d]: [usize; 2], rows:
             }
         }
     }
+    rows
 }
 
 /// The gradients of the gate pre-activations (`[b, 4d]`) and of `c` (`[b, d]`) from the
