@@ -7,7 +7,7 @@ use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::{Distribution, IndexingUpdateOp};
 
-use super::backend::{block_matmul, gather_scatter, linear_distinct_rows};
+use super::backend::{block_matmul, gather_scatter};
 use super::batch::GraphBatch;
 use super::config::Aggregation;
 use crate::vocab::Relation;
@@ -47,7 +47,7 @@ impl MrGcnLayer {
     /// (destination, relation) slot are averaged into `[blocks, block_size, d_in]`, and every
     /// block's relation matrix is applied in one batched matmul.
     pub fn forward(&self, x: Tensor<2>, batch: &GraphBatch) -> Tensor<2> {
-        let out = linear_distinct_rows(&self.root, x.clone());
+        let out = self.root.forward(x.clone());
         if batch.edge_blocks == 0 {
             return out;
         }

@@ -16,7 +16,7 @@ use burn::backend::{
 use burn::prelude::*;
 
 use super::contiguous_f32;
-use super::gemm::{Strided, gemm_distinct_rows, gemm_into};
+use super::gemm::{Strided, gemm_into};
 
 #[cfg(feature = "train")]
 mod autodiff;
@@ -67,7 +67,7 @@ impl BlockMatmulBackend for Flex {
             return composed::<Flex>(x, weights, relation, block_size);
         };
         match FlexOperands::new(&x, &weights, (&relation, &fill), block_size) {
-            Some(operands) => operands.forward(true),
+            Some(operands) => operands.forward(),
             None => composed::<Flex>(x, weights, relation, block_size),
         }
     }
@@ -130,10 +130,8 @@ impl<'a> FlexOperands<'a> {
         })
     }
 
-    /// The product, `[rows, d_out]`; with `distinct_rows` every run's distinct rows are
-    /// multiplied once (inference, where rows repeat across nodes and frames; training keeps one
-    /// product per row).
-    fn forward(&self, distinct_rows: bool) -> FlexTensor {
+    /// The product, `[rows, d_out]`.
+    fn forward(&self) -> FlexTensor {
         let (rows, d_in, d_out) = (self.rows, self.d_in, self.d_out);
         let mut out = vec![0.0; rows * d_out];
         for run in &self.runs {
@@ -142,15 +140,12 @@ impl<'a> FlexOperands<'a> {
                 Strided::rows(self.matrix(run.relation), d_out),
             );
             let dst = &mut out[run.start * d_out..];
-            match distinct_rows {
-                true => gemm_distinct_rows([run.rows, d_out, d_in], &mut dst[..run.rows * d_out], x, matrix),
-                false => gemm_into(
-                    [run.rows, d_out, d_in],
-                    (dst, d_out, false),
-                    Strided::rows(x, d_in),
-                    matrix,
-                ),
-            }
+            gemm_into(
+                [run.rows, d_out, d_in],
+                (dst, d_out, false),
+                Strided::rows(x, d_in),
+                matrix,
+            );
         }
         FlexTensor::from_data(TensorData::new(out, [rows, d_out]))
     }

@@ -2,10 +2,8 @@
 //! the Flex side of the model's backend extensions: strided operands, so transposes cost no
 //! copies, and products that accumulate into a slice of a larger output.
 
-mod distinct;
 mod row;
 
-pub use distinct::gemm_distinct_rows;
 pub use row::row_times_matrix;
 
 /// A matrix in a slice: element `(i, j)` at `i * row_stride + j * col_stride`.

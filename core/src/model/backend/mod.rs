@@ -1,8 +1,7 @@
 //! The model's speed kernels, behind one seam: burn backend extensions (`#[backend_extension]`)
 //! for the LSTM (`lstm`: the cell update and the whole sequence), the MR-GCN's per-relation
-//! transform (`block_matmul`), its gather–weigh–scatter of edge rows (`scatter`) and its root
-//! transform (`distinct_linear`), with the gemm calls on `f32` slices that their Flex paths make
-//! (`gemm`).
+//! transform (`block_matmul`) and its gather–weigh–scatter of edge rows (`scatter`), with the
+//! gemm calls on `f32` slices that their Flex paths make (`gemm`).
 //!
 //! One rule: every operation here has a default body built from burn's tensor operations, which
 //! every backend but Flex runs (WebGPU included), and its Flex path agrees with that body (the
@@ -13,13 +12,11 @@ use burn::backend::DType;
 use burn::backend::flex::FlexTensor;
 
 mod block_matmul;
-mod distinct_linear;
 mod gemm;
 mod lstm;
 mod scatter;
 
 pub use block_matmul::block_matmul;
-pub use distinct_linear::linear_distinct_rows;
 pub use lstm::{lstm_cell, lstm_sequence};
 pub use scatter::gather_scatter;
 

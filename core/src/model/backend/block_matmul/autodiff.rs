@@ -25,8 +25,7 @@ impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
         let Some((values, matrices)) = inputs else {
             return composed::<Self>(x, weights, relation, block_size);
         };
-        let Some(out) =
-            FlexOperands::new(&values, &matrices, (&relation, &fill), block_size).map(|op| op.forward(false))
+        let Some(out) = FlexOperands::new(&values, &matrices, (&relation, &fill), block_size).map(|op| op.forward())
         else {
             return composed::<Self>(x, weights, relation, block_size);
         };
