@@ -2,10 +2,6 @@
 //! the Flex side of the model's backend extensions: strided operands, so transposes cost no
 //! copies, and products that accumulate into a slice of a larger output.
 
-mod row;
-
-pub use row::row_times_matrix;
-
 /// A matrix in a slice: element `(i, j)` at `i * row_stride + j * col_stride`.
 #[derive(Clone, Copy)]
 pub struct Strided<'a> {

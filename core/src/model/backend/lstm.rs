@@ -217,8 +217,7 @@ mod tests {
     }
 
     /// The sequence op agrees with the composed steps to float rounding, one step or several, for
-    /// one row (the one-row product) and two, of a width that is not a multiple of the vector
-    /// width.
+    /// one row and two, of a width that is not a multiple of the vector width.
     #[test]
     fn the_sequence_matches_the_composed_steps() {
         let device = device::seeded(device::inference_device(), 17);

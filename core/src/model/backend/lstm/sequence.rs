@@ -1,10 +1,9 @@
 //! A whole LSTM sequence on row-major `f32` slices: every step's hidden-state product by gemm
-//! (by the one-row kernel at batch 1) and the cell update by [`kernels`], and the backward pass
-//! through time. States are kept step-major (`[T, B, H]`), so one step's rows are contiguous and
+//! and the cell update by [`kernels`], and the backward pass through time. States are kept step-major (`[T, B, H]`), so one step's rows are contiguous and
 //! the weight gradient is one product over every step.
 
 use super::kernels;
-use crate::model::backend::gemm::{Strided, gemm_into, row_times_matrix};
+use crate::model::backend::gemm::{Strided, gemm_into};
 
 /// The states of every step of a sequence of `b` rows, `t` steps and `d` units, step-major.
 #[derive(Debug, Clone)]
@@ -38,16 +37,12 @@ pub fn forward(gx: &[f32], w: &[f32], [b, t, d]: [usize; 3], taped: bool) -> Seq
             0 => (&zero[..], &zero[..]),
             _ => (rows.state(&rows.h, step - 1), rows.state(&rows.c, step - 1)),
         };
-        if b == 1 {
-            row_times_matrix(&mut gh, h, w);
-        } else {
-            gemm_into(
-                [b, 4 * d, d],
-                (&mut gh, 4 * d, false),
-                Strided::rows(h, d),
-                Strided::rows(w, 4 * d),
-            );
-        }
+        gemm_into(
+            [b, 4 * d, d],
+            (&mut gh, 4 * d, false),
+            Strided::rows(h, d),
+            Strided::rows(w, 4 * d),
+        );
         let cell = kernels::forward(&gates, &gh, c, b, d, taped);
         for joint in cell.joint.chunks_exact(2 * d) {
             rows.h.extend_from_slice(&joint[..d]);
