@@ -10,8 +10,8 @@ use burn::backend::{Autodiff, Flex, TensorMetadata, tensor::FloatTensor, tensor:
 use burn::prelude::TensorData;
 
 use super::{BlockMatmulBackend, FlexOperands, composed};
-use crate::model::fused::contiguous_f32;
-use crate::model::gemm::{Strided, gemm_into};
+use crate::model::backend::contiguous_f32;
+use crate::model::backend::gemm::{Strided, gemm_into};
 
 impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
     fn block_matmul(
@@ -25,8 +25,7 @@ impl<C: CheckpointStrategy> BlockMatmulBackend for Autodiff<Flex, C> {
         let Some((values, matrices)) = inputs else {
             return composed::<Self>(x, weights, relation, block_size);
         };
-        let Some(out) =
-            FlexOperands::new(&values, &matrices, (&relation, &fill), block_size).map(|op| op.forward(false))
+        let Some(out) = FlexOperands::new(&values, &matrices, (&relation, &fill), block_size).map(|op| op.forward())
         else {
             return composed::<Self>(x, weights, relation, block_size);
         };
