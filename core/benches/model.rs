@@ -7,6 +7,9 @@
 //! group times the parts of the paper model's forward pass and a few single Flex ops, to show
 //! where the time goes.
 
+#[path = "../tests/common/synthetic_clips.rs"]
+mod synthetic;
+
 use std::hint::black_box;
 
 /// The allocator of the `scenerisk` binary, so the figures are the ones the CLI gets.
@@ -29,7 +32,7 @@ use burn::prelude::*;
 use burn::tensor::activation::sigmoid;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scenerisk_core::model::train::{TrainConfig, Trainer};
-use scenerisk_core::model::{GraphBatch, ModelConfig, device, pool, synthetic};
+use scenerisk_core::model::{GraphBatch, ModelConfig, device, pool};
 use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
 
 /// The frame graphs of a 36-frame synthetic clip with 5 other cars (10 nodes per frame).

@@ -2,11 +2,14 @@
 //! graphs' attributes are trained, read, batched, saved and explained.
 #![cfg(feature = "train")]
 
+#[path = "common/synthetic_clips.rs"]
+mod synthetic;
+
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use scenerisk_core::model::file::{self, ModelHeader};
 use scenerisk_core::model::train::{TrainConfig, Trainer, class_weights};
-use scenerisk_core::model::{Conv, GraphBatch, ModelConfig, Pooling, device, synthetic};
+use scenerisk_core::model::{Conv, GraphBatch, ModelConfig, Pooling, device};
 use scenerisk_core::{Clip, GraphConfig, GraphTensors, SceneGraph};
 
 /// Synthetic clips, alternating safe and risky.

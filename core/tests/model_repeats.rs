@@ -2,8 +2,11 @@
 //! encode every frame, for every pooling, readout and temporal model.
 #![cfg(feature = "model")]
 
+#[path = "common/synthetic_clips.rs"]
+mod synthetic;
+
 use burn::prelude::*;
-use scenerisk_core::model::{GraphBatch, ModelConfig, Pooling, Readout, RiskOutput, Temporal, device, synthetic};
+use scenerisk_core::model::{GraphBatch, ModelConfig, Pooling, Readout, RiskOutput, Temporal, device};
 use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
 
 /// The frame graphs of a synthetic clip.

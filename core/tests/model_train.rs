@@ -2,12 +2,15 @@
 //! of clips, batching of ragged clips matches one-by-one inference, model files round-trip.
 #![cfg(feature = "train")]
 
+#[path = "common/synthetic_clips.rs"]
+mod synthetic;
+
 use burn::module::{Module, ModuleVisitor, Param, ParamId};
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use scenerisk_core::model::file::{self, ModelFileError, ModelHeader};
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trainer, class_weights, train};
-use scenerisk_core::model::{Aggregation, GraphBatch, ModelConfig, Pooling, Readout, Temporal, device, synthetic};
+use scenerisk_core::model::{Aggregation, GraphBatch, ModelConfig, Pooling, Readout, Temporal, device};
 use scenerisk_core::{Clip, GraphConfig, GraphTensors, SceneGraph};
 
 /// `count` clips, alternating safe and risky, of 8..=11 frames and 2..=5 other cars, with their

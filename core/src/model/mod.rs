@@ -14,7 +14,6 @@ pub mod file;
 pub mod mrgcn;
 pub mod pool;
 pub mod predict;
-pub mod synthetic;
 pub mod temporal;
 #[cfg(feature = "train")]
 pub mod train;

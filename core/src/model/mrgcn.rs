@@ -112,16 +112,17 @@ impl MrGcnLayer {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{device, synthetic};
+    use crate::model::device;
     use crate::{GraphConfig, GraphTensors, SceneGraph};
 
     /// Both aggregation orders give the same messages, for narrow and wide outputs.
     #[test]
     fn transform_first_and_mean_first_agree() {
         let device = device::seeded(device::inference_device(), 3);
-        let clip = synthetic::clip("t", true, 6, 4, 11);
+        let sample = include_str!("../../samples/lane-change.jsonl");
+        let clip = crate::parse_clip_line("lane-change.jsonl", 1, sample.trim()).expect("the sample clip");
         let graphs: Vec<GraphTensors> = SceneGraph::of_clip(&clip, &GraphConfig::paper())
-            .expect("synthetic clip")
+            .expect("sample graphs")
             .iter()
             .map(SceneGraph::tensors)
             .collect();

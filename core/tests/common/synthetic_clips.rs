@@ -1,10 +1,12 @@
-//! Synthetic lane-change clips for tests and benchmarks, until simulator data is available.
+//! Synthetic lane-change clips for the model's tests and benchmarks (included by `#[path]`).
 //!
 //! A "risky" clip has one car that closes to within 4 m of the ego mid-clip; in a "safe" clip
 //! every other car stays more than 16 m away.
 
-use crate::clip::{Clip, Frame, Lane, Object, ObjectClass};
-use crate::split::Rng;
+#![allow(dead_code)]
+
+use scenerisk_core::split::Rng;
+use scenerisk_core::{Clip, Frame, Lane, Object, ObjectClass};
 
 /// Lane width of the synthetic road, metres.
 const LANE_WIDTH: f64 = 3.5;
