@@ -12,7 +12,7 @@ use std::io::BufRead;
 use serde::Deserialize;
 
 use crate::clip::Clip;
-use crate::validate::{Problem, validate_clip};
+use crate::validate::{Problem, Problems, validate_clip};
 
 /// Marker that stands in for a non-finite number literal while decoding (never leaves this file).
 const NON_FINITE_MARKER: &str = "__scenerisk_non_finite_number__";
@@ -114,23 +114,22 @@ fn decode_problem(err: serde_path_to_error::Error<serde_json::Error>) -> Problem
 }
 
 /// The fields of a decoded clip that hold the marker (text and free-form fields decode it as a
-/// string), each a problem at its field path.
+/// string), each a problem at its field path, capped as `validate_clip`'s are.
 fn marked_fields(clip: &Clip) -> Vec<Problem> {
     let mut paths = Vec::new();
     if let Ok(value) = serde_json::to_value(clip) {
         find_marker(&value, &mut String::new(), &mut paths);
     }
-    paths
-        .into_iter()
-        .map(|path| {
-            let message = if path.starts_with("metrics") {
-                "not a finite number"
-            } else {
-                "expected a string, found a non-finite number"
-            };
-            Problem::new(path, message)
-        })
-        .collect()
+    let mut problems = Problems::default();
+    for path in paths {
+        let message = if path.starts_with("metrics") {
+            "not a finite number"
+        } else {
+            "expected a string, found a non-finite number"
+        };
+        problems.push(path, message);
+    }
+    problems.finish()
 }
 
 /// Collects the paths (`frames[3].objects[2].id`, as the decoder writes them) holding the marker.

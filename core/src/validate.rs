@@ -39,13 +39,14 @@ impl fmt::Display for Problem {
 
 /// Collects problems, capped at [`MAX_PROBLEMS`].
 #[derive(Default)]
-struct Problems {
+pub(crate) struct Problems {
     list: Vec<Problem>,
     dropped: usize,
 }
 
 impl Problems {
-    fn push(&mut self, path: impl Into<String>, message: impl Into<String>) {
+    /// Records a problem, or only counts it once [`MAX_PROBLEMS`] are recorded.
+    pub(crate) fn push(&mut self, path: impl Into<String>, message: impl Into<String>) {
         if self.list.len() < MAX_PROBLEMS {
             self.list.push(Problem::new(path, message));
         } else {
@@ -70,7 +71,8 @@ impl Problems {
         }
     }
 
-    fn finish(mut self) -> Vec<Problem> {
+    /// The recorded problems, and a line saying how many more there were.
+    pub(crate) fn finish(mut self) -> Vec<Problem> {
         if self.dropped > 0 {
             let more = format!("... and {} more problems in this clip", self.dropped);
             self.list.push(Problem::new("", more));

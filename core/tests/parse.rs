@@ -68,6 +68,23 @@ fn non_finite_numbers_in_text_and_free_form_fields_are_named_by_field_path() {
 }
 
 #[test]
+fn non_finite_numbers_in_free_form_fields_are_capped_like_other_problems() {
+    let mut clip = sample();
+    let metrics: serde_json::Map<String, serde_json::Value> =
+        (0..30).map(|i| (format!("m{i:02}"), json!("@"))).collect();
+    clip["metrics"] = serde_json::Value::Object(metrics);
+    let line = clip.to_string().replace("\"@\"", "NaN");
+    let errors = errors_of(&line);
+    assert_eq!(errors.len(), 21, "{errors:?}");
+    assert_eq!(errors[0], format!("{AT}: metrics.m00: not a finite number"));
+    assert!(
+        errors[20].ends_with("... and 10 more problems in this clip"),
+        "{}",
+        errors[20]
+    );
+}
+
+#[test]
 fn non_finite_inside_strings_is_left_alone() {
     let mut clip = sample();
     clip["source"] = json!("NaN Infinity 1e999 \"quoted\"");
