@@ -1,14 +1,9 @@
 //! Requests that share one group-commit batch keep every rating rule.
 
 use axum::http::StatusCode;
-use serde_json::{Value, json};
+use serde_json::json;
 
-use crate::common::{TestApp, uuid};
-
-/// A blind rating body with a fresh submission id.
-fn blind(clip: &str) -> Value {
-    json!({"submission_id": uuid(), "clip_id": clip, "value": 2, "phase": "blind"})
-}
+use crate::common::{TestApp, blind_rating, uuid};
 
 /// What one batch of four concurrent sends left: the app, the annotator, its two clips, and the
 /// status of the revealed rating sent with them.
@@ -30,7 +25,7 @@ async fn one_batch() -> Batch {
     let first = app.next(&token).await.unwrap();
     let (_, second) = app.get(&format!("/api/v1/next?skip={first}"), &token).await;
     let second = second["clip_id"].as_str().unwrap().to_owned();
-    let a = blind(&first);
+    let a = blind_rating(&first, 2);
     let revealed = json!({"submission_id": uuid(), "clip_id": first, "value": 1, "phase": "revealed"});
     // Sent together, these share a group-commit batch (in some order): the resend must find the
     // first send whether it is still queued or already written, and the revealed rating must see
@@ -38,7 +33,7 @@ async fn one_batch() -> Batch {
     let (a1, a2, b, after) = tokio::join!(
         app.post("/api/v1/ratings", &token, a.clone()),
         app.post("/api/v1/ratings", &token, a),
-        app.post("/api/v1/ratings", &token, blind(&second)),
+        app.post("/api/v1/ratings", &token, blind_rating(&second, 2)),
         app.post("/api/v1/ratings", &token, revealed),
     );
     let mut sends = [a1.0, a2.0];
@@ -73,7 +68,7 @@ async fn after_a_batch_a_second_blind_rating_of_its_clip_is_a_conflict() {
     let batch = one_batch().await;
     let (status, err) = batch
         .app
-        .post("/api/v1/ratings", &batch.token, blind(&batch.first))
+        .post("/api/v1/ratings", &batch.token, blind_rating(&batch.first, 2))
         .await;
     assert_eq!(status, StatusCode::CONFLICT, "a second blind rating of a clip: {err}");
 }

@@ -1,9 +1,9 @@
 //! Ratings are stored once per submission id and never overwritten.
 
 use axum::http::StatusCode;
-use serde_json::{Value, json};
+use serde_json::json;
 
-use crate::common::{ADMIN, TestApp, uuid};
+use crate::common::{ADMIN, TestApp, blind_rating, uuid};
 
 /// An app with one campaign of three clips and an annotator holding its first clip.
 async fn holding_a_clip() -> (TestApp, i64, String, String) {
@@ -15,15 +15,10 @@ async fn holding_a_clip() -> (TestApp, i64, String, String) {
     (app, c, token, clip)
 }
 
-/// A blind rating body with a fresh submission id.
-fn blind(clip: &str, value: i64) -> Value {
-    json!({"submission_id": uuid(), "clip_id": clip, "value": value, "phase": "blind"})
-}
-
 #[tokio::test]
 async fn a_resent_rating_answers_with_the_stored_row() {
     let (app, _, token, clip) = holding_a_clip().await;
-    let body = blind(&clip, 1);
+    let body = blind_rating(&clip, 1);
     let (first, stored) = app.post("/api/v1/ratings", &token, body.clone()).await;
     assert_eq!(first, StatusCode::CREATED, "{stored}");
     let (again, replay) = app.post("/api/v1/ratings", &token, body).await;
@@ -34,7 +29,7 @@ async fn a_resent_rating_answers_with_the_stored_row() {
 #[tokio::test]
 async fn a_resend_after_a_restart_finds_the_stored_row() {
     let (app, _, token, clip) = holding_a_clip().await;
-    let body = blind(&clip, 1);
+    let body = blind_rating(&clip, 1);
     let (_, stored) = app.post("/api/v1/ratings", &token, body.clone()).await;
     // The stored submission ids are reloaded from the database, as after a restart.
     app.state.write_lock().await.clear();
@@ -46,7 +41,7 @@ async fn a_resend_after_a_restart_finds_the_stored_row() {
 #[tokio::test]
 async fn another_annotator_of_another_campaign_cannot_reuse_a_submission_id() {
     let (app, _, token, clip) = holding_a_clip().await;
-    let body = blind(&clip, 1);
+    let body = blind_rating(&clip, 1);
     assert_eq!(
         app.post("/api/v1/ratings", &token, body.clone()).await.0,
         StatusCode::CREATED
@@ -73,7 +68,7 @@ async fn a_second_blind_rating_of_a_clip_without_supersedes_is_a_conflict() {
 #[tokio::test]
 async fn a_correction_keeps_the_history_and_only_it_counts() {
     let (app, c, token, clip) = holding_a_clip().await;
-    let (_, stored) = app.post("/api/v1/ratings", &token, blind(&clip, 1)).await;
+    let (_, stored) = app.post("/api/v1/ratings", &token, blind_rating(&clip, 1)).await;
     let fix =
         json!({"submission_id": uuid(), "clip_id": clip, "value": -1, "phase": "blind", "supersedes": stored["id"]});
     let (status, corrected) = app.post("/api/v1/ratings", &token, fix).await;

@@ -172,8 +172,7 @@ impl TestApp {
 
     /// Submits a blind rating with a fresh submission id; returns (status, body).
     pub async fn rate(&self, token: &str, clip: &str, value: i64) -> (StatusCode, Value) {
-        let body = json!({"submission_id": uuid(), "clip_id": clip, "value": value, "phase": "blind", "time_on_task_ms": 4200});
-        self.post("/api/v1/ratings", token, body).await
+        self.post("/api/v1/ratings", token, blind_rating(clip, value)).await
     }
 
     /// Number of rating rows in the database.
@@ -186,6 +185,11 @@ impl TestApp {
             .try_get(0)
             .unwrap()
     }
+}
+
+/// A blind rating body of `clip` with a fresh submission id.
+pub fn blind_rating(clip: &str, value: i64) -> Value {
+    json!({"submission_id": uuid(), "clip_id": clip, "value": value, "phase": "blind", "time_on_task_ms": 4200})
 }
 
 /// A random UUID v4 string.
