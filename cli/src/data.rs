@@ -40,6 +40,7 @@ pub fn labelled(path: &Path, config: &GraphConfig, mirror: bool) -> Result<(Vec<
             data.mirrored.push(tensors(&clip.mirrored())?);
         }
         data.labels.push(label);
+        data.mean_ratings.push(clip.risk_score.map(|mean| mean as f32));
         kept.push(clip);
     }
     if unlabelled > 0 {

@@ -141,6 +141,9 @@ impl Labelled {
         for set in sets {
             let start = all.clips.len();
             all.clips.extend(set.clips);
+            let mut ratings = set.data.mean_ratings;
+            ratings.resize(set.data.labels.len(), None);
+            all.data.mean_ratings.extend(ratings);
             all.data.clips.extend(set.data.clips);
             all.data.labels.extend(set.data.labels);
             all.data.mirrored.extend(set.data.mirrored);
@@ -179,6 +182,8 @@ impl Labelled {
                 relations.clone()
             };
             data.labels = rule.iter().map(|&v| u8::from(v <= metres)).collect();
+            // The raters' ratings are not about these labels.
+            data.mean_ratings.clear();
             let risky = data.labels.iter().filter(|&&l| l == 1).count();
             eprintln!(
                 "{}: rule labels: {risky} of {} clips risky",

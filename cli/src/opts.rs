@@ -214,6 +214,11 @@ pub struct TrainArgs {
     /// depends on the shard count, not on the machine.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=64))]
     pub shards: u64,
+    /// Train towards each clip's raters' mean rating (its `risk_score`, −2 … +2, as a probability
+    /// `(mean + 2) / 4`) instead of its 0/1 label, where the clip has one and the two agree (not
+    /// in the paper; `--soft-labels` alone means true) [false].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub soft_labels: Option<bool>,
 }
 
 /// A count of at least 1.
@@ -341,6 +346,7 @@ impl TrainArgs {
             patience: self.patience.map(|p| p as usize).or(base.patience),
             mirror: self.mirror.unwrap_or(base.mirror),
             shards: self.shards as usize,
+            soft_labels: self.soft_labels.unwrap_or(base.soft_labels),
         }
     }
 }

@@ -106,6 +106,33 @@ fn trained_weights(data: &Dataset, config: TrainConfig) -> Vec<Vec<f32>> {
 }
 
 #[test]
+fn soft_labels_train_towards_the_mean_ratings() {
+    let data = dataset(4, 7);
+    let plain = trained_weights(&data, TrainConfig::new());
+    let soft = TrainConfig::new().with_soft_labels(true);
+    assert_eq!(
+        trained_weights(&data, soft.clone()),
+        plain,
+        "without ratings the labels are the targets"
+    );
+    let rated = Dataset {
+        // Safe clips rated -1 (target 0.25), risky ones +1 (0.75).
+        mean_ratings: data
+            .labels
+            .iter()
+            .map(|&y| Some(if y == 1 { 1.0 } else { -1.0 }))
+            .collect(),
+        ..data.clone()
+    };
+    assert_eq!(
+        trained_weights(&rated, TrainConfig::new()),
+        plain,
+        "ratings unused by default"
+    );
+    assert_ne!(trained_weights(&rated, soft), plain);
+}
+
+#[test]
 fn mirror_training_draws_from_the_mirror_images() {
     let data = dataset(4, 7);
     assert_ne!(data.mirrored, data.clips, "the mirror images differ from the clips");
@@ -195,7 +222,7 @@ fn training_stops_after_patience_epochs_without_a_better_selection_loss() {
     let flipped = Dataset {
         clips: data.clips.clone(),
         labels: data.labels.iter().map(|y| 1 - y).collect(),
-        mirrored: Vec::new(),
+        ..Dataset::default()
     };
     let config = TrainConfig::new()
         .with_lr(5e-3)

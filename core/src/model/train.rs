@@ -1,5 +1,6 @@
-//! Training: Adam with weight decay, class-weighted cross-entropy, mini-batches of clips, and
-//! model selection on the lowest loss of a held-out selection set.
+//! Training: Adam with weight decay, class-weighted cross-entropy towards each clip's label (or
+//! its soft target, [`soft_target`]), mini-batches of clips, and model selection on the lowest
+//! loss of a held-out selection set.
 
 use burn::module::{ModuleVisitor, Param};
 use burn::optim::decay::WeightDecayConfig;
@@ -42,6 +43,10 @@ pub struct TrainConfig {
     /// not on the machine's cores; 1 (the default) runs the whole batch on the calling thread.
     #[config(default = 1)]
     pub shards: usize,
+    /// Train towards each clip's soft target ([`soft_target`]: where its raters' mean rating is
+    /// known) instead of its 0/1 label, in the training and the selection loss. Not in the paper.
+    #[config(default = false)]
+    pub soft_labels: bool,
 }
 
 impl TrainConfig {
@@ -68,6 +73,9 @@ pub struct Dataset {
     /// The frame graphs of every clip's mirror image ([`crate::Clip::mirrored`]), for training with
     /// [`TrainConfig::mirror`]; empty otherwise.
     pub mirrored: Vec<Vec<GraphTensors>>,
+    /// Every clip's raters' mean rating (−2 … +2) where it has one, for training with
+    /// [`TrainConfig::soft_labels`] (empty: none has).
+    pub mean_ratings: Vec<Option<f32>>,
 }
 
 impl Dataset {
@@ -82,7 +90,27 @@ impl Dataset {
             } else {
                 pick(&self.mirrored)
             },
+            mean_ratings: if self.mean_ratings.is_empty() {
+                Vec::new()
+            } else {
+                indices.iter().map(|&i| self.mean_ratings[i]).collect()
+            },
         }
+    }
+
+    /// Every clip's training target, the probability of "risky" the loss pulls it towards: its
+    /// [`soft_target`] when `soft`, else its label.
+    pub fn targets(&self, soft: bool) -> Vec<f32> {
+        let rating = |i: usize| {
+            if soft {
+                self.mean_ratings.get(i).copied().flatten()
+            } else {
+                None
+            }
+        };
+        (0..self.len())
+            .map(|i| soft_target(self.labels[i], rating(i)))
+            .collect()
     }
 
     /// Number of clips.
@@ -122,6 +150,23 @@ pub struct Trained {
     pub class_weights: [f32; 2],
 }
 
+/// The probability of "risky" a clip with `label` trains towards: with its raters' mean rating
+/// (−2 … +2) its place on that scale, `(mean + 2) / 4`, so a clip the raters only just called
+/// risky pulls the model less than one they all called dangerous; its label where there is no
+/// rating or the two disagree (the label rule decides, e.g. risky only above a mean of 0).
+pub fn soft_target(label: u8, mean_rating: Option<f32>) -> f32 {
+    let hard = f32::from(label.min(1));
+    match mean_rating.map(|mean| ((mean + 2.0) / 4.0).clamp(0.0, 1.0)) {
+        Some(soft) if (soft > 0.5) == (label == 1) => soft,
+        _ => hard,
+    }
+}
+
+/// The class whose weight a clip with `target` carries: risky above one half.
+fn class_of(target: f32) -> usize {
+    usize::from(target > 0.5)
+}
+
 /// Inverse-frequency class weights `n / (2 n_c)`, 1 for an absent class.
 pub fn class_weights(labels: &[u8]) -> [f32; 2] {
     let n = labels.len() as f32;
@@ -129,45 +174,52 @@ pub fn class_weights(labels: &[u8]) -> [f32; 2] {
     [0, 1].map(|c| if count(c) == 0.0 { 1.0 } else { n / (2.0 * count(c)) })
 }
 
-/// Weighted cross-entropy of `logits` (`[B, 2]`), normalised by the summed weights.
-pub fn weighted_cross_entropy(logits: Tensor<2>, labels: &[u8], weights: [f32; 2]) -> Tensor<1> {
-    weighted_cross_entropy_over(logits, labels, weights, summed_weight(labels, weights))
+/// Weighted cross-entropy of `logits` (`[B, 2]`) towards `targets` (each row's probability of
+/// "risky": its label, 0 or 1, or a soft target), normalised by the summed weights.
+pub fn weighted_cross_entropy(logits: Tensor<2>, targets: &[f32], weights: [f32; 2]) -> Tensor<1> {
+    weighted_cross_entropy_over(logits, targets, weights, summed_weight(targets, weights))
 }
 
-/// The summed class weights of `labels`.
-fn summed_weight(labels: &[u8], weights: [f32; 2]) -> f32 {
-    labels.iter().map(|&y| weights[usize::from(y)]).sum()
+/// The summed class weights of `targets`.
+fn summed_weight(targets: &[f32], weights: [f32; 2]) -> f32 {
+    targets.iter().map(|&t| weights[class_of(t)]).sum()
 }
 
-/// Weighted cross-entropy of `logits` (`[B, 2]`), normalised by `total` (a whole batch's summed
-/// weights when these rows are one shard of it).
-fn weighted_cross_entropy_over(logits: Tensor<2>, labels: &[u8], weights: [f32; 2], total: f32) -> Tensor<1> {
+/// Weighted cross-entropy of `logits` (`[B, 2]`) towards `targets`, normalised by `total` (a
+/// whole batch's summed weights when these rows are one shard of it). Row `i` adds
+/// `−w_i (t_i log p_risky + (1 − t_i) log p_safe)`; with a 0/1 target one of the two terms is an
+/// exact zero.
+fn weighted_cross_entropy_over(logits: Tensor<2>, targets: &[f32], weights: [f32; 2], total: f32) -> Tensor<1> {
     let device = logits.device();
-    let b = labels.len();
-    let targets: Vec<i64> = labels.iter().map(|&y| i64::from(y)).collect();
-    let w: Vec<f32> = labels.iter().map(|&y| weights[usize::from(y)]).collect();
-    let targets = Tensor::<2, Int>::from_data(TensorData::new(targets, [b, 1]), &device);
-    let w = Tensor::<2>::from_data(TensorData::new(w, [b, 1]), &device);
-    let picked = log_softmax(logits, 1).gather(1, targets);
+    let b = targets.len();
+    let column = |values: Vec<f32>| Tensor::<2>::from_data(TensorData::new(values, [b, 1]), &device);
+    let risky = column(targets.to_vec());
+    let safe = column(targets.iter().map(|&t| 1.0 - t).collect());
+    let w = column(targets.iter().map(|&t| weights[class_of(t)]).collect());
+    let log_p = log_softmax(logits, 1);
+    let picked = log_p.clone().slice([0..b, 1..2]) * risky + log_p.slice([0..b, 0..1]) * safe;
     (picked * w).sum().neg() / total
 }
 
-/// Fixed mini-batches of a dataset, built once on the inference device and scored every epoch.
-pub struct Batches(Vec<(GraphBatch, Vec<u8>)>);
+/// Fixed mini-batches of a dataset and its training targets, built once on the inference device
+/// and scored every epoch.
+pub struct Batches(Vec<(GraphBatch, Vec<f32>)>);
 
 impl Batches {
-    /// The clips of `data` in order, `batch_size` at a time.
-    pub fn new(data: &Dataset, batch_size: usize) -> Self {
+    /// The clips of `data` in order, `batch_size` at a time, towards their soft targets when
+    /// `soft` ([`Dataset::targets`]).
+    pub fn new(data: &Dataset, batch_size: usize, soft: bool) -> Self {
         let device = device::inference_device();
+        let targets = data.targets(soft);
         let chunks = data
             .clips
             .chunks(batch_size.max(1))
-            .zip(data.labels.chunks(batch_size.max(1)));
+            .zip(targets.chunks(batch_size.max(1)));
         Self(
             chunks
-                .map(|(clips, labels)| {
+                .map(|(clips, targets)| {
                     let refs: Vec<&[GraphTensors]> = clips.iter().map(Vec::as_slice).collect();
-                    (GraphBatch::new(&refs, &device), labels.to_vec())
+                    (GraphBatch::new(&refs, &device), targets.to_vec())
                 })
                 .collect(),
         )
@@ -176,10 +228,10 @@ impl Batches {
     /// Mean weighted loss of `model` (inference mode) over the batches.
     pub fn loss(&self, model: &RiskModel, weights: [f32; 2]) -> f64 {
         let (mut sum, mut weight) = (0.0, 0.0);
-        for (batch, labels) in &self.0 {
+        for (batch, targets) in &self.0 {
             let out = model.forward(batch);
-            let w: f64 = labels.iter().map(|&y| f64::from(weights[usize::from(y)])).sum();
-            let loss: f32 = weighted_cross_entropy(out.logits, labels, weights).into_scalar();
+            let w: f64 = targets.iter().map(|&t| f64::from(weights[class_of(t)])).sum();
+            let loss: f32 = weighted_cross_entropy(out.logits, targets, weights).into_scalar();
             sum += f64::from(loss) * w;
             weight += w;
         }
@@ -187,9 +239,9 @@ impl Batches {
     }
 }
 
-/// Mean weighted loss of `model` (inference mode) over `data`, in batches of `batch_size`.
+/// Mean weighted loss of `model` (inference mode) over `data`'s labels, in batches of `batch_size`.
 pub fn dataset_loss(model: &RiskModel, data: &Dataset, weights: [f32; 2], batch_size: usize) -> f64 {
-    Batches::new(data, batch_size).loss(model, weights)
+    Batches::new(data, batch_size, false).loss(model, weights)
 }
 
 /// One optimiser over one model: what a training run steps. It holds the seeded training device
@@ -219,21 +271,28 @@ impl Trainer {
         }
     }
 
-    /// One optimiser step on one mini-batch; returns its loss.
-    pub fn step(&mut self, clips: &[&[GraphTensors]], labels: &[u8]) -> f32 {
-        let (value, grads) = self.gradients(clips, labels, self.shards);
+    /// One optimiser step on one mini-batch towards its `targets` (labels, or soft targets as
+    /// [`Dataset::targets`]); returns its loss.
+    pub fn step<T: Copy + Into<f32>>(&mut self, clips: &[&[GraphTensors]], targets: &[T]) -> f32 {
+        let (value, grads) = self.gradients(clips, targets, self.shards);
         self.model = self.optim.step(self.lr, self.model.clone(), grads);
         value
     }
 
     /// The loss of one mini-batch and the gradients of the model's parameters, computed in
     /// `shards` shards (as [`TrainConfig::shards`]).
-    pub fn gradients(&self, clips: &[&[GraphTensors]], labels: &[u8], shards: usize) -> (f32, GradientsParams) {
+    pub fn gradients<T: Copy + Into<f32>>(
+        &self,
+        clips: &[&[GraphTensors]],
+        targets: &[T],
+        shards: usize,
+    ) -> (f32, GradientsParams) {
+        let targets: Vec<f32> = targets.iter().map(|&t| t.into()).collect();
         if shards <= 1 || clips.len() < 2 {
-            let total = summed_weight(labels, self.weights);
-            self.batch_gradients(&self.model, clips, labels, total)
+            let total = summed_weight(&targets, self.weights);
+            self.batch_gradients(&self.model, clips, &targets, total)
         } else {
-            self.sharded_gradients(clips, labels, shards)
+            self.sharded_gradients(clips, &targets, shards)
         }
     }
 
@@ -242,7 +301,7 @@ impl Trainer {
         &self,
         model: &RiskModel,
         clips: &[&[GraphTensors]],
-        labels: &[u8],
+        targets: &[f32],
         total: f32,
     ) -> (f32, GradientsParams) {
         let batch = GraphBatch::new(clips, &self.device);
@@ -252,7 +311,7 @@ impl Trainer {
         let losses = out
             .member_logits
             .into_iter()
-            .map(|logits| weighted_cross_entropy_over(logits, labels, self.weights, total));
+            .map(|logits| weighted_cross_entropy_over(logits, targets, self.weights, total));
         let loss = losses.reduce(|a, b| a + b).expect("a model has a member");
         let grads = loss.backward();
         let value = loss.into_scalar::<f32>() / k as f32;
@@ -264,24 +323,24 @@ impl Trainer {
     /// Every shard gets its own copy of the model ([`Module::fork`]: fresh autodiff leaves, so
     /// no autodiff graph is shared between threads, which burn-autodiff 0.22 does not survive,
     /// tracel-ai/burn#5573) and its own dropout seeds, drawn here from the seeded device.
-    fn sharded_gradients(&self, clips: &[&[GraphTensors]], labels: &[u8], shards: usize) -> (f32, GradientsParams) {
+    fn sharded_gradients(&self, clips: &[&[GraphTensors]], targets: &[f32], shards: usize) -> (f32, GradientsParams) {
         // Initialised here (once, in visiting order), as every fork would initialise a lazily
         // initialised parameter anew.
         self.model.visit(&mut Initialise);
-        let total = summed_weight(labels, self.weights);
+        let total = summed_weight(targets, self.weights);
         let seed = super::dropout::draw_seed(&self.device);
         let per_shard = clips.len().div_ceil(shards);
-        let run = |k: usize, clips: &[&[GraphTensors]], labels: &[u8]| {
+        let run = |k: usize, clips: &[&[GraphTensors]], targets: &[f32]| {
             let model = self.model.clone().fork(&self.device);
             let seed = seed.wrapping_add(k as u64);
-            super::dropout::with_seeds(seed, || self.batch_gradients(&model, clips, labels, total))
+            super::dropout::with_seeds(seed, || self.batch_gradients(&model, clips, targets, total))
         };
-        let parts: Vec<_> = clips.chunks(per_shard).zip(labels.chunks(per_shard)).collect();
+        let parts: Vec<_> = clips.chunks(per_shard).zip(targets.chunks(per_shard)).collect();
         let shards: Vec<(f32, GradientsParams)> = std::thread::scope(|scope| {
             let running: Vec<_> = parts[1..]
                 .iter()
                 .enumerate()
-                .map(|(k, &(clips, labels))| scope.spawn(move || run(k + 1, clips, labels)))
+                .map(|(k, &(clips, targets))| scope.spawn(move || run(k + 1, clips, targets)))
                 .collect();
             let first = run(0, parts[0].0, parts[0].1);
             std::iter::once(first)
@@ -327,6 +386,7 @@ pub fn train(
         "training with `mirror` needs the mirror image of every clip"
     );
     let weights = class_weights(&train.labels);
+    let targets = train.targets(config.soft_labels);
     let mut trainer = Trainer::new(model, config, weights);
     let mut rng = Rng::new(config.seed ^ 0x5EED);
     // Its own stream, so that the shuffle is the same with and without `mirror`.
@@ -334,7 +394,7 @@ pub fn train(
     let mut order: Vec<usize> = (0..train.len()).collect();
     let (mut best, mut best_loss, mut best_epoch) = (trainer.model.valid(), f64::INFINITY, 0);
     let mut history = Vec::with_capacity(config.epochs);
-    let select = select.map(|s| Batches::new(s, config.batch_size));
+    let select = select.map(|s| Batches::new(s, config.batch_size, config.soft_labels));
     for epoch in 1..=config.epochs {
         rng.shuffle(&mut order);
         let mut total = 0.0;
@@ -346,8 +406,8 @@ pub fn train(
                     if mirrored { &train.mirrored[i] } else { &train.clips[i] }.as_slice()
                 })
                 .collect();
-            let labels: Vec<u8> = chunk.iter().map(|&i| train.labels[i]).collect();
-            total += f64::from(trainer.step(&clips, &labels)) * chunk.len() as f64;
+            let targets: Vec<f32> = chunk.iter().map(|&i| targets[i]).collect();
+            total += f64::from(trainer.step(&clips, &targets)) * chunk.len() as f64;
         }
         let current = trainer.model.valid();
         let select_loss = select.as_ref().map(|s| s.loss(&current, weights));
@@ -373,5 +433,28 @@ pub fn train(
         best_epoch,
         history,
         class_weights: weights,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::soft_target;
+
+    #[test]
+    fn a_soft_target_is_the_mean_rating_on_a_zero_to_one_scale() {
+        assert_eq!(soft_target(1, Some(2.0)), 1.0);
+        assert_eq!(soft_target(1, Some(0.4)), 0.6);
+        assert_eq!(soft_target(0, Some(-1.0)), 0.25);
+        assert_eq!(soft_target(0, Some(0.0)), 0.5);
+    }
+
+    #[test]
+    fn the_label_decides_without_a_rating_or_against_it() {
+        assert_eq!(soft_target(1, None), 1.0);
+        assert_eq!(soft_target(0, None), 0.0);
+        // A label rule stricter than "mean above 0" called this mean safe.
+        assert_eq!(soft_target(0, Some(0.4)), 0.0);
+        assert_eq!(soft_target(1, Some(-0.2)), 1.0);
+        assert_eq!(soft_target(1, Some(7.0)), 1.0);
     }
 }
