@@ -4,7 +4,9 @@
 # 7:3 splits per candidate. Rounds 1-2: every candidate changes one thing from the starting point
 # (`start`: 64 units, no clip summary, graphs with `same_lane_relation = true`), then the best
 # graph change is tried with the best model change (`no-same-lane-hidden-100`). Rounds 3-4, from
-# round 2's winner: the hybrid readout (`--clip-summary`), one change each, and an ensemble. The
+# round 2's winner: the hybrid readout (`--clip-summary`), one change each, and an ensemble. Round 5:
+# the hybrid's summary hidden in half the training steps; round 6: soft labels; round 7: the
+# hybrids again once the clip summary held the inverse times (the winner, now the preset). The
 # rule: the highest mean validation AUC among candidates whose top-α removal lowers the risk more
 # than a random vehicle's on at least 80 % of risky validation clips (`--faithfulness`; with a
 # margin: round 3's winner had 80.7 % here and 72.2 % on the test splits); a cheaper candidate
@@ -35,12 +37,14 @@ graphs visible-25 adjacent true 25.0
 
 # name → graphs, then model and training options. Every row spells out what differs from the
 # preset now, so it reruns as it ran: rounds 1 and 2 ran before the hybrid readout, on the preset
-# of then (64 units, no clip summary).
-then="--hidden 64 --lstm-hidden 64 --clip-summary false"
+# of then (64 units, no clip summary); rows of rounds 3-5 ran with the 59-value clip summary of
+# commit 64fd94b (rerun them there for their figures), round 7 with today's 79 values.
+then="--hidden 64 --lstm-hidden 64 --clip-summary false --summary-dropout 0"
+alone="--summary-dropout 0"
 declare -A candidates=(
   [start]="start $then"
-  [hidden-100]="start --hidden 100 --lstm-hidden 100 --clip-summary false"
-  [hidden-32]="start --hidden 32 --lstm-hidden 32 --clip-summary false"
+  [hidden-100]="start --hidden 100 --lstm-hidden 100 --clip-summary false $alone"
+  [hidden-32]="start --hidden 32 --lstm-hidden 32 --clip-summary false $alone"
   [layers-1]="start --layers 1 $then"
   [layers-3]="start --layers 3 $then"
   [sum]="start --aggregation sum $then"
@@ -51,24 +55,32 @@ declare -A candidates=(
   [lanes-relative]="lanes-relative $then"
   [no-same-lane]="no-same-lane $then"
   [visible-25]="visible-25 $then"
-  [no-same-lane-hidden-100]="no-same-lane --hidden 100 --lstm-hidden 100 --clip-summary false"
+  [no-same-lane-hidden-100]="no-same-lane --hidden 100 --lstm-hidden 100 --clip-summary false $alone"
   # Round 3, from round 2's winner (`no-same-lane`): the hybrid readout, then one change each.
-  [summary]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary"
-  [summary-dropout-0.3]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --dropout 0.3"
-  [summary-hidden-32]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary"
-  [summary-patience-40]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --patience 40"
-  [summary-wd-5e-3]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --weight-decay 5e-3"
-  [summary-lr-5e-4]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --lr 5e-4"
+  [summary]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary $alone"
+  [summary-dropout-0.3]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --dropout 0.3 $alone"
+  [summary-hidden-32]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary $alone"
+  [summary-patience-40]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --patience 40 $alone"
+  [summary-wd-5e-3]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --weight-decay 5e-3 $alone"
+  [summary-lr-5e-4]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --lr 5e-4 $alone"
   # Round 4: an ensemble of three of the cheaper 32-unit hybrids in one file.
-  [summary-hidden-32-members-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --members 3"
+  [summary-hidden-32-members-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --members 3 $alone"
   # Round 5 (after round 3's winner failed faithfulness on the test splits): its summary hidden
   # from the classifier in half the training steps.
   [summary-hidden-32-sdrop-0.5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5"
+  # Round 6: training towards the raters' mean rating instead of the 0/1 label (`--soft-labels`).
+  [soft-labels]="no-same-lane $then --soft-labels"
+  # Round 7, after the clip summary gained the inverse times (79 values; rounds 3-5 ran with 59):
+  # rounds 3 and 5's hybrids again.
+  [inverse-summary-hidden-32]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary $alone"
+  [inverse-summary-hidden-32-sdrop-0.5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5"
+  [inverse-summary-sdrop-0.5]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --summary-dropout 0.5"
 )
 round12=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100)
 round34=(summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3 summary-hidden-32-sdrop-0.5)
+round67=(soft-labels inverse-summary-hidden-32-sdrop-0.5 inverse-summary-hidden-32 inverse-summary-sdrop-0.5)
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}")
+[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}" "${round67[@]}")
 echo "| candidate | graphs, options | accuracy | ROC AUC | faithfulness | best epochs | seconds |"
 echo "|---|---|---|---|---|---|---|"
 for name in "${names[@]}"; do

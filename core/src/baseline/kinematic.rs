@@ -1,7 +1,8 @@
 //! A fixed-length summary of a clip's raw frames, for the learned kinematic baseline: how the ego
 //! and the vehicles around it moved — bumper gaps ahead and behind in the ego's lane corridor,
-//! closing speeds, time-to-collision, time headway, the ego's speed and acceleration, how many
-//! vehicles came within 10 and 25 m — each as its minimum, maximum and mean over the clip and its
+//! closing speeds, time-to-collision, time headway (and their inverses, which grow with the
+//! danger instead of flattening at a cap), the ego's speed and acceleration, how many vehicles
+//! came within 10 and 25 m — each as its minimum, maximum and mean over the clip and its
 //! mean over the first and the last third; then the largest deceleration rate to avoid a crash,
 //! the largest deceleration of the ego and of its followers, and the smallest footprint gap.
 //!
@@ -17,8 +18,10 @@ use crate::clip::{Clip, Object};
 const GAP_CAP_M: f64 = 60.0;
 /// Time-to-collision and headway are capped at this (s): not closing reads as this long.
 const TIME_CAP_S: f64 = 10.0;
+/// Inverse times (1/s) are capped at this: a time-to-collision or headway of 0.1 s.
+const INVERSE_CAP_PER_S: f64 = 10.0;
 /// Per-frame quantities summarised.
-const QUANTITIES: usize = 11;
+const QUANTITIES: usize = 15;
 /// Statistics of each quantity: minimum, maximum, mean, mean of the first and of the last third.
 const STATISTICS: usize = 5;
 /// Number of values in a [`kinematic_summary`].
@@ -26,8 +29,11 @@ pub const KINEMATIC_SUMMARY_LEN: usize = QUANTITIES * STATISTICS + 4;
 
 /// Fixed scales of the summary's values as the model reads them ([`scaled_summary`]): one per
 /// quantity (gaps and the footprint gap 60 m, closing speeds 10 m/s, times 10 s, the ego's speed
-/// 30 m/s, vehicles within 10 / 25 m 5 / 10, decelerations 5 m/s², DRAC 10 m/s²).
-const QUANTITY_SCALES: [f64; QUANTITIES] = [60.0, 60.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 30.0, 5.0, 10.0];
+/// 30 m/s, vehicles within 10 / 25 m 5 / 10, inverse times 1/s, decelerations 5 m/s², DRAC
+/// 10 m/s²).
+const QUANTITY_SCALES: [f64; QUANTITIES] = [
+    60.0, 60.0, 10.0, 10.0, 10.0, 10.0, 10.0, 10.0, 30.0, 5.0, 10.0, 1.0, 1.0, 1.0, 1.0,
+];
 /// Scales of the four values after the quantities' statistics: DRAC, ego and follower
 /// decelerations, footprint gap.
 const EXTRA_SCALES: [f64; 4] = [10.0, 5.0, 5.0, 60.0];
@@ -40,7 +46,7 @@ const SCALED_CLIP: f64 = 5.0;
 pub struct FrameKinematics {
     /// [`QUANTITIES`] values: gap ahead, gap behind, closing speed ahead, closing speed behind,
     /// TTC ahead, TTC behind, ego headway, follower headway, ego speed, vehicles within 10 m,
-    /// vehicles within 25 m.
+    /// vehicles within 25 m, then the inverses of the four times (1/s, 0 when not closing).
     values: [f64; QUANTITIES],
     /// Deceleration needed to avoid the leader (m/s², 0 when not closing).
     drac: f64,
@@ -161,6 +167,7 @@ fn surroundings(clip: &Clip, ego: &Object, objects: &[Object]) -> FrameKinematic
             TIME_CAP_S
         }
     };
+    let inverse_time = |gap: f64, speed: f64| (speed.max(0.0) / gap.max(0.1)).min(INVERSE_CAP_PER_S);
     let (gap_ahead, gap_behind) = (gap(ahead), gap(behind));
     let follower_vx = behind.map_or(0.0, |(_, o)| vx(o));
     let drac = match ahead {
@@ -180,6 +187,10 @@ fn surroundings(clip: &Clip, ego: &Object, objects: &[Object]) -> FrameKinematic
             ego.speed,
             within_10,
             within_25,
+            inverse_time(gap_ahead, closing_ahead),
+            inverse_time(gap_behind, closing_behind),
+            inverse_time(gap_ahead, ego_vx),
+            inverse_time(gap_behind, follower_vx),
         ],
         drac,
         footprint_gap,
@@ -212,8 +223,12 @@ mod tests {
         // Closing speed ahead 5 m/s throughout; TTC ahead min 9.5 / 5 = 1.9 s.
         assert!((summary[2 * STATISTICS + 2] - 5.0).abs() < 1e-9);
         assert!((summary[4 * STATISTICS] - 1.9).abs() < 1e-9);
-        // No one behind: the gap reads as the cap.
+        // Inverse TTC ahead at most 5 / 9.5 per second; the ego's inverse headway at least 20 / 10.
+        assert!((summary[11 * STATISTICS + 1] - 5.0 / 9.5).abs() < 1e-9);
+        assert!((summary[13 * STATISTICS] - 2.0).abs() < 1e-9);
+        // No one behind: the gap reads as the cap, its inverse TTC as 0.
         assert_eq!(summary[STATISTICS], GAP_CAP_M);
+        assert_eq!(summary[12 * STATISTICS + 1], 0.0);
         // DRAC: 25 / (2 · 9.5).
         assert!((summary[QUANTITIES * STATISTICS] - 25.0 / 19.0).abs() < 1e-9);
     }
