@@ -372,6 +372,8 @@ fn the_kinematic_preset_is_recorded_and_predict_follows_it() {
     assert_eq!(header["model"]["conv"], "Edge", "{}", header["model"]);
     assert_eq!(header["model"]["pooling"], "Attention");
     assert_eq!(header["model"]["attributes"], true);
+    assert_eq!(header["model"]["clip_summary"], true, "the hybrid readout");
+    assert_eq!(header["model"]["summary_dropout"], 0.5);
     assert_eq!(header["graph"]["lanes"], "adjacent");
     assert_eq!(
         header["graph"]["attributes"]["ttc_cap_s"], 10.0,

@@ -138,17 +138,20 @@ impl ModelConfig {
     }
 
     /// Beyond the paper, for graphs of [`crate::GraphConfig::kinematic`]: the node and edge
-    /// attributes read by two edge-conditioned layers of 64 units, attention over the nodes and
-    /// attention over the frames (chosen on validation data: see `docs/model-card.md`; the
-    /// hybrid readout, `clip_summary`, measured better but less faithful, so it is not the preset).
+    /// attributes read by two edge-conditioned layers of 32 units, attention over the nodes and
+    /// attention over the frames, and a classifier that also reads the clip's kinematic summary,
+    /// hidden from it in half the training steps so that α stays faithful (chosen on validation
+    /// data: see `docs/model-card.md`).
     pub fn kinematic() -> Self {
         Self {
-            hidden: 64,
-            lstm_hidden: 64,
+            hidden: 32,
+            lstm_hidden: 32,
             pooling: Pooling::Attention,
             kinematic: true,
             attributes: true,
             conv: Conv::Edge,
+            clip_summary: true,
+            summary_dropout: 0.5,
             ..Self::new()
         }
     }
