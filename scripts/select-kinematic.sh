@@ -75,12 +75,18 @@ declare -A candidates=(
   [inverse-summary-hidden-32]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary $alone"
   [inverse-summary-hidden-32-sdrop-0.5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5"
   [inverse-summary-sdrop-0.5]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --summary-dropout 0.5"
+  # Round 8, one change each from round 7's winner: every clip's loss weighed the same, soft
+  # labels, three members.
+  [unbalanced]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --balance-classes false"
+  [preset-soft-labels]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --soft-labels"
+  [preset-members-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --members 3"
 )
 round12=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100)
 round34=(summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3 summary-hidden-32-sdrop-0.5)
 round67=(soft-labels inverse-summary-hidden-32-sdrop-0.5 inverse-summary-hidden-32 inverse-summary-sdrop-0.5)
+round8=(unbalanced preset-soft-labels preset-members-3)
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}" "${round67[@]}")
+[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}" "${round67[@]}" "${round8[@]}")
 echo "| candidate | graphs, options | accuracy | ROC AUC | faithfulness | best epochs | seconds |"
 echo "|---|---|---|---|---|---|---|"
 for name in "${names[@]}"; do

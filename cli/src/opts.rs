@@ -219,6 +219,10 @@ pub struct TrainArgs {
     /// in the paper; `--soft-labels` alone means true) [false].
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub soft_labels: Option<bool>,
+    /// Weigh each clip's loss by its class's inverse frequency, as the paper does (`false`: every
+    /// clip counts the same, which favours accuracy over balanced accuracy) [true].
+    #[arg(long, num_args = 0..=1, default_missing_value = "true")]
+    pub balance_classes: Option<bool>,
 }
 
 /// A count of at least 1.
@@ -347,6 +351,7 @@ impl TrainArgs {
             mirror: self.mirror.unwrap_or(base.mirror),
             shards: self.shards as usize,
             soft_labels: self.soft_labels.unwrap_or(base.soft_labels),
+            balance_classes: self.balance_classes.unwrap_or(base.balance_classes),
         }
     }
 }

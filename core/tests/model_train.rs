@@ -133,6 +133,23 @@ fn soft_labels_train_towards_the_mean_ratings() {
 }
 
 #[test]
+fn unbalanced_training_weighs_every_clip_the_same() {
+    // Three safe clips and two risky ones.
+    let data = dataset(5, 3);
+    let config = TrainConfig::new().with_epochs(1).with_batch_size(2);
+    let run = |config: &TrainConfig| train(&ModelConfig::new(), config, &data, None, &mut |_| {});
+    let balanced = run(&config);
+    assert_eq!(balanced.class_weights, class_weights(&data.labels));
+    assert!(
+        balanced.class_weights[1] > balanced.class_weights[0],
+        "the rarer class weighs more"
+    );
+    let unbalanced = run(&config.clone().with_balance_classes(false));
+    assert_eq!(unbalanced.class_weights, [1.0, 1.0]);
+    assert_ne!(snapshot(&unbalanced.model)[0].1, snapshot(&balanced.model)[0].1);
+}
+
+#[test]
 fn mirror_training_draws_from_the_mirror_images() {
     let data = dataset(4, 7);
     assert_ne!(data.mirrored, data.clips, "the mirror images differ from the clips");

@@ -47,6 +47,10 @@ pub struct TrainConfig {
     /// known) instead of its 0/1 label, in the training and the selection loss. Not in the paper.
     #[config(default = false)]
     pub soft_labels: bool,
+    /// Weigh every clip's loss by its class's inverse frequency ([`class_weights`]), as the
+    /// paper does; without, every clip counts the same.
+    #[config(default = true)]
+    pub balance_classes: bool,
 }
 
 impl TrainConfig {
@@ -385,7 +389,11 @@ pub fn train(
         !config.mirror || train.mirrored.len() == train.len(),
         "training with `mirror` needs the mirror image of every clip"
     );
-    let weights = class_weights(&train.labels);
+    let weights = if config.balance_classes {
+        class_weights(&train.labels)
+    } else {
+        [1.0, 1.0]
+    };
     let targets = train.targets(config.soft_labels);
     let mut trainer = Trainer::new(model, config, weights);
     let mut rng = Rng::new(config.seed ^ 0x5EED);
