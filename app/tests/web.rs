@@ -174,13 +174,17 @@ fn the_reveal_colours_the_asked_vehicle_reddest_where_it_matters_and_the_ego_apa
     let o = clip.frames[best].object(&top).unwrap();
     let max = r.weight_max(&clip);
     assert_eq!(draw::fill(&clip, best, o, Some(&r), max), draw::attention_colour(1.0));
-    // A frame the model gives no weight (β ≈ 0) shows its vehicles at the ramp's pale end,
-    // whatever their α: nothing there is highlighted.
+    // A frame the model gives no weight (β = 0; here the frame it weighs least, set to 0) shows
+    // its vehicles at the ramp's pale end, whatever their α: nothing there is highlighted.
     let ignored = (0..clip.frames.len())
-        .find(|&i| r.frames[i].beta < 1e-4)
-        .expect("a frame with β ≈ 0");
+        .min_by(|&a, &b| r.frames[a].beta.total_cmp(&r.frames[b].beta))
+        .unwrap();
+    assert_ne!(ignored, best, "the frame weighed least is not the one weighed most");
+    let mut quiet = r.clone();
+    quiet.frames[ignored].beta = 0.0;
+    let quiet_max = quiet.weight_max(&clip);
     for v in clip.frames[ignored].objects.iter().filter(|v| v.id != clip.ego_id) {
-        let c = rgb_of(&draw::fill(&clip, ignored, v, Some(&r), max));
+        let c = rgb_of(&draw::fill(&clip, ignored, v, Some(&quiet), quiet_max));
         let low = rgb_of(&draw::attention_colour(0.0));
         assert!(c.iter().zip(low).all(|(a, b)| (a - b).abs() <= 3.0), "{}: {c:?}", v.id);
     }
