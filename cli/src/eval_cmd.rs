@@ -4,6 +4,7 @@ use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use scenerisk_core::baseline::boosted::{BoostedTrees, DEPTH, ROUNDS};
 use scenerisk_core::baseline::kinematic::kinematic_summary;
 use scenerisk_core::baseline::logistic::Logistic;
 use scenerisk_core::baseline::summary::graph_summary;
@@ -114,6 +115,11 @@ const LEARNED_BASELINES: [&str; 2] = [
     "baseline: logistic regression on per-clip summaries of the graphs (learned)",
     "baseline: logistic regression on per-clip kinematic summaries of the frames (learned)",
 ];
+
+/// Name of the gradient-boosted trees' row, printed after the [`LEARNED_BASELINES`] (on the
+/// kinematic summaries, as the second of them).
+const BOOSTED_BASELINE: &str =
+    "baseline: gradient-boosted trees on per-clip kinematic summaries of the frames (learned)";
 
 /// What `--data` must allow: the stratified split keeps one clip of each class on either side
 /// once the class has two.
@@ -238,6 +244,7 @@ impl Report<'_> {
         for b in 0..LEARNED_BASELINES.len() {
             results.push(learned_baseline_row(b, splits, train_set, test_set));
         }
+        results.push(boosted_baseline_row(splits, train_set, test_set));
         for (r, (name, config)) in self.rows.iter().enumerate() {
             let mut row = empty_row(name, Some(config.clone()));
             let mut drops = Vec::new();
@@ -339,6 +346,23 @@ fn learned_baseline_row(
         let risk: Vec<f32> = test_rows.iter().map(|r| model.risk(r)).collect();
         let m = Metrics::of(&test_labels, &risk);
         print_split(name, split, &m, &format!("l2 {SUMMARY_L2}"));
+        row.splits.push(m);
+    }
+    row
+}
+
+/// The gradient-boosted trees on every split: fitted on the training clips' kinematic summaries,
+/// scored on the test clips'.
+fn boosted_baseline_row(splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
+    let mut row = empty_row(BOOSTED_BASELINE, None);
+    for (split, (train, test)) in splits.iter().enumerate() {
+        let ((train_rows, train_labels), (test_rows, test_labels)) = (
+            train_set.pick(|s| &s.summaries[1], train),
+            test_set.pick(|s| &s.summaries[1], test),
+        );
+        let risk = BoostedTrees::fit(&train_rows, &train_labels).risks(&test_rows);
+        let m = Metrics::of(&test_labels, &risk);
+        print_split(BOOSTED_BASELINE, split, &m, &format!("{ROUNDS} trees of depth {DEPTH}"));
         row.splits.push(m);
     }
     row

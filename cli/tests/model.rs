@@ -181,7 +181,7 @@ fn eval_reports_the_baselines_next_to_the_model() {
     assert!(table.contains("| model |"), "{table}");
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     let rows = summary["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 5);
+    assert_eq!(rows.len(), 6);
     for baseline in &rows[..2] {
         assert_eq!(
             baseline["gap_thresholds_m"].as_array().unwrap().len(),
@@ -210,7 +210,23 @@ fn eval_reports_the_baselines_next_to_the_model() {
         }
         assert_eq!(learned["splits"].as_array().unwrap().len(), 2);
     }
-    for epoch in rows[4]["best_epochs"].as_array().unwrap() {
+    let boosted = &rows[4];
+    assert!(
+        boosted["name"].as_str().unwrap().contains("gradient-boosted trees"),
+        "{boosted}"
+    );
+    assert!(boosted["model"].is_null());
+    let aucs: Vec<f64> = boosted["splits"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["auc"].as_f64().unwrap())
+        .collect();
+    assert!(
+        aucs.len() == 2 && aucs.iter().all(|a| (0.0..=1.0).contains(a)),
+        "{boosted}"
+    );
+    for epoch in rows[5]["best_epochs"].as_array().unwrap() {
         assert!((1..=3).contains(&epoch.as_u64().unwrap()), "{epoch}");
     }
     assert_eq!(summary["train"]["patience"], 1);
@@ -449,8 +465,8 @@ fn one_trained_model_is_tested_on_every_test_set_with_its_faithfulness() {
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     let sets = summary["test_sets"].as_array().unwrap();
     assert_eq!(sets.len(), 2);
-    let once = &sets[0]["rows"][4];
-    let doubled = &sets[1]["rows"][4];
+    let once = &sets[0]["rows"][5];
+    let doubled = &sets[1]["rows"][5];
     assert_eq!(once["name"], "model");
     // The same model on the same clips twice: the same AUC, twice the risky clips checked.
     assert_eq!(once["splits"][0]["auc"], doubled["splits"][0]["auc"]);

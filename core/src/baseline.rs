@@ -4,10 +4,11 @@
 //! - from the scene graphs (what the model sees): the closest distance relation between the ego
 //!   and a vehicle that shares one of its lanes.
 //!
-//! Two are learned: a logistic regression ([`logistic`]) on a fixed-length summary of the clip's
+//! Three are learned: a logistic regression ([`logistic`]) on a fixed-length summary of the clip's
 //! scene graphs ([`summary`]), a yardstick for what a simple learner gets out of the same graphs,
 //! and the same on a summary of the raw frames' kinematics ([`kinematic`]: gaps, closing speeds,
-//! time-to-collision), what it gets out of the frames themselves.
+//! time-to-collision), what it gets out of the frames themselves; and gradient-boosted trees
+//! ([`boosted`], with the `train` feature) on the kinematic summary, a stronger learner on it.
 
 use crate::clip::Clip;
 use crate::config::GraphConfig;
@@ -15,6 +16,8 @@ use crate::graph::GraphTensors;
 use crate::metrics::Confusion;
 use crate::vocab::{NodeType, Relation};
 
+#[cfg(feature = "train")]
+pub mod boosted;
 pub mod kinematic;
 pub mod logistic;
 pub mod summary;
