@@ -6,7 +6,10 @@
 # graph change is tried with the best model change (`no-same-lane-hidden-100`). Rounds 3-4, from
 # round 2's winner: the hybrid readout (`--clip-summary`), one change each, and an ensemble. Round 5:
 # the hybrid's summary hidden in half the training steps; round 6: soft labels; round 7: the
-# hybrids again once the clip summary held the inverse times (the winner, now the preset). The
+# hybrids again once the clip summary held the inverse times; round 8: one change each to it;
+# round 9: the validation split, learning rate and patience; round 11: the average of
+# independently trained members (the winner, three of them, now the preset); round 12: soft
+# labels on it. The
 # rule: the highest mean validation AUC among candidates whose top-α removal lowers the risk more
 # than a random vehicle's on at least 80 % of risky validation clips (`--faithfulness`; with a
 # margin: round 3's winner had 80.7 % here and 72.2 % on the test splits); a cheaper candidate
@@ -39,8 +42,10 @@ graphs visible-25 adjacent true 25.0
 # preset now, so it reruns as it ran: rounds 1 and 2 ran before the hybrid readout, on the preset
 # of then (64 units, no clip summary); rows of rounds 3-5 ran with the 59-value clip summary of
 # commit 64fd94b (rerun them there for their figures), round 7 with today's 79 values.
-then="--hidden 64 --lstm-hidden 64 --clip-summary false --summary-dropout 0"
-alone="--summary-dropout 0"
+# Rows before round 11 trained one model (`--independent-members 1`, `$single`).
+single="--independent-members 1"
+then="--hidden 64 --lstm-hidden 64 --clip-summary false --summary-dropout 0 $single"
+alone="--summary-dropout 0 $single"
 declare -A candidates=(
   [start]="start $then"
   [hidden-100]="start --hidden 100 --lstm-hidden 100 --clip-summary false $alone"
@@ -67,26 +72,43 @@ declare -A candidates=(
   [summary-hidden-32-members-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --members 3 $alone"
   # Round 5 (after round 3's winner failed faithfulness on the test splits): its summary hidden
   # from the classifier in half the training steps.
-  [summary-hidden-32-sdrop-0.5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5"
+  [summary-hidden-32-sdrop-0.5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 $single"
   # Round 6: training towards the raters' mean rating instead of the 0/1 label (`--soft-labels`).
   [soft-labels]="no-same-lane $then --soft-labels"
   # Round 7, after the clip summary gained the inverse times (79 values; rounds 3-5 ran with 59):
   # rounds 3 and 5's hybrids again.
   [inverse-summary-hidden-32]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary $alone"
-  [inverse-summary-hidden-32-sdrop-0.5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5"
-  [inverse-summary-sdrop-0.5]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --summary-dropout 0.5"
+  [inverse-summary-hidden-32-sdrop-0.5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 $single"
+  [inverse-summary-sdrop-0.5]="no-same-lane --hidden 64 --lstm-hidden 64 --clip-summary --summary-dropout 0.5 $single"
   # Round 8, one change each from round 7's winner: every clip's loss weighed the same, soft
   # labels, three members.
-  [unbalanced]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --balance-classes false"
-  [preset-soft-labels]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --soft-labels"
-  [preset-members-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --members 3"
+  [unbalanced]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --balance-classes false $single"
+  [preset-soft-labels]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --soft-labels $single"
+  [preset-members-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --members 3 $single"
+  # Round 9, one change each from round 7's winner: a smaller or larger validation split, half
+  # the learning rate, twice the patience.
+  [val-frac-0.1]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --val-frac 0.1 $single"
+  [val-frac-0.25]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --val-frac 0.25 $single"
+  [preset-lr-5e-4]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --lr 5e-4 $single"
+  [preset-patience-40]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --patience 40 $single"
+  # Round 10 (Platt scaling on the validation split) ran with a prototype that is not in the
+  # repository; its rows are in docs/model-card.md.
+  # Round 11: the average of three (or five) presets trained one after the other, each on a
+  # validation split of its own.
+  [preset-independent-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3"
+  [preset-independent-2]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 2"
+  [preset-independent-5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 5"
+  # Round 12: round 11's winner with soft labels.
+  [preset-independent-3-soft-labels]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 --soft-labels"
 )
 round12=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100)
 round34=(summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3 summary-hidden-32-sdrop-0.5)
 round67=(soft-labels inverse-summary-hidden-32-sdrop-0.5 inverse-summary-hidden-32 inverse-summary-sdrop-0.5)
 round8=(unbalanced preset-soft-labels preset-members-3)
+round9=(val-frac-0.1 val-frac-0.25 preset-lr-5e-4 preset-patience-40)
+round1112=(preset-independent-2 preset-independent-3 preset-independent-5 preset-independent-3-soft-labels)
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}" "${round67[@]}" "${round8[@]}")
+[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}" "${round67[@]}" "${round8[@]}" "${round9[@]}" "${round1112[@]}")
 echo "| candidate | graphs, options | accuracy | ROC AUC | faithfulness | best epochs | seconds |"
 echo "|---|---|---|---|---|---|---|"
 for name in "${names[@]}"; do

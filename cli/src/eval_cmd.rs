@@ -379,7 +379,7 @@ fn train_and_predict(
     label: &str,
 ) -> Result<RunResult, CliError> {
     let show_bar = args.worker.is_none();
-    let trained = fit(config, train_config, &args.train, train, Some(test), label, show_bar);
+    let (trained, _) = fit(config, train_config, &args.train, train, Some(test), label, show_bar);
     let clips: Vec<&[GraphTensors]> = test.clips.iter().map(Vec::as_slice).collect();
     let risk = trained
         .model

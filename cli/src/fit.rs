@@ -1,16 +1,73 @@
 //! One training run with its progress report: carve the validation split, train, select.
 
 use indicatif::{ProgressBar, ProgressStyle};
-use scenerisk_core::model::ModelConfig;
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trained, train};
+use scenerisk_core::model::{ModelConfig, RiskModel};
 use scenerisk_core::split::{Rng, stratified_split};
+use serde::Serialize;
 
 use crate::opts::TrainArgs;
 
 /// Trains on `data` with `config`, selecting on a stratified validation split of it, or on `test`
-/// with `--paper-selection`. With `show_bar`, progress shows as a bar prefixed by `label`; without, not
-/// at all (for worker processes, whose bars would garble one another).
+/// with `--paper-selection`; with [`TrainConfig::independent_members`] N, N such runs (seeds
+/// `seed`, `seed + 1`, …, each with a validation split of its own) averaged in one model, whose
+/// selected epoch and history are the first run's. Also returns every run's [`Run`]. With
+/// `show_bar`, progress shows as a bar prefixed by `label`; without, not at all (for worker
+/// processes, whose bars would garble one another).
 pub fn fit(
+    model: &ModelConfig,
+    config: &TrainConfig,
+    args: &TrainArgs,
+    data: &Dataset,
+    test: Option<&Dataset>,
+    label: &str,
+    show_bar: bool,
+) -> (Trained, Vec<Run>) {
+    let first = fit_one(model, config, args, data, test, label, show_bar);
+    let mut runs = vec![Run::of(&first)];
+    if config.independent_members <= 1 {
+        return (first, runs);
+    }
+    let others = (1..config.independent_members)
+        .map(|k| {
+            let config = TrainConfig {
+                seed: config.seed.wrapping_add(k as u64),
+                ..config.clone()
+            };
+            let label = format!("{label} member {}", k + 1);
+            let trained = fit_one(model, &config, args, data, test, &label, show_bar);
+            runs.push(Run::of(&trained));
+            trained.model
+        })
+        .collect();
+    let trained = Trained {
+        model: RiskModel::ensemble(first.model, others),
+        ..first
+    };
+    (trained, runs)
+}
+
+/// What one training run of [`fit`] did.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct Run {
+    /// The epoch it selected.
+    pub best_epoch: usize,
+    /// The epochs it ran.
+    pub epochs: usize,
+}
+
+impl Run {
+    /// The run that gave `trained`.
+    fn of(trained: &Trained) -> Self {
+        Self {
+            best_epoch: trained.best_epoch,
+            epochs: trained.history.len(),
+        }
+    }
+}
+
+/// One training run of [`fit`].
+fn fit_one(
     model: &ModelConfig,
     config: &TrainConfig,
     args: &TrainArgs,

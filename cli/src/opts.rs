@@ -70,6 +70,12 @@ impl GraphArgs {
             );
         }
         let train_config = train.config(&train_base);
+        if train_config.independent_members > 1 && model.members > 1 {
+            return Err(
+                "--independent-members averages models of one member each: with --members, add --independent-members 1"
+                    .into(),
+            );
+        }
         Ok(Configs {
             graph,
             model,
@@ -223,6 +229,11 @@ pub struct TrainArgs {
     /// clip counts the same, which favours accuracy over balanced accuracy) [true].
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub balance_classes: Option<bool>,
+    /// Train this many models one after the other (seeds `--seed`, `--seed` + 1, …, each with a
+    /// validation split of its own) and average their outputs in one model file (unlike
+    /// `--members`, trained together; not in the paper) [paper: 1, kinematic: 3].
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=8))]
+    pub independent_members: Option<u64>,
 }
 
 /// A count of at least 1.
@@ -352,6 +363,9 @@ impl TrainArgs {
             shards: self.shards as usize,
             soft_labels: self.soft_labels.unwrap_or(base.soft_labels),
             balance_classes: self.balance_classes.unwrap_or(base.balance_classes),
+            independent_members: self
+                .independent_members
+                .map_or(base.independent_members, |n| n as usize),
         }
     }
 }

@@ -47,7 +47,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         (None, false) => None,
     };
     let started = std::time::Instant::now();
-    let trained = fit(&model, &train, &args.train, &data, test.as_ref(), "train", true);
+    let (trained, runs) = fit(&model, &train, &args.train, &data, test.as_ref(), "train", true);
     let seconds = started.elapsed().as_secs_f64();
     for s in &trained.history {
         let select = s.select_loss.map_or(String::new(), |l| format!(" select_loss {l:.5}"));
@@ -63,19 +63,21 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "data": args.data,
         "clips": data.len(),
         "risky": data.labels.iter().filter(|&&y| y == 1).count(),
-        "model": model,
+        "model": trained.model.config,
         "train": train,
         "val_frac": args.train.val_frac,
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
         "best_epoch": trained.best_epoch,
+        "runs": runs,
         "class_weights": trained.class_weights,
         "history": trained.history,
     });
     let mut summary = metadata.clone();
     summary["seconds"] = seconds.into();
-    let epochs_run = trained.history.len().max(1);
+    let epochs_run = runs.iter().map(|r| r.epochs).sum::<usize>().max(1);
     summary["clips_per_second"] = ((data.len() * epochs_run) as f64 / seconds).into();
-    let header = ModelHeader::new(model, graph, metadata);
+    // The trained model's own config: with independent members it holds them all.
+    let header = ModelHeader::new(trained.model.config.clone(), graph, metadata);
     let bytes = to_bytes(&trained.model, &header).map_err(|e| e.to_string())?;
     std::fs::write(&args.out, bytes).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let summary_path = args.summary.clone().unwrap_or_else(|| {

@@ -390,6 +390,11 @@ fn the_kinematic_preset_is_recorded_and_predict_follows_it() {
     assert_eq!(header["model"]["attributes"], true);
     assert_eq!(header["model"]["clip_summary"], true, "the hybrid readout");
     assert_eq!(header["model"]["summary_dropout"], 0.5);
+    assert_eq!(
+        header["metadata"]["train"]["independent_members"], 3,
+        "three models trained one after the other"
+    );
+    assert_eq!(header["model"]["members"], 3, "averaged in one file");
     assert_eq!(header["graph"]["lanes"], "adjacent");
     assert_eq!(
         header["graph"]["attributes"]["ttc_cap_s"], 10.0,
@@ -417,6 +422,23 @@ fn the_kinematic_preset_is_recorded_and_predict_follows_it() {
     let clip = first["clip_id"].as_str().unwrap();
     scenerisk(&["explain", "--model", &model, SAMPLES, "--clip", clip, "--out", &svg]);
     assert!(std::fs::read_to_string(&svg).unwrap().contains("node attention α"));
+}
+
+#[test]
+fn members_trained_together_and_apart_do_not_mix() {
+    let args = [
+        "train",
+        "--data",
+        SAMPLES,
+        "--out",
+        &scratch("never-mixed.srm"),
+        "--preset",
+        "kinematic",
+    ];
+    let out = run(&[&args[..], &["--members", "2"][..]].concat());
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--independent-members 1"), "{err}");
 }
 
 #[test]

@@ -48,7 +48,8 @@ fn graphs_with(seed: u64, risky: bool, config: &GraphConfig) -> Vec<GraphTensors
 }
 
 /// The `kinematic` preset's model on its graphs: forward of the 36-frame clip at batch 1 (as
-/// inference batches it) and one training step at batch 16, reported per clip.
+/// inference batches it), as shipped (the average of its independently trained members) and of
+/// one member, and one training step of one member at batch 16, reported per clip.
 fn kinematic(c: &mut Criterion) {
     keep_freed_memory();
     let device = device::inference_device();
@@ -56,14 +57,26 @@ fn kinematic(c: &mut Criterion) {
     let model = config.init(&device::seeded(device.clone(), 0)).valid();
     let graph = GraphConfig::kinematic();
     let graphs = graphs_with(1, true, &graph);
+    // As shipped: the average of the preset's independently trained members.
+    let members = TrainConfig::kinematic().independent_members;
+    let shipped = config
+        .clone()
+        .with_members(members)
+        .init(&device::seeded(device.clone(), 0))
+        .valid();
     let mut group = c.benchmark_group("kinematic");
     group.throughput(Throughput::Elements(1));
-    group.bench_function("forward_1_clip_36_frames", |b| {
-        b.iter(|| {
-            let batch = model.batch(&[graphs.as_slice()], &device);
-            black_box(model.forward(black_box(&batch)).risk.into_scalar::<f32>())
-        })
-    });
+    for (name, model) in [
+        ("forward_1_clip_36_frames", &shipped),
+        ("forward_1_clip_36_frames_1_member", &model),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let batch = model.batch(&[graphs.as_slice()], &device);
+                black_box(model.forward(black_box(&batch)).risk.into_scalar::<f32>())
+            })
+        });
+    }
     let data: Vec<Vec<GraphTensors>> = (0..16).map(|i| graphs_with(i, i % 2 == 0, &graph)).collect();
     let clips: Vec<&[GraphTensors]> = data.iter().map(Vec::as_slice).collect();
     let labels: Vec<u8> = (0..16).map(|i| u8::from(i % 2 == 0)).collect();

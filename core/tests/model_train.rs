@@ -10,7 +10,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use scenerisk_core::model::file::{self, ModelFileError, ModelHeader};
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trainer, class_weights, train};
-use scenerisk_core::model::{Aggregation, GraphBatch, ModelConfig, Pooling, Readout, Temporal, device};
+use scenerisk_core::model::{Aggregation, GraphBatch, ModelConfig, Pooling, Readout, RiskModel, Temporal, device};
 use scenerisk_core::{Clip, GraphConfig, GraphTensors, SceneGraph};
 
 /// `count` clips, alternating safe and risky, of 8..=11 frames and 2..=5 other cars, with their
@@ -230,6 +230,29 @@ fn sharded_training_is_deterministic_and_draws_its_own_dropout() {
     let first = sharded();
     assert_eq!(first, sharded());
     assert_ne!(first, trained_weights(&data, TrainConfig::new()));
+}
+
+#[test]
+fn an_ensemble_averages_the_logits_of_its_members() {
+    let data = dataset(4, 8);
+    let device = device::inference_device();
+    let models: Vec<RiskModel> = (0..3)
+        .map(|seed| ModelConfig::new().init(&device::seeded(device.clone(), seed)).valid())
+        .collect();
+    let batch = GraphBatch::new(&refs(&data), &device);
+    let logits = |m: &RiskModel| {
+        let l = m.forward(&batch).logits.into_data().convert::<f32>();
+        l.try_to_vec::<f32>().unwrap()
+    };
+    let each: Vec<Vec<f32>> = models.iter().map(logits).collect();
+    let mut models = models.into_iter();
+    let first = models.next().unwrap();
+    let ensemble = RiskModel::ensemble(first, models.collect());
+    assert_eq!(ensemble.config.members, 3);
+    for (k, mean) in logits(&ensemble).iter().enumerate() {
+        let expected = each.iter().map(|l| l[k]).sum::<f32>() / 3.0;
+        assert!((mean - expected).abs() < 1e-5, "logit {k}: {mean} against {expected}");
+    }
 }
 
 #[test]

@@ -117,6 +117,14 @@ impl ModelConfig {
 }
 
 impl RiskModel {
+    /// One model that averages the outputs of `first` and `others` (one member each, of one
+    /// configuration), as [`ModelConfig::members`] does for members trained together.
+    pub fn ensemble(mut first: RiskModel, others: Vec<RiskModel>) -> RiskModel {
+        first.config.members = 1 + others.len();
+        first.members = others;
+        first
+    }
+
     /// The model with every MR-GCN layer (SAGPool's score included) knowing every relation of this
     /// build; a model from an older file hears nothing over the relations appended since.
     pub fn with_all_relations(self) -> Self {

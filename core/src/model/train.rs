@@ -51,17 +51,25 @@ pub struct TrainConfig {
     /// paper does; without, every clip counts the same.
     #[config(default = true)]
     pub balance_classes: bool,
+    /// Train this many models one after the other (seeds `seed`, `seed + 1`, …, each selected on
+    /// a validation split of its own) and average their outputs in one model
+    /// ([`RiskModel::ensemble`]; unlike [`ModelConfig::members`], trained together). Not in the
+    /// paper.
+    #[config(default = 1)]
+    pub independent_members: usize,
 }
 
 impl TrainConfig {
     /// The training of [`ModelConfig::kinematic`], chosen on validation data (see
     /// `docs/model-card.md`): a larger learning rate, early stopping after 20 epochs without a
-    /// better validation loss, and mirror images.
+    /// better validation loss, mirror images, and the average of three models trained one after
+    /// the other.
     pub fn kinematic() -> Self {
         Self {
             lr: 1e-3,
             patience: Some(20),
             mirror: true,
+            independent_members: 3,
             ..Self::new()
         }
     }
