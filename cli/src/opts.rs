@@ -174,8 +174,9 @@ pub struct ModelArgs {
     /// With `--clip-summary`: probability of hiding a clip's summary in a training step [0].
     #[arg(long)]
     pub summary_dropout: Option<f64>,
-    /// Ensemble size: models trained apart from one seed stream, stored in one file, their
-    /// outputs averaged (1..=8) [1].
+    /// Ensemble size: models trained side by side from one seed stream (one validation split,
+    /// one early stop), stored in one file, their outputs averaged (1..=8; not with
+    /// `--independent-members` above 1) [1].
     #[arg(long)]
     pub members: Option<usize>,
 }
