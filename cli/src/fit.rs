@@ -23,25 +23,25 @@ pub fn fit(
     label: &str,
     show_bar: bool,
 ) -> (Trained, Vec<Run>) {
-    let first = fit_one(model, config, args, data, test, label, show_bar);
-    let mut runs = vec![Run::of(&first)];
-    if config.independent_members <= 1 {
-        return (first, runs);
-    }
-    let others = (1..config.independent_members)
+    let trained: Vec<Trained> = (0..config.independent_members.max(1))
         .map(|k| {
             let config = TrainConfig {
                 seed: config.seed.wrapping_add(k as u64),
                 ..config.clone()
             };
-            let label = format!("{label} member {}", k + 1);
-            let trained = fit_one(model, &config, args, data, test, &label, show_bar);
-            runs.push(Run::of(&trained));
-            trained.model
+            let label = if k == 0 {
+                label.to_owned()
+            } else {
+                format!("{label} member {}", k + 1)
+            };
+            fit_one(model, &config, args, data, test, &label, show_bar)
         })
         .collect();
+    let runs = trained.iter().map(Run::of).collect();
+    let mut trained = trained.into_iter();
+    let first = trained.next().expect("at least one run");
     let trained = Trained {
-        model: RiskModel::ensemble(first.model, others),
+        model: RiskModel::ensemble(first.model, trained.map(|t| t.model).collect()),
         ..first
     };
     (trained, runs)

@@ -249,6 +249,13 @@ fn an_ensemble_averages_the_logits_of_its_members() {
     let first = models.next().unwrap();
     let ensemble = RiskModel::ensemble(first, models.collect());
     assert_eq!(ensemble.config.members, 3);
+    let together = ModelConfig::new().with_members(2).init(&device).valid();
+    let alone = RiskModel::ensemble(together, Vec::new());
+    assert_eq!(
+        (alone.config.members, alone.members.len()),
+        (2, 1),
+        "members trained together stay"
+    );
     for (k, mean) in logits(&ensemble).iter().enumerate() {
         let expected = each.iter().map(|l| l[k]).sum::<f32>() / 3.0;
         assert!((mean - expected).abs() < 1e-5, "logit {k}: {mean} against {expected}");

@@ -117,11 +117,12 @@ impl ModelConfig {
 }
 
 impl RiskModel {
-    /// One model that averages the outputs of `first` and `others` (one member each, of one
-    /// configuration), as [`ModelConfig::members`] does for members trained together.
+    /// One model that averages the outputs of `first`'s members and `others` (one member each,
+    /// of one configuration), as [`ModelConfig::members`] does for members trained together;
+    /// `first` itself without others.
     pub fn ensemble(mut first: RiskModel, others: Vec<RiskModel>) -> RiskModel {
-        first.config.members = 1 + others.len();
-        first.members = others;
+        first.members.extend(others);
+        first.config.members = 1 + first.members.len();
         first
     }
 
