@@ -6,6 +6,8 @@ use gbdt::config::Config;
 use gbdt::decision_tree::{Data, DataVec};
 use gbdt::gradient_boost::GBDT;
 
+use crate::model::train::class_weights;
+
 /// Boosting rounds, chosen with the other settings on validation data (`1043-syn --seed 11`, see
 /// `docs/evaluation.md`): 24 settings of rounds, depth, shrinkage and leaf size scored within
 /// 0.002 ROC AUC of one another, and the cheapest of the best was kept.
@@ -27,7 +29,7 @@ enum Fitted {
 
 impl BoostedTrees {
     /// Fits `rows` (one feature vector per clip, all of one non-zero length) to `labels` (0 or 1),
-    /// both classes weighing the same. Labels of one class only give a constant risk: that
+    /// both classes weighing the same (the model's [`class_weights`]). Labels of one class only give a constant risk: that
     /// class's share with half a clip of the other added.
     pub fn fit(rows: &[Vec<f64>], labels: &[u8]) -> Self {
         assert!(!rows.is_empty() && rows.len() == labels.len() && !rows[0].is_empty());
@@ -36,13 +38,7 @@ impl BoostedTrees {
         if risky == 0.0 || risky == n {
             return Self(Fitted::Constant((risky + 0.5) / (n + 1.0)));
         }
-        let weight = |y: u8| {
-            if y == 1 {
-                n / (2.0 * risky)
-            } else {
-                n / (2.0 * (n - risky))
-            }
-        };
+        let weights = class_weights(labels);
         let mut config = Config::new();
         config.set_feature_size(rows[0].len());
         config.set_iterations(ROUNDS);
@@ -53,7 +49,10 @@ impl BoostedTrees {
         let mut data: DataVec = rows
             .iter()
             .zip(labels)
-            .map(|(row, &y)| Data::new_training_data(features(row), weight(y), if y == 1 { 1.0 } else { -1.0 }, None))
+            .map(|(row, &y)| {
+                let (weight, label) = if y == 1 { (weights[1], 1.0) } else { (weights[0], -1.0) };
+                Data::new_training_data(features(row), weight, label, None)
+            })
             .collect();
         let mut trees = GBDT::new(&config);
         trees.fit(&mut data);
