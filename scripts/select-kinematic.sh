@@ -8,8 +8,9 @@
 # the hybrid's summary hidden in half the training steps; round 6: soft labels; round 7: the
 # hybrids again once the clip summary held the inverse times; round 8: one change each to it;
 # round 9: the validation split, learning rate and patience; round 11: the average of
-# independently trained members (the winner, three of them, now the preset); round 12: soft
-# labels on it. The
+# independently trained members (the winner, three of them); round 12: soft labels on it;
+# round 13: a shown summary at its inference scale; round 14: gradient-boosted trees on the clip
+# summary beside the network. The
 # rule: the highest mean validation AUC among candidates whose top-α removal lowers the risk more
 # than a random vehicle's on at least 80 % of risky validation clips (`--faithfulness`; with a
 # margin: round 3's winner had 80.7 % here and 72.2 % on the test splits); a cheaper candidate
@@ -100,6 +101,13 @@ declare -A candidates=(
   [preset-independent-5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 5"
   # Round 12: round 11's winner with soft labels.
   [preset-independent-3-soft-labels]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 --soft-labels"
+  # Round 13: a shown summary at the scale inference shows it, not doubled as inverted dropout
+  # does (at summary dropout 0.5, and at 0.3).
+  [preset-unscaled-summary]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 --rescale-shown-summary false"
+  [preset-unscaled-summary-0.3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.3 --independent-members 3 --rescale-shown-summary false"
+  # Round 14: round 11's winner with 100 gradient-boosted trees on the clip summary, their risk
+  # margin averaged with the network's.
+  [preset-summary-trees]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 --summary-trees 100"
 )
 round12=(start hidden-100 hidden-32 layers-1 layers-3 sum lr-3e-4 no-mirror sagpool mr-gcn lanes-relative no-same-lane visible-25 no-same-lane-hidden-100)
 round34=(summary summary-dropout-0.3 summary-hidden-32 summary-patience-40 summary-wd-5e-3 summary-lr-5e-4 summary-hidden-32-members-3 summary-hidden-32-sdrop-0.5)
@@ -107,8 +115,10 @@ round67=(soft-labels inverse-summary-hidden-32-sdrop-0.5 inverse-summary-hidden-
 round8=(unbalanced preset-soft-labels preset-members-3)
 round9=(val-frac-0.1 val-frac-0.25 preset-lr-5e-4 preset-patience-40)
 round1112=(preset-independent-2 preset-independent-3 preset-independent-5 preset-independent-3-soft-labels)
+round13=(preset-unscaled-summary preset-unscaled-summary-0.3)
+round14=(preset-summary-trees)
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}" "${round67[@]}" "${round8[@]}" "${round9[@]}" "${round1112[@]}")
+[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}" "${round67[@]}" "${round8[@]}" "${round9[@]}" "${round1112[@]}" "${round13[@]}" "${round14[@]}")
 echo "| candidate | graphs, options | accuracy | ROC AUC | faithfulness | best epochs | seconds |"
 echo "|---|---|---|---|---|---|---|"
 for name in "${names[@]}"; do

@@ -2,6 +2,7 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trained, train};
+use scenerisk_core::model::trees::SummaryTrees;
 use scenerisk_core::model::{ModelConfig, RiskModel};
 use scenerisk_core::split::{Rng, stratified_split};
 use serde::Serialize;
@@ -11,7 +12,8 @@ use crate::opts::TrainArgs;
 /// Trains on `data` with `config`, selecting on a stratified validation split of it, or on `test`
 /// with `--paper-selection`; with [`TrainConfig::independent_members`] N, N such runs (seeds
 /// `seed`, `seed + 1`, …, each with a validation split of its own) averaged in one model, whose
-/// selected epoch and history are the first run's. Also returns every run's [`Run`]. With
+/// selected epoch and history are the first run's; with [`ModelConfig::summary_trees`], the trees
+/// fitted on all of `data` once the network is trained. Also returns every run's [`Run`]. With
 /// `show_bar`, progress shows as a bar prefixed by `label`; without, not at all (for worker
 /// processes, whose bars would garble one another).
 pub fn fit(
@@ -23,6 +25,10 @@ pub fn fit(
     label: &str,
     show_bar: bool,
 ) -> (Trained, Vec<Run>) {
+    let network = ModelConfig {
+        summary_trees: 0,
+        ..model.clone()
+    };
     let trained: Vec<Trained> = (0..config.independent_members.max(1))
         .map(|k| {
             let config = TrainConfig {
@@ -34,14 +40,19 @@ pub fn fit(
             } else {
                 format!("{label} member {}", k + 1)
             };
-            fit_one(model, &config, args, data, test, &label, show_bar)
+            fit_one(&network, &config, args, data, test, &label, show_bar)
         })
         .collect();
     let runs = trained.iter().map(Run::of).collect();
     let mut trained = trained.into_iter();
     let first = trained.next().expect("at least one run");
+    let mut ensemble = RiskModel::ensemble(first.model, trained.map(|t| t.model).collect());
+    if model.summary_trees > 0 {
+        let device = ensemble.out.weight.val().device();
+        ensemble = ensemble.with_summary_trees(SummaryTrees::fit(data, model.summary_trees, &device));
+    }
     let trained = Trained {
-        model: RiskModel::ensemble(first.model, trained.map(|t| t.model).collect()),
+        model: ensemble,
         ..first
     };
     (trained, runs)

@@ -168,17 +168,27 @@ pub struct ModelArgs {
     #[arg(long, value_parser = parse_conv)]
     pub conv: Option<Conv>,
     /// Hybrid readout: the classifier also reads the clip's kinematic summary (needs graphs with
-    /// attributes; `--clip-summary` alone means true) [paper: false, kinematic: false].
+    /// attributes; `--clip-summary` alone means true) [paper: false, kinematic: true].
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub clip_summary: Option<bool>,
-    /// With `--clip-summary`: probability of hiding a clip's summary in a training step [0].
+    /// With `--clip-summary`: probability of hiding a clip's summary in a training step [paper:
+    /// 0, kinematic: 0.5].
     #[arg(long)]
     pub summary_dropout: Option<f64>,
+    /// With `--summary-dropout`: scale a shown summary by 1 / (1 - p) in training, as inverted
+    /// dropout does; false trains on the summary at the scale inference shows it [true].
+    #[arg(long)]
+    pub rescale_shown_summary: Option<bool>,
     /// Ensemble size: models trained side by side from one seed stream (one validation split,
     /// one early stop), stored in one file, their outputs averaged (1..=8; not with
     /// `--independent-members` above 1) [1].
     #[arg(long)]
     pub members: Option<usize>,
+    /// With `--clip-summary`: gradient-boosted trees of depth 2 on the clip summary, this many,
+    /// fitted on the training clips once the network is trained; the risk margin is the mean of
+    /// theirs and the network's (0: none) [0].
+    #[arg(long)]
+    pub summary_trees: Option<usize>,
 }
 
 /// Optimisation options; an option left out is the preset's (the paper's for `paper`).
@@ -344,6 +354,8 @@ impl ModelArgs {
             clip_summary: self.clip_summary.unwrap_or(base.clip_summary),
             members: self.members.unwrap_or(base.members),
             summary_dropout: self.summary_dropout.unwrap_or(base.summary_dropout),
+            rescale_shown_summary: self.rescale_shown_summary.unwrap_or(base.rescale_shown_summary),
+            summary_trees: self.summary_trees.unwrap_or(base.summary_trees),
         };
         config.validate()?;
         Ok(config)

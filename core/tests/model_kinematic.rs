@@ -8,7 +8,8 @@ mod synthetic;
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use scenerisk_core::model::file::{self, ModelHeader};
-use scenerisk_core::model::train::{TrainConfig, Trainer, class_weights};
+use scenerisk_core::model::train::{Dataset, TrainConfig, Trainer, class_weights};
+use scenerisk_core::model::trees::SummaryTrees;
 use scenerisk_core::model::{Conv, GraphBatch, ModelConfig, Pooling, device};
 use scenerisk_core::{Clip, GraphConfig, GraphTensors, SceneGraph};
 
@@ -284,4 +285,75 @@ fn summary_dropout_hides_whole_summaries_in_training_only() {
     };
     assert_eq!(distinct(0.0), 1);
     assert_eq!(distinct(0.5), 2);
+}
+
+#[test]
+fn without_rescaling_a_shown_summary_trains_at_the_scale_inference_shows() {
+    let clip = graphs(&clips(1, 14)[0]);
+    let many: Vec<&[GraphTensors]> = std::iter::repeat_n(clip.as_slice(), 32).collect();
+    let risks = |summary_dropout, rescale_shown_summary| {
+        let config = ModelConfig {
+            summary_dropout,
+            rescale_shown_summary,
+            dropout: 0.0,
+            ..ModelConfig::kinematic()
+        };
+        let train = device::seeded(device::training_device(), 16);
+        let model = config.init(&train);
+        // Parameters initialise lazily: all of them before the mask draws from the device's RNG.
+        values(&model);
+        let risks = floats(model.forward(&GraphBatch::new(&many, &train)).risk);
+        risks
+            .iter()
+            .map(|m| (m * 1e5).round() as i64)
+            .collect::<std::collections::BTreeSet<i64>>()
+    };
+    let shown = risks(0.0, true);
+    assert_eq!(shown.len(), 1);
+    let unscaled = risks(0.5, false);
+    assert_eq!(unscaled.len(), 2);
+    assert!(unscaled.is_superset(&shown), "{unscaled:?} holds {shown:?}");
+    assert!(
+        !risks(0.5, true).is_superset(&shown),
+        "inverted dropout doubles a shown summary"
+    );
+}
+
+#[test]
+fn summary_trees_average_their_margin_with_the_network_and_travel_in_the_file() {
+    let data: Vec<Vec<GraphTensors>> = clips(12, 31).iter().map(graphs).collect();
+    let labels: Vec<u8> = (0..12).map(|i| (i % 2) as u8).collect();
+    let dataset = Dataset {
+        clips: data.clone(),
+        labels,
+        ..Dataset::default()
+    };
+    let device = device::seeded(device::inference_device(), 17);
+    let network = ModelConfig::kinematic().init(&device).valid();
+    let trees = SummaryTrees::fit(&dataset, 10, &device);
+    let model = network.clone().with_summary_trees(trees);
+    assert_eq!(model.config.summary_trees, 10);
+    let refs: Vec<&[GraphTensors]> = data.iter().map(Vec::as_slice).collect();
+    let batch = GraphBatch::new(&refs, &device);
+    let margin = |logits: Tensor<2>| -> Vec<f32> { floats(logits).chunks(2).map(|l| l[1] - l[0]).collect() };
+    let from_network = margin(network.forward(&batch).logits);
+    let from_trees = floats(model.trees.as_ref().unwrap().forward(batch.clip_summary.clone()));
+    assert!(
+        from_trees.iter().any(|&m| (m - from_trees[0]).abs() > 1e-3),
+        "the trees tell clips apart"
+    );
+    let out = model.forward(&batch);
+    for ((risk, net), tree) in floats(out.risk.clone()).iter().zip(&from_network).zip(&from_trees) {
+        let expected = 1.0 / (1.0 + (-(net + tree) / 2.0).exp());
+        assert!((risk - expected).abs() < 1e-5, "risk {risk} against {expected}");
+    }
+    assert_eq!(
+        floats(out.node_scores.unwrap()),
+        floats(network.forward(&batch).node_scores.unwrap()),
+        "α is the network's"
+    );
+    let header = ModelHeader::new(model.config.clone(), GraphConfig::kinematic(), serde_json::json!({}));
+    let (loaded, back) = file::from_bytes(&file::to_bytes(&model, &header).unwrap(), &device).unwrap();
+    assert_eq!(back.model.summary_trees, 10);
+    assert_eq!(loaded.predict(&refs, 4, &device), model.predict(&refs, 4, &device));
 }

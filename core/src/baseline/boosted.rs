@@ -7,6 +7,7 @@ use gbdt::decision_tree::{Data, DataVec};
 use gbdt::gradient_boost::GBDT;
 
 use crate::model::train::class_weights;
+use crate::model::trees::Tree;
 
 /// Boosting rounds, chosen with the other settings on validation data (`1043-syn --seed 11`, see
 /// `docs/evaluation.md`): 24 settings of rounds, depth, shrinkage and leaf size scored within
@@ -24,7 +25,8 @@ pub struct BoostedTrees(Fitted);
 
 enum Fitted {
     Trees(Box<GBDT>),
-    Constant(f32),
+    /// The risk, and the number of trees asked for.
+    Constant(f32, usize),
 }
 
 impl BoostedTrees {
@@ -32,16 +34,21 @@ impl BoostedTrees {
     /// both classes weighing the same (the model's [`class_weights`]). Labels of one class only give a constant risk: that
     /// class's share with half a clip of the other added.
     pub fn fit(rows: &[Vec<f64>], labels: &[u8]) -> Self {
+        Self::fit_rounds(rows, labels, ROUNDS)
+    }
+
+    /// [`Self::fit`] with `rounds` trees instead of [`ROUNDS`].
+    pub fn fit_rounds(rows: &[Vec<f64>], labels: &[u8], rounds: usize) -> Self {
         assert!(!rows.is_empty() && rows.len() == labels.len() && !rows[0].is_empty());
         let n = rows.len() as f32;
         let risky = labels.iter().filter(|&&y| y == 1).count() as f32;
         if risky == 0.0 || risky == n {
-            return Self(Fitted::Constant((risky + 0.5) / (n + 1.0)));
+            return Self(Fitted::Constant((risky + 0.5) / (n + 1.0), rounds));
         }
         let weights = class_weights(labels);
         let mut config = Config::new();
         config.set_feature_size(rows[0].len());
-        config.set_iterations(ROUNDS);
+        config.set_iterations(rounds);
         config.set_max_depth(DEPTH);
         config.set_shrinkage(SHRINKAGE);
         config.set_min_leaf_size(MIN_LEAF);
@@ -62,12 +69,93 @@ impl BoostedTrees {
     /// The risk (probability of risky) of every clip with features `rows`.
     pub fn risks(&self, rows: &[Vec<f64>]) -> Vec<f32> {
         match &self.0 {
-            Fitted::Constant(risk) => vec![*risk; rows.len()],
+            Fitted::Constant(risk, _) => vec![*risk; rows.len()],
             Fitted::Trees(trees) => {
                 let data: DataVec = rows.iter().map(|r| Data::new_test_data(features(r), None)).collect();
                 trees.predict(&data)
             }
         }
+    }
+
+    /// Every tree as the model's tensors hold it ([`Tree`], in margin units: the risk is the
+    /// logistic of the bias plus every tree's leaf), and the bias.
+    pub fn tables(&self) -> (Vec<Tree>, f32) {
+        match &self.0 {
+            Fitted::Constant(risk, rounds) => (vec![Tree::constant(0.0); *rounds], (risk / (1.0 - risk)).ln()),
+            Fitted::Trees(trees) => {
+                let stored: Stored = serde_json::to_value(trees.as_ref())
+                    .and_then(serde_json::from_value)
+                    .expect("gbdt 0.1.3 serialises its trees in this layout");
+                // Its log-likelihood loss gives the risk as 1 / (1 + exp(-2 (bias + shrinkage Σ leaf))).
+                let scale = 2.0 * SHRINKAGE;
+                let tables = stored.trees.iter().map(|t| t.table(scale)).collect();
+                (tables, 2.0 * stored.bias)
+            }
+        }
+    }
+}
+
+/// The parts of gbdt's serialised model that predict (its fields are private).
+#[derive(serde::Deserialize)]
+struct Stored {
+    trees: Vec<StoredTree>,
+    bias: f32,
+}
+
+/// One serialised tree: nodes by index, the root first.
+#[derive(serde::Deserialize)]
+struct StoredTree {
+    tree: StoredNodes,
+}
+
+#[derive(serde::Deserialize)]
+struct StoredNodes {
+    tree: Vec<StoredNode>,
+}
+
+/// A node; a child index of 0 means none.
+#[derive(serde::Deserialize)]
+struct StoredNode {
+    value: StoredSplit,
+    left: usize,
+    right: usize,
+}
+
+#[derive(serde::Deserialize)]
+struct StoredSplit {
+    feature_index: usize,
+    feature_value: f32,
+    pred: f32,
+    is_leaf: bool,
+}
+
+impl StoredTree {
+    /// The tree as a depth-2 [`Tree`], its leaves times `scale`.
+    fn table(&self, scale: f32) -> Tree {
+        let nodes = &self.tree.tree;
+        let leaf = |i: usize| nodes[i].value.is_leaf;
+        let mut tree = Tree::constant(0.0);
+        let root = &nodes[0];
+        if root.value.is_leaf {
+            return Tree::constant(scale * root.value.pred);
+        }
+        tree.features[0] = root.value.feature_index;
+        tree.thresholds[0] = root.value.feature_value;
+        for (side, child) in [root.left, root.right].into_iter().enumerate() {
+            let node = &nodes[child];
+            let split = 1 + side;
+            if leaf(child) {
+                tree.leaves[2 * side] = scale * node.value.pred;
+                tree.leaves[2 * side + 1] = scale * node.value.pred;
+            } else {
+                assert!(leaf(node.left) && leaf(node.right), "trees are of depth {DEPTH}");
+                tree.features[split] = node.value.feature_index;
+                tree.thresholds[split] = node.value.feature_value;
+                tree.leaves[2 * side] = scale * nodes[node.left].value.pred;
+                tree.leaves[2 * side + 1] = scale * nodes[node.right].value.pred;
+            }
+        }
+        tree
     }
 }
 
@@ -111,9 +199,31 @@ mod tests {
     }
 
     #[test]
+    fn the_tables_as_tensors_give_the_risks_of_the_trees() {
+        use crate::model::trees::SummaryTrees;
+        use burn::prelude::*;
+        let (rows, labels) = interaction(300, 3);
+        let fitted = BoostedTrees::fit_rounds(&rows, &labels, 40);
+        let (tables, bias) = fitted.tables();
+        assert_eq!(tables.len(), 40);
+        let device = crate::model::device::inference_device();
+        let trees = SummaryTrees::new(&tables, bias, 3, &device);
+        let values: Vec<f32> = rows.iter().flat_map(|r| features(r)).collect();
+        let margins = trees.forward(Tensor::from_data(TensorData::new(values, [rows.len(), 3]), &device));
+        let margins = margins.into_data().try_to_vec::<f32>().unwrap();
+        for (margin, risk) in margins.iter().zip(fitted.risks(&rows)) {
+            let from_tables = 1.0 / (1.0 + (-margin).exp());
+            assert!((from_tables - risk).abs() < 1e-5, "{from_tables} against {risk}");
+        }
+    }
+
+    #[test]
     fn one_class_gives_a_constant_risk() {
         let rows = vec![vec![1.0, 2.0], vec![3.0, 1.0], vec![0.0, 0.0]];
         let safe = BoostedTrees::fit(&rows, &[0, 0, 0]);
         assert_eq!(safe.risks(&rows), vec![0.125; 3]);
+        let (tables, bias) = BoostedTrees::fit_rounds(&rows, &[0, 0, 0], 7).tables();
+        assert_eq!(tables, vec![Tree::constant(0.0); 7]);
+        assert!((bias - (0.125f32 / 0.875).ln()).abs() < 1e-6);
     }
 }

@@ -420,7 +420,7 @@ struct EdgeBlocks {
 
 /// The scaled kinematic summary of a clip's frames; zeros unless every frame carries its
 /// [`GraphTensors::frame`].
-fn clip_summary(frames: &[GraphTensors]) -> Vec<f32> {
+pub fn clip_summary(frames: &[GraphTensors]) -> Vec<f32> {
     match frames.iter().map(|g| g.frame).collect::<Option<Vec<_>>>() {
         Some(frames) => scaled_summary(&frames),
         None => vec![0.0; KINEMATIC_SUMMARY_LEN],

@@ -115,10 +115,20 @@ pub struct ModelConfig {
     /// (`clip_summary` only; inverted dropout per clip), so the graph path must carry the risk too.
     #[config(default = 0.0)]
     pub summary_dropout: f64,
+    /// Scale a summary the classifier is shown in a training step by `1 / (1 - summary_dropout)`,
+    /// as inverted dropout does (on, as before this option): off, it trains on the summary at the
+    /// scale inference shows it.
+    #[config(default = true)]
+    pub rescale_shown_summary: bool,
     /// Ensemble size (not in the paper): this many models of this configuration, initialised and
     /// trained apart (each on its own loss) in one file; their logits, α and β are averaged.
     #[config(default = 1)]
     pub members: usize,
+    /// Gradient-boosted trees of depth 2 on the clip summary (not in the paper; `clip_summary`
+    /// only): this many, fitted on the training clips once the network is trained, their risk
+    /// margin averaged with the network's (0: none).
+    #[config(default = 0)]
+    pub summary_trees: usize,
 }
 
 impl ModelConfig {
@@ -221,6 +231,12 @@ impl ModelConfig {
             return Err(format!(
                 "summary_dropout must be in [0, 1), got {}",
                 self.summary_dropout
+            ));
+        }
+        if self.summary_trees > 1000 || (self.summary_trees > 0 && !self.clip_summary) {
+            return Err(format!(
+                "summary_trees must be 0..=1000 and needs clip_summary, got {} (clip_summary {})",
+                self.summary_trees, self.clip_summary
             ));
         }
         if !(0.0..1.0).contains(&self.dropout) {

@@ -25,6 +25,8 @@ const ADDED_OPTIONS: &[&str] = &[
     "clip_summary",
     "summary_dropout",
     "members",
+    "rescale_shown_summary",
+    "summary_trees",
 ];
 
 /// Adds the [`ADDED_OPTIONS`] a header's model config lacks, with their default values, and the

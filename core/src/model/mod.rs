@@ -17,6 +17,7 @@ pub mod predict;
 pub mod temporal;
 #[cfg(feature = "train")]
 pub mod train;
+pub mod trees;
 
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
@@ -29,6 +30,7 @@ use edge::EdgeLayer;
 use mrgcn::MrGcnLayer;
 use pool::Pool;
 use temporal::TemporalModel;
+use trees::SummaryTrees;
 
 /// The risk model.
 #[derive(Module, Debug)]
@@ -51,6 +53,9 @@ pub struct RiskModel {
     pub dropout: Dropout,
     /// The ensemble's other members (`members - 1` models of one member each; empty for one).
     pub members: Vec<RiskModel>,
+    /// The gradient-boosted trees on the clip summary whose margin is averaged with the
+    /// network's ([`ModelConfig::summary_trees`]; `None` without).
+    pub trees: Option<SummaryTrees>,
     /// The configuration the model was built from.
     #[module(skip)]
     pub config: ModelConfig,
@@ -106,11 +111,14 @@ impl ModelConfig {
                 .map(|_| {
                     Self {
                         members: 1,
+                        summary_trees: 0,
                         ..self.clone()
                     }
                     .init(device)
                 })
                 .collect(),
+            trees: (self.summary_trees > 0)
+                .then(|| SummaryTrees::zeros(self.summary_trees, self.summary_dim(), device)),
             config: self.clone(),
         }
     }
@@ -171,9 +179,39 @@ impl RiskModel {
         Tensor::cat(all, 1)
     }
 
-    /// The forward pass over `batch`: one member's, or the ensemble's average (logits, α, β; a
-    /// node is kept where a member kept it).
+    /// The model with `trees` on the clip summary beside its network (the same network: a
+    /// model trained without trees gets them once it is trained).
+    pub fn with_summary_trees(self, trees: SummaryTrees) -> Self {
+        let [count, _] = trees.leaves.dims();
+        let config = ModelConfig {
+            summary_trees: count,
+            ..self.config.clone()
+        };
+        Self {
+            trees: Some(trees),
+            config,
+            ..self
+        }
+    }
+
+    /// The forward pass over `batch`: the network's ([`Self::network_forward`]) with, if the model
+    /// has trees, its risk margin averaged with theirs (α and β are the network's).
     pub fn forward(&self, batch: &GraphBatch) -> RiskOutput {
+        let out = self.network_forward(batch);
+        let Some(trees) = &self.trees else {
+            return out;
+        };
+        let margin = trees.forward(batch.clip_summary.clone());
+        let b = batch.layout.clips;
+        let shift = Tensor::cat(vec![Tensor::zeros([b, 1], &batch.device()), margin.reshape([b, 1])], 1);
+        let logits = (out.logits + shift) * 0.5;
+        let risk = softmax(logits.clone(), 1).slice(s![.., 1..2]).reshape([b]);
+        RiskOutput { logits, risk, ..out }
+    }
+
+    /// The graph network's forward pass over `batch`: one member's, or the ensemble's average
+    /// (logits, α, β; a node is kept where a member kept it).
+    pub fn network_forward(&self, batch: &GraphBatch) -> RiskOutput {
         let own = self.member_forward(batch);
         if self.members.is_empty() {
             return own;
@@ -206,7 +244,11 @@ impl RiskModel {
         if self.config.clip_summary {
             let mut summary = batch.clip_summary.clone();
             if self.config.summary_dropout > 0.0 {
-                let shown = Dropout::new(self.config.summary_dropout).forward(Tensor::ones([b, 1], &batch.device()));
+                let p = self.config.summary_dropout;
+                let mut shown = Dropout::new(p).forward(Tensor::ones([b, 1], &batch.device()));
+                if !self.config.rescale_shown_summary {
+                    shown = shown * (1.0 - p);
+                }
                 summary = summary * shown;
             }
             clip = Tensor::cat(vec![clip, summary], 1);
