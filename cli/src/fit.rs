@@ -25,10 +25,6 @@ pub fn fit(
     label: &str,
     show_bar: bool,
 ) -> (Trained, Vec<Run>) {
-    let network = ModelConfig {
-        summary_trees: 0,
-        ..model.clone()
-    };
     let trained: Vec<Trained> = (0..config.independent_members.max(1))
         .map(|k| {
             let config = TrainConfig {
@@ -40,7 +36,7 @@ pub fn fit(
             } else {
                 format!("{label} member {}", k + 1)
             };
-            fit_one(&network, &config, args, data, test, &label, show_bar)
+            fit_one(model, &config, args, data, test, &label, show_bar)
         })
         .collect();
     let runs = trained.iter().map(Run::of).collect();

@@ -186,7 +186,7 @@ pub struct ModelArgs {
     pub members: Option<usize>,
     /// With `--clip-summary`: gradient-boosted trees of depth 2 on the clip summary, this many,
     /// fitted on the training clips once the network is trained; the risk margin is the mean of
-    /// theirs and the network's (0: none) [0].
+    /// theirs and the network's (0: none) [paper: 0, kinematic: 100].
     #[arg(long)]
     pub summary_trees: Option<usize>,
 }

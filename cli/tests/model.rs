@@ -395,6 +395,10 @@ fn the_kinematic_preset_is_recorded_and_predict_follows_it() {
         "three models trained one after the other"
     );
     assert_eq!(header["model"]["members"], 3, "averaged in one file");
+    assert_eq!(
+        header["model"]["summary_trees"], 100,
+        "the trees on the clip summary travel in the file"
+    );
     assert_eq!(header["graph"]["lanes"], "adjacent");
     assert_eq!(
         header["graph"]["attributes"]["ttc_cap_s"], 10.0,

@@ -181,6 +181,7 @@ fn the_hybrid_readout_reads_the_clip_summary_and_only_with_the_option() {
     for clip_summary in [false, true] {
         let config = ModelConfig {
             clip_summary,
+            summary_trees: 0,
             ..ModelConfig::kinematic()
         };
         let model = config.init(&device).valid();
@@ -209,6 +210,7 @@ fn an_ensemble_averages_its_members_and_trains_each_one() {
         members: 2,
         hidden: 16,
         lstm_hidden: 16,
+        summary_trees: 0,
         ..ModelConfig::kinematic()
     };
     let device = device::seeded(device::inference_device(), 13);
@@ -329,7 +331,13 @@ fn summary_trees_average_their_margin_with_the_network_and_travel_in_the_file() 
         ..Dataset::default()
     };
     let device = device::seeded(device::inference_device(), 17);
-    let network = ModelConfig::kinematic().init(&device).valid();
+    let network = ModelConfig {
+        summary_trees: 0,
+        ..ModelConfig::kinematic()
+    }
+    .init(&device)
+    .valid();
+    assert!(network.trees.is_none());
     let trees = SummaryTrees::fit(&dataset, 10, &device);
     let model = network.clone().with_summary_trees(trees);
     assert_eq!(model.config.summary_trees, 10);

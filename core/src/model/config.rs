@@ -149,9 +149,10 @@ impl ModelConfig {
 
     /// Beyond the paper, for graphs of [`crate::GraphConfig::kinematic`]: the node and edge
     /// attributes read by two edge-conditioned layers of 32 units, attention over the nodes and
-    /// attention over the frames, and a classifier that also reads the clip's kinematic summary,
-    /// hidden from it in half the training steps so that α stays faithful (chosen on validation
-    /// data: see `docs/model-card.md`).
+    /// attention over the frames, a classifier that also reads the clip's kinematic summary,
+    /// hidden from it in half the training steps so that α stays faithful, and 100
+    /// gradient-boosted trees on that summary whose risk margin is averaged with the network's
+    /// (chosen on validation data: see `docs/model-card.md`).
     pub fn kinematic() -> Self {
         Self {
             hidden: 32,
@@ -162,6 +163,7 @@ impl ModelConfig {
             conv: Conv::Edge,
             clip_summary: true,
             summary_dropout: 0.5,
+            summary_trees: 100,
             ..Self::new()
         }
     }

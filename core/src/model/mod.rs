@@ -117,8 +117,13 @@ impl ModelConfig {
                     .init(device)
                 })
                 .collect(),
-            trees: (self.summary_trees > 0)
-                .then(|| SummaryTrees::zeros(self.summary_trees, self.summary_dim(), device)),
+            trees: (self.summary_trees > 0).then(|| {
+                SummaryTrees::zeros(
+                    self.summary_trees,
+                    crate::baseline::kinematic::KINEMATIC_SUMMARY_LEN,
+                    device,
+                )
+            }),
             config: self.clone(),
         }
     }

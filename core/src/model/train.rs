@@ -269,12 +269,18 @@ pub struct Trainer {
 }
 
 impl Trainer {
-    /// A fresh model of `model` on the training device, seeded with `train.seed`.
+    /// A fresh model of `model` on the training device, seeded with `train.seed`: its network
+    /// alone, since its summary trees are fitted once the network is trained
+    /// ([`super::trees::SummaryTrees::fit`]).
     pub fn new(model: &ModelConfig, train: &TrainConfig, weights: [f32; 2]) -> Self {
         let device = device::seeded(device::training_device(), train.seed);
         let decay = WeightDecayConfig::new(train.weight_decay);
+        let network = ModelConfig {
+            summary_trees: 0,
+            ..model.clone()
+        };
         Self {
-            model: model.init(&device),
+            model: network.init(&device),
             device,
             optim: AdamConfig::new().with_weight_decay(Some(decay)).init(),
             lr: train.lr,
