@@ -43,8 +43,10 @@ graphs visible-25 adjacent true 25.0
 # preset now, so it reruns as it ran: rounds 1 and 2 ran before the hybrid readout, on the preset
 # of then (64 units, no clip summary); rows of rounds 3-5 ran with the 59-value clip summary of
 # commit 64fd94b (rerun them there for their figures), round 7 with today's 79 values.
-# Rows before round 11 trained one model (`--independent-members 1`, `$single`).
-single="--independent-members 1"
+# Rows before round 11 trained one model (`--independent-members 1`, `$single`); rows before
+# round 14 had no summary trees (`--summary-trees 0`, `$notrees`).
+notrees="--summary-trees 0"
+single="--independent-members 1 $notrees"
 then="--hidden 64 --lstm-hidden 64 --clip-summary false --summary-dropout 0 $single"
 alone="--summary-dropout 0 $single"
 declare -A candidates=(
@@ -96,15 +98,15 @@ declare -A candidates=(
   # repository; its rows are in docs/model-card.md.
   # Round 11: the average of three (or five) presets trained one after the other, each on a
   # validation split of its own.
-  [preset-independent-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3"
-  [preset-independent-2]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 2"
-  [preset-independent-5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 5"
+  [preset-independent-3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 $notrees"
+  [preset-independent-2]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 2 $notrees"
+  [preset-independent-5]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 5 $notrees"
   # Round 12: round 11's winner with soft labels.
-  [preset-independent-3-soft-labels]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 --soft-labels"
+  [preset-independent-3-soft-labels]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 --soft-labels $notrees"
   # Round 13: a shown summary at the scale inference shows it, not doubled as inverted dropout
   # does (at summary dropout 0.5, and at 0.3).
-  [preset-unscaled-summary]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 --rescale-shown-summary false"
-  [preset-unscaled-summary-0.3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.3 --independent-members 3 --rescale-shown-summary false"
+  [preset-unscaled-summary]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 --rescale-shown-summary false $notrees"
+  [preset-unscaled-summary-0.3]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.3 --independent-members 3 --rescale-shown-summary false $notrees"
   # Round 14: round 11's winner with 100 gradient-boosted trees on the clip summary, their risk
   # margin averaged with the network's.
   [preset-summary-trees]="no-same-lane --hidden 32 --lstm-hidden 32 --clip-summary --summary-dropout 0.5 --independent-members 3 --summary-trees 100"

@@ -446,6 +446,27 @@ fn members_trained_together_and_apart_do_not_mix() {
 }
 
 #[test]
+fn summary_trees_need_the_clip_summary() {
+    let model = scratch("no-summary-trees.srm");
+    let args = [
+        "train",
+        "--data",
+        SAMPLES,
+        "--out",
+        &model,
+        "--preset",
+        "kinematic",
+        "--clip-summary",
+        "false",
+    ];
+    let out = run(&args);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("summary_trees") && err.contains("clip_summary"), "{err}");
+    assert!(!std::path::Path::new(&model).exists(), "nothing written");
+}
+
+#[test]
 fn paper_graphs_cannot_feed_a_model_that_reads_attributes() {
     let out = run(&[
         "train",
