@@ -6,7 +6,8 @@
 # SCENERISK_BIN=path skips building the server; SKIP_TRUNK=1 reuses dist/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-export PATH="$HOME/.cargo/bin:$PATH"
+# Tools `cargo install` put in $CARGO_HOME/bin come first; rustup's cargo may live in ~/.cargo/bin.
+export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$HOME/.cargo/bin:$PATH"
 art="${ARTIFACTS:-$PWD/test-artifacts}"
 mkdir -p "$art"
 

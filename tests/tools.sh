@@ -12,7 +12,8 @@
 # The trunk release the project is built and tested with.
 TRUNK_VERSION=0.21.14
 
-export PATH="$HOME/.cargo/bin:$PATH"
+# Tools `cargo install` put in $CARGO_HOME/bin come first; rustup's cargo may live in ~/.cargo/bin.
+export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$HOME/.cargo/bin:$PATH"
 
 # One progress line per step, so that a person can follow a long first run.
 step() { printf '\n== %s\n' "$*"; }
