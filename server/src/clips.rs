@@ -302,8 +302,9 @@ pub async fn import_predictions(
             }),
         }
     }
-    let ledger = state.write_lock().await;
+    let mut ledger = state.write_lock().await;
     let mut tx = state.db().pool.begin().await?;
+    ledger.changing(&mut tx, id).await?;
     for (line, clip_id, json) in &parsed {
         let updated = sqlx::query("UPDATE clips SET prediction_json = $1 WHERE campaign_id = $2 AND clip_id = $3")
             .bind(json)
@@ -325,6 +326,6 @@ pub async fn import_predictions(
         return Ok((StatusCode::UNPROCESSABLE_ENTITY, Json(body)));
     }
     tx.commit().await?;
-    drop(ledger);
+    ledger.committed(id);
     Ok((StatusCode::OK, Json(json!({"imported": parsed.len(), "errors": []}))))
 }

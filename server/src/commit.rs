@@ -252,7 +252,7 @@ async fn process(state: &AppState, ledger: &mut Ledger, batch: Vec<Job>) {
         tracing::error!("deferred writes failed: {err}");
         failed = true;
     }
-    if !failed && ledger.is_shared() {
+    if !failed {
         for &id in &campaigns {
             if let Err(err) = crate::db::bump_ledger_version(&mut tx, id).await {
                 tracing::error!("cannot bump the ledger version: {err}");

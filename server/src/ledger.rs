@@ -28,6 +28,10 @@ pub fn seeded_rank(seed: i64, key: &str) -> u64 {
     h ^ (h >> 31)
 }
 
+/// The error code of a blind rating refused because its lease expired and the clip's slots
+/// went to others (the app shows it as "given to someone else" and drops it from its outbox).
+pub const LEASE_REASSIGNED: &str = "lease_reassigned";
+
 /// Leases an annotator may hold at once (current clip + the prefetched one).
 pub const MAX_OPEN_LEASES: usize = 2;
 
@@ -130,15 +134,20 @@ impl Ledger {
         }
     }
 
-    /// Inside a transaction that changes campaign `id`'s clips, gold marks or annotators: on a
-    /// shared database, takes the campaign's lock and bumps its version, so other servers reload it.
-    /// (Call [`Self::forget`] after the commit, as on any database.)
-    pub async fn changing(&self, tx: &mut sqlx::Transaction<'static, sqlx::Any>, id: i64) -> Result<(), sqlx::Error> {
+    /// Inside a transaction that changes campaign `id`'s clips, gold marks, predictions or
+    /// annotators: bumps its version (so kept reports and other servers' ledgers go stale); on a
+    /// shared database first takes the campaign's lock and forgets the campaign if another server
+    /// changed it. After the commit, call [`Self::forget`] or [`Self::committed`].
+    pub async fn changing(
+        &mut self,
+        tx: &mut sqlx::Transaction<'static, sqlx::Any>,
+        id: i64,
+    ) -> Result<(), sqlx::Error> {
         if self.shared {
-            crate::db::lock_campaign(tx, id).await?;
-            crate::db::bump_ledger_version(tx, id).await?;
+            let version = crate::db::lock_campaign(tx, id).await?;
+            self.sync(id, version);
         }
-        Ok(())
+        crate::db::bump_ledger_version(tx, id).await
     }
 
     /// After this process committed `ledger_version + 1` for the campaign: the cache is current.
@@ -332,6 +341,30 @@ impl CampaignState {
                 .is_some_and(|a| !a.completed)
     }
 
+    /// A blind rating on the annotator's *expired* lease of `clip`: accepted only while the clip
+    /// still has a free slot (completed ratings plus others' valid leases below k), so k holds
+    /// however late a rating arrives; otherwise a 409 `lease_reassigned`. Gold clips have no k.
+    pub fn refuse_late_rating(&self, annotator: i64, clip: usize, now: i64) -> ApiResult<()> {
+        let state = &self.clips[clip];
+        if state.gold {
+            return Ok(());
+        }
+        let others = state
+            .leases
+            .iter()
+            .filter(|&&(holder, expires)| holder != annotator && expires > now)
+            .count() as i64;
+        if state.done + others < self.campaign.overlap {
+            return Ok(());
+        }
+        Err(ApiError::new(
+            axum::http::StatusCode::CONFLICT,
+            LEASE_REASSIGNED,
+            "your lease on this clip expired and the clip was given to someone else; thank you — \
+             this rating is not needed, please take the next clip",
+        ))
+    }
+
     /// Marks the annotator's assignment of `clip` completed.
     pub fn complete(&mut self, annotator: i64, clip: usize) {
         let Some(a) = self
@@ -484,6 +517,22 @@ mod tests {
             state.choose(ME, NOW + 10, &[]),
             Choice::New(0),
             "expired leases free the slot"
+        );
+    }
+
+    #[test]
+    fn a_late_rating_is_refused_once_others_hold_the_free_slots() {
+        let mut state = campaign(1, 0, 2);
+        lease(&mut state, ME, 0, 0, NOW - 1);
+        assert!(state.refuse_late_rating(ME, 0, NOW).is_ok(), "nobody took the slot");
+        lease(&mut state, 1, 0, 0, NOW + 10);
+        assert!(state.refuse_late_rating(ME, 0, NOW).is_ok(), "one slot is still free");
+        lease(&mut state, 2, 0, 0, NOW + 10);
+        let err = state.refuse_late_rating(ME, 0, NOW).unwrap_err();
+        assert_eq!((err.status.as_u16(), err.code), (409, LEASE_REASSIGNED));
+        assert!(
+            state.refuse_late_rating(ME, 0, NOW + 10).is_ok(),
+            "their leases expired too: the slot is free again"
         );
     }
 

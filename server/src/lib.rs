@@ -16,6 +16,7 @@ pub mod invites;
 pub mod ledger;
 pub mod precompress;
 pub mod ratings;
+pub mod report_cache;
 pub mod reports;
 pub mod serve;
 pub mod web;
@@ -62,6 +63,7 @@ struct Inner {
     tokens: std::sync::RwLock<HashMap<String, Caller>>,
     clip_views: std::sync::Mutex<lru::LruCache<(i64, String), annotate::ClipView>>,
     joins: RateLimiter,
+    reports: report_cache::ReportCache,
     trust_forwarded_for: bool,
     public_url: String,
 }
@@ -78,6 +80,7 @@ impl AppState {
             tokens: std::sync::RwLock::new(HashMap::new()),
             clip_views: std::sync::Mutex::new(lru::LruCache::new(CLIP_VIEW_CACHE)),
             joins: RateLimiter::new(joins_per_minute, Duration::from_secs(60)),
+            reports: report_cache::ReportCache::default(),
             trust_forwarded_for: false,
             public_url: public_url.into(),
         }))
@@ -125,6 +128,11 @@ impl AppState {
     /// The join rate limiter.
     pub fn join_limiter(&self) -> &RateLimiter {
         &self.0.joins
+    }
+
+    /// The kept reports.
+    pub fn reports(&self) -> &report_cache::ReportCache {
+        &self.0.reports
     }
 
     /// Base URL for links.

@@ -97,14 +97,8 @@ pub async fn record(
             "rate the clip blind before rating it after the reveal",
         ));
     }
-    if sub.phase == Phase::Blind
-        && !assignment.completed
-        && assignment.expires_at <= now
-        && campaign.clips[clip].done >= campaign.campaign.overlap
-    {
-        return Err(ApiError::conflict(
-            "your lease on this clip expired and it already has enough ratings; please take the next clip",
-        ));
+    if sub.phase == Phase::Blind && !assignment.completed && assignment.expires_at <= now {
+        campaign.refuse_late_rating(annotator, clip, now)?;
     }
     if late {
         deferred.rating(

@@ -1,13 +1,13 @@
-//! Campaign-owner reports: per-clip aggregates, agreement, annotator stats and exports.
+//! Campaign-owner reports: per-clip aggregates, agreement, annotator stats and exports, each read
+//! from the database, computed on a blocking thread and kept per campaign version
+//! ([`crate::report_cache`]).
 
 use std::collections::BTreeMap;
 
-use axum::Json;
 use axum::extract::State;
-use axum::http::{HeaderName, header};
-use axum::response::{IntoResponse, Response};
+use axum::response::Response;
 use scenerisk_core::Clip;
-use scenerisk_core::agreement::{Level, krippendorff_alpha, rater_alpha};
+use scenerisk_core::agreement::{Level, Unit, rater_alphas, unit_alpha};
 use scenerisk_core::labels::RatingSummary;
 use scenerisk_core::wire::{Aggregate, Prediction};
 use serde::{Deserialize, Serialize};
@@ -19,10 +19,8 @@ use crate::auth::Caller;
 use crate::campaigns::{Campaign, load};
 use crate::error::{ApiError, ApiPath, ApiQuery, ApiResult};
 use crate::gold;
+use crate::report_cache::{Report, blocking, cached};
 use crate::wire::{RATING_COLUMNS, Rating, rating_from_row};
-
-/// Response header naming the campaign's label rule.
-const LABEL_RULE_HEADER: HeaderName = HeaderName::from_static("x-scenerisk-label-rule");
 
 /// Output format of a report.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
@@ -74,30 +72,74 @@ async fn blind_ratings(state: &AppState, campaign_id: i64) -> ApiResult<Campaign
     Ok((by_clip, gold))
 }
 
-/// Aggregates of every clip of the campaign, in clip-id order.
-pub async fn aggregates(state: &AppState, campaign: &Campaign) -> ApiResult<Vec<Aggregate>> {
-    let ratings = blind_ratings(state, campaign.id).await?;
-    summarise(state, campaign, &ratings).await
+/// Open leases per clip id, and when the first of them expires (ms since the epoch).
+#[derive(Default)]
+struct OpenLeases {
+    by_clip: BTreeMap<String, i64>,
+    next_expiry: Option<i64>,
 }
 
-/// Aggregates of already loaded current blind ratings (clip id → ratings, clip id → gold).
-async fn summarise(
-    state: &AppState,
-    campaign: &Campaign,
-    (by_clip, gold): &CampaignRatings,
-) -> ApiResult<Vec<Aggregate>> {
-    let leases = sqlx::query(
-        "SELECT clip_id, COUNT(*) FROM assignments WHERE campaign_id = $1 AND completed_at IS NULL AND expires_at > $2 GROUP BY clip_id",
+/// The campaign's open leases now.
+async fn open_leases(state: &AppState, campaign_id: i64) -> ApiResult<OpenLeases> {
+    let rows = sqlx::query(
+        "SELECT clip_id, COUNT(*), MIN(expires_at) FROM assignments WHERE campaign_id = $1 AND completed_at IS NULL \
+         AND expires_at > $2 GROUP BY clip_id",
     )
-    .bind(campaign.id)
+    .bind(campaign_id)
     .bind(crate::db::now_ms())
     .fetch_all(&state.db().pool)
     .await?;
-    let leases: BTreeMap<String, i64> = leases
+    let mut leases = OpenLeases::default();
+    for row in rows {
+        let (clip_id, count, first): (String, i64, i64) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
+        leases.by_clip.insert(clip_id, count);
+        leases.next_expiry = Some(leases.next_expiry.map_or(first, |e| e.min(first)));
+    }
+    Ok(leases)
+}
+
+/// Everything the aggregates are computed from, read in one go (the computing is blocking work).
+struct AggregateInputs {
+    ratings: CampaignRatings,
+    leases: OpenLeases,
+    /// (clip id, stored prediction JSON).
+    predictions: Vec<(String, String)>,
+}
+
+impl AggregateInputs {
+    /// Reads the inputs (the open leases only when the report shows them).
+    async fn load(state: &AppState, campaign_id: i64, with_leases: bool) -> ApiResult<Self> {
+        let rows = sqlx::query(
+            "SELECT clip_id, prediction_json FROM clips WHERE campaign_id = $1 AND prediction_json IS NOT NULL",
+        )
+        .bind(campaign_id)
+        .fetch_all(&state.db().pool)
+        .await?;
+        let predictions = rows
+            .iter()
+            .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
+            .collect::<Result<_, sqlx::Error>>()?;
+        let leases = if with_leases {
+            open_leases(state, campaign_id).await?
+        } else {
+            OpenLeases::default()
+        };
+        Ok(Self {
+            ratings: blind_ratings(state, campaign_id).await?,
+            leases,
+            predictions,
+        })
+    }
+}
+
+/// Aggregates of every clip of the campaign, in clip-id order.
+fn summarise(campaign: &Campaign, inputs: &AggregateInputs) -> Vec<Aggregate> {
+    let (by_clip, gold) = &inputs.ratings;
+    let risks: BTreeMap<&str, f64> = inputs
+        .predictions
         .iter()
-        .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
-        .collect::<Result<_, sqlx::Error>>()?;
-    let predictions = model_risks(state, campaign.id).await?;
+        .filter_map(|(clip, json)| Some((clip.as_str(), serde_json::from_str::<Prediction>(json).ok()?.risk)))
+        .collect();
     let summaries: Vec<(String, Option<RatingSummary>)> = by_clip
         .iter()
         .map(|(clip, ratings)| {
@@ -109,7 +151,7 @@ async fn summarise(
         .collect();
     let rated_means: Vec<f64> = summaries.iter().filter_map(|(_, s)| s.map(|s| s.mean)).collect();
     let mut labels = campaign.rule().apply(&rated_means).into_iter();
-    Ok(summaries
+    summaries
         .into_iter()
         .map(|(clip_id, s)| Aggregate {
             gold: gold.get(&clip_id).copied().unwrap_or(false),
@@ -119,28 +161,11 @@ async fn summarise(
             sd: s.and_then(|s| s.sd),
             label: s.and_then(|_| labels.next()),
             label_rule: campaign.label_rule.clone(),
-            open_leases: leases.get(&clip_id).copied().unwrap_or(0),
-            model_risk: predictions.get(&clip_id).copied(),
+            open_leases: inputs.leases.by_clip.get(&clip_id).copied().unwrap_or(0),
+            model_risk: risks.get(clip_id.as_str()).copied(),
             clip_id,
         })
-        .collect())
-}
-
-/// Clip id → the `risk` of its stored model prediction.
-async fn model_risks(state: &AppState, campaign_id: i64) -> ApiResult<BTreeMap<String, f64>> {
-    let rows = sqlx::query(
-        "SELECT clip_id, prediction_json FROM clips WHERE campaign_id = $1 AND prediction_json IS NOT NULL",
-    )
-    .bind(campaign_id)
-    .fetch_all(&state.db().pool)
-    .await?;
-    let mut out = BTreeMap::new();
-    for row in rows {
-        let (clip_id, json): (String, String) = (row.try_get(0)?, row.try_get(1)?);
-        let risk = serde_json::from_str::<Prediction>(&json).ok().map(|p| p.risk);
-        out.extend(risk.map(|r| (clip_id, r)));
-    }
-    Ok(out)
+        .collect()
 }
 
 /// Loads the campaign for an admin-only report.
@@ -150,29 +175,22 @@ async fn admin_campaign(state: &AppState, caller: Caller, id: i64) -> ApiResult<
 }
 
 /// Serialises rows as CSV (header from the first row's field names) or JSON.
-fn table<T: Serialize>(rows: &[T], format: Format, rule: &str) -> ApiResult<Response> {
-    let rule_header = (LABEL_RULE_HEADER, rule.to_owned());
+fn table<T: Serialize>(rows: &[T], format: Format, rule: &str) -> ApiResult<Report> {
+    let rule = Some(rule.to_owned());
+    let csv_error = |e: &dyn std::fmt::Display| ApiError::invalid(format!("cannot write CSV: {e}"));
     match format {
-        Format::Json => Ok(([rule_header], Json(rows)).into_response()),
+        Format::Json => {
+            let body = serde_json::to_vec(rows).map_err(|e| ApiError::invalid(format!("cannot write JSON: {e}")))?;
+            Ok(Report::new("application/json", rule, body))
+        }
         Format::Csv => {
             let mut writer = csv::Writer::from_writer(Vec::new());
             for row in rows {
-                writer
-                    .serialize(row)
-                    .map_err(|e| ApiError::invalid(format!("cannot write CSV: {e}")))?;
+                writer.serialize(row).map_err(|e| csv_error(&e))?;
             }
-            let bytes = writer
-                .into_inner()
-                .map_err(|e| ApiError::invalid(format!("cannot write CSV: {e}")))?;
-            let bytes = defuse_formulas(&bytes).map_err(|e| ApiError::invalid(format!("cannot write CSV: {e}")))?;
-            Ok((
-                [
-                    (header::CONTENT_TYPE, "text/csv; charset=utf-8".to_owned()),
-                    rule_header,
-                ],
-                bytes,
-            )
-                .into_response())
+            let bytes = writer.into_inner().map_err(|e| csv_error(&e))?;
+            let bytes = defuse_formulas(&bytes).map_err(|e| csv_error(&e))?;
+            Ok(Report::new("text/csv; charset=utf-8", rule, bytes))
         }
     }
 }
@@ -208,7 +226,19 @@ pub async fn get_aggregates(
     ApiQuery(q): ApiQuery<FormatQuery>,
 ) -> ApiResult<Response> {
     let campaign = admin_campaign(&state, caller, id).await?;
-    table(&aggregates(&state, &campaign).await?, q.format, &campaign.label_rule)
+    let kind = match q.format {
+        Format::Json => "aggregates.json",
+        Format::Csv => "aggregates.csv",
+    };
+    cached(&state, id, kind, async || {
+        let inputs = AggregateInputs::load(&state, id, true).await?;
+        let valid_until = inputs.leases.next_expiry.unwrap_or(i64::MAX);
+        let mut report =
+            blocking(move || table(&summarise(&campaign, &inputs), q.format, &campaign.label_rule)).await?;
+        report.valid_until = valid_until;
+        Ok(report)
+    })
+    .await
 }
 
 /// `GET /api/v1/campaigns/{id}/ratings?format=json|csv` (admin): every raw row, corrections included.
@@ -219,14 +249,49 @@ pub async fn get_ratings(
     ApiQuery(q): ApiQuery<FormatQuery>,
 ) -> ApiResult<Response> {
     let campaign = admin_campaign(&state, caller, id).await?;
-    let rows = sqlx::query(&format!(
-        "SELECT {RATING_COLUMNS} FROM ratings WHERE campaign_id = $1 ORDER BY id"
-    ))
-    .bind(id)
-    .fetch_all(&state.db().pool)
-    .await?;
-    let ratings: Vec<Rating> = rows.iter().map(rating_from_row).collect::<Result<_, _>>()?;
-    table(&ratings, q.format, &campaign.label_rule)
+    let kind = match q.format {
+        Format::Json => "ratings.json",
+        Format::Csv => "ratings.csv",
+    };
+    cached(&state, id, kind, async || {
+        let rows = sqlx::query(&format!(
+            "SELECT {RATING_COLUMNS} FROM ratings WHERE campaign_id = $1 ORDER BY id"
+        ))
+        .bind(id)
+        .fetch_all(&state.db().pool)
+        .await?;
+        let ratings: Vec<Rating> = rows.iter().map(rating_from_row).collect::<Result<_, _>>()?;
+        blocking(move || table(&ratings, q.format, &campaign.label_rule)).await
+    })
+    .await
+}
+
+/// Krippendorff's α over the non-gold clips, overall and per annotator (against the others).
+fn agreement(by_clip: &BTreeMap<String, Vec<(i64, i8)>>, gold: &BTreeMap<String, bool>) -> Value {
+    let mut annotators: Vec<i64> = by_clip.values().flatten().map(|&(a, _)| a).collect();
+    annotators.sort_unstable();
+    annotators.dedup();
+    let units: Vec<Unit> = by_clip
+        .iter()
+        .filter(|(clip, _)| !gold.get(*clip).copied().unwrap_or(false))
+        .map(|(_, ratings)| {
+            ratings
+                .iter()
+                .map(|&(a, v)| (annotators.binary_search(&a).expect("annotator listed"), f64::from(v)))
+                .collect()
+        })
+        .collect();
+    let per_annotator: Vec<Value> = rater_alphas(&units, annotators.len(), Level::Interval)
+        .into_iter()
+        .zip(&annotators)
+        .map(|(alpha, a)| json!({"annotator_id": a, "alpha_interval": alpha}))
+        .collect();
+    json!({
+        "clips": units.len(),
+        "alpha_interval": unit_alpha(&units, Level::Interval),
+        "alpha_ordinal": unit_alpha(&units, Level::Ordinal),
+        "annotators": per_annotator,
+    })
 }
 
 /// `GET /api/v1/campaigns/{id}/agreement` (admin): Krippendorff's α over the non-gold clips.
@@ -234,35 +299,20 @@ pub async fn get_agreement(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<i64>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Response> {
     admin_campaign(&state, caller, id).await?;
-    let (by_clip, gold) = blind_ratings(&state, id).await?;
-    let mut annotators: Vec<i64> = by_clip.values().flatten().map(|&(a, _)| a).collect();
-    annotators.sort_unstable();
-    annotators.dedup();
-    let table: Vec<Vec<Option<f64>>> = by_clip
-        .iter()
-        .filter(|(clip, _)| !gold.get(*clip).copied().unwrap_or(false))
-        .map(|(_, ratings)| {
-            let mut row = vec![None; annotators.len()];
-            for &(a, v) in ratings {
-                let column = annotators.binary_search(&a).expect("annotator listed");
-                row[column] = Some(f64::from(v));
-            }
-            row
+    cached(&state, id, "agreement", async || {
+        let (by_clip, gold) = blind_ratings(&state, id).await?;
+        blocking(move || {
+            Ok(Report::new(
+                "application/json",
+                None,
+                agreement(&by_clip, &gold).to_string(),
+            ))
         })
-        .collect();
-    let per_annotator: Vec<Value> = annotators
-        .iter()
-        .enumerate()
-        .map(|(i, a)| json!({"annotator_id": a, "alpha_interval": rater_alpha(&table, i, Level::Interval)}))
-        .collect();
-    Ok(Json(json!({
-        "clips": table.len(),
-        "alpha_interval": krippendorff_alpha(&table, Level::Interval),
-        "alpha_ordinal": krippendorff_alpha(&table, Level::Ordinal),
-        "annotators": per_annotator,
-    })))
+        .await
+    })
+    .await
 }
 
 /// `GET /api/v1/campaigns/{id}/annotators` (admin): counts, gold scores, time on task.
@@ -270,37 +320,46 @@ pub async fn get_annotators(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<i64>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Response> {
     admin_campaign(&state, caller, id).await?;
-    let gold = gold::scores(&state.db().pool, id).await?;
-    let pool = &state.db().pool;
-    let people = sqlx::query("SELECT id, name, paused FROM annotators WHERE campaign_id = $1 ORDER BY id")
-        .bind(id)
-        .fetch_all(pool)
-        .await?;
-    let times =
-        sqlx::query("SELECT annotator_id, time_on_task_ms FROM ratings WHERE campaign_id = $1 AND phase = 'blind'")
+    cached(&state, id, "annotators", async || {
+        let pool = &state.db().pool;
+        let gold = gold::scores(pool, id).await?;
+        let people = sqlx::query("SELECT id, name, paused FROM annotators WHERE campaign_id = $1 ORDER BY id")
             .bind(id)
             .fetch_all(pool)
             .await?;
-    let mut by_annotator: BTreeMap<i64, Vec<i64>> = BTreeMap::new();
-    for row in times {
-        let (a, t): (i64, Option<i64>) = (row.try_get(0)?, row.try_get(1)?);
-        by_annotator.entry(a).or_default().extend(t);
-    }
-    let mut out = Vec::new();
-    for row in people {
-        let (a, name, paused): (i64, String, i64) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
-        let mut t = by_annotator.remove(&a).unwrap_or_default();
-        t.sort_unstable();
-        let score = gold.get(&a).copied().unwrap_or_default();
-        out.push(json!({
-            "annotator_id": a, "name": name, "paused": paused != 0, "blind_ratings": t.len(),
-            "median_time_on_task_ms": t.get(t.len() / 2), "gold_rated": score.rated, "gold_passed": score.passed,
-            "gold_score": score.fraction(),
-        }));
-    }
-    Ok(Json(Value::Array(out)))
+        let people: Vec<(i64, String, i64)> = people
+            .iter()
+            .map(|r| Ok((r.try_get(0)?, r.try_get(1)?, r.try_get(2)?)))
+            .collect::<Result<_, sqlx::Error>>()?;
+        let times =
+            sqlx::query("SELECT annotator_id, time_on_task_ms FROM ratings WHERE campaign_id = $1 AND phase = 'blind'")
+                .bind(id)
+                .fetch_all(pool)
+                .await?;
+        let mut by_annotator: BTreeMap<i64, Vec<i64>> = BTreeMap::new();
+        for row in times {
+            let (a, t): (i64, Option<i64>) = (row.try_get(0)?, row.try_get(1)?);
+            by_annotator.entry(a).or_default().extend(t);
+        }
+        blocking(move || {
+            let mut out = Vec::with_capacity(people.len());
+            for (a, name, paused) in people {
+                let mut t = by_annotator.remove(&a).unwrap_or_default();
+                t.sort_unstable();
+                let score = gold.get(&a).copied().unwrap_or_default();
+                out.push(json!({
+                    "annotator_id": a, "name": name, "paused": paused != 0, "blind_ratings": t.len(),
+                    "median_time_on_task_ms": t.get(t.len() / 2), "gold_rated": score.rated,
+                    "gold_passed": score.passed, "gold_score": score.fraction(),
+                }));
+            }
+            Ok(Report::new("application/json", None, Value::Array(out).to_string()))
+        })
+        .await
+    })
+    .await
 }
 
 /// `GET /api/v1/campaigns/{id}/export/clips.jsonl` (admin): rated clips with crowd `ratings`,
@@ -311,63 +370,123 @@ pub async fn export_clips(
     ApiPath(id): ApiPath<i64>,
 ) -> ApiResult<Response> {
     let campaign = admin_campaign(&state, caller, id).await?;
-    let ratings = blind_ratings(&state, id).await?;
-    let aggregates = summarise(&state, &campaign, &ratings).await?;
-    let by_clip = &ratings.0;
-    let rows = sqlx::query("SELECT clip_id, clip_json FROM clips WHERE campaign_id = $1")
-        .bind(id)
-        .fetch_all(&state.db().pool)
-        .await?;
-    let clips: BTreeMap<String, String> = rows
-        .iter()
-        .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
-        .collect::<Result<_, sqlx::Error>>()?;
-    let mut out = String::new();
-    for agg in aggregates.iter().filter(|a| a.n > 0 && !a.gold) {
-        let Some(mut clip) = clips
-            .get(&agg.clip_id)
-            .and_then(|j| serde_json::from_str::<Clip>(j).ok())
-        else {
-            continue;
-        };
-        clip.ratings = Some(by_clip[&agg.clip_id].iter().map(|&(_, v)| v).collect());
-        clip.risk_score = agg.mean;
-        clip.label = agg.label;
-        let metrics = clip.metrics.get_or_insert_with(Default::default);
-        metrics.insert("crowd_label_rule".into(), json!(campaign.label_rule));
-        metrics.insert("crowd_label_rule_text".into(), json!(campaign.rule().describe()));
-        out.push_str(&clip.to_json_line());
-        out.push('\n');
-    }
-    let headers = [
-        (header::CONTENT_TYPE, "application/x-ndjson".to_owned()),
-        (LABEL_RULE_HEADER, campaign.label_rule.clone()),
-    ];
-    Ok((headers, out).into_response())
+    cached(&state, id, "clips.jsonl", async || {
+        let inputs = AggregateInputs::load(&state, id, false).await?;
+        let rows = sqlx::query("SELECT clip_id, clip_json FROM clips WHERE campaign_id = $1")
+            .bind(id)
+            .fetch_all(&state.db().pool)
+            .await?;
+        let clips: BTreeMap<String, String> = rows
+            .iter()
+            .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
+            .collect::<Result<_, sqlx::Error>>()?;
+        blocking(move || {
+            let mut out = String::new();
+            for agg in summarise(&campaign, &inputs).iter().filter(|a| a.n > 0 && !a.gold) {
+                let Some(mut clip) = clips
+                    .get(&agg.clip_id)
+                    .and_then(|j| serde_json::from_str::<Clip>(j).ok())
+                else {
+                    continue;
+                };
+                clip.ratings = Some(inputs.ratings.0[&agg.clip_id].iter().map(|&(_, v)| v).collect());
+                clip.risk_score = agg.mean;
+                clip.label = agg.label;
+                let metrics = clip.metrics.get_or_insert_with(Default::default);
+                metrics.insert("crowd_label_rule".into(), json!(campaign.label_rule));
+                metrics.insert("crowd_label_rule_text".into(), json!(campaign.rule().describe()));
+                out.push_str(&clip.to_json_line());
+                out.push('\n');
+            }
+            Ok(Report::new(
+                "application/x-ndjson",
+                Some(campaign.label_rule.clone()),
+                out,
+            ))
+        })
+        .await
+    })
+    .await
 }
 
 /// `GET /api/v1/campaigns/{id}/export/labels.txt` (admin): "clip_id: mean, n, label" per rated
 /// clip (the reference tools' `label.txt` with the 0/1 label added), after comments naming the
-/// rule and the columns.
+/// rule and the columns; an id that could forge a line or field is written quoted (see
+/// [`label_txt_id`]).
 pub async fn export_label_txt(
     State(state): State<AppState>,
     caller: Caller,
     ApiPath(id): ApiPath<i64>,
 ) -> ApiResult<Response> {
     let campaign = admin_campaign(&state, caller, id).await?;
-    let mut out = format!(
-        "# label rule: {} ({})\n# clip_id: mean rating (3 decimals), ratings, label (1 = risky under the rule)\n",
-        campaign.label_rule,
-        campaign.rule().describe()
-    );
-    for agg in aggregates(&state, &campaign).await?.iter().filter(|a| a.n > 0) {
-        let label = agg.label.map_or_else(|| "-".to_owned(), |l| l.to_string());
-        out.push_str(&format!(
-            "{}: {:.3}, {}, {label}\n",
-            agg.clip_id,
-            agg.mean.unwrap_or_default(),
-            agg.n
-        ));
+    cached(&state, id, "labels.txt", async || {
+        let inputs = AggregateInputs::load(&state, id, false).await?;
+        blocking(move || {
+            let mut out = format!(
+                "# label rule: {} ({})\n# clip_id: mean rating (3 decimals), ratings, label (1 = risky under the rule)\n",
+                campaign.label_rule,
+                campaign.rule().describe()
+            );
+            for agg in summarise(&campaign, &inputs).iter().filter(|a| a.n > 0) {
+                let label = agg.label.map_or_else(|| "-".to_owned(), |l| l.to_string());
+                out.push_str(&format!(
+                    "{}: {:.3}, {}, {label}\n",
+                    label_txt_id(&agg.clip_id),
+                    agg.mean.unwrap_or_default(),
+                    agg.n
+                ));
+            }
+            Ok(Report::new("text/plain; charset=utf-8", None, out))
+        })
+        .await
+    })
+    .await
+}
+
+/// A clip id as `labels.txt` writes it: as is when it is printable ASCII without the separators
+/// (`:`, `,`, `"`, `\`, `'`, space) and does not start like a comment or a spreadsheet formula
+/// (`#`, `=`, `+`, `-`, `@`); otherwise as a JSON string whose every other character (non-ASCII,
+/// line separators, `:` and `,` included) is a `\uXXXX` escape, so no reader that splits on
+/// newlines, `: ` or `, ` can be handed a forged line or field.
+pub fn label_txt_id(id: &str) -> String {
+    let plain_char = |c: char| c.is_ascii_graphic() && !matches!(c, ':' | ',' | '"' | '\\' | '\'');
+    let plain = !id.is_empty() && id.chars().all(plain_char) && !id.starts_with(['#', '=', '+', '-', '@']);
+    if plain {
+        return id.to_owned();
     }
-    Ok(([(header::CONTENT_TYPE, "text/plain; charset=utf-8")], out).into_response())
+    let mut out = String::from('"');
+    for c in id.chars() {
+        if plain_char(c) || c == ' ' {
+            out.push(c);
+        } else {
+            let mut units = [0u16; 2];
+            for unit in c.encode_utf16(&mut units) {
+                out.push_str(&format!("\\u{unit:04x}"));
+            }
+        }
+    }
+    out.push('"');
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plain_ids_stay_plain_and_forging_ones_are_quoted_with_escapes() {
+        assert_eq!(label_txt_id("sim7-00001"), "sim7-00001");
+        assert_eq!(label_txt_id("=cmd|' /C calc'!A0"), r#""=cmd|\u0027 /C calc\u0027!A0""#);
+        assert_eq!(label_txt_id("-5"), r#""-5""#);
+        assert_eq!(label_txt_id("a\u{2028}b"), r#""a\u2028b""#);
+        assert_eq!(
+            label_txt_id(r#"x": 2.000, 9, 1"#),
+            r#""x\u0022\u003a 2.000\u002c 9\u002c 1""#
+        );
+        assert_eq!(label_txt_id("🚗"), r#""\ud83d\ude97""#);
+        let quoted = label_txt_id("a\nb: 1, 2");
+        assert!(!quoted.contains(['\n', ':', ',']), "{quoted}");
+        let decoded: String = serde_json::from_str(&quoted).unwrap();
+        assert_eq!(decoded, "a\nb: 1, 2", "a JSON reader gets the id back");
+    }
 }

@@ -58,6 +58,49 @@ async fn three_servers_never_fill_a_clip_beyond_k() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn late_ratings_on_expired_leases_never_push_a_clip_beyond_k_across_servers() {
+    let Some(servers) = three_servers().await else { return };
+    let c = servers[0]
+        .campaign(json!({"overlap": 2, "gold_rate": 0.0, "lease_seconds": 1}))
+        .await;
+    servers[0].import_clips(c, 1).await;
+    let mut holders = Vec::new();
+    for i in 0..2 {
+        let token = servers[i].annotator(c, &format!("away-{i}")).await;
+        let clip = servers[i].next(&token).await.unwrap();
+        holders.push((token, clip));
+    }
+    tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
+    for i in 0..2 {
+        let token = servers[2 - i].annotator(c, &format!("new-{i}")).await;
+        let clip = servers[2 - i]
+            .next(&token)
+            .await
+            .expect("the expired leases were handed out again");
+        holders.push((token, clip));
+    }
+    // All four send at once, each through another server than the one that leased the clip.
+    let sends = holders
+        .iter()
+        .enumerate()
+        .map(|(i, (token, clip))| servers[(i + 1) % 3].rate(token, clip, 1));
+    let answers = futures::future::join_all(sends).await;
+    let accepted = answers.iter().filter(|(s, _)| *s == StatusCode::CREATED).count();
+    assert_eq!(accepted, 2, "{answers:?}");
+    assert!(
+        answers[..2]
+            .iter()
+            .all(|(s, b)| *s == StatusCode::CONFLICT && b["error"]["code"] == "lease_reassigned")
+    );
+    let blind: i64 = sqlx::query("SELECT COUNT(*) FROM ratings WHERE phase = 'blind'")
+        .fetch_one(&servers[0].state.db().pool)
+        .await
+        .unwrap()
+        .get(0);
+    assert_eq!(blind, 2, "k = 2");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_one_use_invite_admits_one_annotator_across_servers() {
     let Some(servers) = three_servers().await else { return };
     let c = servers[0].campaign(json!({})).await;

@@ -54,6 +54,51 @@ async fn an_expired_lease_returns_to_the_pool_and_its_holder_is_refused() {
 }
 
 #[tokio::test]
+async fn k_holds_when_expired_leases_were_given_to_others() {
+    let app = TestApp::new().await;
+    let c = app
+        .campaign(json!({"overlap": 2, "gold_rate": 0.0, "lease_seconds": 1}))
+        .await;
+    app.import_clips(c, 1).await;
+    let mut first = Vec::new();
+    for name in ["a", "b"] {
+        let token = app.annotator(c, name).await;
+        let clip = app.next(&token).await.unwrap();
+        first.push((token, clip));
+    }
+    tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
+    let mut second = Vec::new();
+    for name in ["c", "d"] {
+        let token = app.annotator(c, name).await;
+        let clip = app.next(&token).await.expect("the expired leases returned to the pool");
+        second.push((token, clip));
+    }
+    for (token, clip) in &first {
+        let (status, err) = app.rate(token, clip, 1).await;
+        assert_eq!(status, StatusCode::CONFLICT, "{err}");
+        assert_eq!(err["error"]["code"], "lease_reassigned", "{err}");
+    }
+    for (token, clip) in &second {
+        assert_eq!(app.rate(token, clip, -1).await.0, StatusCode::CREATED);
+    }
+    let (_, aggregates) = app.get(&format!("/api/v1/campaigns/{c}/aggregates"), ADMIN).await;
+    assert_eq!(aggregates[0]["n"], 2, "k = 2 blind ratings, no more: {aggregates}");
+    assert_eq!(app.rating_rows().await, 2, "the refused ratings were never stored");
+}
+
+#[tokio::test]
+async fn a_late_rating_is_kept_while_its_clip_still_has_a_free_slot() {
+    let (app, a, _) = one_slot().await;
+    let clip = app.next(&a).await.unwrap();
+    tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
+    assert_eq!(
+        app.rate(&a, &clip, 2).await.0,
+        StatusCode::CREATED,
+        "nobody else took it"
+    );
+}
+
+#[tokio::test]
 async fn a_clip_that_has_ratings_is_handed_out_first() {
     let app = TestApp::new().await;
     let c = app.campaign(json!({"overlap": 3, "gold_rate": 0.0})).await;

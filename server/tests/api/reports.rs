@@ -144,3 +144,41 @@ async fn agreement_gives_the_campaign_alpha_and_one_per_annotator() {
     assert!(agreement["alpha_interval"].as_f64().unwrap() > 0.5, "{agreement}");
     assert_eq!(agreement["annotators"].as_array().unwrap().len(), 3);
 }
+
+#[tokio::test]
+async fn a_kept_report_follows_every_new_rating() {
+    let app = TestApp::new().await;
+    let c = app.campaign(json!({"overlap": 3, "gold_rate": 0.0})).await;
+    app.import_clips(c, 1).await;
+    let path = format!("/api/v1/campaigns/{c}/agreement");
+    let mut seen = Vec::new();
+    for (name, value) in [("a", 2), ("b", 2), ("c", -2)] {
+        let token = app.annotator(c, name).await;
+        let clip = app.next(&token).await.unwrap();
+        assert_eq!(app.rate(&token, &clip, value).await.0, StatusCode::CREATED);
+        let (_, first) = app.get(&path, ADMIN).await;
+        let (_, again) = app.get(&path, ADMIN).await;
+        assert_eq!(first, again, "nothing changed between the two calls");
+        seen.push(first["annotators"].as_array().unwrap().len());
+    }
+    assert_eq!(seen, [1, 2, 3], "each rating is in the next report");
+}
+
+#[tokio::test]
+async fn kept_aggregates_stop_counting_a_lease_once_it_expires() {
+    let app = TestApp::new().await;
+    let c = app
+        .campaign(json!({"overlap": 1, "gold_rate": 0.0, "lease_seconds": 1}))
+        .await;
+    app.import_clips(c, 1).await;
+    let token = app.annotator(c, "away").await;
+    app.next(&token).await.unwrap();
+    let path = format!("/api/v1/campaigns/{c}/aggregates");
+    assert_eq!(app.get(&path, ADMIN).await.1[0]["open_leases"], 1);
+    tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
+    assert_eq!(
+        app.get(&path, ADMIN).await.1[0]["open_leases"],
+        0,
+        "no write in between"
+    );
+}
