@@ -25,6 +25,7 @@ fn keep_freed_memory() {
     unsafe { mi_option_set(PURGE_DELAY, -1) }
 }
 
+mod admin_cmd;
 mod calibrate_cmd;
 mod campaign_cmd;
 mod data;
@@ -69,6 +70,8 @@ enum Command {
     Serve(serve_cmd::Args),
     /// Create campaigns, import clips and make invite links on a running server.
     Campaign(campaign_cmd::Args),
+    /// Operate a server's database: rotate the admin token.
+    Admin(admin_cmd::Args),
     /// Generate lane-change clips with the built-in traffic simulator.
     Simulate(simulate_cmd::Args),
     /// Draw a clip as a bird's-eye-view SVG strip.
@@ -102,6 +105,7 @@ fn main() -> ExitCode {
         Command::Graph(args) => graph_cmd::run(&args),
         Command::Serve(args) => serve_cmd::run(&args),
         Command::Campaign(args) => campaign_cmd::run(&args),
+        Command::Admin(args) => admin_cmd::run(&args),
         Command::Simulate(args) => simulate_cmd::run(&args),
         Command::Render(args) => render_cmd::run(&args),
         Command::Stats(args) => stats_cmd::run(&args),

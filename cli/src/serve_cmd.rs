@@ -1,6 +1,6 @@
 //! `scenerisk serve`: run the annotation server (and the web app, once built).
 
-use std::io::Write;
+use std::io::{IsTerminal, Write};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -50,6 +50,20 @@ pub struct Args {
     /// Seconds a request may take, its body included (then 408).
     #[arg(long, default_value_t = ConnectionLimits::default().request_timeout.as_secs())]
     request_timeout_seconds: u64,
+    /// Seconds the server waits for the next piece of a request body (then 408).
+    #[arg(long, default_value_t = ConnectionLimits::default().body_read_timeout.as_secs())]
+    body_timeout_seconds: u64,
+    /// Most connections one client (IPv4 address, IPv6 /64) may hold (not applied with
+    /// --trust-forwarded-for: the proxy should cap them).
+    #[arg(long, default_value_t = ConnectionLimits::default().max_connections_per_client)]
+    max_connections_per_client: usize,
+    /// Most requests one client may have in flight (the X-Forwarded-For entry with
+    /// --trust-forwarded-for).
+    #[arg(long, default_value_t = ConnectionLimits::default().max_requests_per_client)]
+    max_requests_per_client: usize,
+    /// TLS is in front of the server (a proxy terminates it): send Strict-Transport-Security.
+    #[arg(long)]
+    hsts: bool,
 }
 
 /// How `serve` writes its log.
@@ -65,8 +79,10 @@ enum LogFormat {
 fn init_logging(format: LogFormat) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    // Colour codes only when a person reads the terminal, never in a log file.
     let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
+        .with_ansi(std::io::stderr().is_terminal())
         .with_writer(std::io::stderr);
     // A second call (a subscriber already installed) keeps the first: nothing to report.
     let _ = match format {
@@ -135,12 +151,12 @@ fn admin_token_lines(token: &AdminToken, store: &str) -> (String, &'static str) 
         AdminToken::Stored => (
             format!(
                 "admin token: stored (hashed) in {store}, as printed on its first start \
-                 (to add another, start with SCENERISK_ADMIN_TOKEN=<token>)"
+                 (to replace it, start with SCENERISK_ADMIN_TOKEN=<token> or run `scenerisk admin rotate-token`)"
             ),
             "sign in with the stored admin token",
         ),
         AdminToken::Given => (
-            "admin token: from SCENERISK_ADMIN_TOKEN".to_owned(),
+            "admin token: from SCENERISK_ADMIN_TOKEN (any other stored admin token no longer works)".to_owned(),
             "sign in with $SCENERISK_ADMIN_TOKEN",
         ),
     }
@@ -169,10 +185,14 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         admin_token: env_token.clone(),
         joins_per_minute: scenerisk_server::JOINS_PER_MINUTE,
         trust_forwarded_for: args.trust_forwarded_for,
+        hsts: args.hsts,
         limits: ConnectionLimits {
             header_read_timeout: Duration::from_secs(args.header_timeout_seconds.max(1)),
+            body_read_timeout: Duration::from_secs(args.body_timeout_seconds.max(1)),
             request_timeout: Duration::from_secs(args.request_timeout_seconds.max(1)),
             max_connections: args.max_connections.max(1),
+            max_connections_per_client: args.max_connections_per_client.max(1),
+            max_requests_per_client: args.max_requests_per_client.max(1),
         },
     };
     let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;

@@ -125,6 +125,7 @@ fn server_config(database_url: Option<String>, data_dir: std::path::PathBuf) -> 
         admin_token: Some("loadtest-admin".into()),
         joins_per_minute: 10_000,
         trust_forwarded_for: false,
+        hsts: false,
         limits: scenerisk_server::serve::ConnectionLimits::default(),
     }
 }

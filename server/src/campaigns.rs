@@ -262,9 +262,10 @@ pub async fn create_invite(
         .execute(&state.db().pool)
         .await?;
     let url = format!("{}/join/{token}", state.public_url());
+    let invite_id = crate::invites::invite_id(&hash_token(&token)).to_owned();
     Ok((
         StatusCode::CREATED,
-        Json(json!({"invite_token": token, "url": url, "max_uses": max_uses})),
+        Json(json!({"invite_token": token, "invite_id": invite_id, "url": url, "max_uses": max_uses})),
     ))
 }
 
@@ -285,12 +286,19 @@ pub async fn join(
     ApiJson(join): ApiJson<Join>,
 ) -> ApiResult<(StatusCode, Json<Value>)> {
     let client = request_client(&state, &extensions, &headers);
-    // Only failed tries count: a class behind one address can all join with a good link.
+    // Failed tries have a small budget; successful ones a larger one, so a class behind one
+    // address can all join with a good link while a leaked link cannot flood the campaign.
     state.join_limiter().check(&client)?;
+    state.successful_join_limiter().check(&client)?;
+    let name = match join.name.as_deref().map(str::trim).filter(|n| !n.is_empty()) {
+        Some(name) => Some(check_text("name", name, MAX_ANNOTATOR_NAME_CHARS)?.to_owned()),
+        None => None,
+    };
+    let invite_hash = hash_token(join.invite_token.trim());
     let mut ledger = state.write_lock().await;
     let mut tx = state.db().pool.begin().await?;
-    let invite = sqlx::query("SELECT campaign_id, uses, max_uses FROM invites WHERE hash = $1")
-        .bind(hash_token(join.invite_token.trim()))
+    let invite = sqlx::query("SELECT campaign_id, uses, max_uses, revoked_at FROM invites WHERE hash = $1")
+        .bind(&invite_hash)
         .fetch_optional(&mut *tx)
         .await?;
     let Some(invite) = invite else {
@@ -298,16 +306,11 @@ pub async fn join(
     };
     let (campaign_id, uses, max_uses): (i64, i64, Option<i64>) =
         (invite.try_get(0)?, invite.try_get(1)?, invite.try_get(2)?);
-    if max_uses.is_some_and(|max| uses >= max) {
-        return Err(ApiError::forbidden("this invite link has been used up"));
-    }
+    crate::invites::refuse_unusable(uses, max_uses, invite.try_get(3)?)?;
     ledger.changing(&mut tx, campaign_id).await?;
     let token = new_token();
     let seed = i64::from_str_radix(&token[..15], 16).unwrap_or(0);
-    let name = join
-        .name
-        .filter(|n| !n.trim().is_empty())
-        .unwrap_or_else(|| format!("annotator-{}", &token[..6]));
+    let name = name.unwrap_or_else(|| format!("annotator-{}", &token[..6]));
     let now = now_ms();
     let id: i64 = sqlx::query(
         "INSERT INTO annotators (campaign_id, name, seed, created_at) VALUES ($1, $2, $3, $4) RETURNING id",
@@ -326,20 +329,40 @@ pub async fn join(
         .execute(&mut *tx)
         .await?;
     // Conditional, so servers sharing the database can never use an invite beyond max_uses.
-    let counted =
-        sqlx::query("UPDATE invites SET uses = uses + 1 WHERE hash = $1 AND (max_uses IS NULL OR uses < max_uses)")
-            .bind(hash_token(join.invite_token.trim()))
-            .execute(&mut *tx)
-            .await?;
+    let counted = sqlx::query(
+        "UPDATE invites SET uses = uses + 1 WHERE hash = $1 AND revoked_at IS NULL \
+         AND (max_uses IS NULL OR uses < max_uses)",
+    )
+    .bind(&invite_hash)
+    .execute(&mut *tx)
+    .await?;
     if counted.rows_affected() == 0 {
         return Err(ApiError::forbidden("this invite link has been used up"));
     }
     tx.commit().await?;
-    ledger.forget(campaign_id);
+    // No reload: the loaded ledger gains the annotator (the version it bumped is its own).
+    ledger.committed(campaign_id);
+    ledger.add_annotator(campaign_id, id, seed);
+    drop(ledger);
+    state.successful_join_limiter().count(&client);
     Ok((
         StatusCode::CREATED,
         Json(json!({"token": token, "annotator_id": id, "campaign_id": campaign_id, "name": name})),
     ))
+}
+
+/// Longest annotator name, in characters.
+pub const MAX_ANNOTATOR_NAME_CHARS: usize = 100;
+
+/// `value` unless it is longer than `max_chars` characters or holds a control character (NUL
+/// included, which PostgreSQL cannot store): then a 422 naming `field`.
+pub fn check_text<'a>(field: &str, value: &'a str, max_chars: usize) -> ApiResult<&'a str> {
+    if value.chars().count() > max_chars || value.chars().any(char::is_control) {
+        return Err(ApiError::invalid(format!(
+            "{field}: expected at most {max_chars} characters without control characters"
+        )));
+    }
+    Ok(value)
 }
 
 /// `GET /api/v1/me`: who the token belongs to.

@@ -12,6 +12,8 @@ use sqlx::{AnyPool, Executor, Row};
 const SCHEMA_V1: &str = include_str!("../migrations/0001_init.sql");
 /// The campaign version several servers on one database watch (see `ledger`).
 const SCHEMA_V2: &str = include_str!("../migrations/0002_ledger_version.sql");
+/// Revoked invites and annotators.
+const SCHEMA_V3: &str = include_str!("../migrations/0003_revocation.sql");
 
 /// Which database the pool talks to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -90,6 +92,13 @@ async fn migrate(db: &Db) -> Result<(), sqlx::Error> {
             Cow::Borrowed("ledger version"),
             MigrationType::Simple,
             Cow::Borrowed(SCHEMA_V2),
+            false,
+        ),
+        Migration::new(
+            3,
+            Cow::Borrowed("revocation"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V3),
             false,
         ),
     ];

@@ -61,6 +61,9 @@ impl IntoResponse for ApiError {
         if self.status.is_server_error() {
             // The cause was logged where it happened (e.g. the database error); this names the answer.
             tracing::error!(status = self.status.as_u16(), code = self.code, "{}", self.message);
+        } else {
+            // Inside the request's span (`access::access_log`): the route and the client.
+            tracing::debug!(status = self.status.as_u16(), code = self.code, "{}", self.message);
         }
         let body = Json(json!({"error": {"code": self.code, "message": self.message}}));
         (self.status, body).into_response()
@@ -74,8 +77,32 @@ impl From<sqlx::Error> for ApiError {
     }
 }
 
+/// Whether a body rejection was caused by the body stopping to arrive (the body read timeout).
+fn body_timed_out(rejection: &(dyn std::error::Error + 'static)) -> bool {
+    let mut cause = Some(rejection);
+    while let Some(err) = cause {
+        if err.is::<tower_http::timeout::TimeoutError>() {
+            return true;
+        }
+        cause = err.source();
+    }
+    false
+}
+
+/// The 408 of a body that stopped arriving.
+fn body_timeout() -> ApiError {
+    ApiError::new(
+        StatusCode::REQUEST_TIMEOUT,
+        "timeout",
+        "the request body stopped arriving; send it whole within the server's timeouts",
+    )
+}
+
 impl From<JsonRejection> for ApiError {
     fn from(rejection: JsonRejection) -> Self {
+        if body_timed_out(&rejection) {
+            return body_timeout();
+        }
         let status = rejection.status();
         let code = match status {
             StatusCode::PAYLOAD_TOO_LARGE => "too_large",
@@ -89,6 +116,9 @@ impl From<JsonRejection> for ApiError {
 
 impl From<BytesRejection> for ApiError {
     fn from(rejection: BytesRejection) -> Self {
+        if body_timed_out(&rejection) {
+            return body_timeout();
+        }
         let status = rejection.status();
         let code = if status == StatusCode::PAYLOAD_TOO_LARGE {
             "too_large"

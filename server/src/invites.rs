@@ -1,5 +1,6 @@
 //! Checking an invite link before joining, so the join page can say at once that a link is
-//! unknown or used up (joining itself is `campaigns::join`).
+//! unknown, used up or revoked (joining itself is `campaigns::join`), and the owner's list of a
+//! campaign's invites with their joins, and revoking one.
 
 use axum::Json;
 use axum::extract::State;
@@ -9,8 +10,27 @@ use serde_json::{Value, json};
 use sqlx::Row;
 
 use crate::AppState;
-use crate::auth::{hash_token, request_client};
-use crate::error::{ApiError, ApiJson, ApiResult};
+use crate::auth::{Caller, hash_token, request_client};
+use crate::db::now_ms;
+use crate::error::{ApiError, ApiJson, ApiPath, ApiResult};
+
+/// An invite's public id: the first 16 hex digits of its token's hash (never the token).
+pub fn invite_id(hash: &str) -> &str {
+    &hash[..hash.len().min(16)]
+}
+
+/// A 403 for an invite that is revoked or used up.
+pub fn refuse_unusable(uses: i64, max_uses: Option<i64>, revoked_at: Option<i64>) -> ApiResult<()> {
+    if revoked_at.is_some() {
+        return Err(ApiError::forbidden(
+            "this invite link was revoked by the campaign owner",
+        ));
+    }
+    if max_uses.is_some_and(|max| uses >= max) {
+        return Err(ApiError::forbidden("this invite link has been used up"));
+    }
+    Ok(())
+}
 
 /// The body of `POST /api/v1/invites/check`.
 #[derive(Deserialize)]
@@ -31,7 +51,8 @@ pub async fn check(
     let client = request_client(&state, &extensions, &headers);
     state.join_limiter().check(&client)?;
     let row = sqlx::query(
-        "SELECT c.name, i.uses, i.max_uses FROM invites i JOIN campaigns c ON c.id = i.campaign_id WHERE i.hash = $1",
+        "SELECT c.name, i.uses, i.max_uses, i.revoked_at FROM invites i JOIN campaigns c ON c.id = i.campaign_id \
+         WHERE i.hash = $1",
     )
     .bind(hash_token(check.invite_token.trim()))
     .fetch_optional(&state.db().pool)
@@ -40,10 +61,63 @@ pub async fn check(
         return Err(state.join_limiter().failed_join(&client));
     };
     let (name, uses, max_uses): (String, i64, Option<i64>) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
-    if max_uses.is_some_and(|max| uses >= max) {
-        return Err(ApiError::forbidden("this invite link has been used up"));
-    }
+    refuse_unusable(uses, max_uses, row.try_get(3)?)?;
     Ok(Json(
         json!({"campaign": name, "uses_left": max_uses.map(|max| max - uses)}),
     ))
+}
+
+/// `GET /api/v1/campaigns/{id}/invites` (admin): every invite of the campaign with its joins.
+pub async fn list(State(state): State<AppState>, caller: Caller, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Value>> {
+    caller.require_admin()?;
+    crate::campaigns::load(&state, id).await?;
+    let rows = sqlx::query(
+        "SELECT hash, uses, max_uses, created_at, revoked_at FROM invites WHERE campaign_id = $1 ORDER BY created_at, hash",
+    )
+    .bind(id)
+    .fetch_all(&state.db().pool)
+    .await?;
+    let mut invites = Vec::with_capacity(rows.len());
+    for row in rows {
+        let (hash, joins, max_uses, created_at, revoked_at): (String, i64, Option<i64>, i64, Option<i64>) = (
+            row.try_get(0)?,
+            row.try_get(1)?,
+            row.try_get(2)?,
+            row.try_get(3)?,
+            row.try_get(4)?,
+        );
+        invites.push(
+            json!({"invite_id": invite_id(&hash), "joins": joins, "max_uses": max_uses,
+            "created_at": created_at, "revoked_at": revoked_at}),
+        );
+    }
+    Ok(Json(Value::Array(invites)))
+}
+
+/// `POST /api/v1/campaigns/{id}/invites/{invite_id}/revoke` (admin): the link admits nobody from
+/// now on; those who joined through it keep their access.
+pub async fn revoke(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath((id, invite)): ApiPath<(i64, String)>,
+) -> ApiResult<Json<Value>> {
+    caller.require_admin()?;
+    if invite.len() != 16 || !invite.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err(ApiError::invalid(
+            "invite_id: expected the 16 hex digits the invite list gives",
+        ));
+    }
+    let now = now_ms();
+    let updated = sqlx::query(
+        "UPDATE invites SET revoked_at = COALESCE(revoked_at, $1) WHERE campaign_id = $2 AND substr(hash, 1, 16) = $3",
+    )
+    .bind(now)
+    .bind(id)
+    .bind(&invite)
+    .execute(&state.db().pool)
+    .await?;
+    if updated.rows_affected() == 0 {
+        return Err(ApiError::not_found(format!("no invite {invite} in campaign {id}")));
+    }
+    Ok(Json(json!({"invite_id": invite, "revoked": true})))
 }

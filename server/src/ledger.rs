@@ -165,6 +165,19 @@ impl Ledger {
         Ok(self.campaigns.get_mut(&id).expect("loaded above"))
     }
 
+    /// After a committed join: a loaded campaign gains the annotator (no reload).
+    pub fn add_annotator(&mut self, campaign_id: i64, annotator: i64, seed: i64) {
+        if let Some(state) = self.campaigns.get_mut(&campaign_id) {
+            let ranks = state.clips.iter().map(|c| seeded_rank(seed, &c.clip_id)).collect();
+            let fresh = AnnotatorState {
+                seed,
+                ranks,
+                ..AnnotatorState::default()
+            };
+            state.annotators.insert(annotator, fresh);
+        }
+    }
+
     /// Drops a campaign's ledger after its clips or annotators changed.
     pub fn forget(&mut self, id: i64) {
         self.campaigns.remove(&id);

@@ -3,6 +3,7 @@
 //! `/api/v1/` (see `docs/api.md`); the built web app is served from `dist/` with SPA fallback,
 //! precompressed and with cache headers ([`web`], [`precompress`]).
 
+pub mod access;
 pub mod annotate;
 pub mod assign;
 pub mod auth;
@@ -31,12 +32,14 @@ use std::time::Duration;
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use axum::http::StatusCode;
+use axum::middleware;
 use axum::response::IntoResponse;
 use axum::routing::{get, post};
 use tower_http::catch_panic::CatchPanicLayer;
-use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
+use tower_http::set_header::SetResponseHeaderLayer;
+use tower_http::timeout::{RequestBodyTimeoutLayer, TimeoutLayer};
 
-use crate::auth::{Caller, RateLimiter};
+use crate::auth::RateLimiter;
 use crate::commit::Job;
 use crate::db::Db;
 use crate::error::ApiError;
@@ -44,10 +47,15 @@ use crate::ledger::Ledger;
 
 /// Largest JSON body accepted by ordinary routes.
 pub const BODY_LIMIT: usize = 64 * 1024;
+/// Largest body of the routes anyone may call without a token (`join`, `invites/check`).
+pub const PUBLIC_BODY_LIMIT: usize = 4 * 1024;
 /// Largest clip or prediction import.
 pub const IMPORT_LIMIT: usize = 256 * 1024 * 1024;
 /// Default number of failed joins allowed per client network per minute.
 pub const JOINS_PER_MINUTE: u32 = 20;
+/// Successful joins allowed per client network per minute (a class behind one address can join
+/// together; a leaked unlimited invite cannot flood the campaign).
+pub const SUCCESSFUL_JOINS_PER_MINUTE: u32 = 60;
 /// Annotator views of clips kept in memory for `next` (the clips in progress: assignment prefers
 /// clips closest to completion, so annotators work on few clips at a time).
 pub const CLIP_VIEW_CACHE: std::num::NonZeroUsize = std::num::NonZeroUsize::new(512).unwrap();
@@ -60,9 +68,14 @@ struct Inner {
     db: Db,
     write_lock: tokio::sync::Mutex<Ledger>,
     queue: std::sync::Mutex<Vec<Job>>,
-    tokens: std::sync::RwLock<HashMap<String, Caller>>,
+    tokens: std::sync::RwLock<HashMap<String, auth::KnownToken>>,
     clip_views: std::sync::Mutex<lru::LruCache<(i64, String), annotate::ClipView>>,
     joins: RateLimiter,
+    successful_joins: RateLimiter,
+    limits: serve::ConnectionLimits,
+    in_flight: Arc<access::InFlight>,
+    import_budget: Arc<tokio::sync::Semaphore>,
+    hsts: bool,
     reports: report_cache::ReportCache,
     trust_forwarded_for: bool,
     public_url: String,
@@ -79,7 +92,20 @@ impl AppState {
             queue: std::sync::Mutex::new(Vec::new()),
             tokens: std::sync::RwLock::new(HashMap::new()),
             clip_views: std::sync::Mutex::new(lru::LruCache::new(CLIP_VIEW_CACHE)),
-            joins: RateLimiter::new(joins_per_minute, Duration::from_secs(60)),
+            joins: RateLimiter::new(
+                joins_per_minute,
+                Duration::from_secs(60),
+                "too many failed joins from your network; wait a minute",
+            ),
+            successful_joins: RateLimiter::new(
+                SUCCESSFUL_JOINS_PER_MINUTE.max(joins_per_minute),
+                Duration::from_secs(60),
+                "too many joins from your network; wait a minute",
+            ),
+            limits: serve::ConnectionLimits::default(),
+            in_flight: Arc::default(),
+            import_budget: Arc::new(tokio::sync::Semaphore::new(access::IMPORT_BUDGET_KIB as usize)),
+            hsts: false,
             reports: report_cache::ReportCache::default(),
             trust_forwarded_for: false,
             public_url: public_url.into(),
@@ -93,6 +119,44 @@ impl AppState {
             .expect("behind_trusted_proxy is called before the state is shared")
             .trust_forwarded_for = true;
         self
+    }
+
+    /// The state with these timeouts and caps (default [`serve::ConnectionLimits::default`]).
+    /// Call before the state is shared.
+    pub fn with_limits(mut self, limits: serve::ConnectionLimits) -> Self {
+        Arc::get_mut(&mut self.0)
+            .expect("with_limits is called before the state is shared")
+            .limits = limits;
+        self
+    }
+
+    /// The state of a server that TLS is in front of: answers carry `Strict-Transport-Security`.
+    /// Call before the state is shared.
+    pub fn behind_tls(mut self) -> Self {
+        Arc::get_mut(&mut self.0)
+            .expect("behind_tls is called before the state is shared")
+            .hsts = true;
+        self
+    }
+
+    /// The timeouts and caps.
+    pub fn limits(&self) -> &serve::ConnectionLimits {
+        &self.0.limits
+    }
+
+    /// Requests in flight per client.
+    pub fn in_flight(&self) -> &Arc<access::InFlight> {
+        &self.0.in_flight
+    }
+
+    /// The server-wide budget of import bodies, in KiB.
+    pub fn import_budget(&self) -> &Arc<tokio::sync::Semaphore> {
+        &self.0.import_budget
+    }
+
+    /// The limiter of successful joins per client.
+    pub fn successful_join_limiter(&self) -> &RateLimiter {
+        &self.0.successful_joins
     }
 
     /// Whether the join limiter trusts `X-Forwarded-For` (see [`Self::behind_trusted_proxy`]).
@@ -115,8 +179,8 @@ impl AppState {
         &self.0.queue
     }
 
-    /// Callers by token hash, filled on first use (tokens never change once issued).
-    pub fn token_cache(&self) -> &std::sync::RwLock<HashMap<String, Caller>> {
+    /// Callers by token hash, filled on first use and trusted for [`auth::TOKEN_CACHE_TTL`].
+    pub fn token_cache(&self) -> &std::sync::RwLock<HashMap<String, auth::KnownToken>> {
         &self.0.tokens
     }
 
@@ -141,27 +205,45 @@ impl AppState {
     }
 }
 
-/// The API router (and, when `dist` is given, the web app with SPA fallback; see [`web`]).
+/// The API router (and, when `dist` is given, the web app with SPA fallback; see [`web`]), inside
+/// the layers every request passes: the access log, the security headers, the panic catcher, the
+/// per-client cap, the request timeout and the body timeout (see [`access`]).
 pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
-    let import_limit = DefaultBodyLimit::max(IMPORT_LIMIT);
+    let limited = |limit: usize| {
+        tower::ServiceBuilder::new()
+            .layer(middleware::from_fn_with_state(limit, access::early_413))
+            .layer(DefaultBodyLimit::max(limit))
+    };
+    let import = tower::ServiceBuilder::new()
+        .layer(middleware::from_fn_with_state(state.clone(), access::import_budget))
+        .layer(limited(IMPORT_LIMIT));
     let api = Router::new()
         .route("/campaigns", get(campaigns::list).post(campaigns::create))
         .route("/campaigns/{id}", get(campaigns::get))
-        .route("/campaigns/{id}/invites", post(campaigns::create_invite))
-        .route("/campaigns/{id}/clips", post(clips::import).layer(import_limit))
+        .route(
+            "/campaigns/{id}/invites",
+            get(invites::list).post(campaigns::create_invite),
+        )
+        .route("/campaigns/{id}/invites/{invite_id}/revoke", post(invites::revoke))
+        .route("/campaigns/{id}/clips", post(clips::import).layer(import.clone()))
         .route("/campaigns/{id}/gold", post(clips::mark_gold))
         .route(
             "/campaigns/{id}/predictions",
-            post(clips::import_predictions).layer(import_limit),
+            post(clips::import_predictions).layer(import),
         )
         .route("/campaigns/{id}/aggregates", get(reports::get_aggregates))
         .route("/campaigns/{id}/ratings", get(reports::get_ratings))
         .route("/campaigns/{id}/agreement", get(reports::get_agreement))
         .route("/campaigns/{id}/annotators", get(reports::get_annotators))
+        .route(
+            "/campaigns/{id}/annotators/{annotator_id}/revoke",
+            post(auth::revoke_annotator),
+        )
         .route("/campaigns/{id}/export/clips.jsonl", get(reports::export_clips))
         .route("/campaigns/{id}/export/labels.txt", get(reports::export_label_txt))
-        .route("/join", post(campaigns::join))
-        .route("/invites/check", post(invites::check))
+        .route("/admin/rotate-token", post(auth::rotate_admin_token))
+        .route("/join", post(campaigns::join).layer(limited(PUBLIC_BODY_LIMIT)))
+        .route("/invites/check", post(invites::check).layer(limited(PUBLIC_BODY_LIMIT)))
         .route("/me", get(campaigns::me))
         .route("/next", get(annotate::next))
         .route("/ratings", post(annotate::submit))
@@ -174,17 +256,33 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
                 "this route does not take that method (see docs/api.md)",
             )
         })
-        .layer(DefaultBodyLimit::max(BODY_LIMIT));
-    let app = Router::new().nest("/api/v1", api).with_state(state);
+        .layer(limited(BODY_LIMIT));
+    let limits = *state.limits();
+    let inline = dist
+        .as_ref()
+        .and_then(|dir| std::fs::read_to_string(dir.join("index.html")).ok())
+        .map(|html| access::inline_scripts(&html))
+        .unwrap_or_default();
+    let csp = access::content_security_policy(&inline);
+    let app = Router::new().nest("/api/v1", api).with_state(state.clone());
     let app = match dist {
         Some(dir) => app.fallback_service(web::service(&dir)),
         None => app,
     };
-    // One log line per request (method, path, status, latency) at `info`; 5xx also at `error`.
-    let trace = TraceLayer::new_for_http()
-        .make_span_with(DefaultMakeSpan::new().level(tracing::Level::INFO))
-        .on_response(DefaultOnResponse::new().level(tracing::Level::INFO));
-    app.layer(CatchPanicLayer::custom(panic_response)).layer(trace)
+    let app = app
+        .layer(RequestBodyTimeoutLayer::new(limits.body_read_timeout))
+        .layer(TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            limits.request_timeout,
+        ))
+        .layer(middleware::from_fn_with_state(state.clone(), access::per_client))
+        .layer(CatchPanicLayer::custom(panic_response));
+    let app = access::security_headers(&csp, state.0.hsts)
+        .into_iter()
+        .fold(app, |app, (name, value)| {
+            app.layer(SetResponseHeaderLayer::if_not_present(name, value))
+        });
+    app.layer(middleware::from_fn_with_state(state, access::access_log))
 }
 
 /// The JSON 500 of a handler that panicked, logged with the panic's message.

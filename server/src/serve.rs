@@ -1,20 +1,20 @@
 //! Starting the server: open the database, make sure an admin token exists, bind and serve.
 
+use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use axum::Router;
 use axum::extract::ConnectInfo;
-use axum::http::{Request, StatusCode};
+use axum::http::Request;
 use hyper::body::Incoming;
 use hyper_util::rt::{TokioIo, TokioTimer};
 use hyper_util::server::graceful::GracefulShutdown;
 use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
 use tower::ServiceExt;
-use tower_http::timeout::TimeoutLayer;
 
 use crate::{AppState, auth, db, router};
 
@@ -35,6 +35,8 @@ pub struct ServeConfig {
     pub joins_per_minute: u32,
     /// Behind a trusted reverse proxy: the join limiter keys on its `X-Forwarded-For` entry.
     pub trust_forwarded_for: bool,
+    /// TLS is in front (a proxy terminates it): answers carry `Strict-Transport-Security`.
+    pub hsts: bool,
     /// Timeouts and the connection cap.
     pub limits: ConnectionLimits,
 }
@@ -45,18 +47,29 @@ pub struct ConnectionLimits {
     /// Time a client has to send a request's headers; also how long an idle keep-alive
     /// connection stays open (hyper starts this timer whenever it waits for a request).
     pub header_read_timeout: Duration,
+    /// Longest wait for the next piece of a request body (then 408): a body must keep arriving.
+    pub body_read_timeout: Duration,
     /// Longest a request may take, its body included (then 408).
     pub request_timeout: Duration,
     /// Most connections served at once; further clients wait in the listen backlog.
     pub max_connections: usize,
+    /// Most connections one client (IPv4 address, IPv6 /64) may hold; beyond, a 429 and the
+    /// connection is closed. Not applied behind a trusted proxy (every connection is the proxy's).
+    pub max_connections_per_client: usize,
+    /// Most requests one client (the `X-Forwarded-For` entry behind a trusted proxy) may have in
+    /// flight; beyond, a 429.
+    pub max_requests_per_client: usize,
 }
 
 impl Default for ConnectionLimits {
     fn default() -> Self {
         Self {
             header_read_timeout: Duration::from_secs(10),
+            body_read_timeout: Duration::from_secs(5),
             request_timeout: Duration::from_secs(120),
             max_connections: 512,
+            max_connections_per_client: 64,
+            max_requests_per_client: 64,
         }
     }
 }
@@ -71,7 +84,6 @@ pub struct Server {
     pub admin_token: auth::AdminToken,
     listener: TcpListener,
     dist: Option<PathBuf>,
-    limits: ConnectionLimits,
     _lock: Option<DatabaseLock>,
 }
 
@@ -139,49 +151,45 @@ impl Server {
             .await
             .map_err(|e| StartError::Bind(config.addr, e))?;
         let addr = listener.local_addr().map_err(|e| StartError::Bind(config.addr, e))?;
-        let state = AppState::new(db, format!("http://{addr}"), config.joins_per_minute);
-        let state = if config.trust_forwarded_for {
-            state.behind_trusted_proxy()
-        } else {
-            state
-        };
+        let mut state = AppState::new(db, format!("http://{addr}"), config.joins_per_minute).with_limits(config.limits);
+        if config.trust_forwarded_for {
+            state = state.behind_trusted_proxy();
+        }
+        if config.hsts {
+            state = state.behind_tls();
+        }
         Ok(Self {
             state,
             addr,
             admin_token,
             listener,
             dist: config.dist,
-            limits: config.limits,
             _lock: lock,
         })
     }
 
     /// Serves until Ctrl-C (or SIGTERM).
     pub async fn run(self) -> std::io::Result<()> {
-        serve(
-            self.listener,
-            router(self.state, self.dist),
-            self.limits,
-            shutdown_signal(),
-        )
-        .await;
+        let limits = *self.state.limits();
+        let per_client = !self.state.trusts_forwarded_for();
+        let app = router(self.state, self.dist);
+        serve(self.listener, app, limits, per_client, shutdown_signal()).await;
         Ok(())
     }
 }
 
 /// Serves `app` on `listener` within `limits` until `shutdown` resolves, then lets the requests
-/// in flight finish. Each connection gets its peer address as `ConnectInfo`.
+/// in flight finish. Each connection gets its peer address as `ConnectInfo`; with `per_client`,
+/// a client beyond [`ConnectionLimits::max_connections_per_client`] gets a 429 and is closed.
 pub async fn serve(
     listener: TcpListener,
     app: Router,
     limits: ConnectionLimits,
+    per_client: bool,
     shutdown: impl std::future::Future<Output = ()>,
 ) {
-    let app = app.layer(TimeoutLayer::with_status_code(
-        StatusCode::REQUEST_TIMEOUT,
-        limits.request_timeout,
-    ));
     let slots = Arc::new(Semaphore::new(limits.max_connections));
+    let clients: Arc<Mutex<HashMap<String, usize>>> = Arc::default();
     let graceful = GracefulShutdown::new();
     let mut http = hyper::server::conn::http1::Builder::new();
     http.timer(TokioTimer::new())
@@ -204,6 +212,18 @@ pub async fn serve(
             },
             () = &mut shutdown => break,
         };
+        let client = per_client.then(|| auth::client_key(Some(peer.ip()), None, false));
+        let held = match client {
+            Some(client) => match ClientConnection::open(&clients, client, limits.max_connections_per_client) {
+                Some(held) => Some(held),
+                None => {
+                    drop(slot);
+                    tokio::spawn(refuse_connection(stream, peer));
+                    continue;
+                }
+            },
+            None => None,
+        };
         let app = app.clone();
         let service = hyper::service::service_fn(move |mut request: Request<Incoming>| {
             request.extensions_mut().insert(ConnectInfo(peer));
@@ -214,11 +234,60 @@ pub async fn serve(
             if let Err(err) = connection.await {
                 tracing::debug!("connection from {peer}: {err}");
             }
+            drop(held);
             drop(slot);
         });
     }
     drop(listener);
     graceful.shutdown().await;
+}
+
+/// One client's open connection, counted until dropped.
+struct ClientConnection {
+    clients: Arc<Mutex<HashMap<String, usize>>>,
+    client: String,
+}
+
+impl ClientConnection {
+    /// Counts a new connection of `client`, or `None` when it already holds `cap`.
+    fn open(clients: &Arc<Mutex<HashMap<String, usize>>>, client: String, cap: usize) -> Option<Self> {
+        let mut counts = clients.lock().unwrap_or_else(|p| p.into_inner());
+        let open = counts.entry(client.clone()).or_default();
+        if *open >= cap {
+            return None;
+        }
+        *open += 1;
+        Some(Self {
+            clients: Arc::clone(clients),
+            client,
+        })
+    }
+}
+
+impl Drop for ClientConnection {
+    fn drop(&mut self) {
+        let mut counts = self.clients.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(open) = counts.get_mut(&self.client) {
+            *open -= 1;
+            if *open == 0 {
+                counts.remove(&self.client);
+            }
+        }
+    }
+}
+
+/// Answers a connection beyond its client's cap with a 429 (within a second) and closes it.
+async fn refuse_connection(mut stream: tokio::net::TcpStream, peer: SocketAddr) {
+    use tokio::io::AsyncWriteExt;
+    let client = auth::client_key(Some(peer.ip()), None, false);
+    tracing::warn!(%client, status = 429, "refused a connection: the client holds its cap of connections");
+    let body = r#"{"error":{"code":"rate_limited","message":"too many connections from your network; retry in a few seconds"}}"#;
+    let answer = format!(
+        "HTTP/1.1 429 Too Many Requests\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\
+         retry-after: 5\r\nconnection: close\r\n\r\n{body}",
+        body.len()
+    );
+    let _ = tokio::time::timeout(Duration::from_secs(1), stream.write_all(answer.as_bytes())).await;
 }
 
 /// Resolves on Ctrl-C or SIGTERM.

@@ -25,6 +25,7 @@ fn config(data_dir: &std::path::Path, limits: ConnectionLimits) -> ServeConfig {
         admin_token: Some(ADMIN.to_owned()),
         joins_per_minute: scenerisk_server::JOINS_PER_MINUTE,
         trust_forwarded_for: false,
+        hsts: false,
         limits,
     }
 }
@@ -42,8 +43,10 @@ async fn start(limits: ConnectionLimits) -> (SocketAddr, tempfile::TempDir) {
 fn short_limits(max_connections: usize) -> ConnectionLimits {
     ConnectionLimits {
         header_read_timeout: Duration::from_secs(1),
+        body_read_timeout: Duration::from_secs(1),
         request_timeout: Duration::from_secs(1),
         max_connections,
+        ..ConnectionLimits::default()
     }
 }
 
