@@ -40,8 +40,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             return Err(format!(
                 "no database in {} (give the server's --data-dir or --database-url)",
                 args.data_dir.display()
-            )
-            .into());
+            ));
         }
     };
     let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;

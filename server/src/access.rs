@@ -96,15 +96,14 @@ pub fn too_many(message: &str) -> Response {
     response
 }
 
-/// The `Content-Length` a request announces, if any.
+/// The length a request announces: its `Content-Length` (hyper's body reports it as its exact
+/// size), if any.
 fn announced_length(request: &Request) -> Option<u64> {
-    request
-        .headers()
-        .get(header::CONTENT_LENGTH)?
-        .to_str()
-        .ok()?
-        .parse()
-        .ok()
+    use axum::body::HttpBody;
+    let header = request.headers().get(header::CONTENT_LENGTH);
+    header
+        .and_then(|v| v.to_str().ok()?.parse().ok())
+        .or_else(|| request.body().size_hint().exact())
 }
 
 /// A 413 before any of the body is read when `Content-Length` exceeds the route's `limit`.

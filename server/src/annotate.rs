@@ -12,6 +12,8 @@ use serde_json::{Value, json};
 use sqlx::Row;
 
 use crate::auth::Caller;
+use crate::campaigns::check_text;
+use crate::clips::MAX_CLIP_ID_CHARS;
 use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
 use crate::wire::{Rating, Submission};
 use crate::{AppState, commit, ratings};
@@ -80,6 +82,9 @@ async fn clip_view(state: &AppState, campaign_id: i64, clip_id: String) -> ApiRe
     Ok(view)
 }
 
+/// Longest time on task a rating may report: a day (an annotator may leave a clip open for lunch).
+pub const MAX_TIME_ON_TASK_MS: i64 = 24 * 3600 * 1000;
+
 /// `POST /api/v1/ratings` (annotator): 201 with the new row, or 200 with the stored row when the
 /// submission id was seen before (safe to retry). Acknowledged only once committed.
 pub async fn submit(
@@ -99,8 +104,10 @@ pub async fn submit(
             "submission_id: the nil UUID is not a submission id; send a random (v4) UUID",
         ));
     }
-    if sub.time_on_task_ms.is_some_and(|t| t < 0) {
-        return Err(ApiError::invalid("time_on_task_ms: must be >= 0"));
+    if let Some(t) = sub.time_on_task_ms.filter(|t| !(0..=MAX_TIME_ON_TASK_MS).contains(t)) {
+        return Err(ApiError::invalid(format!(
+            "time_on_task_ms: must be in 0..={MAX_TIME_ON_TASK_MS} (a day), got {t}"
+        )));
     }
     let (status, rating) = commit::rate(&state, annotator, campaign_id, sub).await?;
     Ok((status, Json(rating)))
@@ -114,6 +121,7 @@ pub async fn prediction(
     ApiPath(clip_id): ApiPath<String>,
 ) -> ApiResult<Json<Value>> {
     let (annotator, campaign_id) = caller.annotator()?;
+    check_text("clip_id", &clip_id, MAX_CLIP_ID_CHARS)?;
     if ratings::current_rating(&state.db().pool, annotator, campaign_id, &clip_id, Phase::Blind)
         .await?
         .is_none()

@@ -54,6 +54,8 @@ pub const MAX_LEASE_SECONDS: i64 = 7 * 24 * 3600;
 pub const MAX_INVITE_USES: i64 = 1_000_000;
 /// Longest campaign name, in characters.
 const MAX_NAME_CHARS: usize = 200;
+/// Longest instructions, in characters.
+const MAX_INSTRUCTIONS_CHARS: usize = 20_000;
 
 /// A 422 naming `field` unless `value` lies in `range`.
 fn check_range<T: PartialOrd + std::fmt::Display>(
@@ -78,6 +80,13 @@ impl NewCampaign {
         if name.is_empty() || name.chars().count() > MAX_NAME_CHARS || name.chars().any(char::is_control) {
             return Err(ApiError::invalid(format!(
                 "name: expected 1 to {MAX_NAME_CHARS} characters without control characters"
+            )));
+        }
+        let odd = |c: char| c.is_control() && !matches!(c, '\n' | '\r' | '\t');
+        if self.instructions.chars().count() > MAX_INSTRUCTIONS_CHARS || self.instructions.chars().any(odd) {
+            return Err(ApiError::invalid(format!(
+                "instructions: expected at most {MAX_INSTRUCTIONS_CHARS} characters without control characters \
+                 (newlines and tabs are fine)"
             )));
         }
         check_range("overlap", self.overlap, 1..=50)?;

@@ -14,7 +14,7 @@ use sqlx::Row;
 
 use crate::AppState;
 use crate::auth::Caller;
-use crate::campaigns::load;
+use crate::campaigns::{check_text, load};
 use crate::db::now_ms;
 use crate::error::{ApiBytes, ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
 
@@ -49,6 +49,11 @@ pub struct LineError {
 fn body_text(body: &Bytes) -> ApiResult<&str> {
     std::str::from_utf8(body).map_err(|e| ApiError::bad_request(format!("body is not UTF-8: {e}")))
 }
+
+/// Longest clip id, in characters.
+pub const MAX_CLIP_ID_CHARS: usize = 256;
+/// Longest `media_url`, in bytes.
+const MAX_MEDIA_URL_BYTES: usize = 2048;
 
 /// Largest clip line an import accepts (a 36-frame simulator clip is about 45 kB).
 pub const MAX_CLIP_BYTES: usize = 4 * 1024 * 1024;
@@ -94,9 +99,23 @@ fn clip_row(number: usize, line: &str) -> Result<ClipRow, String> {
             frame.objects.len()
         ));
     }
+    if clip.clip_id.chars().count() > MAX_CLIP_ID_CHARS {
+        return Err(format!(
+            "body:{number} (clip {}…): clip_id: at most {MAX_CLIP_ID_CHARS} characters",
+            clip.clip_id.chars().take(40).collect::<String>()
+        ));
+    }
     let media_url = serde_json::from_str::<Value>(line)
         .ok()
         .and_then(|v| v.get("media_url").and_then(Value::as_str).map(str::to_owned));
+    if let Some(url) = &media_url
+        && (url.len() > MAX_MEDIA_URL_BYTES || url.chars().any(char::is_control))
+    {
+        return Err(format!(
+            "body:{number} (clip {}): media_url: expected at most {MAX_MEDIA_URL_BYTES} bytes without control characters",
+            clip.clip_id
+        ));
+    }
     let public = Clip {
         label: None,
         risk_score: None,
@@ -223,6 +242,7 @@ pub async fn mark_gold(
     caller.require_admin()?;
     load(&state, id).await?;
     for (i, gold) in golds.iter().enumerate() {
+        check_text(&format!("[{i}].clip_id"), &gold.clip_id, MAX_CLIP_ID_CHARS)?;
         if !(-2..=2).contains(&gold.value) {
             return Err(ApiError::invalid(format!(
                 "[{i}].value: must be in -2..=2, got {}",
@@ -262,7 +282,8 @@ pub async fn mark_gold(
 }
 
 /// What a prediction line must hold at least.
-const EXPECTED_PREDICTION: &str = "expected `clip_id` (string) and `risk` in [0, 1]";
+const EXPECTED_PREDICTION: &str =
+    "expected `clip_id` (a string of at most 256 characters without control characters) and `risk` in [0, 1]";
 
 /// `POST /api/v1/campaigns/{id}/predictions` (admin): JSON Lines from `scenerisk predict`, each with
 /// at least `clip_id` and `risk` in [0, 1] (core's `Prediction`); stored whole, shown to an annotator only after its blind rating.
@@ -290,7 +311,9 @@ pub async fn import_predictions(
                 clip_id: Some(clip_id),
                 risk,
                 ..
-            }) if (0.0..=1.0).contains(&risk) => parsed.push((index + 1, clip_id, line.to_owned())),
+            }) if (0.0..=1.0).contains(&risk) && check_text("clip_id", &clip_id, MAX_CLIP_ID_CHARS).is_ok() => {
+                parsed.push((index + 1, clip_id, line.to_owned()))
+            }
             Ok(_) => errors.push(LineError {
                 line: index + 1,
                 message: EXPECTED_PREDICTION.into(),

@@ -38,11 +38,30 @@ pub fn sqlite_url(data_dir: &std::path::Path) -> String {
     format!("sqlite://{}?mode=rwc", data_dir.join("scenerisk.db").display())
 }
 
-/// The database file of a `sqlite://` URL; `None` for other databases and in-memory SQLite.
-pub fn sqlite_file(url: &str) -> Option<std::path::PathBuf> {
-    let rest = url.strip_prefix("sqlite://").or_else(|| url.strip_prefix("sqlite:"))?;
-    let path = rest.split('?').next().unwrap_or_default();
-    (!path.is_empty() && path != ":memory:" && !rest.contains("mode=memory")).then(|| path.into())
+/// The canonical path of the file sqlx opens for a `sqlite:` URL (percent-decoded as sqlx
+/// decodes it, links and `..` resolved), so one file has one lock whatever URL names it; `None`
+/// for other databases and in-memory SQLite.
+pub fn sqlite_file(url: &str) -> Result<Option<std::path::PathBuf>, sqlx::Error> {
+    use std::str::FromStr;
+    if !url.starts_with("sqlite:") {
+        return Ok(None);
+    }
+    let options = sqlx::sqlite::SqliteConnectOptions::from_str(url)?;
+    let file = options.get_filename();
+    if url.contains(":memory:") || url.contains("mode=memory") || file.as_os_str().is_empty() {
+        return Ok(None);
+    }
+    // The file may not exist yet: canonicalise its directory and keep its name.
+    let dir = file
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    let name = file.file_name().unwrap_or_default();
+    let canonical = match std::fs::canonicalize(file) {
+        Ok(path) => path,
+        Err(_) => std::fs::canonicalize(dir).map_or_else(|_| file.to_owned(), |d| d.join(name)),
+    };
+    Ok(Some(canonical))
 }
 
 /// Connects to `url` (`sqlite://…` or `postgres://…`) and migrates the schema.

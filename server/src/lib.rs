@@ -209,6 +209,7 @@ impl AppState {
 /// the layers every request passes: the access log, the security headers, the panic catcher, the
 /// per-client cap, the request timeout and the body timeout (see [`access`]).
 pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
+    // A route's own limit, checked against the announced length before any of the body is read.
     let limited = |limit: usize| {
         tower::ServiceBuilder::new()
             .layer(middleware::from_fn_with_state(limit, access::early_413))
@@ -256,7 +257,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
                 "this route does not take that method (see docs/api.md)",
             )
         })
-        .layer(limited(BODY_LIMIT));
+        .layer(DefaultBodyLimit::max(BODY_LIMIT));
     let limits = *state.limits();
     let inline = dist
         .as_ref()

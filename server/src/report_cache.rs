@@ -58,9 +58,12 @@ impl Report {
     }
 }
 
+/// (campaign id, report kind): what a kept report answers.
+type ReportKey = (i64, &'static str);
+
 /// Kept reports by (campaign, kind), with the campaign version they were computed at.
 pub struct ReportCache {
-    kept: Mutex<lru::LruCache<(i64, &'static str), (i64, Arc<Report>)>>,
+    kept: Mutex<lru::LruCache<ReportKey, (i64, Arc<Report>)>>,
     /// One report is computed at a time; the others wait (and usually find it kept).
     computing: tokio::sync::Semaphore,
 }
@@ -75,7 +78,7 @@ impl Default for ReportCache {
 }
 
 impl ReportCache {
-    fn get(&self, key: (i64, &'static str), version: i64) -> Option<Arc<Report>> {
+    fn get(&self, key: ReportKey, version: i64) -> Option<Arc<Report>> {
         let mut kept = self.kept.lock().unwrap_or_else(|p| p.into_inner());
         let now = now_ms();
         kept.get(&key)
@@ -83,7 +86,7 @@ impl ReportCache {
             .map(|(_, report)| Arc::clone(report))
     }
 
-    fn put(&self, key: (i64, &'static str), version: i64, report: &Arc<Report>) {
+    fn put(&self, key: ReportKey, version: i64, report: &Arc<Report>) {
         if report.body.len() <= MAX_KEPT_BYTES {
             let mut kept = self.kept.lock().unwrap_or_else(|p| p.into_inner());
             kept.put(key, (version, Arc::clone(report)));

@@ -116,7 +116,7 @@ pub struct DatabaseLock(#[allow(dead_code)] std::fs::File);
 
 /// Locks the SQLite file of `url` (nothing to lock for PostgreSQL or an in-memory database).
 pub fn lock_database(url: &str) -> Result<Option<DatabaseLock>, StartError> {
-    let Some(file) = db::sqlite_file(url) else {
+    let Some(file) = db::sqlite_file(url)? else {
         return Ok(None);
     };
     let lock_path = PathBuf::from(format!("{}.lock", file.display()));

@@ -293,3 +293,161 @@ fn the_join_limiter_keys_ipv6_clients_by_their_64_and_trusts_forwarded_for_only_
     );
     assert_eq!(client_key(ip("127.0.0.1"), Some("garbage"), true), "127.0.0.1");
 }
+
+/// Joins with `name`; the status and the error message.
+async fn join_named(app: &TestApp, name: &str) -> (StatusCode, String) {
+    let c = app.campaign(json!({})).await;
+    let (_, invite) = app
+        .post(&format!("/api/v1/campaigns/{c}/invites"), ADMIN, json!({}))
+        .await;
+    let (status, body) = app.post_join(invite["invite_token"].as_str().unwrap(), name).await;
+    (status, body["error"]["message"].as_str().unwrap_or_default().to_owned())
+}
+
+#[tokio::test]
+async fn a_join_name_with_a_nul_or_an_escape_is_refused_naming_the_field() {
+    let app = TestApp::new().await;
+    for name in ["nul\u{0}name", "esc\u{1b}[31m"] {
+        let (status, message) = join_named(&app, name).await;
+        assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{name:?}: {message}");
+        assert!(message.starts_with("name:"), "{message}");
+    }
+}
+
+#[tokio::test]
+async fn a_join_body_over_four_kib_gets_a_413_from_its_content_length() {
+    use axum::body::{Body, Bytes};
+    use axum::http::{Request, header};
+    use tower::ServiceExt;
+    let app = TestApp::new().await;
+    // The length announced as a client's header, the body never sent: nothing is read.
+    let request = Request::post("/api/v1/join")
+        .header(header::CONTENT_TYPE, "application/json")
+        .header(header::CONTENT_LENGTH, 60_000)
+        .body(Body::from_stream(futures::stream::pending::<
+            Result<Bytes, std::io::Error>,
+        >()))
+        .unwrap();
+    let answer = app.router.clone().oneshot(request).await.unwrap();
+    assert_eq!(answer.status(), StatusCode::PAYLOAD_TOO_LARGE);
+    let body = axum::body::to_bytes(answer.into_body(), 4096).await.unwrap();
+    assert!(String::from_utf8_lossy(&body).contains("at most 4096"), "{body:?}");
+}
+
+#[tokio::test]
+async fn a_sixty_thousand_character_join_name_is_refused() {
+    let app = TestApp::new().await;
+    let (status, message) = join_named(&app, &"n".repeat(60_000)).await;
+    assert_eq!(
+        status,
+        StatusCode::PAYLOAD_TOO_LARGE,
+        "over the join's 4 KiB: {message}"
+    );
+    let (status, message) = join_named(&app, &"n".repeat(1_000)).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{message}");
+    assert!(message.starts_with("name:"), "{message}");
+}
+
+#[tokio::test]
+async fn a_time_on_task_beyond_a_day_is_refused() {
+    let app = TestApp::new().await;
+    let c = app.campaign(json!({"gold_rate": 0.0})).await;
+    app.import_clips(c, 1).await;
+    let token = app.annotator(c, "slow").await;
+    let clip = app.next(&token).await.unwrap();
+    let mut rating = common::blind_rating(&clip, 1);
+    rating["time_on_task_ms"] = json!(i64::MAX);
+    let (status, body) = app.post("/api/v1/ratings", &token, rating).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+    assert!(
+        body["error"]["message"]
+            .as_str()
+            .unwrap()
+            .starts_with("time_on_task_ms:")
+    );
+}
+
+#[tokio::test]
+async fn instructions_with_a_nul_are_refused_but_newlines_are_kept() {
+    let app = TestApp::new().await;
+    let (status, message) = create_with(&app, "instructions", json!("a\u{0}b")).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{message}");
+    assert!(message.starts_with("instructions:"), "{message}");
+    let (status, message) = create_with(&app, "instructions", json!("line one\nline two")).await;
+    assert_eq!(status, StatusCode::CREATED, "{message}");
+}
+
+#[tokio::test]
+async fn a_media_url_with_a_nul_fails_its_line_and_the_import_stays_all_or_nothing() {
+    let app = TestApp::new().await;
+    let c = app.campaign(json!({})).await;
+    let mut bad: Value = serde_json::from_str(&sample_clip("bad-media")).unwrap();
+    bad["media_url"] = json!("https://cdn.example/a\u{0}.mp4");
+    let text = format!("{}\n{bad}\n", sample_clip("good"));
+    let (status, body) = app
+        .post_text(&format!("/api/v1/campaigns/{c}/clips"), ADMIN, text)
+        .await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+    let message = body["errors"][0]["message"].as_str().unwrap();
+    assert!(message.starts_with("body:2 (clip bad-media): media_url:"), "{message}");
+    assert_eq!(body["imported"], 0);
+}
+
+#[tokio::test]
+async fn a_clip_id_with_a_nul_in_a_path_gets_a_422() {
+    let app = TestApp::new().await;
+    let c = app.campaign(json!({})).await;
+    let token = app.annotator(c, "probe").await;
+    let (status, body) = app.get("/api/v1/clips/a%00b/prediction", &token).await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY, "{body}");
+    assert!(body["error"]["message"].as_str().unwrap().starts_with("clip_id:"));
+}
+
+#[tokio::test]
+async fn imports_beyond_the_servers_budget_wait_with_a_503() {
+    use axum::body::{Body, Bytes};
+    use axum::http::{Request, header};
+    use tower::ServiceExt;
+    let app = TestApp::new().await;
+    let c = app.campaign(json!({})).await;
+    // Bodies announced at 200 MiB that never arrive hold their share of the 512 MiB budget.
+    let announced = |router: axum::Router| {
+        let body = Body::from_stream(futures::stream::pending::<Result<Bytes, std::io::Error>>());
+        let request = Request::post(format!("/api/v1/campaigns/{c}/clips"))
+            .header(header::AUTHORIZATION, format!("Bearer {ADMIN}"))
+            .header(header::CONTENT_LENGTH, 200 * 1024 * 1024)
+            .body(body)
+            .unwrap();
+        router.oneshot(request)
+    };
+    let held: Vec<_> = (0..2).map(|_| tokio::spawn(announced(app.router.clone()))).collect();
+    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    let third = announced(app.router.clone()).await.unwrap();
+    assert_eq!(third.status(), StatusCode::SERVICE_UNAVAILABLE);
+    assert!(third.headers().contains_key(header::RETRY_AFTER));
+    held.iter().for_each(tokio::task::JoinHandle::abort);
+}
+
+#[tokio::test]
+async fn labels_txt_quotes_ids_that_could_forge_lines_or_fields() {
+    let app = TestApp::new().await;
+    let c = app.campaign(json!({"overlap": 1, "gold_rate": 0.0})).await;
+    let forged = "x\": 2.000, 9, 1\u{2028}=1+1";
+    let text = sample_clip(forged) + "\n";
+    let (status, body) = app
+        .post_text(&format!("/api/v1/campaigns/{c}/clips"), ADMIN, text)
+        .await;
+    assert_eq!(status, StatusCode::OK, "{body}");
+    let token = app.annotator(c, "ann").await;
+    let clip = app.next(&token).await.unwrap();
+    assert_eq!(app.rate(&token, &clip, 2).await.0, StatusCode::CREATED);
+    let (_, labels) = app
+        .get(&format!("/api/v1/campaigns/{c}/export/labels.txt"), ADMIN)
+        .await;
+    let labels = labels.as_str().unwrap();
+    let line = labels.lines().find(|l| !l.starts_with('#')).unwrap();
+    assert_eq!(labels.lines().count(), 3, "no forged line: {labels:?}");
+    let (id, fields) = line.split_once(": ").unwrap();
+    assert_eq!(fields, "2.000, 1, 1", "no forged field: {line}");
+    assert_eq!(serde_json::from_str::<String>(id).unwrap(), forged);
+}

@@ -1,5 +1,6 @@
-//! The running server over real TCP: one process per SQLite file, timeouts for slow and idle
-//! clients, the connection cap, and the log line of every 5xx.
+//! The running server over real TCP: one process per SQLite file (however its URL spells it),
+//! timeouts for slow and idle clients and for bodies that stop arriving, the connection caps (all
+//! clients, and per client), and the log lines of every 5xx and every 408.
 
 mod common;
 
@@ -179,4 +180,117 @@ async fn a_5xx_is_logged_with_its_cause_and_every_request_with_its_status() {
     assert!(text.contains("internal database error"), "the answer: {text}");
     assert!(text.contains("status=200"), "the request log: {text}");
     assert!(text.contains("status=500"), "the request log: {text}");
+}
+
+#[tokio::test]
+async fn a_second_server_on_the_same_file_under_another_spelling_refuses_to_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let _first = Server::bind(config(dir.path(), ConnectionLimits::default()))
+        .await
+        .unwrap();
+    let spelled = format!("sqlite://{}/./scenerisk%2Edb?mode=rwc", dir.path().display());
+    let second = Server::bind(ServeConfig {
+        database_url: Some(spelled.clone()),
+        ..config(dir.path(), ConnectionLimits::default())
+    })
+    .await;
+    assert!(
+        matches!(second, Err(StartError::Locked(_))),
+        "{spelled} started a second server"
+    );
+}
+
+/// A connection from `source` (a loopback address such as 127.0.0.2: one more client).
+async fn connect_from(source: &str, addr: SocketAddr) -> TcpStream {
+    let socket = tokio::net::TcpSocket::new_v4().unwrap();
+    socket.bind(format!("{source}:0").parse().unwrap()).unwrap();
+    socket.connect(addr).await.unwrap()
+}
+
+const SLOW_JOIN: &[u8] = b"POST /api/v1/join HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: 300\r\n\r\n{\"invite_token\":";
+
+#[tokio::test]
+async fn six_hundred_slow_joins_from_one_client_leave_everyone_else_served_at_once() {
+    let (addr, _dir) = start(ConnectionLimits::default()).await;
+    let mut hostile = Vec::new();
+    for _ in 0..600 {
+        let mut stream = connect_from("127.0.0.2", addr).await;
+        // A refused connection may already be closed: the write is allowed to fail.
+        let _ = stream.write_all(SLOW_JOIN).await;
+        hostile.push(stream);
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let started = std::time::Instant::now();
+    let mut honest = connect_from("127.0.0.1", addr).await;
+    honest.write_all(ME).await.unwrap();
+    let mut status = [0u8; 12];
+    timeout(Duration::from_secs(5), honest.read_exact(&mut status))
+        .await
+        .expect("answered")
+        .unwrap();
+    let waited = started.elapsed();
+    assert_eq!(&status, b"HTTP/1.1 200");
+    assert!(waited <= Duration::from_secs(1), "an honest request waited {waited:?}");
+    // Of the hostile connections, those beyond the client's cap were answered 429 at once.
+    let mut refused = 0;
+    for stream in hostile.iter_mut().rev().take(10) {
+        let mut head = [0u8; 12];
+        if timeout(Duration::from_secs(2), stream.read_exact(&mut head))
+            .await
+            .is_ok_and(|r| r.is_ok())
+        {
+            refused += usize::from(&head == b"HTTP/1.1 429");
+        }
+    }
+    assert_eq!(refused, 10, "the last connections were beyond the per-client cap");
+}
+
+#[tokio::test]
+async fn a_body_that_stops_arriving_gets_408_within_the_body_timeout_and_is_logged() {
+    let log = Captured::default();
+    let writer = log.clone();
+    let subscriber = tracing_subscriber::fmt()
+        .with_writer(move || writer.clone())
+        .with_ansi(false)
+        .with_max_level(tracing::Level::INFO)
+        .finish();
+    let _guard = tracing::subscriber::set_default(subscriber);
+    let limits = ConnectionLimits {
+        body_read_timeout: Duration::from_secs(1),
+        request_timeout: Duration::from_secs(60),
+        ..ConnectionLimits::default()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let server = Server::bind(config(dir.path(), limits)).await.unwrap();
+    // In this task, so the test's log subscriber sees the server's lines.
+    let app = scenerisk_server::router(server.state.clone(), None);
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let bound = listener.local_addr().unwrap();
+    let serving = scenerisk_server::serve::serve(listener, app, limits, true, std::future::pending());
+    let client = async move {
+        let mut stream = connect_from("127.0.0.6", bound).await;
+        stream.write_all(SLOW_JOIN).await.unwrap();
+        let started = std::time::Instant::now();
+        let answer = read_to_close(&mut stream).await;
+        (answer, started.elapsed())
+    };
+    let (answer, waited) = tokio::select! {
+        () = serving => unreachable!("serve runs until shutdown"),
+        done = client => done,
+    };
+    drop(server);
+    assert!(answer.starts_with("HTTP/1.1 408"), "{answer}");
+    assert!(
+        waited < Duration::from_secs(5),
+        "not the 60 s request timeout: {waited:?}"
+    );
+    let text = String::from_utf8(log.0.lock().unwrap().clone()).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.contains("status=408"))
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        line.contains("WARN") && line.contains("127.0.0.6") && line.contains("/api/v1/join"),
+        "{line}"
+    );
 }

@@ -65,9 +65,9 @@ async fn late_ratings_on_expired_leases_never_push_a_clip_beyond_k_across_server
         .await;
     servers[0].import_clips(c, 1).await;
     let mut holders = Vec::new();
-    for i in 0..2 {
-        let token = servers[i].annotator(c, &format!("away-{i}")).await;
-        let clip = servers[i].next(&token).await.unwrap();
+    for (i, server) in servers[..2].iter().enumerate() {
+        let token = server.annotator(c, &format!("away-{i}")).await;
+        let clip = server.next(&token).await.unwrap();
         holders.push((token, clip));
     }
     tokio::time::sleep(std::time::Duration::from_millis(1100)).await;

@@ -190,3 +190,36 @@ async fn api_routes_keep_their_json_errors() {
     assert_eq!(status, StatusCode::UNAUTHORIZED);
     assert!(headers.get(header::CACHE_CONTROL).is_none(), "{headers:?}");
 }
+
+#[tokio::test]
+async fn every_answer_carries_the_security_headers() {
+    let (app, _dir) = app(false).await;
+    for path in ["/", "/api/v1/me", "/api/v1/no-such-route", WASM] {
+        let (_, headers, _) = get(&app, path, &[]).await;
+        assert_eq!(value(&headers, header::X_FRAME_OPTIONS), "DENY", "{path}");
+        assert_eq!(value(&headers, header::X_CONTENT_TYPE_OPTIONS), "nosniff", "{path}");
+        assert_eq!(value(&headers, header::REFERRER_POLICY), "no-referrer", "{path}");
+        let csp = value(&headers, header::CONTENT_SECURITY_POLICY);
+        assert!(
+            csp.contains("frame-ancestors 'none'") && csp.contains("'wasm-unsafe-eval'"),
+            "{path}: {csp}"
+        );
+        assert!(
+            headers.get(header::STRICT_TRANSPORT_SECURITY).is_none(),
+            "no HSTS without TLS in front"
+        );
+    }
+}
+
+#[tokio::test]
+async fn the_policy_allows_the_pages_inline_start_up_script_by_its_hash() {
+    use base64::Engine;
+    use sha2::Digest;
+    let (app, _dir) = app(false).await;
+    let (_, headers, page) = get(&app, "/", &[]).await;
+    let page = String::from_utf8(page).unwrap();
+    let script = &page[page.find("<script type=\"module\">").unwrap() + 22..page.find("</script>").unwrap()];
+    let hash = base64::engine::general_purpose::STANDARD.encode(sha2::Sha256::digest(script.as_bytes()));
+    let csp = value(&headers, header::CONTENT_SECURITY_POLICY);
+    assert!(csp.contains(&format!("'sha256-{hash}'")), "{csp}");
+}

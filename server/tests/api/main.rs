@@ -10,6 +10,7 @@ mod bad_input;
 mod batching;
 mod imports;
 mod invites;
+mod operators;
 mod ratings;
 mod reports;
 mod reveal;
