@@ -47,6 +47,10 @@ const page = await context.newPage();
 const errors = [];
 page.on('pageerror', (e) => errors.push(String(e)));
 page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
+// The pages run under the server's Content-Security-Policy: a violation is a page error.
+const reportViolations = () => document.addEventListener('securitypolicyviolation',
+  (e) => console.error(`CSP violation: ${e.violatedDirective} blocked ${e.blockedURI}`));
+await page.addInitScript(reportViolations);
 const shot = async (name) => page.screenshot({ path: path.join(ART, `${name}.png`), fullPage: true });
 // Every prediction request the rating page makes, with its status, in order.
 const predictionAsks = [];
@@ -55,7 +59,10 @@ const title = async (want) => page.waitForFunction((t) => document.title === t, 
   .catch(async () => assert.fail(`title ${JSON.stringify(await page.title())}, want ${JSON.stringify(want)}`));
 
 // An unknown path says so; a bad invite link is refused on load, before any form.
-await page.goto(BASE + '/no/such/page');
+const notFound = await page.goto(BASE + '/no/such/page');
+const csp = notFound.headers()['content-security-policy'] ?? '';
+assert.match(csp, /'wasm-unsafe-eval'/, `the app is served under the CSP: ${csp}`);
+assert.equal(notFound.headers()['x-frame-options'], 'DENY');
 await page.getByRole('heading', { name: 'Page not found' }).waitFor();
 await title('Page not found · SceneRisk');
 await page.goto(BASE + '/join/not-a-real-invite');
@@ -400,6 +407,8 @@ const phoneInvite = await api('POST', `/api/v1/campaigns/${campaign.id}/invites`
 const phone = await browser.newContext({ viewport: { width: 390, height: 844 }, deviceScaleFactor: 3, isMobile: true, hasTouch: true });
 const mobile = await phone.newPage();
 mobile.on('pageerror', (e) => errors.push(String(e)));
+mobile.on('console', (m) => { if (m.type() === 'error' && m.text().startsWith('CSP violation')) errors.push(m.text()); });
+await mobile.addInitScript(reportViolations);
 const phoneShot = async (name) => mobile.screenshot({ path: path.join(ART, `${name}.png`), fullPage: true });
 const fitsTheScreen = async (where) => {
   const wide = await mobile.evaluate(() => ({ scroll: document.documentElement.scrollWidth, inner: innerWidth }));
