@@ -177,8 +177,19 @@ fn Campaigns(token: String, on_rejected: Callback<String>) -> impl IntoView {
 fn Manage(id: i64, token: String) -> impl IntoView {
     let token = StoredValue::new(token);
     let invite = RwSignal::new(String::new());
+    let invites = RwSignal::new(Vec::<serde_json::Value>::new());
     let imported = RwSignal::new(String::new());
     let file = NodeRef::<leptos::html::Input>::new();
+    let list_invites = move || {
+        spawn_local(async move {
+            let url = format!("/api/v1/campaigns/{id}/invites");
+            match api::get::<Vec<serde_json::Value>>(&url, Some(&token.get_value())).await {
+                Ok(list) => invites.set(list),
+                Err(e) => invite.set(format!("Cannot list the invites: {e}")),
+            }
+        });
+    };
+    list_invites();
     let new_invite = move |_| {
         spawn_local(async move {
             let url = format!("/api/v1/campaigns/{id}/invites");
@@ -187,7 +198,42 @@ fn Manage(id: i64, token: String) -> impl IntoView {
                 Ok(v) => v["url"].as_str().unwrap_or_default().to_owned(),
                 Err(e) => format!("Cannot create an invite: {e}"),
             });
+            list_invites();
         });
+    };
+    let revoke = move |invite_id: String| {
+        spawn_local(async move {
+            let url = format!("/api/v1/campaigns/{id}/invites/{invite_id}/revoke");
+            if let Err(e) = api::post::<serde_json::Value>(&url, Some(&token.get_value()), &serde_json::json!({})).await
+            {
+                invite.set(format!("Cannot revoke invite {invite_id}: {e}"));
+            }
+            list_invites();
+        });
+    };
+    let invite_rows = move || {
+        invites
+            .get()
+            .into_iter()
+            .map(|i| {
+                let invite_id = i["invite_id"].as_str().unwrap_or_default().to_owned();
+                let revoked = !i["revoked_at"].is_null();
+                let limit = i["max_uses"]
+                    .as_i64()
+                    .map_or_else(|| "no limit".to_owned(), |m| format!("of {m}"));
+                let shown = invite_id.clone();
+                view! {
+                    <tr>
+                        <td><code>{shown}</code></td>
+                        <td>{format!("{} ({limit})", i["joins"])}</td>
+                        <td>{if revoked { "revoked" } else { "open" }}" "<Show when=move || !revoked>
+                            <button on:click={let invite_id = invite_id.clone(); move |_| revoke(invite_id.clone())}
+                                aria-label="Revoke this invite link">"Revoke"</button>
+                        </Show></td>
+                    </tr>
+                }
+            })
+            .collect_view()
     };
     let import = move |_| {
         let Some(input) = file.get() else { return };
@@ -222,6 +268,11 @@ fn Manage(id: i64, token: String) -> impl IntoView {
             <h2>"Invite annotators"</h2>
             <button on:click=new_invite aria-label="Create an invite link">"Create invite link"</button>
             " " <output class="invite" data-testid="invite">{move || invite.get()}</output>
+            <table data-testid="invites">
+                <caption>"Invite links (the link itself is shown only when created)"</caption>
+                <thead><tr><th scope="col">"invite"</th><th scope="col">"joins"</th><th scope="col">"state"</th></tr></thead>
+                <tbody>{invite_rows}</tbody>
+            </table>
             <h2>"Import clips"</h2>
             <input type="file" accept=".jsonl,application/x-ndjson" node_ref=file on:change=import aria-label="Import clips (JSON Lines)" />
             " " <output data-testid="imported">{move || imported.get()}</output>

@@ -6,15 +6,26 @@ use wasm_bindgen_futures::JsFuture;
 use web_sys::{Request, RequestInit, Response};
 
 /// A failed request: HTTP status (0 when the network failed) and a readable message.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Fail {
     /// HTTP status, 0 for a network error.
     pub status: u16,
     /// The server's `error.message`, or what went wrong.
     pub message: String,
+    /// The server's `error.code` (such as `lease_reassigned`), empty when there is none.
+    pub code: String,
 }
 
 impl Fail {
+    /// A failure without a server error code.
+    pub fn new(status: u16, message: impl Into<String>) -> Self {
+        Self {
+            status,
+            message: message.into(),
+            code: String::new(),
+        }
+    }
+
     /// Whether retrying later may help (network down, 5xx, 408, 429).
     pub fn transient(&self) -> bool {
         self.status == 0 || self.status >= 500 || self.status == 408 || self.status == 429
@@ -31,10 +42,7 @@ impl std::fmt::Display for Fail {
 }
 
 fn js_err(e: JsValue) -> Fail {
-    Fail {
-        status: 0,
-        message: e.as_string().unwrap_or_else(|| format!("{e:?}")),
-    }
+    Fail::new(0, e.as_string().unwrap_or_else(|| format!("{e:?}")))
 }
 
 /// Sends a request; returns (status, body text) for 2xx, else a [`Fail`].
@@ -72,11 +80,12 @@ pub async fn send(
     if response.ok() {
         return Ok((status, text));
     }
-    let message = serde_json::from_str::<serde_json::Value>(&text)
-        .ok()
-        .and_then(|v| v["error"]["message"].as_str().map(str::to_owned))
-        .unwrap_or_else(|| format!("HTTP {status}"));
-    Err(Fail { status, message })
+    let error = serde_json::from_str::<serde_json::Value>(&text).unwrap_or_default();
+    let message = error["error"]["message"]
+        .as_str()
+        .map_or_else(|| format!("HTTP {status}"), str::to_owned);
+    let code = error["error"]["code"].as_str().unwrap_or_default().to_owned();
+    Err(Fail { status, message, code })
 }
 
 /// `GET url` decoded as JSON.
@@ -116,10 +125,7 @@ pub async fn post<T: DeserializeOwned>(url: &str, token: Option<&str>, body: &se
 
 /// Decodes a JSON body.
 pub fn decode<T: DeserializeOwned>(text: &str) -> Result<T, Fail> {
-    serde_json::from_str(text).map_err(|e| Fail {
-        status: 0,
-        message: format!("unexpected response: {e}"),
-    })
+    serde_json::from_str(text).map_err(|e| Fail::new(0, format!("unexpected response: {e}")))
 }
 
 /// `GET url` as raw bytes (model files, sample clips).
@@ -130,10 +136,7 @@ pub async fn bytes(url: &str) -> Result<Vec<u8>, Fail> {
         .map_err(js_err)?
         .unchecked_into();
     if !response.ok() {
-        return Err(Fail {
-            status: response.status(),
-            message: format!("cannot load {url}"),
-        });
+        return Err(Fail::new(response.status(), format!("cannot load {url}")));
     }
     let buffer = JsFuture::from(response.array_buffer().map_err(js_err)?)
         .await

@@ -11,6 +11,9 @@ pub use scenerisk_core::wire::Submission;
 
 use crate::{api, store};
 
+/// The server's error code for a blind rating whose lease expired and went to others.
+const LEASE_REASSIGNED: &str = "lease_reassigned";
+
 /// Where a submission stands.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Status {
@@ -20,6 +23,8 @@ pub enum Status {
     Saved,
     /// Rejected by the server (not retried).
     Failed(String),
+    /// Not needed: its lease expired and the clip went to other raters (dropped, not retried).
+    GivenAway,
 }
 
 /// Reactive view of the outbox, shared through context.
@@ -97,6 +102,7 @@ impl Outbox {
             let outcome = match result {
                 Ok(_) => Status::Saved,
                 Err(fail) if fail.transient() => return,
+                Err(fail) if fail.code == LEASE_REASSIGNED => Status::GivenAway,
                 Err(fail) => Status::Failed(fail.message),
             };
             let mut queue = load();

@@ -30,10 +30,8 @@ pub async fn fetch_next(token: &str, skip: &[String]) -> Result<Option<Assigned>
     if v["done"].as_bool().unwrap_or(true) {
         return Ok(None);
     }
-    let clip: Clip = serde_json::from_value(v["clip"].clone()).map_err(|e| api::Fail {
-        status: 0,
-        message: format!("bad clip: {e}"),
-    })?;
+    let clip: Clip =
+        serde_json::from_value(v["clip"].clone()).map_err(|e| api::Fail::new(0, format!("bad clip: {e}")))?;
     Ok(Some(Assigned {
         clip_id: v["clip_id"].as_str().unwrap_or_default().to_owned(),
         clip: Arc::new(clip),
@@ -78,7 +76,7 @@ async fn acknowledged(outbox: Outbox, id: &str) -> bool {
         match outbox.status.with_untracked(|s| s.get(id).cloned()) {
             Some(Status::Pending) | None => sleep(100).await,
             Some(Status::Saved) => return true,
-            Some(Status::Failed(_)) => return false,
+            Some(Status::Failed(_) | Status::GivenAway) => return false,
         }
     }
     false
@@ -308,6 +306,11 @@ pub fn Rate() -> impl IntoView {
                 let (class, text) = match states.get(&id) {
                     Some(Status::Saved) => ("saved", "saved ✓".to_owned()),
                     Some(Status::Failed(m)) => ("failed", format!("not accepted: {m}")),
+                    Some(Status::GivenAway) => (
+                        "given-away",
+                        "this clip was given to someone else while you were away; thank you — no need to rate it"
+                            .to_owned(),
+                    ),
                     _ => (
                         "pending",
                         "pending… (kept in this browser until the server confirms)".to_owned(),

@@ -15,7 +15,7 @@ fn num(v: Option<f64>) -> String {
 /// Downloads `url` with the bearer token as file `name`.
 async fn download(url: String, token: String, name: String) -> Result<(), api::Fail> {
     let (_, text) = api::send("GET", &url, Some(&token), None).await?;
-    crate::save_text(&text, &name).map_err(|message| api::Fail { status: 0, message })
+    crate::save_text(&text, &name).map_err(|message| api::Fail::new(0, message))
 }
 
 /// The reports of campaign `id`, refreshed on demand.
@@ -79,15 +79,35 @@ pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
             .map(|a| view! { <li>{format!("{}: sd {} (mean {}, n {})", a.clip_id, num(a.sd), num(a.mean), a.n)}</li> })
             .collect_view()
     };
+    let revoke = move |annotator: i64| {
+        spawn_local(async move {
+            let url = format!("/api/v1/campaigns/{id}/annotators/{annotator}/revoke");
+            match api::post::<Value>(&url, Some(&token.get_value()), &serde_json::json!({})).await {
+                Ok(_) => refresh(),
+                Err(e) => error.set(format!("Cannot revoke annotator {annotator}: {e}")),
+            }
+        });
+    };
     let people = move || {
-        annotators.get().into_iter().map(|p| view! {
-            <tr>
-                <td>{p["name"].as_str().unwrap_or_default().to_owned()}</td>
-                <td>{p["blind_ratings"].to_string()}</td>
-                <td>{format!("{} / {}", p["gold_passed"], p["gold_rated"])}</td>
-                <td>{p["median_time_on_task_ms"].as_f64().map_or("—".into(), |t| format!("{:.1} s", t / 1000.0))}</td>
-                <td>{if p["paused"].as_bool().unwrap_or(false) { "paused" } else { "active" }}</td>
-            </tr>
+        annotators.get().into_iter().map(|p| {
+            let annotator = p["annotator_id"].as_i64().unwrap_or_default();
+            let revoked = p["revoked"].as_bool().unwrap_or(false);
+            let state = match (revoked, p["paused"].as_bool().unwrap_or(false)) {
+                (true, _) => "revoked",
+                (false, true) => "paused",
+                (false, false) => "active",
+            };
+            view! {
+                <tr>
+                    <td>{format!("{} (#{annotator})", p["name"].as_str().unwrap_or_default())}</td>
+                    <td>{p["blind_ratings"].to_string()}</td>
+                    <td>{format!("{} / {}", p["gold_passed"], p["gold_rated"])}</td>
+                    <td>{p["median_time_on_task_ms"].as_f64().map_or("—".into(), |t| format!("{:.1} s", t / 1000.0))}</td>
+                    <td>{state}" "<Show when=move || !revoked>
+                        <button on:click=move |_| revoke(annotator) aria-label=format!("Revoke annotator {annotator}")>"Revoke"</button>
+                    </Show></td>
+                </tr>
+            }
         }).collect_view()
     };
     view! {

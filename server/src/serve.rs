@@ -68,8 +68,9 @@ impl Default for ConnectionLimits {
             body_read_timeout: Duration::from_secs(5),
             request_timeout: Duration::from_secs(120),
             max_connections: 512,
-            max_connections_per_client: 64,
-            max_requests_per_client: 64,
+            // A class behind one NAT address: a few connections per browser, some dozens of browsers.
+            max_connections_per_client: 128,
+            max_requests_per_client: 128,
         }
     }
 }

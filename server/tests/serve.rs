@@ -159,8 +159,8 @@ impl Write for Captured {
     }
 }
 
-#[tokio::test]
-async fn a_5xx_is_logged_with_its_cause_and_every_request_with_its_status() {
+/// This thread's log lines at `info` and above, while the guard lives.
+fn capture_log() -> (Captured, tracing::subscriber::DefaultGuard) {
     let log = Captured::default();
     let writer = log.clone();
     let subscriber = tracing_subscriber::fmt()
@@ -168,7 +168,12 @@ async fn a_5xx_is_logged_with_its_cause_and_every_request_with_its_status() {
         .with_ansi(false)
         .with_max_level(tracing::Level::INFO)
         .finish();
-    let _guard = tracing::subscriber::set_default(subscriber);
+    (log, tracing::subscriber::set_default(subscriber))
+}
+
+#[tokio::test]
+async fn a_5xx_is_logged_with_its_cause_and_every_request_with_its_status() {
+    let (log, _guard) = capture_log();
     let app = TestApp::new().await;
     let (status, _) = app.get("/api/v1/campaigns", ADMIN).await;
     assert_eq!(status, StatusCode::OK);
@@ -247,14 +252,7 @@ async fn six_hundred_slow_joins_from_one_client_leave_everyone_else_served_at_on
 
 #[tokio::test]
 async fn a_body_that_stops_arriving_gets_408_within_the_body_timeout_and_is_logged() {
-    let log = Captured::default();
-    let writer = log.clone();
-    let subscriber = tracing_subscriber::fmt()
-        .with_writer(move || writer.clone())
-        .with_ansi(false)
-        .with_max_level(tracing::Level::INFO)
-        .finish();
-    let _guard = tracing::subscriber::set_default(subscriber);
+    let (log, _guard) = capture_log();
     let limits = ConnectionLimits {
         body_read_timeout: Duration::from_secs(1),
         request_timeout: Duration::from_secs(60),
