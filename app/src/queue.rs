@@ -40,6 +40,17 @@ thread_local! {
     static FLUSHING: Cell<bool> = const { Cell::new(false) };
 }
 
+/// What the server's answer to a submission means for it: `None` to keep it and retry later
+/// (offline, 5xx, 408, 429), else its final status.
+pub fn outcome<T>(answer: Result<T, api::Fail>) -> Option<Status> {
+    match answer {
+        Ok(_) => Some(Status::Saved),
+        Err(fail) if fail.transient() => None,
+        Err(fail) if fail.code == LEASE_REASSIGNED => Some(Status::GivenAway),
+        Err(fail) => Some(Status::Failed(fail.message)),
+    }
+}
+
 /// The stored queue.
 pub fn load() -> Vec<Submission> {
     store::get_json(store::QUEUE_KEY).unwrap_or_default()
@@ -99,12 +110,7 @@ impl Outbox {
             let body = serde_json::to_value(&sub).expect("serialisable");
             let result: Result<serde_json::Value, api::Fail> =
                 api::post("/api/v1/ratings", Some(&me.token), &body).await;
-            let outcome = match result {
-                Ok(_) => Status::Saved,
-                Err(fail) if fail.transient() => return,
-                Err(fail) if fail.code == LEASE_REASSIGNED => Status::GivenAway,
-                Err(fail) => Status::Failed(fail.message),
-            };
+            let Some(outcome) = outcome(result) else { return };
             let mut queue = load();
             queue.retain(|s| s.submission_id != sub.submission_id);
             save(&queue);

@@ -1,5 +1,6 @@
 //! Browser tests of the app's parts in headless Chromium: the inference facade, what-if edits,
-//! the canvas drawing, the player component and the rating outbox.
+//! the canvas drawing, the player component and the rating outbox (and what it makes of the
+//! server's answers).
 //!
 //! Run: `CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=180
 //! CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner cargo test --release -p
@@ -461,6 +462,27 @@ async fn submissions_stay_queued_in_local_storage_until_acknowledged() {
     let again = Outbox::start();
     assert_eq!(again.pending.get_untracked(), 1, "a reload restores the queue");
     store::remove(store::QUEUE_KEY);
+}
+
+#[wasm_bindgen_test]
+fn a_rating_whose_lease_went_to_others_is_dropped_as_given_away_not_failed() {
+    let reassigned = scenerisk_app::api::Fail {
+        status: 409,
+        message: "your lease on this clip expired and the clip was given to someone else".into(),
+        code: "lease_reassigned".into(),
+    };
+    assert_eq!(queue::outcome::<()>(Err(reassigned)), Some(Status::GivenAway));
+    let conflict = scenerisk_app::api::Fail::new(409, "already rated");
+    assert_eq!(
+        queue::outcome::<()>(Err(conflict)),
+        Some(Status::Failed("already rated".into()))
+    );
+    assert_eq!(
+        queue::outcome::<()>(Err(scenerisk_app::api::Fail::new(503, "busy"))),
+        None,
+        "retried"
+    );
+    assert_eq!(queue::outcome(Ok(())), Some(Status::Saved));
 }
 
 #[wasm_bindgen_test]

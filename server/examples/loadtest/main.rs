@@ -3,20 +3,49 @@
 //! the database is checked to hold exactly the unique set, every acknowledged rating included.
 //!
 //! `cargo run --release -p scenerisk-server --example loadtest -- [--annotators 50] [--submissions 10000] [--overlap 5] [--database-url URL]
-//! [--max-seconds 300] [--processes N [--kill-one]]`; the default is SQLite (WAL,
-//! synchronous=FULL) in a temporary directory, served in this process.
+//! [--max-seconds 300] [--processes N [--kill-one]] [--hostile] [--big-campaign]`; the default is SQLite (WAL,
+//! synchronous=FULL) in a temporary directory, served in this process with the default
+//! `ConnectionLimits`. With `RUST_LOG` set (e.g. `RUST_LOG=warn`) the server's log goes to stderr.
 //!
-//! With `--processes N` (PostgreSQL) it starts N server processes on the one database and spreads
-//! the annotators over them; an annotator whose server stops answering moves to the next one and
-//! resends. `--kill-one` kills the first server with SIGKILL half way. Either way it then checks
-//! that no blind-rated clip went beyond the overlap k.
+//! With `--processes N` (PostgreSQL) it starts N server processes (`loadtest --serve URL`, see
+//! `servers.rs`) on the one database and spreads the annotators over them; an annotator whose
+//! server stops answering moves to the next one and resends. `--kill-one` kills the first server
+//! with SIGKILL half way. Either way it then checks that no blind-rated clip went beyond the
+//! overlap k.
+//!
+//! `--hostile` (`hostile.rs`) runs from this process, while the annotators rate from 127.0.0.1, a
+//! hostile mix against the first server: 600 slow-body joins from 127.0.0.2 (the headers, then a
+//! body byte every 4 s, never finishing), 600 idle sockets from 127.0.0.3 (both reopened, after a
+//! jittered 125–375 ms, whenever the server closes or refuses one), a join flood with an unlimited
+//! invite from 127.0.0.4, and two dashboards from 127.0.0.5 fetching agreement and aggregates
+//! every 250 ms. The servers then apply the production join limits (`JOINS_PER_MINUTE` failed and
+//! `SUCCESSFUL_JOINS_PER_MINUTE` successful joins a minute per client, 20 and 60), so at most 60
+//! annotators. It prints a line per stream, the machine's listen-queue drops, the rating latency
+//! without each annotator's first rating (the server's cold start) and
+//! `target rating p99 <= 50 ms: met|missed (X ms)`; honest requests answered 429 are counted,
+//! waited out (250 ms) and resent.
+//!
+//! `--big-campaign` (`big.rs`; overlap 5 only) first seeds the campaign straight into the
+//! database with 3,000 extra clips (`big-00000`…) and 1,500 extra annotators with 10 completed
+//! blind ratings each, 5 per clip, so the big clips are full and no live annotator gets one;
+//! while the annotators rate, two dashboards (127.0.0.5) fetch the agreement in a loop and its
+//! latency is reported. The seeded ratings are counted apart from the acknowledged set the
+//! database must hold exactly, and are included in the check of k.
+//!
+//! Latency is reported, never asserted: the exit status is non-zero only when an acknowledged
+//! rating is missing, a stored rating was never acknowledged, a clip is beyond k, or the run could
+//! not complete.
+
+mod big;
+mod hostile;
+mod servers;
 
 use std::collections::HashSet;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use scenerisk_server::serve::{ServeConfig, Server};
+use scenerisk_server::serve::Server;
 use serde_json::{Value, json};
 use sqlx::Row;
 
@@ -56,6 +85,8 @@ struct Settings {
     max_seconds: u64,
     processes: Option<usize>,
     kill_one: bool,
+    hostile: bool,
+    big_campaign: bool,
 }
 
 /// What one annotator task did.
@@ -67,6 +98,10 @@ struct TaskReport {
     duplicates: usize,
     lost_acks: usize,
     failovers: usize,
+    /// Answers 429 (per-client caps) to this honest annotator, each waited out and resent.
+    rate_limited: usize,
+    /// When its first rating was answered.
+    first_answer: Option<Instant>,
 }
 
 fn parse_settings() -> Result<Settings, String> {
@@ -78,11 +113,19 @@ fn parse_settings() -> Result<Settings, String> {
         max_seconds: 300,
         processes: None,
         kill_one: false,
+        hostile: false,
+        big_campaign: false,
     };
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
-        if flag == "--kill-one" {
-            s.kill_one = true;
+        let switch = match flag.as_str() {
+            "--kill-one" => Some(&mut s.kill_one),
+            "--hostile" => Some(&mut s.hostile),
+            "--big-campaign" => Some(&mut s.big_campaign),
+            _ => None,
+        };
+        if let Some(switch) = switch {
+            *switch = true;
             continue;
         }
         let value = args.next().ok_or_else(|| format!("{flag}: missing value"))?;
@@ -104,55 +147,21 @@ fn parse_settings() -> Result<Settings, String> {
     if s.kill_one && s.processes.unwrap_or(1) < 2 {
         return Err("--kill-one needs --processes 2 or more".into());
     }
+    let most = scenerisk_server::SUCCESSFUL_JOINS_PER_MINUTE as usize;
+    if s.hostile && s.annotators > most {
+        return Err(format!(
+            "--hostile keeps the production join limits ({most} successful joins a minute per client, and the \
+             annotators all join from 127.0.0.1): use --annotators {most} or fewer"
+        ));
+    }
+    if s.big_campaign && s.overlap != big::BIG_OVERLAP {
+        return Err(format!(
+            "--big-campaign seeds exactly {} blind ratings per big clip so that they are full: use --overlap {} (the default)",
+            big::BIG_OVERLAP,
+            big::BIG_OVERLAP
+        ));
+    }
     Ok(s)
-}
-
-/// `loadtest --serve URL`: one server process on `URL`, printing its address.
-async fn serve_only(database_url: String) -> Result<(), String> {
-    let config = server_config(Some(database_url), std::env::temp_dir());
-    let server = Server::bind(config).await.map_err(|e| e.to_string())?;
-    println!("{}", server.addr);
-    server.run().await.map_err(|e| e.to_string())
-}
-
-/// The load test's server settings (joins are not what it measures).
-fn server_config(database_url: Option<String>, data_dir: std::path::PathBuf) -> ServeConfig {
-    ServeConfig {
-        data_dir,
-        database_url,
-        addr: "127.0.0.1:0".parse().expect("valid address"),
-        dist: None,
-        admin_token: Some("loadtest-admin".into()),
-        joins_per_minute: 10_000,
-        trust_forwarded_for: false,
-        hsts: false,
-        limits: scenerisk_server::serve::ConnectionLimits::default(),
-    }
-}
-
-/// Starts `n` server processes on `database_url`, one after the other; their API bases.
-fn spawn_servers(n: usize, database_url: &str) -> Result<(Vec<std::process::Child>, Vec<String>), String> {
-    use std::io::BufRead;
-    let exe = std::env::current_exe().map_err(|e| e.to_string())?;
-    let (mut children, mut bases) = (Vec::new(), Vec::new());
-    for _ in 0..n {
-        let mut child = std::process::Command::new(&exe)
-            .args(["--serve", database_url])
-            .stdout(std::process::Stdio::piped())
-            .spawn()
-            .map_err(|e| format!("cannot start a server process: {e}"))?;
-        let mut line = String::new();
-        let stdout = child.stdout.take().ok_or("no stdout")?;
-        std::io::BufReader::new(stdout)
-            .read_line(&mut line)
-            .map_err(|e| e.to_string())?;
-        if line.trim().is_empty() {
-            return Err("a server process exited before listening".into());
-        }
-        bases.push(format!("http://{}/api/v1", line.trim()));
-        children.push(child);
-    }
-    Ok((children, bases))
 }
 
 /// A tiny deterministic generator for the retry decisions (xorshift64*).
@@ -166,6 +175,9 @@ impl Dice {
         (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64 <= p
     }
 }
+
+/// How long an honest annotator waits before resending a request answered 429.
+const RATE_LIMITED_PAUSE: Duration = Duration::from_millis(250);
 
 /// The p-th percentile of sorted values.
 fn percentile(sorted: &[u64], p: f64) -> u64 {
@@ -212,13 +224,25 @@ async fn annotate(
         .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |left| left.checked_sub(1))
         .is_ok()
     {
-        let next: Leased = send_with_failover(&bases, &mut server, &mut report, |base| {
-            client.get(format!("{base}/next")).bearer_auth(&token)
-        })
-        .await?
-        .json()
-        .await
-        .map_err(|e| e.to_string())?;
+        let next: Leased = loop {
+            let response = send_with_failover(&bases, &mut server, &mut report, |base| {
+                client.get(format!("{base}/next")).bearer_auth(&token)
+            })
+            .await?;
+            let status = response.status();
+            if status == reqwest::StatusCode::TOO_MANY_REQUESTS {
+                report.rate_limited += 1;
+                tokio::time::sleep(RATE_LIMITED_PAUSE).await;
+                continue;
+            }
+            if !status.is_success() {
+                return Err(format!(
+                    "next answered {status}: {}",
+                    response.text().await.unwrap_or_default()
+                ));
+            }
+            break response.json().await.map_err(|e| e.to_string())?;
+        };
         let Some(clip) = next.clip_id.as_deref() else { break };
         let body = json!({"submission_id": uuid::Uuid::new_v4(), "clip_id": clip, "value": (seed % 5) as i64 - 2,
             "phase": "blind", "time_on_task_ms": 3000});
@@ -235,18 +259,26 @@ async fn annotate(
                 report.lost_acks += 1;
                 continue;
             }
-            let start = Instant::now();
-            let response = send_with_failover(&bases, &mut server, &mut report, |base| {
-                client.post(format!("{base}/ratings")).bearer_auth(&token).json(&body)
-            })
-            .await?;
-            let status = response.status();
-            let text = response.text().await.map_err(|e| e.to_string())?;
-            report.latencies_us.push(start.elapsed().as_micros() as u64);
-            report.requests += 1;
+            let (status, text) = loop {
+                let start = Instant::now();
+                let response = send_with_failover(&bases, &mut server, &mut report, |base| {
+                    client.post(format!("{base}/ratings")).bearer_auth(&token).json(&body)
+                })
+                .await?;
+                let status = response.status();
+                let text = response.text().await.map_err(|e| e.to_string())?;
+                if status != reqwest::StatusCode::TOO_MANY_REQUESTS {
+                    report.latencies_us.push(start.elapsed().as_micros() as u64);
+                    report.requests += 1;
+                    break (status, text);
+                }
+                report.rate_limited += 1;
+                tokio::time::sleep(RATE_LIMITED_PAUSE).await;
+            };
             if !status.is_success() {
                 return Err(format!("submission answered {status}: {text}"));
             }
+            report.first_answer.get_or_insert_with(Instant::now);
             if attempt > 0 {
                 report.duplicates += 1;
             }
@@ -262,14 +294,13 @@ async fn run(s: Settings) -> Result<(), String> {
     let dir = std::env::temp_dir().join(format!("scenerisk-loadtest-{}", std::process::id()));
     let (mut children, bases, db) = match (s.processes, &s.database_url) {
         (Some(n), Some(url)) => {
-            let (children, bases) = spawn_servers(n, url)?;
+            let (children, bases) = servers::spawn_servers(n, url, s.hostile)?;
             let db = scenerisk_server::db::connect(url).await.map_err(|e| e.to_string())?;
             (children, bases, db)
         }
         _ => {
-            let server = Server::bind(server_config(s.database_url.clone(), dir.clone()))
-                .await
-                .map_err(|e| e.to_string())?;
+            let config = servers::server_config(s.database_url.clone(), dir.clone(), s.hostile);
+            let server = Server::bind(config).await.map_err(|e| e.to_string())?;
             let (addr, db) = (server.addr, server.state.db().clone());
             tokio::spawn(server.run());
             (Vec::new(), vec![format!("http://{addr}/api/v1")], db)
@@ -281,7 +312,7 @@ async fn run(s: Settings) -> Result<(), String> {
         .pool_max_idle_per_host(s.annotators)
         .build()
         .map_err(|e| e.to_string())?;
-    let admin = |r: reqwest::RequestBuilder| r.bearer_auth("loadtest-admin");
+    let admin = |r: reqwest::RequestBuilder| r.bearer_auth(servers::ADMIN_TOKEN);
     let campaign: Value = admin(client.post(format!("{base}/campaigns")))
         .json(&json!({"name": "load test", "overlap": s.overlap, "gold_rate": 0.0}))
         .send_json()
@@ -289,8 +320,12 @@ async fn run(s: Settings) -> Result<(), String> {
     let id = campaign["id"]
         .as_i64()
         .ok_or(format!("campaign not created: {campaign}"))?;
+    let sample = include_str!("../../../core/samples/lane-change.jsonl").trim();
+    if s.big_campaign {
+        // Before the import below, which makes every server reload the campaign's ledger.
+        println!("{}", big::seed_big_campaign(&db, id, sample).await?);
+    }
     let clip_count = s.submissions.div_ceil(s.overlap) + s.annotators;
-    let sample = include_str!("../../core/samples/lane-change.jsonl").trim();
     let clips: String = (0..clip_count)
         .map(|i| sample.replacen("sample-0001", &format!("load-{i:05}"), 1) + "\n")
         .collect();
@@ -319,6 +354,13 @@ async fn run(s: Settings) -> Result<(), String> {
                 .to_owned(),
         );
     }
+    let plan = hostile::Plan {
+        hostile: s.hostile,
+        big_campaign: s.big_campaign,
+        base: base.clone(),
+        campaign: id,
+    };
+    let background = hostile::Background::start(&plan).await?;
     let budget = Arc::new(AtomicUsize::new(s.submissions));
     let start = Instant::now();
     let tasks: Vec<_> = tokens
@@ -350,6 +392,11 @@ async fn run(s: Settings) -> Result<(), String> {
         .await
         .map_err(|_| "time limit reached".to_owned())??;
     let elapsed = start.elapsed().as_secs_f64();
+    let window = (
+        all.iter().filter_map(|r| r.first_answer).min().unwrap_or(start),
+        Instant::now(),
+    );
+    let background = background.stop();
     let mut latencies: Vec<u64> = all.iter().flat_map(|r| r.latencies_us.iter().copied()).collect();
     latencies.sort_unstable();
     let acknowledged: HashSet<&str> = all
@@ -357,7 +404,9 @@ async fn run(s: Settings) -> Result<(), String> {
         .flat_map(|r| r.acknowledged.iter().map(String::as_str))
         .collect();
     let requests: usize = all.iter().map(|r| r.requests).sum();
-    let rows = sqlx::query("SELECT submission_id FROM ratings")
+    // The seeded big campaign's ratings were never sent, so they are counted apart.
+    let rows = sqlx::query("SELECT submission_id FROM ratings WHERE campaign_id = $1 AND clip_id NOT LIKE 'big-%'")
+        .bind(id)
         .fetch_all(&db.pool)
         .await
         .map_err(|e| e.to_string())?;
@@ -366,6 +415,12 @@ async fn run(s: Settings) -> Result<(), String> {
         .map(|r| r.try_get::<String, _>(0))
         .collect::<Result<_, _>>()
         .map_err(|e| e.to_string())?;
+    let seeded: i64 = sqlx::query("SELECT COUNT(*) FROM ratings WHERE campaign_id = $1 AND clip_id LIKE 'big-%'")
+        .bind(id)
+        .fetch_one(&db.pool)
+        .await
+        .and_then(|r| r.try_get(0))
+        .map_err(|e| e.to_string())?;
     println!(
         "{} ratings acknowledged ({} duplicate sends, {} lost acks, {} failovers) in {requests} rating requests, {elapsed:.2} s",
         acknowledged.len(),
@@ -373,32 +428,63 @@ async fn run(s: Settings) -> Result<(), String> {
         all.iter().map(|r| r.lost_acks).sum::<usize>(),
         all.iter().map(|r| r.failovers).sum::<usize>()
     );
+    let rate_limited: usize = all.iter().map(|r| r.rate_limited).sum();
+    if s.hostile || rate_limited > 0 {
+        println!("honest annotators (127.0.0.1) answered 429: {rate_limited} times (each waited out and resent)");
+    }
     println!(
         "throughput: {:.0} rating requests/s ({:.0} unique ratings/s, each after a GET next)",
         requests as f64 / elapsed,
         acknowledged.len() as f64 / elapsed
     );
+    let p99_ms = percentile(&latencies, 0.99) as f64 / 1e3;
     println!(
-        "rating request latency: p50 {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+        "rating request latency: p50 {:.2} ms, p99 {p99_ms:.2} ms, max {:.2} ms",
         percentile(&latencies, 0.5) as f64 / 1e3,
-        percentile(&latencies, 0.99) as f64 / 1e3,
         latencies.last().copied().unwrap_or(0) as f64 / 1e3
     );
+    if s.hostile || s.big_campaign {
+        // The first rating batch also loads every stored submission id, the first `next` the ledger.
+        let mut warm: Vec<u64> = all
+            .iter()
+            .flat_map(|r| r.latencies_us.iter().skip(1).copied())
+            .collect();
+        warm.sort_unstable();
+        println!(
+            "rating request latency without each annotator's first rating (the server's cold start): p50 {:.2} ms, p99 {:.2} ms",
+            percentile(&warm, 0.5) as f64 / 1e3,
+            percentile(&warm, 0.99) as f64 / 1e3
+        );
+    }
     let missing = acknowledged.iter().filter(|id| !stored.contains(**id)).count();
+    let seeded_note = if s.big_campaign {
+        format!(" (besides {seeded} seeded big-campaign ratings, not compared)")
+    } else {
+        String::new()
+    };
     println!(
-        "database: {} rows, {} unique acknowledged, {missing} acknowledged missing",
+        "database: {} rows{seeded_note}, {} unique acknowledged, {missing} acknowledged missing",
         rows.len(),
         acknowledged.len()
     );
     let over_k: i64 = sqlx::query(
-        "SELECT COUNT(*) FROM (SELECT clip_id FROM ratings WHERE phase = 'blind' GROUP BY clip_id HAVING COUNT(*) > $1) AS over",
+        "SELECT COUNT(*) FROM (SELECT clip_id FROM ratings WHERE campaign_id = $1 AND phase = 'blind' \
+         GROUP BY clip_id HAVING COUNT(*) > $2) AS over",
     )
+    .bind(id)
     .bind(s.overlap as i64)
     .fetch_one(&db.pool)
     .await
     .and_then(|r| r.try_get(0))
     .map_err(|e| e.to_string())?;
     println!("clips rated beyond k = {}: {over_k}", s.overlap);
+    for line in background.lines(p99_ms, window) {
+        println!("{line}");
+    }
+    if s.hostile {
+        let met = if p99_ms <= 50.0 { "met" } else { "missed" };
+        println!("target rating p99 <= 50 ms: {met} ({p99_ms:.2} ms)");
+    }
     for child in &mut children {
         let _ = child.kill();
         let _ = child.wait();
@@ -426,6 +512,12 @@ async fn futures_join(
 }
 
 fn main() -> std::process::ExitCode {
+    if std::env::var_os("RUST_LOG").is_some() {
+        tracing_subscriber::fmt()
+            .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+            .with_writer(std::io::stderr)
+            .init();
+    }
     let runtime = || {
         tokio::runtime::Builder::new_multi_thread()
             .enable_all()
@@ -435,7 +527,8 @@ fn main() -> std::process::ExitCode {
     let mut args = std::env::args().skip(1);
     let result = if args.next().as_deref() == Some("--serve") {
         let url = args.next().unwrap_or_default();
-        runtime().and_then(|r| r.block_on(serve_only(url)))
+        let hostile = args.next().as_deref() == Some("--hostile");
+        runtime().and_then(|r| r.block_on(servers::serve_only(url, hostile)))
     } else {
         parse_settings().and_then(|s| runtime()?.block_on(run(s)))
     };
