@@ -63,8 +63,17 @@ step "three server processes on one PostgreSQL, one killed with SIGKILL mid-load
 cargo run --release -q -p scenerisk-server --example loadtest -- \
   --database-url "$SCENERISK_TEST_POSTGRES_URL" --processes 3 --kill-one --annotators 20 --submissions 3000
 
+step "the same with 1 s leases and raters who stay away past them (k = 2): late ratings never push a clip beyond k"
+cargo run --release -q -p scenerisk-server --example loadtest -- \
+  --database-url "$SCENERISK_TEST_POSTGRES_URL" --processes 3 --kill-one --annotators 20 --submissions 3000 \
+  --overlap 2 --lease-seconds 1 --away 0.03
+
 step "hostile clients against one server on SQLite (600 slow bodies, 600 idle sockets, a join flood, dashboards over 3,000 clips x 1,500 annotators) while 50 annotators rate: nothing lost, nothing beyond k"
 cargo run --release -q -p scenerisk-server --example loadtest -- --annotators 50 --submissions 3000 --hostile --big-campaign
+
+step "one server on SQLite with 1 s leases and raters who stay away past them (k = 2): nothing beyond k"
+cargo run --release -q -p scenerisk-server --example loadtest -- --annotators 20 --submissions 2000 \
+  --overlap 2 --lease-seconds 1 --away 0.05
 
 step "WebAssembly tests in headless Chromium"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \

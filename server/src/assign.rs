@@ -29,6 +29,7 @@ pub async fn lease(
 ) -> ApiResult<Option<(String, i64)>> {
     let campaign = ledger.campaign(&state.db().pool, campaign_id).await?;
     campaign.refuse_paused(annotator)?;
+    campaign.rank_clips(annotator);
     let now = now_ms();
     let skip: Vec<&str> = skip.iter().map(String::as_str).collect();
     let (clip, expires_at) = match campaign.choose(annotator, now, &skip) {

@@ -68,7 +68,8 @@ pub struct AnnotatorState {
     pub paused: bool,
     /// Assignments by clip index.
     pub assigned: HashMap<usize, Assignment>,
-    /// The annotator's seeded rank of every clip, by clip index (computed once at load).
+    /// The annotator's seeded rank of every clip, by clip index: computed on the annotator's first
+    /// `next` ([`CampaignState::rank_clips`]), so loading a campaign or a join costs nothing per clip.
     pub ranks: Vec<u64>,
 }
 
@@ -168,10 +169,8 @@ impl Ledger {
     /// After a committed join: a loaded campaign gains the annotator (no reload).
     pub fn add_annotator(&mut self, campaign_id: i64, annotator: i64, seed: i64) {
         if let Some(state) = self.campaigns.get_mut(&campaign_id) {
-            let ranks = state.clips.iter().map(|c| seeded_rank(seed, &c.clip_id)).collect();
             let fresh = AnnotatorState {
                 seed,
-                ranks,
                 ..AnnotatorState::default()
             };
             state.annotators.insert(annotator, fresh);
@@ -286,12 +285,11 @@ impl CampaignState {
             .await?
         {
             let (seed, paused): (i64, i64) = (row.try_get(1)?, row.try_get(2)?);
-            let ranks = state.clips.iter().map(|c| seeded_rank(seed, &c.clip_id)).collect();
             let annotator = AnnotatorState {
                 seed,
                 paused: paused != 0,
                 assigned: HashMap::new(),
-                ranks,
+                ranks: Vec::new(),
             };
             state.annotators.insert(row.try_get(0)?, annotator);
         }
@@ -314,6 +312,16 @@ impl CampaignState {
             }
         }
         Ok(state)
+    }
+
+    /// Computes the annotator's seeded clip ranks if it has none yet (before its first `choose`).
+    pub fn rank_clips(&mut self, annotator: i64) {
+        let clips = &self.clips;
+        if let Some(me) = self.annotators.get_mut(&annotator)
+            && me.ranks.len() != clips.len()
+        {
+            me.ranks = clips.iter().map(|c| seeded_rank(me.seed, &c.clip_id)).collect();
+        }
     }
 
     /// A 403 when the annotator is paused for a low gold score (no new clips, no new ratings).

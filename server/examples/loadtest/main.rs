@@ -87,6 +87,10 @@ struct Settings {
     kill_one: bool,
     hostile: bool,
     big_campaign: bool,
+    /// The campaign's lease, seconds (the server's default when unset).
+    lease_seconds: Option<usize>,
+    /// The chance an annotator leaves a clip for longer than its lease before rating it.
+    away: f64,
 }
 
 /// What one annotator task did.
@@ -102,6 +106,10 @@ struct TaskReport {
     rate_limited: usize,
     /// When its first rating was answered.
     first_answer: Option<Instant>,
+    /// Ratings sent after the annotator stayed away longer than the lease.
+    late: usize,
+    /// Of those, how many the server declined as given to others (409 `lease_reassigned`).
+    given_away: usize,
 }
 
 fn parse_settings() -> Result<Settings, String> {
@@ -115,6 +123,8 @@ fn parse_settings() -> Result<Settings, String> {
         kill_one: false,
         hostile: false,
         big_campaign: false,
+        lease_seconds: None,
+        away: 0.0,
     };
     let mut args = std::env::args().skip(1);
     while let Some(flag) = args.next() {
@@ -137,6 +147,13 @@ fn parse_settings() -> Result<Settings, String> {
             "--max-seconds" => s.max_seconds = number()? as u64,
             "--database-url" => s.database_url = Some(value),
             "--processes" => s.processes = Some(number()?.clamp(1, 16)),
+            "--lease-seconds" => s.lease_seconds = Some(number()?.clamp(1, 3600)),
+            "--away" => {
+                s.away = value
+                    .parse::<f64>()
+                    .map_err(|e| format!("{flag}: {e}"))?
+                    .clamp(0.0, 1.0)
+            }
             other => return Err(format!("unknown flag {other}")),
         }
     }
@@ -146,6 +163,9 @@ fn parse_settings() -> Result<Settings, String> {
     }
     if s.kill_one && s.processes.unwrap_or(1) < 2 {
         return Err("--kill-one needs --processes 2 or more".into());
+    }
+    if s.away > 0.0 && s.lease_seconds.is_none() {
+        return Err("--away needs --lease-seconds (how long the annotators stay away is the lease plus 40 ms)".into());
     }
     let most = scenerisk_server::SUCCESSFUL_JOINS_PER_MINUTE as usize;
     if s.hostile && s.annotators > most {
@@ -209,13 +229,22 @@ async fn send_with_failover(
     }
 }
 
-/// One annotator: next → rate, with duplicate sends and simulated lost acknowledgements.
+/// How often an annotator stays away from a clip it holds, and for how long.
+#[derive(Clone, Copy)]
+struct Away {
+    chance: f64,
+    nap: Duration,
+}
+
+/// One annotator: next → rate, with duplicate sends, simulated lost acknowledgements and, with
+/// `away`, clips left for longer than their lease (their rating may be declined: not an error).
 async fn annotate(
     client: reqwest::Client,
     bases: Vec<String>,
     token: String,
     seed: u64,
     budget: Arc<AtomicUsize>,
+    away: Away,
 ) -> Result<TaskReport, String> {
     let mut report = TaskReport::default();
     let mut dice = Dice(seed | 1);
@@ -246,8 +275,19 @@ async fn annotate(
         let Some(clip) = next.clip_id.as_deref() else { break };
         let body = json!({"submission_id": uuid::Uuid::new_v4(), "clip_id": clip, "value": (seed % 5) as i64 - 2,
             "phase": "blind", "time_on_task_ms": 3000});
+        if away.chance > 0.0 {
+            // Raters think before they rate (0–100 ms), so a lease handed on is still held when
+            // the one who was away comes back.
+            let think = (0..10).filter(|_| dice.chance(0.5)).count() as u64 * 10;
+            tokio::time::sleep(Duration::from_millis(think)).await;
+            if dice.chance(away.chance) {
+                tokio::time::sleep(away.nap).await;
+                report.late += 1;
+            }
+        }
         let sends = 1 + usize::from(dice.chance(0.1));
         let lost_ack = dice.chance(0.05);
+        let mut given_away = false;
         for attempt in 0..sends + usize::from(lost_ack) {
             if lost_ack && attempt == 0 {
                 // A flaky network: give up on the request after 1 ms, whatever the server did.
@@ -275,6 +315,11 @@ async fn annotate(
                 report.rate_limited += 1;
                 tokio::time::sleep(RATE_LIMITED_PAUSE).await;
             };
+            if status == reqwest::StatusCode::CONFLICT && text.contains("lease_reassigned") {
+                report.given_away += 1;
+                given_away = true;
+                break;
+            }
             if !status.is_success() {
                 return Err(format!("submission answered {status}: {text}"));
             }
@@ -283,9 +328,11 @@ async fn annotate(
                 report.duplicates += 1;
             }
         }
-        report
-            .acknowledged
-            .push(body["submission_id"].as_str().unwrap_or_default().to_owned());
+        if !given_away {
+            report
+                .acknowledged
+                .push(body["submission_id"].as_str().unwrap_or_default().to_owned());
+        }
     }
     Ok(report)
 }
@@ -314,7 +361,8 @@ async fn run(s: Settings) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     let admin = |r: reqwest::RequestBuilder| r.bearer_auth(servers::ADMIN_TOKEN);
     let campaign: Value = admin(client.post(format!("{base}/campaigns")))
-        .json(&json!({"name": "load test", "overlap": s.overlap, "gold_rate": 0.0}))
+        .json(&json!({"name": "load test", "overlap": s.overlap, "gold_rate": 0.0,
+            "lease_seconds": s.lease_seconds.unwrap_or(600)}))
         .send_json()
         .await?;
     let id = campaign["id"]
@@ -362,6 +410,10 @@ async fn run(s: Settings) -> Result<(), String> {
     };
     let background = hostile::Background::start(&plan).await?;
     let budget = Arc::new(AtomicUsize::new(s.submissions));
+    let away = Away {
+        chance: s.away,
+        nap: Duration::from_secs(s.lease_seconds.unwrap_or(600) as u64) + Duration::from_millis(40),
+    };
     let start = Instant::now();
     let tasks: Vec<_> = tokens
         .into_iter()
@@ -373,6 +425,7 @@ async fn run(s: Settings) -> Result<(), String> {
                 token,
                 0x9e37_79b9 * (i as u64 + 1),
                 budget.clone(),
+                away,
             ))
         })
         .collect();
@@ -428,6 +481,16 @@ async fn run(s: Settings) -> Result<(), String> {
         all.iter().map(|r| r.lost_acks).sum::<usize>(),
         all.iter().map(|r| r.failovers).sum::<usize>()
     );
+    if s.away > 0.0 {
+        let late: usize = all.iter().map(|r| r.late).sum();
+        let declined: usize = all.iter().map(|r| r.given_away).sum();
+        println!(
+            "{late} ratings sent after staying away longer than the {} s lease: {declined} declined as given to others \
+             (409 lease_reassigned, never stored), {} stored",
+            s.lease_seconds.unwrap_or(600),
+            late - declined
+        );
+    }
     let rate_limited: usize = all.iter().map(|r| r.rate_limited).sum();
     if s.hostile || rate_limited > 0 {
         println!("honest annotators (127.0.0.1) answered 429: {rate_limited} times (each waited out and resent)");
