@@ -215,9 +215,10 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
             .layer(middleware::from_fn_with_state(limit, access::early_413))
             .layer(DefaultBodyLimit::max(limit))
     };
+    // Too large is answered before the import takes any of the budget.
     let import = tower::ServiceBuilder::new()
-        .layer(middleware::from_fn_with_state(state.clone(), access::import_budget))
-        .layer(limited(IMPORT_LIMIT));
+        .layer(limited(IMPORT_LIMIT))
+        .layer(middleware::from_fn_with_state(state.clone(), access::import_budget));
     let api = Router::new()
         .route("/campaigns", get(campaigns::list).post(campaigns::create))
         .route("/campaigns/{id}", get(campaigns::get))
