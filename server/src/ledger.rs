@@ -202,17 +202,26 @@ impl Ledger {
             // Filled for this batch by `prefetch_submissions` (other servers write too).
             return Ok(self.submissions.as_ref().is_some_and(|known| known.contains(id)));
         }
-        if self.submissions.is_none() {
-            let mut known = HashSet::new();
-            for row in sqlx::query("SELECT submission_id FROM ratings").fetch_all(pool).await? {
-                let text: String = row.try_get(0)?;
-                let id = uuid::Uuid::parse_str(&text)
-                    .map_err(|e| sqlx::Error::Decode(format!("ratings.submission_id {text:?}: {e}").into()))?;
-                known.insert(id);
-            }
-            self.submissions = Some(known);
-        }
+        self.warm(pool).await?;
         Ok(self.submissions.as_ref().is_some_and(|known| known.contains(id)))
+    }
+
+    /// On a database only this process writes: reads every stored submission id unless they are
+    /// in memory (at start, so the first ratings after a start do not wait for it; and again
+    /// after a failed batch cleared the ledger). Nothing to read on a shared database.
+    pub async fn warm(&mut self, pool: &AnyPool) -> ApiResult<()> {
+        if self.shared || self.submissions.is_some() {
+            return Ok(());
+        }
+        let mut known = HashSet::new();
+        for row in sqlx::query("SELECT submission_id FROM ratings").fetch_all(pool).await? {
+            let text: String = row.try_get(0)?;
+            let id = uuid::Uuid::parse_str(&text)
+                .map_err(|e| sqlx::Error::Decode(format!("ratings.submission_id {text:?}: {e}").into()))?;
+            known.insert(id);
+        }
+        self.submissions = Some(known);
+        Ok(())
     }
 
     /// On a shared database, with the batch's campaign locks held: learns which of the batch's

@@ -159,6 +159,13 @@ impl Server {
         if config.hsts {
             state = state.behind_tls();
         }
+        let pool = state.db().pool.clone();
+        state
+            .write_lock()
+            .await
+            .warm(&pool)
+            .await
+            .map_err(|e| StartError::Database(sqlx::Error::Protocol(e.message)))?;
         Ok(Self {
             state,
             addr,
