@@ -246,6 +246,25 @@ await page.getByRole('button', { name: 'Download ratings as CSV' }).click();
 const csv = fs.readFileSync(await (await download).path(), 'utf8');
 assert.equal(csv.trim().split('\n').length, ratings.length + 1, 'csv export has every rating');
 
+// Revoking from the dashboard: an annotator who joined (locked out at once), then the invite link
+// (listed with its joins; it admits nobody afterwards).
+const extra = await api('POST', '/api/v1/join', { invite_token: invite.invite_token, name: 'e2e-extra' });
+await page.getByRole('button', { name: 'Refresh the reports' }).click();
+const extraRow = page.locator('tr', { hasText: `e2e-extra (#${extra.annotator_id})` });
+await extraRow.getByRole('button', { name: `Revoke annotator ${extra.annotator_id}` }).click();
+await extraRow.filter({ hasText: 'revoked' }).waitFor();
+const locked = await fetch(BASE + '/api/v1/me', { headers: { Authorization: `Bearer ${extra.token}` } });
+assert.equal(locked.status, 401, 'a revoked annotator is locked out');
+const inviteRow = page.getByTestId('invites').locator('tr', { hasText: invite.invite_id });
+await inviteRow.getByRole('button', { name: 'Revoke this invite link' }).click();
+await inviteRow.filter({ hasText: 'revoked' }).waitFor();
+assert.ok((await inviteRow.textContent()).includes('2 (no limit)'), await inviteRow.textContent());
+const refused = await fetch(BASE + '/api/v1/invites/check', {
+  method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify({ invite_token: invite.invite_token }),
+});
+assert.equal(refused.status, 403, 'a revoked link admits nobody');
+await shot('07c-admin-revoked');
+
 // A stored risk-only prediction: the reveal says it carries no attention, with no chart and no
 // question about a vehicle; the server was asked once, after the rating was stored.
 await page.goto(BASE + '/rate');
