@@ -386,10 +386,13 @@ fn train_and_predict(
         .predict(&clips, train_config.batch_size, &device::inference_device());
     if !show_bar {
         let m = Metrics::of(&test.labels, &risk);
-        eprintln!(
-            "{label}: done, epoch {} selected, test acc {:.3} auc {:.3}",
+        let line = format!(
+            "{label}: done, epoch {} selected, test acc {:.3} auc {:.3}\n",
             trained.best_epoch, m.accuracy, m.auc
         );
+        // One write of the whole line: `eprintln!` writes its pieces one by one to the unbuffered
+        // stderr, so the lines of several worker processes could interleave mid-line.
+        let _ = std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes());
     }
     let mut drops = Vec::new();
     if args.faithfulness {
