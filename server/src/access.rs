@@ -16,7 +16,7 @@ use sha2::{Digest, Sha256};
 use tracing::Instrument;
 
 use crate::AppState;
-use crate::auth::request_client;
+use crate::auth::{ClientKey, request_client};
 use crate::error::ApiError;
 
 /// How a path is written to the log: the invite token of `/join/{token}` is replaced.
@@ -30,8 +30,9 @@ pub fn loggable_path(path: &str) -> String {
 /// One line per request, inside a span naming the method, the route and the client (so a 4xx
 /// cause logged at `debug` says whose request it was); the answers that protect the server from a
 /// client (408, 413, 429, 503) at `warn`.
-pub async fn access_log(State(state): State<AppState>, request: Request, next: Next) -> Response {
+pub async fn access_log(State(state): State<AppState>, mut request: Request, next: Next) -> Response {
     let client = request_client(&state, request.extensions(), request.headers());
+    request.extensions_mut().insert(ClientKey(client.clone()));
     let method = request.method().clone();
     let path = loggable_path(request.uri().path());
     let span = tracing::info_span!("request", %method, %path, %client);

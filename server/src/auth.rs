@@ -300,18 +300,25 @@ impl RateLimiter {
     }
 }
 
-/// The join limiter's key for this request's client (see [`client_key`]).
+/// The key this request's client is counted under (see [`client_key`]), as the access log worked it out.
 pub fn request_client(
     state: &AppState,
     extensions: &axum::http::Extensions,
     headers: &axum::http::HeaderMap,
 ) -> String {
+    if let Some(ClientKey(known)) = extensions.get::<ClientKey>() {
+        return known.clone();
+    }
     let peer = extensions
         .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
         .map(|c| c.0.ip());
     let forwarded_for = headers.get("x-forwarded-for").and_then(|v| v.to_str().ok());
     client_key(peer, forwarded_for, state.trusts_forwarded_for())
 }
+
+/// A request's client key, worked out once by the access log for the layers and handlers after it.
+#[derive(Debug, Clone)]
+pub struct ClientKey(pub String);
 
 /// The key the join limiter counts a client under: its IPv4 address or its IPv6 /64 (one
 /// subscriber's usual allocation). Behind a trusted reverse proxy (`trust_forwarded_for`) the
