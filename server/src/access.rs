@@ -48,19 +48,33 @@ pub async fn access_log(State(state): State<AppState>, mut request: Request, nex
     response
 }
 
-/// Requests in flight per client key.
-#[derive(Default)]
-pub struct InFlight(Mutex<HashMap<String, usize>>);
+/// Open things (connections, requests in flight) per client key, each counted while its
+/// [`Held`] lives; shared by the per-client caps at accept and on requests.
+#[derive(Clone, Default)]
+pub struct ClientCounts(Arc<Mutex<HashMap<String, usize>>>);
 
-/// One request counted in [`InFlight`] until dropped.
-struct Counted(Arc<InFlight>, String);
+/// One thing of a client counted in [`ClientCounts`] until dropped.
+pub struct Held(ClientCounts, String);
 
-impl Drop for Counted {
+impl ClientCounts {
+    /// Counts one more for `client`, or `None` when it already holds `cap`.
+    pub fn hold(&self, client: String, cap: usize) -> Option<Held> {
+        let mut counts = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        let open = counts.entry(client.clone()).or_default();
+        if *open >= cap {
+            return None;
+        }
+        *open += 1;
+        Some(Held(self.clone(), client))
+    }
+}
+
+impl Drop for Held {
     fn drop(&mut self) {
         let mut counts = self.0.0.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(n) = counts.get_mut(&self.1) {
-            *n -= 1;
-            if *n == 0 {
+        if let Some(open) = counts.get_mut(&self.1) {
+            *open -= 1;
+            if *open == 0 {
                 counts.remove(&self.1);
             }
         }
@@ -71,29 +85,26 @@ impl Drop for Counted {
 /// or IPv6 /64, the `X-Forwarded-For` entry behind a trusted proxy).
 pub async fn per_client(State(state): State<AppState>, request: Request, next: Next) -> Response {
     let client = request_client(&state, request.extensions(), request.headers());
-    let cap = state.limits().max_requests_per_client;
-    let counted = {
-        let owner = state.in_flight();
-        let mut counts = owner.0.lock().unwrap_or_else(|p| p.into_inner());
-        let n = counts.entry(client.clone()).or_default();
-        if *n >= cap {
-            drop(counts);
-            return too_many("too many requests at once from your network; retry in a few seconds");
-        }
-        *n += 1;
-        Counted(Arc::clone(owner), client)
+    let Some(_held) = state.in_flight().hold(client, state.limits().max_requests_per_client) else {
+        return too_many("too many requests at once from your network; retry in a few seconds");
     };
-    let response = next.run(request).await;
-    drop(counted);
-    response
+    next.run(request).await
 }
 
-/// A JSON 429 with `Retry-After`.
+/// A JSON 429 with `Retry-After: 5`.
 pub fn too_many(message: &str) -> Response {
-    let mut response = ApiError::new(StatusCode::TOO_MANY_REQUESTS, "rate_limited", message).into_response();
+    retry_later(
+        ApiError::new(StatusCode::TOO_MANY_REQUESTS, "rate_limited", message),
+        "5",
+    )
+}
+
+/// `error` answered with `Retry-After: seconds`.
+fn retry_later(error: ApiError, seconds: &'static str) -> Response {
+    let mut response = error.into_response();
     response
         .headers_mut()
-        .insert(header::RETRY_AFTER, HeaderValue::from_static("5"));
+        .insert(header::RETRY_AFTER, HeaderValue::from_static(seconds));
     response
 }
 
@@ -131,16 +142,8 @@ pub async fn import_budget(State(state): State<AppState>, request: Request, next
         .unwrap_or(u32::MAX)
         .clamp(1, IMPORT_BUDGET_KIB);
     let Ok(_permit) = Arc::clone(state.import_budget()).try_acquire_many_owned(kib) else {
-        let mut response = ApiError::new(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "busy",
-            "the server is reading other imports; retry in a minute",
-        )
-        .into_response();
-        response
-            .headers_mut()
-            .insert(header::RETRY_AFTER, HeaderValue::from_static("60"));
-        return response;
+        let busy = "the server is reading other imports; retry in a minute";
+        return retry_later(ApiError::new(StatusCode::SERVICE_UNAVAILABLE, "busy", busy), "60");
     };
     next.run(request).await
 }

@@ -73,7 +73,7 @@ struct Inner {
     joins: RateLimiter,
     successful_joins: RateLimiter,
     limits: serve::ConnectionLimits,
-    in_flight: Arc<access::InFlight>,
+    in_flight: access::ClientCounts,
     import_budget: Arc<tokio::sync::Semaphore>,
     hsts: bool,
     reports: report_cache::ReportCache,
@@ -103,7 +103,7 @@ impl AppState {
                 "too many joins from your network; wait a minute",
             ),
             limits: serve::ConnectionLimits::default(),
-            in_flight: Arc::default(),
+            in_flight: access::ClientCounts::default(),
             import_budget: Arc::new(tokio::sync::Semaphore::new(access::IMPORT_BUDGET_KIB as usize)),
             hsts: false,
             reports: report_cache::ReportCache::default(),
@@ -145,7 +145,7 @@ impl AppState {
     }
 
     /// Requests in flight per client.
-    pub fn in_flight(&self) -> &Arc<access::InFlight> {
+    pub fn in_flight(&self) -> &access::ClientCounts {
         &self.0.in_flight
     }
 

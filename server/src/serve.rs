@@ -1,9 +1,8 @@
 //! Starting the server: open the database, make sure an admin token exists, bind and serve.
 
-use std::collections::HashMap;
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Duration;
 
 use axum::Router;
@@ -16,6 +15,7 @@ use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
 use tower::ServiceExt;
 
+use crate::access::ClientCounts;
 use crate::{AppState, auth, db, router};
 
 /// Where and how to run the server.
@@ -197,7 +197,7 @@ pub async fn serve(
     shutdown: impl std::future::Future<Output = ()>,
 ) {
     let slots = Arc::new(Semaphore::new(limits.max_connections));
-    let clients: Arc<Mutex<HashMap<String, usize>>> = Arc::default();
+    let clients = ClientCounts::default();
     let graceful = GracefulShutdown::new();
     let mut http = hyper::server::conn::http1::Builder::new();
     http.timer(TokioTimer::new())
@@ -222,7 +222,7 @@ pub async fn serve(
         };
         let client = per_client.then(|| auth::client_key(Some(peer.ip()), None, false));
         let held = match client {
-            Some(client) => match ClientConnection::open(&clients, client, limits.max_connections_per_client) {
+            Some(client) => match clients.hold(client, limits.max_connections_per_client) {
                 Some(held) => Some(held),
                 None => {
                     drop(slot);
@@ -248,40 +248,6 @@ pub async fn serve(
     }
     drop(listener);
     graceful.shutdown().await;
-}
-
-/// One client's open connection, counted until dropped.
-struct ClientConnection {
-    clients: Arc<Mutex<HashMap<String, usize>>>,
-    client: String,
-}
-
-impl ClientConnection {
-    /// Counts a new connection of `client`, or `None` when it already holds `cap`.
-    fn open(clients: &Arc<Mutex<HashMap<String, usize>>>, client: String, cap: usize) -> Option<Self> {
-        let mut counts = clients.lock().unwrap_or_else(|p| p.into_inner());
-        let open = counts.entry(client.clone()).or_default();
-        if *open >= cap {
-            return None;
-        }
-        *open += 1;
-        Some(Self {
-            clients: Arc::clone(clients),
-            client,
-        })
-    }
-}
-
-impl Drop for ClientConnection {
-    fn drop(&mut self) {
-        let mut counts = self.clients.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(open) = counts.get_mut(&self.client) {
-            *open -= 1;
-            if *open == 0 {
-                counts.remove(&self.client);
-            }
-        }
-    }
 }
 
 /// Answers a connection beyond its client's cap with a 429 (within a second) and closes it.
