@@ -1,5 +1,5 @@
-//! The annotator's routes: `GET next` and `POST ratings` (both through the group commit) and
-//! `GET clips/{id}/prediction` (the reveal, once the blind rating is stored).
+//! The annotator's routes: `GET next`, `POST ratings` and `POST answers` (all through the group
+//! commit) and `GET clips/{id}/prediction` (the reveal, once the blind rating is stored).
 
 use std::sync::Arc;
 
@@ -15,7 +15,7 @@ use crate::auth::Caller;
 use crate::campaigns::check_text;
 use crate::clips::MAX_CLIP_ID_CHARS;
 use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
-use crate::wire::{Rating, Submission};
+use crate::wire::{Answer, Rating, StoredAnswer, Submission};
 use crate::{AppState, commit, ratings};
 use scenerisk_core::wire::Phase;
 
@@ -47,19 +47,21 @@ pub async fn next(
     };
     let view = clip_view(&state, campaign_id, clip_id).await?;
     // The stored annotator view is spliced in as is (it was written by `Clip::to_json_line`).
-    let head =
-        json!({"done": false, "clip_id": view.clip_id, "media_url": view.media_url, "lease_expires_at": expires_at})
-            .to_string();
+    let head = json!({"done": false, "clip_id": view.clip_id, "media_url": view.media_url,
+        "has_prediction": view.has_prediction, "lease_expires_at": expires_at})
+    .to_string();
     let body = format!("{},\"clip\":{}}}", &head[..head.len() - 1], view.public_json);
     Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
 }
 
-/// What `next` sends of a clip: the annotator view stored at import, and the media URL.
+/// What `next` sends of a clip: the annotator view stored at import, the media URL and whether
+/// a prediction is stored (so the reveal asks for it only then).
 #[derive(Clone)]
 pub struct ClipView {
     clip_id: Arc<str>,
     public_json: Arc<str>,
     media_url: Option<Arc<str>>,
+    has_prediction: bool,
 }
 
 /// The clip's annotator view, from [`AppState::clip_views`] or else the database.
@@ -68,15 +70,19 @@ async fn clip_view(state: &AppState, campaign_id: i64, clip_id: String) -> ApiRe
     if let Some(view) = state.clip_views().get(&key) {
         return Ok(view.clone());
     }
-    let row = sqlx::query("SELECT public_json, media_url FROM clips WHERE campaign_id = $1 AND clip_id = $2")
-        .bind(campaign_id)
-        .bind(&key.1)
-        .fetch_one(&state.db().pool)
-        .await?;
+    let row = sqlx::query(
+        "SELECT public_json, media_url, CASE WHEN prediction_json IS NULL THEN 0 ELSE 1 END \
+         FROM clips WHERE campaign_id = $1 AND clip_id = $2",
+    )
+    .bind(campaign_id)
+    .bind(&key.1)
+    .fetch_one(&state.db().pool)
+    .await?;
     let view = ClipView {
         clip_id: key.1.as_str().into(),
         public_json: row.try_get::<String, _>(0)?.into(),
         media_url: row.try_get::<Option<String>, _>(1)?.map(Into::into),
+        has_prediction: row.try_get::<i64, _>(2)? != 0,
     };
     state.clip_views().put(key, view.clone());
     Ok(view)
@@ -104,13 +110,33 @@ pub async fn submit(
             "submission_id: the nil UUID is not a submission id; send a random (v4) UUID",
         ));
     }
-    if let Some(t) = sub.time_on_task_ms.filter(|t| !(0..=MAX_TIME_ON_TASK_MS).contains(t)) {
-        return Err(ApiError::invalid(format!(
-            "time_on_task_ms: must be in 0..={MAX_TIME_ON_TASK_MS} (a day), got {t}"
-        )));
+    for (field, value) in [("time_on_task_ms", sub.time_on_task_ms), ("watched_ms", sub.watched_ms)] {
+        if let Some(t) = value.filter(|t| !(0..=MAX_TIME_ON_TASK_MS).contains(t)) {
+            return Err(ApiError::invalid(format!(
+                "{field}: must be in 0..={MAX_TIME_ON_TASK_MS} (a day), got {t}"
+            )));
+        }
     }
     let (status, rating) = commit::rate(&state, annotator, campaign_id, sub).await?;
     Ok((status, Json(rating)))
+}
+
+/// `POST /api/v1/answers` (annotator): the reveal's yes/no, stored the moment it is given; 201
+/// with the new row, or 200 with the stored row when the submission id was seen before.
+pub async fn answer(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiJson(answer): ApiJson<Answer>,
+) -> ApiResult<(StatusCode, Json<StoredAnswer>)> {
+    let (annotator, campaign_id) = caller.annotator()?;
+    if answer.submission_id.is_nil() {
+        return Err(ApiError::invalid(
+            "submission_id: the nil UUID is not a submission id; send a random (v4) UUID",
+        ));
+    }
+    check_text("clip_id", &answer.clip_id, MAX_CLIP_ID_CHARS)?;
+    let (status, stored) = commit::answer(&state, annotator, campaign_id, answer).await?;
+    Ok((status, Json(stored)))
 }
 
 /// `GET /api/v1/clips/{clip_id}/prediction`: the model's prediction and attention; for an

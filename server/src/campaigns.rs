@@ -34,6 +34,8 @@ pub struct NewCampaign {
     lease_seconds: i64,
     #[serde(default)]
     model_file: Option<String>,
+    #[serde(default)]
+    require_full_play: bool,
 }
 
 fn default_overlap() -> i64 {
@@ -123,6 +125,8 @@ pub struct Campaign {
     pub lease_seconds: i64,
     /// Model file used for predictions, if any.
     pub model_file: Option<String>,
+    /// Whether the web app unlocks the blind rating only after the clip played through once.
+    pub require_full_play: bool,
 }
 
 impl Campaign {
@@ -142,12 +146,13 @@ impl Campaign {
             label_rule: row.try_get("label_rule")?,
             lease_seconds: row.try_get("lease_seconds")?,
             model_file: row.try_get("model_file")?,
+            require_full_play: row.try_get::<i64, _>("require_full_play")? != 0,
         })
     }
 }
 
-const CAMPAIGN_COLUMNS: &str =
-    "id, name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file";
+const CAMPAIGN_COLUMNS: &str = "id, name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, \
+     model_file, require_full_play";
 
 /// Loads campaign `id`, or 404.
 pub async fn load(state: &AppState, id: i64) -> ApiResult<Campaign> {
@@ -198,8 +203,8 @@ pub async fn create(
     caller.require_admin()?;
     new.check()?;
     let row = sqlx::query(&format!(
-        "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, created_at) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) RETURNING {CAMPAIGN_COLUMNS}"
+        "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, require_full_play, created_at) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) RETURNING {CAMPAIGN_COLUMNS}"
     ))
     .bind(new.name.trim().to_owned())
     .bind(new.instructions)
@@ -209,6 +214,7 @@ pub async fn create(
     .bind(new.label_rule.to_string())
     .bind(new.lease_seconds)
     .bind(new.model_file)
+    .bind(i64::from(new.require_full_play))
     .bind(now_ms())
     .fetch_one(&state.db().pool)
     .await?;

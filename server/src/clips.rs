@@ -350,5 +350,9 @@ pub async fn import_predictions(
     }
     tx.commit().await?;
     ledger.committed(id);
+    // The kept annotator views say whether a prediction is stored. (Another server sharing the
+    // database keeps its own until they leave its cache; its annotators then run the model in
+    // the browser, as they would without a stored prediction.)
+    state.clip_views().clear();
     Ok((StatusCode::OK, Json(json!({"imported": parsed.len(), "errors": []}))))
 }

@@ -1,4 +1,4 @@
-//! Group commit for the hot write path (`next` leases and rating submissions).
+//! Group commit for the hot write path (`next` leases, rating submissions and the reveal's answers).
 //!
 //! A request queues its job, then takes the write lock; whoever holds the lock drains the whole
 //! queue and runs every queued job in ONE transaction, so concurrent annotators share one fsync.
@@ -7,17 +7,18 @@
 //! the in-memory ledger is dropped, to be reloaded from the database. New leases and first blind
 //! ratings are written late, a few multi-row statements per batch (see [`crate::writes`]).
 //!
-//! Data flows one way: the routes (`annotate`) call [`next`] and [`rate`]; a batch calls
-//! `assign::lease` and `ratings::record`, which use the `ledger` and the late `writes`.
+//! Data flows one way: the routes (`annotate`) call [`next`], [`rate`] and [`answer`]; a batch
+//! calls `assign::lease`, `ratings::record` and `answers::record`, which use the `ledger` and the
+//! late `writes`.
 
 use axum::http::StatusCode;
 use tokio::sync::oneshot;
 
 use crate::error::{ApiError, ApiResult};
 use crate::ledger::Ledger;
-use crate::wire::{Rating, Submission};
+use crate::wire::{Answer, Rating, StoredAnswer, Submission};
 use crate::writes::Deferred;
-use crate::{AppState, assign, ratings};
+use crate::{AppState, answers, assign, ratings};
 
 /// The answer to `next`: the leased clip id and lease expiry, or `None` when nothing is left.
 type Lease = Option<(String, i64)>;
@@ -27,6 +28,10 @@ type Stored = (StatusCode, Rating);
 type LeaseAnswer = (oneshot::Sender<ApiResult<Lease>>, ApiResult<Lease>);
 /// Where a rating job's answer goes, and the answer (`None` until its late write is flushed).
 type RatingAnswer = (oneshot::Sender<ApiResult<Stored>>, ApiResult<Option<Stored>>);
+/// The answer to a reveal's answer: the stored row, new (201) or a replay (200).
+type Answered = (StatusCode, StoredAnswer);
+/// Where an answer job's reply goes, and the reply.
+type AnswerReply = (oneshot::Sender<ApiResult<Answered>>, ApiResult<Answered>);
 
 /// A unit of work for the committer, with the channel its typed answer goes to.
 pub enum Job {
@@ -52,13 +57,26 @@ pub enum Job {
         /// Where the answer goes.
         reply: oneshot::Sender<ApiResult<Stored>>,
     },
+    /// Store the reveal's answer.
+    Answer {
+        /// Annotator id.
+        annotator: i64,
+        /// The annotator's campaign.
+        campaign_id: i64,
+        /// The answer.
+        answer: Answer,
+        /// Where the reply goes.
+        reply: oneshot::Sender<ApiResult<Answered>>,
+    },
 }
 
 impl Job {
     /// The campaign the job reads and writes.
     fn campaign_id(&self) -> i64 {
         match self {
-            Self::Next { campaign_id, .. } | Self::Rate { campaign_id, .. } => *campaign_id,
+            Self::Next { campaign_id, .. } | Self::Rate { campaign_id, .. } | Self::Answer { campaign_id, .. } => {
+                *campaign_id
+            }
         }
     }
 }
@@ -91,6 +109,21 @@ pub async fn rate(state: &AppState, annotator: i64, campaign_id: i64, submission
         },
     );
     answer.await.unwrap_or_else(|_| Err(internal()))
+}
+
+/// Stores the reveal's answer through the group commit.
+pub async fn answer(state: &AppState, annotator: i64, campaign_id: i64, answer: Answer) -> ApiResult<Answered> {
+    let (reply, answered) = oneshot::channel();
+    enqueue(
+        state,
+        Job::Answer {
+            annotator,
+            campaign_id,
+            answer,
+            reply,
+        },
+    );
+    answered.await.unwrap_or_else(|_| Err(internal()))
 }
 
 /// Queues `job` and makes sure a batch will run it.
@@ -155,7 +188,7 @@ async fn begin(
             .iter()
             .filter_map(|job| match job {
                 Job::Rate { submission, .. } => Some(submission.submission_id),
-                Job::Next { .. } => None,
+                Job::Next { .. } | Job::Answer { .. } => None,
             })
             .collect();
         ledger.prefetch_submissions(&state.db().pool, &submissions).await?;
@@ -163,20 +196,22 @@ async fn begin(
     Ok(tx)
 }
 
-/// The answers of a batch, sent only once it committed. A rating answered `None` was queued as
+/// The replies of a batch, sent only once it committed. A rating answered `None` was queued as
 /// a late write; the flush fills it in by its index in `ratings`.
 #[derive(Default)]
-struct Answers {
+struct Replies {
     leases: Vec<LeaseAnswer>,
     ratings: Vec<RatingAnswer>,
+    answers: Vec<AnswerReply>,
 }
 
-impl Answers {
+impl Replies {
     /// Whether a job failed on the server's side (then the whole batch is rolled back).
     fn any_internal(&self) -> bool {
         let internal = |e: &ApiError| e.status == StatusCode::INTERNAL_SERVER_ERROR;
         self.leases.iter().any(|(_, r)| r.as_ref().is_err_and(internal))
             || self.ratings.iter().any(|(_, r)| r.as_ref().is_err_and(internal))
+            || self.answers.iter().any(|(_, r)| r.as_ref().is_err_and(internal))
     }
 
     /// Sends every answer (after the commit).
@@ -187,6 +222,9 @@ impl Answers {
         for (reply, result) in self.ratings {
             drop(reply.send(result.and_then(|stored| stored.ok_or_else(internal))));
         }
+        for (reply, result) in self.answers {
+            drop(reply.send(result));
+        }
     }
 
     /// Answers every job with a 500 (the batch was rolled back).
@@ -195,6 +233,9 @@ impl Answers {
             .into_iter()
             .for_each(|(reply, _)| drop(reply.send(Err(internal()))));
         self.ratings
+            .into_iter()
+            .for_each(|(reply, _)| drop(reply.send(Err(internal()))));
+        self.answers
             .into_iter()
             .for_each(|(reply, _)| drop(reply.send(Err(internal()))));
     }
@@ -207,19 +248,20 @@ async fn process(state: &AppState, ledger: &mut Ledger, batch: Vec<Job>) {
         Ok(tx) => tx,
         Err(err) => {
             tracing::error!("cannot begin the batch: {}", err.message);
-            let mut answers = Answers::default();
+            let mut replies = Replies::default();
             for job in batch {
                 match job {
-                    Job::Next { reply, .. } => answers.leases.push((reply, Err(internal()))),
-                    Job::Rate { reply, .. } => answers.ratings.push((reply, Err(internal()))),
+                    Job::Next { reply, .. } => replies.leases.push((reply, Err(internal()))),
+                    Job::Rate { reply, .. } => replies.ratings.push((reply, Err(internal()))),
+                    Job::Answer { reply, .. } => replies.answers.push((reply, Err(internal()))),
                 }
             }
-            answers.fail();
+            replies.fail();
             return;
         }
     };
     let mut deferred = Deferred::default();
-    let mut answers = Answers::default();
+    let mut replies = Replies::default();
     for job in batch {
         match job {
             Job::Next {
@@ -229,7 +271,7 @@ async fn process(state: &AppState, ledger: &mut Ledger, batch: Vec<Job>) {
                 reply,
             } => {
                 let lease = assign::lease(state, &mut deferred, ledger, annotator, campaign_id, &skip).await;
-                answers.leases.push((reply, lease));
+                replies.leases.push((reply, lease));
             }
             Job::Rate {
                 annotator,
@@ -240,14 +282,28 @@ async fn process(state: &AppState, ledger: &mut Ledger, batch: Vec<Job>) {
                 let writes = ratings::Writes {
                     tx: &mut tx,
                     deferred: &mut deferred,
-                    job: answers.ratings.len(),
+                    job: replies.ratings.len(),
                 };
                 let stored = ratings::record(state, writes, ledger, annotator, campaign_id, *submission).await;
-                answers.ratings.push((reply, stored));
+                replies.ratings.push((reply, stored));
+            }
+            Job::Answer {
+                annotator,
+                campaign_id,
+                answer,
+                reply,
+            } => {
+                let writes = ratings::Writes {
+                    tx: &mut tx,
+                    deferred: &mut deferred,
+                    job: replies.ratings.len(),
+                };
+                let stored = answers::record(writes, annotator, campaign_id, answer).await;
+                replies.answers.push((reply, stored));
             }
         }
     }
-    let mut failed = answers.any_internal();
+    let mut failed = replies.any_internal();
     if !failed && let Err(err) = deferred.flush(&mut tx).await {
         tracing::error!("deferred writes failed: {err}");
         failed = true;
@@ -261,7 +317,7 @@ async fn process(state: &AppState, ledger: &mut Ledger, batch: Vec<Job>) {
         }
     }
     for (index, rating) in deferred.stored.drain(..) {
-        answers.ratings[index].1 = Ok(Some((StatusCode::CREATED, rating)));
+        replies.ratings[index].1 = Ok(Some((StatusCode::CREATED, rating)));
     }
     let committed = if failed {
         Err(sqlx::Error::Protocol("a job of the batch failed".into()))
@@ -273,12 +329,12 @@ async fn process(state: &AppState, ledger: &mut Ledger, batch: Vec<Job>) {
             if ledger.is_shared() {
                 campaigns.iter().for_each(|&id| ledger.committed(id));
             }
-            answers.send();
+            replies.send();
         }
         Err(err) => {
             tracing::error!("group commit failed: {err}");
             ledger.clear();
-            answers.fail();
+            replies.fail();
         }
     }
 }

@@ -14,6 +14,8 @@ const SCHEMA_V1: &str = include_str!("../migrations/0001_init.sql");
 const SCHEMA_V2: &str = include_str!("../migrations/0002_ledger_version.sql");
 /// Revoked invites and annotators.
 const SCHEMA_V3: &str = include_str!("../migrations/0003_revocation.sql");
+/// The reveal's answers, watched time, full-play campaigns; `{{ID_PRIMARY_KEY}}` as in V1.
+const SCHEMA_V4: &str = include_str!("../migrations/0004_answers.sql");
 
 /// Which database the pool talks to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,6 +120,13 @@ async fn migrate(db: &Db) -> Result<(), sqlx::Error> {
             Cow::Borrowed("revocation"),
             MigrationType::Simple,
             Cow::Borrowed(SCHEMA_V3),
+            false,
+        ),
+        Migration::new(
+            4,
+            Cow::Borrowed("answers"),
+            MigrationType::Simple,
+            Cow::Owned(SCHEMA_V4.replace("{{ID_PRIMARY_KEY}}", id)),
             false,
         ),
     ];

@@ -491,6 +491,7 @@ mod tests {
                 label_rule: "gt0".into(),
                 lease_seconds: 600,
                 model_file: None,
+                require_full_play: false,
             },
             clips,
             index,

@@ -5,6 +5,7 @@
 
 pub mod access;
 pub mod annotate;
+pub mod answers;
 pub mod assign;
 pub mod auth;
 pub mod campaigns;
@@ -36,6 +37,7 @@ use axum::middleware;
 use axum::response::IntoResponse;
 use axum::routing::{get, post};
 use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::compression::CompressionLayer;
 use tower_http::set_header::SetResponseHeaderLayer;
 use tower_http::timeout::{RequestBodyTimeoutLayer, TimeoutLayer};
 
@@ -184,7 +186,7 @@ impl AppState {
         &self.0.tokens
     }
 
-    /// Recently sent annotator views by (campaign, clip id); clip rows never change once imported.
+    /// Recently sent annotator views by (campaign, clip id); cleared when predictions are imported.
     pub fn clip_views(&self) -> std::sync::MutexGuard<'_, lru::LruCache<(i64, String), annotate::ClipView>> {
         self.0.clip_views.lock().unwrap_or_else(|p| p.into_inner())
     }
@@ -249,6 +251,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .route("/me", get(campaigns::me))
         .route("/next", get(annotate::next))
         .route("/ratings", post(annotate::submit))
+        .route("/answers", post(annotate::answer))
         .route("/clips/{clip_id}/prediction", get(annotate::prediction))
         .fallback(|| async { ApiError::not_found("no such API route") })
         .method_not_allowed_fallback(|| async {
@@ -258,7 +261,9 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
                 "this route does not take that method (see docs/api.md)",
             )
         })
-        .layer(DefaultBodyLimit::max(BODY_LIMIT));
+        .layer(DefaultBodyLimit::max(BODY_LIMIT))
+        .layer(CompressionLayer::new())
+        .layer(middleware::from_fn(compress_reads_only));
     let limits = *state.limits();
     let inline = dist
         .as_ref()
@@ -285,6 +290,16 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
             app.layer(SetResponseHeaderLayer::if_not_present(name, value))
         });
     app.layer(middleware::from_fn_with_state(state, access::access_log))
+}
+
+/// Lets the compression layer see `Accept-Encoding` only on `GET`s: reads (clips, reports,
+/// exports) are what is large, and the answers to writes, which carry fresh tokens beside
+/// client-chosen text, stay uncompressed (no compression side channel on a secret).
+async fn compress_reads_only(mut request: axum::extract::Request, next: middleware::Next) -> axum::response::Response {
+    if request.method() != axum::http::Method::GET {
+        request.headers_mut().remove(axum::http::header::ACCEPT_ENCODING);
+    }
+    next.run(request).await
 }
 
 /// The JSON 500 of a handler that panicked, logged with the panic's message.

@@ -112,6 +112,7 @@ pub async fn record(
                 prediction_visible: i64::from(sub.prediction_visible),
                 explains_risk: sub.explains_risk.map(i64::from),
                 time_on_task_ms: sub.time_on_task_ms,
+                watched_ms: sub.watched_ms,
                 received_at: now,
             },
         );
@@ -120,8 +121,8 @@ pub async fn record(
         return Ok(None);
     }
     let row = sqlx::query(&format!(
-        "INSERT INTO ratings (submission_id, annotator_id, campaign_id, clip_id, phase, value, prediction_visible, explains_risk, time_on_task_ms, supersedes, received_at) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11) RETURNING {RATING_COLUMNS}"
+        "INSERT INTO ratings (submission_id, annotator_id, campaign_id, clip_id, phase, value, prediction_visible, explains_risk, time_on_task_ms, supersedes, received_at, watched_ms) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12) RETURNING {RATING_COLUMNS}"
     ))
     .bind(&submission_id)
     .bind(annotator)
@@ -134,6 +135,7 @@ pub async fn record(
     .bind(sub.time_on_task_ms)
     .bind(sub.supersedes)
     .bind(now)
+    .bind(sub.watched_ms)
     .fetch_one(&mut **tx)
     .await?;
     if sub.phase == Phase::Blind && !assignment.completed {

@@ -20,7 +20,7 @@ use crate::campaigns::{Campaign, load};
 use crate::error::{ApiError, ApiPath, ApiQuery, ApiResult};
 use crate::gold;
 use crate::report_cache::{Report, blocking, cached};
-use crate::wire::{RATING_COLUMNS, Rating, rating_from_row};
+use crate::wire::{EXPORTED_RATING_COLUMNS, Rating, rating_from_row};
 
 /// Output format of a report.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
@@ -255,7 +255,7 @@ pub async fn get_ratings(
     };
     cached(&state, id, kind, async || {
         let rows = sqlx::query(&format!(
-            "SELECT {RATING_COLUMNS} FROM ratings WHERE campaign_id = $1 ORDER BY id"
+            "SELECT {EXPORTED_RATING_COLUMNS} FROM ratings r WHERE r.campaign_id = $1 ORDER BY r.id"
         ))
         .bind(id)
         .fetch_all(&state.db().pool)

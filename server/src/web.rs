@@ -1,6 +1,7 @@
 //! Delivery of the built web app (`dist/`): precompressed brotli or gzip siblings where the
 //! browser accepts them (see [`crate::precompress`]), compression on the fly for what has none,
-//! SPA fallback to `index.html`, and cache headers: trunk's content-hashed assets
+//! SPA fallback to `index.html` (status 404 for a path that is no page of the app, core's
+//! [`Page`]), and cache headers: trunk's content-hashed assets
 //! (`scenerisk-app-<hash>_bg.wasm`, `.js`, `.css`) are immutable for a year, everything else
 //! (`index.html`, `models/*.srm`, clips, the on-demand WebGPU module) is revalidated on every use
 //! (`no-cache` with `Last-Modified`, answered 304 while unchanged).
@@ -9,9 +10,11 @@ use std::path::Path;
 
 use axum::Router;
 use axum::extract::Request;
-use axum::http::{HeaderValue, header};
+use axum::http::{HeaderValue, StatusCode, header};
 use axum::middleware::{self, Next};
 use axum::response::Response;
+use scenerisk_core::wire::Page;
+use tower::ServiceExt;
 use tower_http::compression::CompressionLayer;
 use tower_http::services::{ServeDir, ServeFile};
 use tower_http::set_header::SetResponseHeader;
@@ -57,15 +60,24 @@ async fn cache_headers(request: Request, next: Next) -> Response {
 
 /// The web app in `dist` as a router without routes (for `Router::fallback_service`).
 pub fn service(dist: &Path) -> Router {
-    // Any path that is not a file is a page of the app: index.html, never cached unrevalidated
-    // (even where the path looks like a hashed asset that no longer exists).
-    let spa = SetResponseHeader::overriding(
-        ServeFile::new(dist.join("index.html"))
-            .precompressed_br()
-            .precompressed_gzip(),
-        header::CACHE_CONTROL,
-        HeaderValue::from_static(REVALIDATE),
-    );
+    // Any path that is not a file gets index.html, never cached unrevalidated (even where the
+    // path looks like a hashed asset that no longer exists); the app then shows the page, or
+    // "Page not found" with a 404 status where the path is no page.
+    let index = ServeFile::new(dist.join("index.html"))
+        .precompressed_br()
+        .precompressed_gzip();
+    let page = tower::service_fn(move |request: Request| {
+        let known = Page::of(request.uri().path()).is_some();
+        let index = index.clone();
+        async move {
+            let mut response = index.oneshot(request).await?;
+            if !known && response.status().is_success() {
+                *response.status_mut() = StatusCode::NOT_FOUND;
+            }
+            Ok::<_, std::convert::Infallible>(response)
+        }
+    });
+    let spa = SetResponseHeader::overriding(page, header::CACHE_CONTROL, HeaderValue::from_static(REVALIDATE));
     let files = ServeDir::new(dist)
         .precompressed_br()
         .precompressed_gzip()

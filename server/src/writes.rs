@@ -43,6 +43,8 @@ pub struct RatingRow {
     pub explains_risk: Option<i64>,
     /// Client-measured time on task.
     pub time_on_task_ms: Option<i64>,
+    /// Client-measured time the clip played.
+    pub watched_ms: Option<i64>,
     /// Server receive time (ms since the epoch).
     pub received_at: i64,
 }
@@ -100,9 +102,9 @@ async fn insert_ratings(
     rows: &[(usize, RatingRow)],
 ) -> Result<Vec<(usize, Rating)>, sqlx::Error> {
     let sql = format!(
-        "INSERT INTO ratings (submission_id, annotator_id, campaign_id, clip_id, phase, value, prediction_visible, explains_risk, time_on_task_ms, received_at) \
+        "INSERT INTO ratings (submission_id, annotator_id, campaign_id, clip_id, phase, value, prediction_visible, explains_risk, time_on_task_ms, watched_ms, received_at) \
          VALUES {} RETURNING {RATING_COLUMNS}",
-        placeholders(rows.len(), 10)
+        placeholders(rows.len(), 11)
     );
     let mut query = sqlx::query(&sql);
     for (_, r) in rows {
@@ -116,6 +118,7 @@ async fn insert_ratings(
             .bind(r.prediction_visible)
             .bind(r.explains_risk)
             .bind(r.time_on_task_ms)
+            .bind(r.watched_ms)
             .bind(r.received_at);
     }
     let stored = query.fetch_all(&mut **tx).await?;

@@ -173,6 +173,22 @@ async fn app_routes_get_index_html_revalidated() {
 }
 
 #[tokio::test]
+async fn a_path_that_is_no_page_gets_the_app_with_status_404() {
+    let (app, _dir) = app(true).await;
+    let (status, headers, body) = get(&app, "/no-such-page", &[]).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+    assert_eq!(value(&headers, header::CONTENT_TYPE), "text/html");
+    assert_eq!(body, index_html(), "the app says \"Page not found\"");
+}
+
+#[tokio::test]
+async fn a_missing_model_file_is_404() {
+    let (app, _dir) = app(true).await;
+    let (status, _, _) = get(&app, "/models/missing.srm", &browser()).await;
+    assert_eq!(status, StatusCode::NOT_FOUND);
+}
+
+#[tokio::test]
 async fn a_missing_hashed_asset_is_not_cached_as_immutable() {
     let (app, _dir) = app(true).await;
     let (_, headers, _) = get(&app, "/scenerisk-app-0123456789abcdef_bg.wasm", &browser()).await;

@@ -1,12 +1,14 @@
 //! The JSON the annotation server and its web app exchange, in one place both build against
-//! (serde only, so it compiles for `wasm32-unknown-unknown`): ratings, aggregates and the model's
-//! predictions. `server/API.md` documents the routes that carry them.
+//! (serde only, so it compiles for `wasm32-unknown-unknown`): ratings, answers, aggregates, the model's
+//! predictions and the app's pages. `docs/api.md` documents the routes that carry them.
 
+mod page;
 mod prediction;
 mod rating;
 mod report;
 
+pub use page::Page;
 pub use prediction::{FrameAttention, Prediction, top_vehicle};
-pub use rating::{Phase, Rating, Submission};
+pub use rating::{Answer, Phase, Rating, Submission};
 pub use report::Aggregate;
 pub use uuid::Uuid;

@@ -49,9 +49,26 @@ pub struct Submission {
     /// Client-measured time on task.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_on_task_ms: Option<i64>,
+    /// How long the clip played on screen before this rating, ms (client-measured).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub watched_ms: Option<i64>,
     /// The rating this one corrects.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub supersedes: Option<i64>,
+}
+
+/// The reveal's answer to "does the ringed vehicle explain the risk?", as `POST /api/v1/answers`
+/// takes it: stored the moment it is given, idempotent by submission id; a changed answer is a
+/// new submission and the latest one counts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Answer {
+    /// Client-chosen id (UUID v4); a resend with the same id is answered with the stored answer.
+    pub submission_id: uuid::Uuid,
+    /// The clip the answer is about (its blind rating must be stored).
+    pub clip_id: String,
+    /// Yes (`true`) or no.
+    pub explains_risk: bool,
 }
 
 /// A stored rating.
@@ -71,7 +88,8 @@ pub struct Rating {
     pub value: i64,
     /// Whether the model's prediction was on screen.
     pub prediction_visible: bool,
-    /// Answer to "does the highlighted vehicle explain the risk?".
+    /// Answer to "does the highlighted vehicle explain the risk?" (in exports, a blind row carries
+    /// the latest [`Answer`] its annotator gave for the clip).
     pub explains_risk: Option<bool>,
     /// Time on task in milliseconds, as measured by the client.
     pub time_on_task_ms: Option<i64>,
@@ -79,6 +97,9 @@ pub struct Rating {
     pub supersedes: Option<i64>,
     /// Server receive time (ms since the epoch).
     pub received_at: i64,
+    /// How long the clip played on screen before the rating, ms, as measured by the client.
+    #[serde(default)]
+    pub watched_ms: Option<i64>,
 }
 
 #[cfg(test)]
@@ -95,6 +116,7 @@ mod tests {
             prediction_visible: true,
             explains_risk: None,
             time_on_task_ms: Some(4200),
+            watched_ms: None,
             supersedes: None,
         };
         let text = serde_json::to_string(&sub).unwrap();
@@ -113,6 +135,18 @@ mod tests {
         assert!(serde_json::from_str::<Submission>(&body(r#""phase":"blind""#)).is_ok());
         assert!(serde_json::from_str::<Submission>(&body(r#""phase":"later""#)).is_err());
         assert!(serde_json::from_str::<Submission>(&body(r#""phase":"blind","colour":1"#)).is_err());
+    }
+
+    #[test]
+    fn an_answer_needs_its_three_fields_and_nothing_else() {
+        let id = r#""submission_id":"8c1f0f5e-2b7a-4c3e-9a3d-1f2e3d4c5b6a""#;
+        let answer: Answer = serde_json::from_str(&format!(r#"{{{id},"clip_id":"c","explains_risk":true}}"#)).unwrap();
+        assert!(answer.explains_risk);
+        assert!(serde_json::from_str::<Answer>(&format!(r#"{{{id},"clip_id":"c"}}"#)).is_err());
+        assert!(
+            serde_json::from_str::<Answer>(&format!(r#"{{{id},"clip_id":"c","explains_risk":true,"value":1}}"#))
+                .is_err()
+        );
     }
 
     #[test]

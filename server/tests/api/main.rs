@@ -1,9 +1,10 @@
 //! The annotation API end to end through the router (`tower::ServiceExt::oneshot`), one behaviour
-//! per test: auth, assignment, ratings, the reveal, bad input, imports, reports, invites.
+//! per test: auth, assignment, ratings, the reveal and its answers, bad input, imports, reports, invites.
 
 #[path = "../common/mod.rs"]
 mod common;
 
+mod answers;
 mod assignment;
 mod auth;
 mod bad_input;

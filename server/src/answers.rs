@@ -1,0 +1,72 @@
+//! Storing the reveal's answer ("does the ringed vehicle explain the risk?") inside a
+//! group-commit batch: idempotent by client submission id, only after the clip's blind rating.
+
+use axum::http::StatusCode;
+use sqlx::Row;
+
+use crate::db::now_ms;
+use crate::error::{ApiError, ApiResult};
+use crate::ratings::{Writes, current_rating};
+use crate::wire::{Answer, StoredAnswer};
+use scenerisk_core::wire::Phase;
+
+/// Columns selected for [`answer_from_row`].
+const ANSWER_COLUMNS: &str = "id, submission_id, annotator_id, clip_id, explains_risk, received_at";
+
+fn answer_from_row(row: &sqlx::any::AnyRow) -> Result<StoredAnswer, sqlx::Error> {
+    Ok(StoredAnswer {
+        id: row.try_get(0)?,
+        submission_id: row.try_get(1)?,
+        annotator_id: row.try_get(2)?,
+        clip_id: row.try_get(3)?,
+        explains_risk: row.try_get::<i64, _>(4)? != 0,
+        received_at: row.try_get(5)?,
+    })
+}
+
+/// Checks and stores one answer in the batch's transaction: 201 with the new row, or 200 with the
+/// stored one when the submission id was seen before.
+pub async fn record(
+    writes: Writes<'_>,
+    annotator: i64,
+    campaign_id: i64,
+    answer: Answer,
+) -> ApiResult<(StatusCode, StoredAnswer)> {
+    let Writes { tx, deferred, .. } = writes;
+    // The blind rating it follows may be a late write of this very batch.
+    deferred.flush(tx).await?;
+    let submission_id = answer.submission_id.hyphenated().to_string();
+    let select = format!("SELECT {ANSWER_COLUMNS} FROM answers WHERE submission_id = $1");
+    if let Some(row) = sqlx::query(&select)
+        .bind(&submission_id)
+        .fetch_optional(&mut **tx)
+        .await?
+    {
+        let stored = answer_from_row(&row)?;
+        if stored.annotator_id != annotator {
+            return Err(ApiError::conflict("submission_id: already used by another annotator"));
+        }
+        return Ok((StatusCode::OK, stored));
+    }
+    if current_rating(&mut **tx, annotator, campaign_id, &answer.clip_id, Phase::Blind)
+        .await?
+        .is_none()
+    {
+        return Err(ApiError::conflict(
+            "rate the clip blind before answering the question of its reveal",
+        ));
+    }
+    let row = sqlx::query(&format!(
+        "INSERT INTO answers (submission_id, annotator_id, campaign_id, clip_id, explains_risk, received_at) \
+         VALUES ($1, $2, $3, $4, $5, $6) RETURNING {ANSWER_COLUMNS}"
+    ))
+    .bind(&submission_id)
+    .bind(annotator)
+    .bind(campaign_id)
+    .bind(&answer.clip_id)
+    .bind(i64::from(answer.explains_risk))
+    .bind(now_ms())
+    .fetch_one(&mut **tx)
+    .await?;
+    Ok((StatusCode::CREATED, answer_from_row(&row)?))
+}
