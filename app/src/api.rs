@@ -103,6 +103,9 @@ pub struct CampaignInfo {
     /// The model file the browser runs when the server has no stored prediction.
     #[serde(default)]
     pub model_file: Option<String>,
+    /// Whether the rating unlocks only after the clip played through once.
+    #[serde(default)]
+    pub require_full_play: bool,
 }
 
 impl CampaignInfo {

@@ -10,7 +10,7 @@ use wasm_bindgen::JsCast;
 use wasm_bindgen::closure::Closure;
 use web_sys::{CanvasRenderingContext2d, HtmlCanvasElement, HtmlImageElement};
 
-use crate::draw;
+use crate::draw::{self, Scale, Shading};
 use crate::infer::Prediction;
 
 /// Box outline width in image pixels.
@@ -39,23 +39,25 @@ pub fn load(src: &str, on_load: impl FnMut() + 'static, on_error: impl FnMut() +
     Some(img)
 }
 
-/// Draws `image` (loaded) and the boxes of frame `frame` on `canvas`, sized to the image.
+/// Draws `image` (loaded) and the boxes of frame `frame` on `canvas`, sized to the image, in the
+/// bird's-eye view's colours (`shading` as there).
 pub fn draw_boxes(
     canvas: &HtmlCanvasElement,
     image: &HtmlImageElement,
     clip: &Clip,
     frame: usize,
     reveal: Option<&Prediction>,
+    shading: Shading,
 ) {
     let Some(f) = clip.frames.get(frame) else { return };
     let Some(img) = &f.image else { return };
     let Some(ctx) = paint(canvas, image) else { return };
-    let max = reveal.map_or(1.0, |r| r.weight_max(clip));
+    let scale = reveal.and_then(|r| Scale::new(r, clip, shading));
     ctx.set_line_width(BOX_LINE_PX);
     ctx.set_font("bold 12px sans-serif");
     for (id, &[x, y, w, h]) in &img.boxes {
         let Some(o) = f.object(id) else { continue };
-        let colour = draw::fill(clip, frame, o, reveal, max);
+        let colour = draw::fill(clip, frame, o, scale.as_ref());
         ctx.set_stroke_style_str(&colour);
         ctx.stroke_rect(x, y, w, h);
         ctx.set_fill_style_str(&colour);
@@ -69,6 +71,7 @@ pub fn ImageView(
     clip: Signal<Option<Arc<Clip>>>,
     frame: RwSignal<usize>,
     reveal: Signal<Option<Arc<Prediction>>>,
+    #[prop(optional)] shading: Shading,
 ) -> impl IntoView {
     let canvas = NodeRef::<leptos::html::Canvas>::new();
     let loaded = RwSignal::new(0_u32);
@@ -110,7 +113,7 @@ pub fn ImageView(
             failed.set(None);
         }
         if let (Some(img), Some(c)) = (image(&src), clip.get()) {
-            draw_boxes(&el, &img, &c, frame.get(), r.as_deref());
+            draw_boxes(&el, &img, &c, frame.get(), r.as_deref(), shading);
         }
     });
     let label = move || {

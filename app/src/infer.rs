@@ -30,6 +30,25 @@ pub fn explains_question(prediction: &Prediction, clip: &Clip) -> Option<String>
     })
 }
 
+/// What the model looked at, in plain words: "It looked mostly at the ringed car (v8)."
+pub fn looked_at(prediction: &Prediction, clip: &Clip) -> String {
+    match prediction.top_vehicle(clip) {
+        Some(id) => {
+            let kind = clip
+                .frames
+                .iter()
+                .find_map(|f| f.object(&id))
+                .map_or("vehicle", |o| match o.class {
+                    scenerisk_core::ObjectClass::Truck => "truck",
+                    scenerisk_core::ObjectClass::Motorcycle => "motorcycle",
+                    _ => "car",
+                });
+            format!("It looked mostly at the ringed {kind} ({id}).")
+        }
+        None => "It looked at the road and the car changing lanes; no other vehicle stood out.".into(),
+    }
+}
+
 /// A model file loaded on the CPU device: core's [`Predictor`] with the app's error text.
 pub struct Engine(Predictor);
 

@@ -20,6 +20,7 @@ pub mod webgpu;
 pub mod widgets;
 
 use leptos::prelude::*;
+use scenerisk_core::wire::Page;
 
 /// The current path, shared through context (client-side routing over the History API).
 #[derive(Clone, Copy)]
@@ -91,19 +92,15 @@ pub fn App() -> impl IntoView {
             doc.set_title(&title(&route.get()));
         }
     });
-    let page = move || {
-        let path = route.get();
-        let parts: Vec<&str> = path.trim_matches('/').split('/').collect();
-        match parts.as_slice() {
-            ["join", token] => view! { <join::Join token=token.to_string() /> }.into_any(),
-            ["instructions"] => view! { <join::Instructions /> }.into_any(),
-            ["rate"] => view! { <rate::Rate /> }.into_any(),
-            ["demo"] => view! { <demo::Demo /> }.into_any(),
-            ["admin"] => view! { <admin::Admin /> }.into_any(),
-            ["calibrate"] => view! { <calibrate::Calibrate /> }.into_any(),
-            [""] => view! { <Home /> }.into_any(),
-            _ => view! { <NotFound /> }.into_any(),
-        }
+    let page = move || match Page::of(&route.get()) {
+        Some(Page::Join(token)) => view! { <join::Join token=token /> }.into_any(),
+        Some(Page::Instructions) => view! { <join::Instructions /> }.into_any(),
+        Some(Page::Rate) => view! { <rate::Rate /> }.into_any(),
+        Some(Page::Demo) => view! { <demo::Demo /> }.into_any(),
+        Some(Page::Admin) => view! { <admin::Admin /> }.into_any(),
+        Some(Page::Calibrate) => view! { <calibrate::Calibrate /> }.into_any(),
+        Some(Page::Home) => view! { <Home /> }.into_any(),
+        None => view! { <NotFound /> }.into_any(),
     };
     view! {
         <header class="top">
@@ -125,20 +122,13 @@ pub fn App() -> impl IntoView {
     }
 }
 
-/// The document title of the page at `path`.
+/// The document title of the page at `path` (core's [`Page`], which the server knows too).
 pub fn title(path: &str) -> String {
-    let parts: Vec<&str> = path.trim_matches('/').split('/').collect();
-    let page = match parts.as_slice() {
-        ["join", _] => "Join a campaign",
-        ["instructions"] => "How to rate",
-        ["rate"] => "Rate clips",
-        ["demo"] => "Demo",
-        ["admin"] => "Campaign dashboard",
-        ["calibrate"] => "Camera calibration",
-        [""] => return "SceneRisk".into(),
-        _ => "Page not found",
-    };
-    format!("{page} · SceneRisk")
+    match Page::of(path) {
+        Some(Page::Home) => "SceneRisk".into(),
+        Some(page) => format!("{} · SceneRisk", page.title()),
+        None => "Page not found · SceneRisk".into(),
+    }
 }
 
 /// Any path the app does not know.

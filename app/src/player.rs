@@ -1,4 +1,6 @@
 //! The clip player: canvas bird's-eye view, play/pause (space), step (←/→), loop and speed.
+//! Every new clip starts at frame 1 and plays; a [`Watch`] records how long it played and
+//! whether it played through once.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -7,7 +9,7 @@ use leptos::prelude::*;
 use scenerisk_core::Clip;
 use wasm_bindgen::JsCast;
 
-use crate::draw::{self, View};
+use crate::draw::{self, Shading, View};
 use crate::image_view::ImageView;
 use crate::infer::Prediction;
 use crate::select;
@@ -29,6 +31,68 @@ pub struct Drag {
 /// Playback tick, ms.
 const TICK_MS: f64 = 40.0;
 
+/// What the player records of the current clip's viewing (reset with every new clip).
+#[derive(Debug, Clone, Copy)]
+pub struct Watch {
+    /// Milliseconds the clip was playing with the page visible.
+    pub watched_ms: RwSignal<f64>,
+    /// Whether playback went through every frame in order, from the first, at least once.
+    pub played_through: RwSignal<bool>,
+    /// Frames played in order since the first (`None` after a jump); the frame count of a full play.
+    pub run: RwSignal<(Option<usize>, usize)>,
+}
+
+impl Watch {
+    /// A fresh record.
+    pub fn new() -> Self {
+        Self {
+            watched_ms: RwSignal::new(0.0),
+            played_through: RwSignal::new(false),
+            run: RwSignal::new((Some(0), 0)),
+        }
+    }
+
+    fn reset(&self, frames: usize) {
+        self.watched_ms.set(0.0);
+        self.played_through.set(false);
+        self.run.set((Some(0), frames));
+    }
+
+    /// Playback moved on one frame, to `to` (0 after the last: the loop).
+    fn advanced(&self, to: usize) {
+        let (run, frames) = self.run.get_untracked();
+        let run = if to == 0 { Some(0) } else { run.map(|r| r + 1) };
+        self.run.set((run, frames));
+        if run.is_some_and(|r| r + 1 >= frames) {
+            self.played_through.set(true);
+        }
+    }
+
+    /// The viewer jumped to frame `to` (a step or the slider): a full play starts again at frame 1.
+    fn jumped(&self, to: usize) {
+        self.run.update(|(run, _)| *run = (to == 0).then_some(0));
+    }
+}
+
+impl Default for Watch {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Whether the page is visible (not a background tab).
+fn page_visible() -> bool {
+    web_sys::window().and_then(|w| w.document()).is_none_or(|d| !d.hidden())
+}
+
+/// The screen's height in CSS px (the window's inner height).
+fn screen_height() -> f64 {
+    web_sys::window()
+        .and_then(|w| w.inner_height().ok())
+        .and_then(|h| h.as_f64())
+        .unwrap_or(800.0)
+}
+
 /// Whether a key event comes from a text field (then the player ignores it).
 pub fn from_text_field(ev: &web_sys::KeyboardEvent) -> bool {
     ev.target()
@@ -39,7 +103,9 @@ pub fn from_text_field(ev: &web_sys::KeyboardEvent) -> bool {
 /// The player; `keys` binds space/←/→ on the window; `on_drag` makes vehicles draggable and, with
 /// the canvas focused, selectable by keyboard (n / Shift+n, arrows move by [`select::STEP_M`]);
 /// `selected` (optional) shares the selected vehicle. The view fits its container's width
-/// ([`View::fit`]); after a reveal, hovering a vehicle reads out its attention.
+/// ([`View::fit`]); after a reveal, `shading` colours the vehicles and hovering (or tapping) one
+/// reads out its attention below the view, unless `hide_readout` (then `hovered` shares it);
+/// `watch` records the viewing.
 #[component]
 pub fn Player(
     clip: Signal<Option<Arc<Clip>>>,
@@ -48,14 +114,19 @@ pub fn Player(
     #[prop(optional)] keys: bool,
     #[prop(optional)] on_drag: Option<Callback<Drag>>,
     #[prop(optional)] selected: Option<RwSignal<Option<String>>>,
+    #[prop(optional)] shading: Shading,
+    #[prop(optional)] hide_readout: bool,
+    #[prop(optional)] hovered: Option<RwSignal<Option<String>>>,
+    #[prop(optional)] watch: Option<Watch>,
 ) -> impl IntoView {
     let playing = RwSignal::new(true);
+    let watch = watch.unwrap_or_default();
     let looping = RwSignal::new(true);
     let speed = RwSignal::new(1.0_f64);
     let acc = StoredValue::new(0.0_f64);
     let dragging = StoredValue::new(None::<String>);
     let selected = selected.unwrap_or_else(|| RwSignal::new(None::<String>));
-    let hovered = RwSignal::new(None::<String>);
+    let hovered = hovered.unwrap_or_else(|| RwSignal::new(None::<String>));
     let canvas = NodeRef::<leptos::html::Canvas>::new();
     let frame_box = NodeRef::<leptos::html::Div>::new();
     let view = StoredValue::new(View::WIDE);
@@ -64,10 +135,33 @@ pub fn Player(
     on_cleanup(move || on_resize.remove());
     let frames = move || clip.with(|c| c.as_ref().map_or(0, |c| c.frames.len()));
 
+    // A new clip starts at frame 1, playing.
+    Effect::new(move |before: Option<Option<String>>| {
+        let now = clip.with(|c| c.as_ref().map(|c| c.clip_id.clone()));
+        if before.as_ref() != Some(&now) {
+            playing.set(true);
+            acc.set_value(0.0);
+            frame.set(0);
+            watch.reset(frames());
+        }
+        now
+    });
     let step = move |by: i64| {
         let n = frames() as i64;
         if n > 0 {
             frame.update(|f| *f = (*f as i64 + by).rem_euclid(n) as usize);
+        }
+    };
+    // A step or jump by the viewer: paused, and a full play starts over.
+    let seek = move |to: usize| {
+        playing.set(false);
+        frame.set(to);
+        watch.jumped(to);
+    };
+    let nudge = move |by: i64| {
+        let n = frames() as i64;
+        if n > 0 {
+            seek((frame.get_untracked() as i64 + by).rem_euclid(n) as usize);
         }
     };
     if let Ok(h) = set_interval_with_handle(
@@ -78,6 +172,9 @@ pub fn Player(
             let Some(fps) = clip.with_untracked(|c| c.as_ref().map(|c| c.fps)) else {
                 return;
             };
+            if page_visible() {
+                watch.watched_ms.update(|t| *t += TICK_MS);
+            }
             let total = acc.get_value() + TICK_MS * speed.get_untracked();
             let per_frame = 1000.0 / fps.max(0.1);
             acc.set_value(total % per_frame);
@@ -87,6 +184,7 @@ pub fn Player(
                     return;
                 }
                 step(1);
+                watch.advanced(frame.get_untracked());
             }
         },
         Duration::from_millis(TICK_MS as u64),
@@ -100,14 +198,8 @@ pub fn Player(
             }
             match ev.key().as_str() {
                 " " => playing.update(|p| *p = !*p),
-                "ArrowLeft" => {
-                    playing.set(false);
-                    step(-1);
-                }
-                "ArrowRight" => {
-                    playing.set(false);
-                    step(1);
-                }
+                "ArrowLeft" => nudge(-1),
+                "ArrowRight" => nudge(1),
                 _ => return,
             }
             ev.prevent_default();
@@ -123,9 +215,9 @@ pub fn Player(
         clip.with(|c| {
             if let (Some(c), Some(el)) = (c, canvas.get()) {
                 let f = f.min(c.frames.len().saturating_sub(1));
-                let v = View::fit(c, f64::from(width));
+                let v = View::fit(c, f64::from(width), screen_height());
                 view.set_value(v);
-                draw::draw(&el, &v, c, f, r.as_deref());
+                draw::draw(&el, &v, c, f, r.as_deref(), shading);
                 if let Some(id) = chosen {
                     select::outline(&el, &v, c, f, &id);
                 }
@@ -137,10 +229,11 @@ pub fn Player(
         let Some(el) = canvas.get_untracked() else { return };
         let v = view.get_value();
         // View pixels per displayed CSS pixel (the border takes a little of the box).
-        let k = v.width_px / f64::from(el.client_width().max(1));
+        let k = v.size_px(&c).0 / f64::from(el.client_width().max(1));
         let (px, py) = (f64::from(ev.offset_x()) * k, f64::from(ev.offset_y()) * k);
         let f = frame.get_untracked();
-        if phase == 1 && dragging.with_value(Option::is_none) {
+        // A tap (pointer down) reads out like a hover.
+        if phase <= 1 && dragging.with_value(Option::is_none) {
             hovered.set(v.hit(&c, f, px, py));
         }
         let Some(cb) = on_drag else { return };
@@ -233,9 +326,9 @@ pub fn Player(
                 on:pointerleave=move |_| hovered.set(None)
             ></canvas>
             </div>
-            <ImageView clip=clip frame=frame reveal=reveal />
+            <ImageView clip=clip frame=frame reveal=reveal shading=shading />
             </div>
-            <AttentionReadout clip=clip frame=frame reveal=reveal hovered=hovered />
+            {(!hide_readout).then(|| view! { <AttentionReadout clip=clip frame=frame reveal=reveal hovered=hovered /> })}
             {on_drag.map(|_| view! {
                 <p class="selection" role="status" aria-live="polite" data-testid="selection">
                     {move || selection().unwrap_or_else(|| "No vehicle selected: focus the view (Tab) and press n, or drag one.".into())}
@@ -248,20 +341,20 @@ pub fn Player(
                 >
                     {move || if playing.get() { "❚❚ Pause" } else { "▶ Play" }}
                 </button>
-                <button on:click=move |_| { playing.set(false); step(-1) } aria-label="Previous frame (left arrow)">"◀"</button>
-                <button on:click=move |_| { playing.set(false); step(1) } aria-label="Next frame (right arrow)">"▶"</button>
+                <button on:click=move |_| nudge(-1) aria-label="Previous frame (left arrow)">"◀"</button>
+                <button on:click=move |_| nudge(1) aria-label="Next frame (right arrow)">"▶"</button>
                 <input
                     type="range"
                     min="0"
                     max=move || frames().saturating_sub(1).to_string()
                     prop:value=move || frame.get().to_string()
-                    on:input=move |ev| {
-                        playing.set(false);
-                        frame.set(event_target_value(&ev).parse().unwrap_or(0));
-                    }
+                    on:input=move |ev| seek(event_target_value(&ev).parse().unwrap_or(0))
                     aria-label="Frame"
                 />
                 <span class="frame-no">{move || format!("{}/{}", frame.get() + 1, frames())}</span>
+                <span class="play-state" class:paused=move || !playing.get() role="status" data-testid="play-state">
+                    {move || if playing.get() { "playing" } else { "⏸ paused" }}
+                </span>
                 <label>
                     <input type="checkbox" prop:checked=move || looping.get() on:change=move |ev| looping.set(event_target_checked(&ev)) />
                     " loop"

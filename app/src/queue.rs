@@ -1,5 +1,6 @@
-//! The rating outbox: every submission is written to localStorage first, then posted until the
-//! server acknowledges it (idempotent by submission id), so nothing is lost offline or on reload.
+//! The outbox: every rating and every answer to the reveal's question is written to localStorage
+//! first, then posted until the server acknowledges it (idempotent by submission id), so nothing
+//! is lost offline or on reload.
 
 use std::cell::Cell;
 use std::collections::BTreeMap;
@@ -7,12 +8,58 @@ use std::time::Duration;
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
-pub use scenerisk_core::wire::Submission;
+pub use scenerisk_core::wire::{Answer, Submission};
+use serde::{Deserialize, Serialize};
 
 use crate::{api, store};
 
 /// The server's error code for a blind rating whose lease expired and went to others.
 const LEASE_REASSIGNED: &str = "lease_reassigned";
+
+/// What the outbox sends: a rating (`POST /ratings`) or an answer (`POST /answers`). Untagged,
+/// so a queue stored before answers existed (ratings only) still loads.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Outgoing {
+    /// A blind or revealed rating.
+    Rating(Submission),
+    /// The reveal's yes/no.
+    Answer(Answer),
+}
+
+impl Outgoing {
+    /// The client-chosen id the server deduplicates by.
+    pub fn submission_id(&self) -> scenerisk_core::wire::Uuid {
+        match self {
+            Self::Rating(s) => s.submission_id,
+            Self::Answer(a) => a.submission_id,
+        }
+    }
+
+    /// The clip it is about.
+    pub fn clip_id(&self) -> &str {
+        match self {
+            Self::Rating(s) => &s.clip_id,
+            Self::Answer(a) => &a.clip_id,
+        }
+    }
+
+    /// The route it is posted to.
+    fn route(&self) -> &'static str {
+        match self {
+            Self::Rating(_) => "/api/v1/ratings",
+            Self::Answer(_) => "/api/v1/answers",
+        }
+    }
+
+    fn body(&self) -> serde_json::Value {
+        match self {
+            Self::Rating(s) => serde_json::to_value(s),
+            Self::Answer(a) => serde_json::to_value(a),
+        }
+        .expect("serialisable")
+    }
+}
 
 /// Where a submission stands.
 #[derive(Debug, Clone, PartialEq)]
@@ -52,11 +99,11 @@ pub fn outcome<T>(answer: Result<T, api::Fail>) -> Option<Status> {
 }
 
 /// The stored queue.
-pub fn load() -> Vec<Submission> {
+pub fn load() -> Vec<Outgoing> {
     store::get_json(store::QUEUE_KEY).unwrap_or_default()
 }
 
-fn save(queue: &[Submission]) {
+fn save(queue: &[Outgoing]) {
     store::set_json(store::QUEUE_KEY, &queue);
 }
 
@@ -66,7 +113,7 @@ impl Outbox {
         let queue = load();
         let status = queue
             .iter()
-            .map(|s| (s.submission_id.to_string(), Status::Pending))
+            .map(|s| (s.submission_id().to_string(), Status::Pending))
             .collect();
         let outbox = Self {
             status: RwSignal::new(status),
@@ -79,18 +126,28 @@ impl Outbox {
         outbox
     }
 
-    /// Stores `sub` and tries to send it now.
+    /// Stores the rating `sub` and tries to send it now.
     pub fn submit(&self, sub: Submission) {
+        self.send(Outgoing::Rating(sub));
+    }
+
+    /// Stores the answer and tries to send it now.
+    pub fn answer(&self, answer: Answer) {
+        self.send(Outgoing::Answer(answer));
+    }
+
+    fn send(&self, item: Outgoing) {
         let mut queue = load();
         self.status
-            .update(|m| _ = m.insert(sub.submission_id.to_string(), Status::Pending));
-        queue.push(sub);
+            .update(|m| _ = m.insert(item.submission_id().to_string(), Status::Pending));
+        queue.push(item);
         save(&queue);
         self.pending.set(queue.len());
         self.flush();
     }
 
-    /// Sends every stored submission once, in order; keeps the ones that fail transiently.
+    /// Sends every stored item once, in order (a clip's answer after its blind rating); keeps the
+    /// ones that fail transiently.
     pub fn flush(&self) {
         if FLUSHING.with(|f| f.replace(true)) {
             return;
@@ -106,17 +163,16 @@ impl Outbox {
         let Some(me) = store::annotator() else {
             return;
         };
-        for sub in load() {
-            let body = serde_json::to_value(&sub).expect("serialisable");
+        for item in load() {
             let result: Result<serde_json::Value, api::Fail> =
-                api::post("/api/v1/ratings", Some(&me.token), &body).await;
+                api::post(item.route(), Some(&me.token), &item.body()).await;
             let Some(outcome) = outcome(result) else { return };
+            let id = item.submission_id();
             let mut queue = load();
-            queue.retain(|s| s.submission_id != sub.submission_id);
+            queue.retain(|s| s.submission_id() != id);
             save(&queue);
             self.pending.set(queue.len());
-            self.status
-                .update(|m| _ = m.insert(sub.submission_id.to_string(), outcome));
+            self.status.update(|m| _ = m.insert(id.to_string(), outcome));
         }
     }
 }

@@ -1,5 +1,6 @@
-//! The rating loop: player, blind rating (keys 1–5, Enter), reveal, optional second rating,
-//! next clip prefetched; every submission goes through the outbox (pending → saved).
+//! The rating loop: player, blind rating (keys 1–5, Enter), reveal in plain words (details on
+//! request), the question about the ringed vehicle (stored the moment it is answered), optional
+//! second rating, next clip prefetched; everything goes through the outbox (pending → saved).
 
 use std::sync::Arc;
 
@@ -7,10 +8,14 @@ use leptos::prelude::*;
 use leptos::task::spawn_local;
 use scenerisk_core::Clip;
 
+use crate::draw::Shading;
 use crate::infer::{self, Prediction};
-use crate::player::{Player, from_text_field};
-use crate::queue::{Outbox, Status, Submission};
-use crate::widgets::{FrameChart, Legend, RatingScale, rating_text, risk_text, value_of_key};
+use crate::player::{Player, Watch, from_text_field};
+use crate::queue::{Answer, Outbox, Status, Submission};
+use crate::widgets::{
+    AttentionReadout, FrameChart, KeyHint, Legend, PlainLegend, RatingScale, plain_reading, rating_text, risk_text,
+    value_of_key,
+};
 use crate::{api, sleep, store};
 use scenerisk_core::wire::Phase;
 
@@ -21,6 +26,8 @@ pub struct Assigned {
     pub clip_id: String,
     /// The clip (labels stripped by the server).
     pub clip: Arc<Clip>,
+    /// Whether the server stores a prediction for it (else the reveal runs the model here).
+    pub has_prediction: bool,
 }
 
 /// Asks the server for the next clip, skipping `skip`; `None` when nothing is left.
@@ -35,6 +42,7 @@ pub async fn fetch_next(token: &str, skip: &[String]) -> Result<Option<Assigned>
     Ok(Some(Assigned {
         clip_id: v["clip_id"].as_str().unwrap_or_default().to_owned(),
         clip: Arc::new(clip),
+        has_prediction: v["has_prediction"].as_bool().unwrap_or(false),
     }))
 }
 
@@ -42,7 +50,7 @@ pub async fn fetch_next(token: &str, skip: &[String]) -> Result<Option<Assigned>
 fn hold(a: &Assigned) {
     store::set_json(
         store::HELD_KEY,
-        &serde_json::json!({"clip_id": a.clip_id, "clip": &*a.clip}),
+        &serde_json::json!({"clip_id": a.clip_id, "clip": &*a.clip, "has_prediction": a.has_prediction}),
     );
 }
 
@@ -51,15 +59,24 @@ fn held(rated: &[String]) -> Option<Assigned> {
     let v: serde_json::Value = store::get_json(store::HELD_KEY)?;
     let clip_id = v["clip_id"].as_str()?.to_owned();
     let clip: Clip = serde_json::from_value(v["clip"].clone()).ok()?;
+    let has_prediction = v["has_prediction"].as_bool().unwrap_or(false);
     (!rated.contains(&clip_id)).then(|| Assigned {
         clip_id,
         clip: Arc::new(clip),
+        has_prediction,
     })
 }
 
-/// Reads the campaign's model file URL, keeps it (page and localStorage) and returns it.
-async fn learn_model(me: &store::Annotator, model: StoredValue<Option<String>>) -> Result<String, api::Fail> {
-    let url = api::campaign_info(me).await?.model_url().to_owned();
+/// Reads the campaign's model file URL, keeps it (page and localStorage) and returns it; notes
+/// whether the campaign asks for a full play before the rating.
+async fn learn_model(
+    me: &store::Annotator,
+    model: StoredValue<Option<String>>,
+    full_play: RwSignal<bool>,
+) -> Result<String, api::Fail> {
+    let info = api::campaign_info(me).await?;
+    full_play.set(info.require_full_play);
+    let url = info.model_url().to_owned();
     store::set(store::MODEL_KEY, &url);
     model.set_value(Some(url.clone()));
     Ok(url)
@@ -91,9 +108,9 @@ async fn reveal_of(
     outbox: Outbox,
     blind_id: String,
     model: StoredValue<Option<String>>,
+    full_play: RwSignal<bool>,
 ) -> Result<(Prediction, String), String> {
-    let stored = acknowledged(outbox, &blind_id).await;
-    if stored {
+    if a.has_prediction && acknowledged(outbox, &blind_id).await {
         let url = format!("/api/v1/clips/{}/prediction", js_sys::encode_uri_component(&a.clip_id));
         if let Ok(r) = api::get::<Prediction>(&url, Some(&me.token)).await {
             return Ok((r, "prediction stored on the server".into()));
@@ -101,7 +118,7 @@ async fn reveal_of(
     }
     let model_url = match model.get_value() {
         Some(known) => known,
-        None => match learn_model(&me, model).await {
+        None => match learn_model(&me, model, full_play).await {
             Ok(url) => url,
             // Offline: the model file this browser last used (the service worker keeps it).
             Err(f) => store::get(store::MODEL_KEY).ok_or_else(|| format!("cannot read the campaign: {f}"))?,
@@ -118,6 +135,15 @@ async fn reveal_of(
             infer::now_ms() - t0
         ),
     ))
+}
+
+/// The words the status list uses for an outbox item's phase.
+fn item_name(phase: &str) -> &'static str {
+    match phase {
+        "blind" => "Your rating",
+        "revealed" => "Your second rating",
+        _ => "Your answer",
+    }
 }
 
 /// `/rate`: the rating loop.
@@ -148,10 +174,16 @@ pub fn Rate() -> impl IntoView {
     let token = StoredValue::new(me.token.clone());
     let model = StoredValue::new(None::<String>);
     let session = StoredValue::new(me.clone());
+    let full_play = RwSignal::new(false);
+    let watch = Watch::new();
+    let hovered = RwSignal::new(None::<String>);
+    // The campaign asks for one full play and this clip has not had it yet.
+    let locked = move || full_play.get() && !watch.played_through.get();
+    let locked_now = move || full_play.get_untracked() && !watch.played_through.get_untracked();
 
     let skip_list = move |extra: Option<&str>| {
         let mut s = seen.get_value();
-        s.extend(crate::queue::load().into_iter().map(|q| q.clip_id));
+        s.extend(crate::queue::load().iter().map(|q| q.clip_id().to_owned()));
         s.extend(extra.map(str::to_owned));
         s.sort();
         s.dedup();
@@ -216,7 +248,7 @@ pub fn Rate() -> impl IntoView {
     load_next();
     // Fetch the model file once now, so the service worker holds it for a reveal offline.
     spawn_local(async move {
-        if let Ok(url) = learn_model(&session.get_value(), model).await {
+        if let Ok(url) = learn_model(&session.get_value(), model, full_play).await {
             let _ = api::bytes(&url).await;
         }
     });
@@ -225,25 +257,43 @@ pub fn Rate() -> impl IntoView {
         let cur = current.get_untracked()?;
         let uuid = store::uuid_v4();
         let id = uuid.to_string();
-        let visible = phase == Phase::Revealed;
         outbox.submit(Submission {
             submission_id: uuid,
             clip_id: cur.clip_id,
             value,
             phase,
-            prediction_visible: visible,
-            explains_risk: if visible { explains.get_untracked() } else { None },
+            prediction_visible: phase == Phase::Revealed,
+            explains_risk: None,
             time_on_task_ms: Some((infer::now_ms() - started.get_value()) as i64),
+            watched_ms: Some(watch.watched_ms.get_untracked().round() as i64),
             supersedes: None,
         });
         subs.update(|s| s.push((id.clone(), phase.as_str())));
         Some(id)
     };
+    // The answer is kept the moment it is given (a changed answer is sent again; the latest counts).
+    let answer = move |yes: bool| {
+        let Some(cur) = current.get_untracked() else { return };
+        if explains.get_untracked() == Some(yes) {
+            return;
+        }
+        explains.set(Some(yes));
+        let uuid = store::uuid_v4();
+        outbox.answer(Answer {
+            submission_id: uuid,
+            clip_id: cur.clip_id,
+            explains_risk: yes,
+        });
+        subs.update(|s| {
+            s.retain(|(_, phase)| *phase != "answer");
+            s.push((uuid.to_string(), "answer"));
+        });
+    };
     let submit_blind = move || {
         let (Some(v), Some(cur)) = (blind.get_untracked(), current.get_untracked()) else {
             return;
         };
-        if revealed.get_untracked() {
+        if revealed.get_untracked() || locked_now() {
             return;
         }
         let Some(blind_id) = send(v, Phase::Blind) else { return };
@@ -252,7 +302,7 @@ pub fn Rate() -> impl IntoView {
         revealed.set(true);
         caption.set("Computing the model's view…".into());
         spawn_local(async move {
-            match reveal_of(session.get_value(), cur, outbox, blind_id, model).await {
+            match reveal_of(session.get_value(), cur, outbox, blind_id, model, full_play).await {
                 Ok((r, c)) => {
                     reveal.set(Some(Arc::new(r)));
                     caption.set(c);
@@ -267,30 +317,35 @@ pub fn Rate() -> impl IntoView {
         }
         load_next();
     };
+    let question = move || {
+        reveal
+            .get()
+            .zip(current.get())
+            .and_then(|(r, c)| infer::explains_question(&r, &c.clip))
+    };
+    let asked_now = move || {
+        revealed.get_untracked()
+            && reveal
+                .get_untracked()
+                .zip(current.get_untracked())
+                .is_some_and(|(r, c)| infer::explains_question(&r, &c.clip).is_some())
+    };
     let keys = window_event_listener(leptos::ev::keydown, move |ev| {
         if from_text_field(&ev) || ev.ctrl_key() || ev.meta_key() || ev.alt_key() || current.get_untracked().is_none() {
             return;
         }
-        let on_button = ev
-            .target()
-            .and_then(|t| wasm_bindgen::JsCast::dyn_into::<web_sys::HtmlButtonElement>(t).ok())
-            .is_some();
         let key = ev.key();
         let target = if revealed.get_untracked() { after } else { blind };
-        // y/n answer the question about the ringed vehicle, so only while it is asked.
-        let asked = || {
-            revealed.get_untracked()
-                && reveal
-                    .get_untracked()
-                    .zip(current.get_untracked())
-                    .is_some_and(|(r, c)| infer::explains_question(&r, &c.clip).is_some())
-        };
         match key.as_str() {
-            k if value_of_key(k).is_some() => target.set(value_of_key(k)),
-            "y" if asked() => explains.set(Some(true)),
-            "n" if asked() => explains.set(Some(false)),
-            "Enter" if !on_button && revealed.get_untracked() => finish(),
-            "Enter" if !on_button => submit_blind(),
+            k if value_of_key(k).is_some() && (revealed.get_untracked() || !locked_now()) => {
+                target.set(value_of_key(k))
+            }
+            // y/n answer the question about the ringed vehicle, so only while it is asked.
+            "y" if asked_now() => answer(true),
+            "n" if asked_now() => answer(false),
+            // Whatever has focus (a rating or answer button included): the page's Enter.
+            "Enter" if revealed.get_untracked() => finish(),
+            "Enter" => submit_blind(),
             _ => return,
         }
         ev.prevent_default();
@@ -316,48 +371,65 @@ pub fn Rate() -> impl IntoView {
                         "pending… (kept in this browser until the server confirms)".to_owned(),
                     ),
                 };
-                view! { <li class=class data-phase=phase>{format!("{phase} rating: {text}")}</li> }
+                view! { <li class=class data-phase=phase>{format!("{}: {text}", item_name(phase))}</li> }
             })
             .collect_view()
     };
+    let frames = move || current.with(|c| c.as_ref().map_or(0, |c| c.clip.frames.len()));
     view! {
         <h1>"Rate the lane change"</h1>
         <p class="muted">{format!("Signed in as {} · ", me.name)}{move || format!("{} rated in this session", rated.get())}</p>
         <p class="message" role="status">{move || message.get()}</p>
         <Show when=move || current.with(Option::is_some)>
             <p class="clip-id">{move || current.get().map(|c| format!("Clip {}", c.clip_id))}</p>
-            <Player clip=clip frame=frame reveal=reveal keys=true />
+            <Player clip=clip frame=frame reveal=reveal keys=true shading=Shading::WholeClip hide_readout=true hovered=hovered watch=watch />
             <Show when=move || !revealed.get()>
                 <h2>"How risky is the ego's lane change?"</h2>
-                <RatingScale value=blind name="Blind risk rating" />
-                <button class="primary" disabled=move || blind.get().is_none() on:click=move |_| submit_blind() aria-label="Submit rating (Enter)">"Submit (Enter)"</button>
+                <Show when=locked>
+                    <p class="notice" data-testid="watch-first">
+                        {move || format!("Watch the clip once to the end to unlock the rating (frame {} of {}).", frame.get() + 1, frames())}
+                    </p>
+                </Show>
+                <RatingScale value=blind name="Blind risk rating" disabled=Signal::derive(locked) />
+                <button class="primary" disabled=move || blind.get().is_none() || locked() on:click=move |_| submit_blind() aria-label="Submit rating (Enter)">"Submit"<KeyHint key="Enter" /></button>
             </Show>
             <Show when=move || revealed.get()>
                 <section class="reveal" aria-live="polite">
-                    <h2>"The model's view"</h2>
+                    <h2>"What the model thinks"</h2>
                     <p class="risk">
-                        <span data-testid="model-risk">{move || reveal.get().map(|r| format!("Model risk: {}", risk_text(r.risk_f32())))}</span>
-                        <span class="own" data-testid="own-rating">{move || blind.get().map(|v| format!("Your blind rating: {}", rating_text(v)))}</span>
+                        <span data-testid="model-risk">{move || reveal.get().map(|r| plain_reading(r.risk_f32()))}</span>
+                        <span class="own" data-testid="own-rating">{move || blind.get().map(|v| format!("Your rating: {}", rating_text(v)))}</span>
                     </p>
-                    <p class="muted">{move || caption.get()}</p>
                     {move || match reveal.get() {
                         Some(r) if !r.has_attention() => view! {
                             <p class="notice" data-testid="no-attention">"This prediction carries only the risk, no attention: there is no vehicle to highlight."</p>
                         }.into_any(),
-                        _ => view! { <Legend /> }.into_any(),
+                        Some(r) => view! {
+                            <p data-testid="looked-at">{current.get().map(|c| infer::looked_at(&r, &c.clip))}</p>
+                            <PlainLegend />
+                        }.into_any(),
+                        None => view! { <p class="muted">{move || caption.get()}</p> }.into_any(),
                     }}
-                    <FrameChart reveal=reveal.into() frame=frame />
-                    <h3>"Optional: your rating after seeing the model"</h3>
-                    <RatingScale value=after name="Risk rating after seeing the model" />
-                    <Show when=move || reveal.get().zip(current.get()).is_some_and(|(r, c)| infer::explains_question(&r, &c.clip).is_some())>
+                    <Show when=move || question().is_some()>
                     <p data-testid="explains">
-                        {move || reveal.get().zip(current.get()).and_then(|(r, c)| infer::explains_question(&r, &c.clip))}
-                        <button class:selected=move || explains.get() == Some(true) aria-pressed=move || (explains.get() == Some(true)).to_string() on:click=move |_| explains.set(Some(true)) aria-label="Yes, it explains the risk (key y)">"Yes (y)"</button>
-                        <button class:selected=move || explains.get() == Some(false) aria-pressed=move || (explains.get() == Some(false)).to_string() on:click=move |_| explains.set(Some(false)) aria-label="No, it does not explain the risk (key n)">"No (n)"</button>
-                        <span class="muted">" (sent with the second rating)"</span>
+                        {question}
+                        <button class:selected=move || explains.get() == Some(true) aria-pressed=move || (explains.get() == Some(true)).to_string() on:click=move |_| answer(true) aria-label="Yes, it explains the risk (key y)">"Yes"<KeyHint key="y" /></button>
+                        <button class:selected=move || explains.get() == Some(false) aria-pressed=move || (explains.get() == Some(false)).to_string() on:click=move |_| answer(false) aria-label="No, it does not explain the risk (key n)">"No"<KeyHint key="n" /></button>
                     </p>
                     </Show>
-                    <button class="primary" on:click=move |_| finish() aria-label="Next clip (Enter)">"Next clip (Enter)"</button>
+                    <h3>"Optional: your rating now that you have seen the model"</h3>
+                    <RatingScale value=after name="Risk rating after seeing the model" />
+                    <button class="primary" on:click=move |_| finish() aria-label="Next clip (Enter)">"Next clip"<KeyHint key="Enter" /></button>
+                    <details class="details" data-testid="details">
+                        <summary>"Details"</summary>
+                        <p data-testid="risk-detail">{move || reveal.get().map(|r| format!("Model risk: {}", risk_text(r.risk_f32())))}</p>
+                        <p class="muted" data-testid="engine">{move || caption.get()}</p>
+                        {move || reveal.get().filter(|r| r.has_attention()).map(|_| view! {
+                            <Legend shading=Shading::WholeClip />
+                            <AttentionReadout clip=clip frame=frame reveal=reveal.into() hovered=hovered />
+                        })}
+                        <FrameChart reveal=reveal.into() frame=frame />
+                    </details>
                 </section>
             </Show>
             <ul class="submissions" aria-live="polite">{status_line}</ul>

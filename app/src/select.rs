@@ -14,10 +14,9 @@ pub fn selectable(view: &View, clip: &Clip, frame: usize) -> Vec<String> {
     let Some(f) = clip.frames.get(frame) else {
         return Vec::new();
     };
-    let ego_x = f.object(&clip.ego_id).map_or(0.0, |e| e.x);
     f.objects
         .iter()
-        .filter(|o| o.id != clip.ego_id && (o.x - ego_x).abs() <= view.half_span_m())
+        .filter(|o| o.id != clip.ego_id && view.shows(clip, frame, o.x))
         .map(|o| o.id.clone())
         .collect()
 }
@@ -51,7 +50,7 @@ pub fn nudge(key: &str) -> Option<(f64, f64)> {
 
 /// Draws the selection ring around object `id` of frame `frame` (after [`draw::draw`]).
 pub fn outline(canvas: &HtmlCanvasElement, view: &View, clip: &Clip, frame: usize, id: &str) {
-    if let Some(ctx) = draw::context(canvas) {
+    if let Some(ctx) = draw::context(canvas, view) {
         draw::ring(&ctx, view, clip, frame, id, SELECTED);
     }
 }

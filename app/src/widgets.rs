@@ -6,7 +6,7 @@ use leptos::prelude::*;
 
 use scenerisk_core::Clip;
 
-use crate::draw;
+use crate::draw::{self, Shading};
 use crate::infer::Prediction;
 
 /// The scale's values with their verbal anchors, in key order 1..=5.
@@ -33,9 +33,20 @@ pub fn rating_text(value: i64) -> String {
     }
 }
 
-/// Five labelled buttons (no default); `name` labels the group for screen readers.
+/// A key's hint beside a button's text, hidden on touch screens (no keyboard there).
 #[component]
-pub fn RatingScale(value: RwSignal<Option<i64>>, name: &'static str) -> impl IntoView {
+pub fn KeyHint(key: &'static str) -> impl IntoView {
+    view! { <kbd class="key-hint">{key}</kbd> }
+}
+
+/// Five labelled buttons (no default); `name` labels the group for screen readers; `disabled`
+/// locks them (a campaign that asks for a full play first).
+#[component]
+pub fn RatingScale(
+    value: RwSignal<Option<i64>>,
+    name: &'static str,
+    #[prop(into, optional)] disabled: Signal<bool>,
+) -> impl IntoView {
     let buttons = ANCHORS
         .iter()
         .enumerate()
@@ -50,11 +61,12 @@ pub fn RatingScale(value: RwSignal<Option<i64>>, name: &'static str) -> impl Int
                     aria-pressed=move || (value.get() == Some(v)).to_string()
                     aria-label=aria
                     data-value=v.to_string()
+                    disabled=move || disabled.get()
                     on:click=move |_| value.set(Some(v))
                 >
                     <span class="num">{text}</span>
                     <span class="anchor">{anchor}</span>
-                    <kbd>{i + 1}</kbd>
+                    <kbd class="key-hint">{i + 1}</kbd>
                 </button>
             }
         })
@@ -105,6 +117,15 @@ pub fn FrameChart(reveal: Signal<Option<Arc<Prediction>>>, frame: RwSignal<usize
     }
 }
 
+/// The model's risk in plain words: "The model thinks this lane change was risky: 83 % risk."
+pub fn plain_reading(risk: f32) -> String {
+    let word = if risk >= 0.5 { "risky" } else { "safe" };
+    format!(
+        "The model thinks this lane change was {word}: {:.0} % risk.",
+        100.0 * risk
+    )
+}
+
 /// The model's risk as a percentage to one decimal with a verbal reading.
 pub fn risk_text(risk: f32) -> String {
     let word = match risk {
@@ -116,17 +137,40 @@ pub fn risk_text(risk: f32) -> String {
     format!("{:.1} % ({word})", risk * 100.0)
 }
 
-/// Legend of the bird's-eye colours after a reveal, saying how they are normalised.
+/// Legend of the bird's-eye colours after a reveal, saying how they are normalised (`shading`).
 #[component]
-pub fn Legend() -> impl IntoView {
+pub fn Legend(#[prop(optional)] shading: Shading) -> impl IntoView {
     let swatch = |colour: String| view! { <span class="swatch" style=format!("background:{colour}")></span> };
+    let scale = match shading {
+        Shading::PerFrame => {
+            " a vehicle's attention α × its frame's weight β, relative to the largest of the clip (the ego left out) · "
+        }
+        Shading::WholeClip => {
+            " a vehicle's Σ α·β over the clip, relative to the largest vehicle's (the ego left out), the same in every frame · "
+        }
+    };
     view! {
         <p class="legend" data-testid="legend">
             {swatch(draw::attention_colour(0.0))}" → "{swatch(draw::attention_colour(0.5))}" → "{swatch(draw::attention_colour(1.0))}
-            " a vehicle's attention α × its frame's weight β, relative to the largest of the clip (the ego left out) · "
+            {scale}
             {swatch(draw::POOLED_OUT.into())}" pooled out · "
             {swatch(draw::EGO.into())}" ego · "
-            <span class="swatch ring" style=format!("border-color:{}", draw::ASKED)></span>" ringed: the vehicle the question asks about"
+            <span class="swatch ring" style=format!("border-color:{}", draw::ASKED)></span>" ringed: the vehicle the model attends to most over the clip"
+        </p>
+    }
+}
+
+/// The rating page's legend in plain words.
+#[component]
+pub fn PlainLegend() -> impl IntoView {
+    let swatch = |colour: String| view! { <span class="swatch" style=format!("background:{colour}")></span> };
+    view! {
+        <p class="legend" data-testid="plain-legend">
+            "How much the model looked at each vehicle over the clip: "
+            {swatch(draw::attention_colour(0.05))}" little → "{swatch(draw::attention_colour(0.5))}" → "{swatch(draw::attention_colour(1.0))}" most · "
+            {swatch(draw::POOLED_OUT.into())}" not looked at · "
+            {swatch(draw::EGO.into())}" the car changing lanes · "
+            <span class="swatch ring" style=format!("border-color:{}", draw::ASKED)></span>" the car it looked at most"
         </p>
     }
 }

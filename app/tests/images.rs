@@ -6,6 +6,7 @@
 use std::sync::Arc;
 
 use leptos::prelude::*;
+use scenerisk_app::draw::{Scale, Shading};
 use scenerisk_app::infer::Engine;
 use scenerisk_app::{calibrate, draw, join, player};
 use scenerisk_core::FrameImage;
@@ -99,12 +100,11 @@ async fn the_player_shows_the_frame_image_with_boxes_coloured_like_the_bev() {
         .expect("a camera view")
         .unchecked_into();
     assert_eq!((camera.width(), camera.height()), (320, 180), "sized to the image");
-    let max = 1.0;
     for (id, [x, y, w, _]) in &boxes {
         let o = clip.frames[0].object(id).unwrap();
         assert_eq!(
             rgb(&camera, x + w / 2.0, *y),
-            as_rgb(&draw::fill(&clip, 0, o, None, max)),
+            as_rgb(&draw::fill(&clip, 0, o, None)),
             "{id}: class colour before the reveal"
         );
     }
@@ -112,10 +112,10 @@ async fn the_player_shows_the_frame_image_with_boxes_coloured_like_the_bev() {
     shown.set(Some(reveal.clone()));
     frame.set(0);
     scenerisk_app::sleep(50).await;
-    let max = reveal.weight_max(&clip);
+    let scale = Scale::new(&reveal, &clip, Shading::PerFrame);
     for (id, [x, y, w, _]) in &boxes {
         let o = clip.frames[0].object(id).unwrap();
-        let want = as_rgb(&draw::fill(&clip, 0, o, Some(&reveal), max));
+        let want = as_rgb(&draw::fill(&clip, 0, o, scale.as_ref()));
         let got = rgb(&camera, x + w / 2.0, *y);
         assert_eq!(got, want, "{id}: attention colour after the reveal");
     }

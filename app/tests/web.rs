@@ -11,9 +11,11 @@
 use std::sync::Arc;
 
 use leptos::prelude::*;
+use scenerisk_app::draw::{Scale, Shading};
 use scenerisk_app::infer::{Engine, Prediction, explains_question};
-use scenerisk_app::queue::{self, Outbox, Status, Submission};
+use scenerisk_app::queue::{self, Answer, Outbox, Status, Submission};
 use scenerisk_app::{demo, draw, join, player, select, store, widgets};
+use scenerisk_core::Clip;
 use scenerisk_core::wire::Phase;
 use wasm_bindgen::JsCast;
 use wasm_bindgen_test::{console_log, wasm_bindgen_test, wasm_bindgen_test_configure};
@@ -173,8 +175,7 @@ fn the_reveal_colours_the_asked_vehicle_reddest_where_it_matters_and_the_ego_apa
         r.ranked(&clip, best)
     );
     let o = clip.frames[best].object(&top).unwrap();
-    let max = r.weight_max(&clip);
-    assert_eq!(draw::fill(&clip, best, o, Some(&r), max), draw::attention_colour(1.0));
+    assert_eq!(per_frame(&clip, best, o, Some(&r)), draw::attention_colour(1.0));
     // A frame the model gives no weight (β = 0; here the frame it weighs least, set to 0) shows
     // its vehicles at the ramp's pale end, whatever their α: nothing there is highlighted.
     let ignored = (0..clip.frames.len())
@@ -183,16 +184,15 @@ fn the_reveal_colours_the_asked_vehicle_reddest_where_it_matters_and_the_ego_apa
     assert_ne!(ignored, best, "the frame weighed least is not the one weighed most");
     let mut quiet = r.clone();
     quiet.frames[ignored].beta = 0.0;
-    let quiet_max = quiet.weight_max(&clip);
     for v in clip.frames[ignored].objects.iter().filter(|v| v.id != clip.ego_id) {
-        let c = rgb_of(&draw::fill(&clip, ignored, v, Some(&quiet), quiet_max));
+        let c = rgb_of(&per_frame(&clip, ignored, v, Some(&quiet)));
         let low = rgb_of(&draw::attention_colour(0.0));
         assert!(c.iter().zip(low).all(|(a, b)| (a - b).abs() <= 3.0), "{}: {c:?}", v.id);
     }
     // The ego is the same colour blind and revealed, and far from every ramp colour.
     let ego = clip.frames[best].object(&clip.ego_id).unwrap();
-    assert_eq!(draw::fill(&clip, best, ego, None, 1.0), draw::EGO);
-    assert_eq!(draw::fill(&clip, best, ego, Some(&r), max), draw::EGO);
+    assert_eq!(per_frame(&clip, best, ego, None), draw::EGO);
+    assert_eq!(per_frame(&clip, best, ego, Some(&r)), draw::EGO);
     let e = rgb_of(draw::EGO);
     for t in 0..=20 {
         let c = rgb_of(&draw::attention_colour(f64::from(t) / 20.0));
@@ -202,7 +202,7 @@ fn the_reveal_colours_the_asked_vehicle_reddest_where_it_matters_and_the_ego_apa
     // The asked vehicle is ringed on the canvas.
     let canvas: web_sys::HtmlCanvasElement = document().create_element("canvas").unwrap().unchecked_into();
     let view = draw::View::WIDE;
-    draw::draw(&canvas, &view, &clip, best, Some(&r));
+    draw::draw(&canvas, &view, &clip, best, Some(&r), Shading::PerFrame);
     let (px, py) = view.to_px(&clip, best, o.x, o.y);
     let half = (o.width * view.px_per_m + 8.0) / 2.0;
     let (rx, ry) = (px - half * o.heading.sin(), py - half * o.heading.cos());
@@ -236,35 +236,98 @@ fn a_risk_only_prediction_has_no_attention_to_ask_about() {
     assert_eq!(explains_question(&r, &clip), None);
     let car = clip.frames[0].objects.iter().find(|o| o.id != clip.ego_id).unwrap();
     assert_eq!(
-        draw::fill(&clip, 0, car, Some(&r), r.weight_max(&clip)),
-        draw::fill(&clip, 0, car, None, 1.0),
+        per_frame(&clip, 0, car, Some(&r)),
+        per_frame(&clip, 0, car, None),
         "class colours stay"
     );
 }
 
 #[wasm_bindgen_test]
-fn a_narrow_view_zooms_on_the_ego_and_round_trips() {
+fn a_narrow_view_turns_the_road_up_the_screen_and_shows_the_same_span() {
     let clip = samples().remove(0);
-    assert_eq!(draw::View::fit(&clip, 800.0), draw::View::WIDE);
-    assert_eq!(draw::View::fit(&clip, 0.0), draw::View::WIDE);
-    let phone = draw::View::fit(&clip, 358.0);
-    assert!(phone.height_px(&clip) >= draw::MIN_HEIGHT_PX - 1e-9, "{phone:?}");
-    assert!(phone.half_span_m() < 20.0 && phone.px_per_m > 9.0, "{phone:?}");
+    assert_eq!(draw::View::fit(&clip, 800.0, 900.0), draw::View::WIDE);
+    assert_eq!(draw::View::fit(&clip, 0.0, 900.0), draw::View::WIDE);
+    let phone = draw::View::fit(&clip, 358.0, 844.0);
+    assert!(phone.portrait, "{phone:?}");
+    assert!(
+        (phone.half_span_m() - draw::HALF_SPAN_M).abs() < 1e-9,
+        "±40 m as on a desktop: {phone:?}"
+    );
+    let (w, h) = phone.size_px(&clip);
+    assert!(w <= 358.0 && h <= draw::MAX_PORTRAIT_PX, "fits the phone: {w} × {h}");
     let ego = clip.frames[3].object(&clip.ego_id).unwrap();
-    let (ex, _) = phone.to_px(&clip, 3, ego.x, ego.y);
-    assert!((ex - 179.0).abs() < 1e-9, "the ego is centred");
+    let (ex, ey) = phone.to_px(&clip, 3, ego.x, ego.y);
+    assert!((ey - h / 2.0).abs() < 1e-9, "the ego is centred along the road");
+    let (_, ahead) = phone.to_px(&clip, 3, ego.x + 10.0, ego.y);
+    assert!(ahead < ey, "ahead is up");
+    let (left, _) = phone.to_px(&clip, 3, ego.x, ego.y + 3.0);
+    assert!(left < ex, "the lanes to the left are on the left");
     let (x, y) = phone.from_px(&clip, 3, 40.0, 70.0);
     let (px, py) = phone.to_px(&clip, 3, x, y);
     assert!((px - 40.0).abs() < 1e-9 && (py - 70.0).abs() < 1e-9);
-    let far = select::selectable(&draw::View::WIDE, &clip, 0).len();
-    assert!(
-        select::selectable(&phone, &clip, 0).len() <= far,
-        "fewer vehicles in a narrower span"
+    for f in 0..clip.frames.len() {
+        assert_eq!(
+            select::selectable(&phone, &clip, f),
+            select::selectable(&draw::View::WIDE, &clip, f),
+            "frame {f}: the phone shows the desktop's vehicles"
+        );
+    }
+}
+
+#[wasm_bindgen_test]
+fn a_portrait_canvas_says_what_it_shows_and_draws_the_ego_where_it_is() {
+    let clip = samples().remove(0);
+    let canvas: web_sys::HtmlCanvasElement = document().create_element("canvas").unwrap().unchecked_into();
+    let phone = draw::View::fit(&clip, 358.0, 844.0);
+    draw::draw(&canvas, &phone, &clip, 0, None, Shading::WholeClip);
+    assert_eq!(canvas.get_attribute("data-view-ahead-m").as_deref(), Some("40.0"));
+    assert_eq!(canvas.get_attribute("data-view-behind-m").as_deref(), Some("40.0"));
+    let ego = clip.frames[0].object(&clip.ego_id).unwrap();
+    let within: Vec<&str> = clip.frames[0]
+        .objects
+        .iter()
+        .filter(|o| (o.x - ego.x).abs() <= 40.0)
+        .map(|o| o.id.as_str())
+        .collect();
+    assert_eq!(canvas.get_attribute("data-drawn").unwrap(), within.join(","));
+    let ratio = web_sys::window().unwrap().device_pixel_ratio().max(1.0);
+    let (px, py) = phone.to_px(&clip, 0, ego.x - ego.length / 4.0, ego.y + ego.width / 4.0);
+    assert_eq!(
+        &pixel(&canvas, (px * ratio).floor(), (py * ratio).floor())[..3],
+        &[0x5e, 0x3c, 0x99]
     );
+}
+
+#[wasm_bindgen_test]
+fn the_whole_clip_shading_keeps_the_attended_vehicle_marked_in_every_frame() {
+    let clip = samples().remove(0);
+    let r = Engine::from_bytes(MODEL).unwrap().explain(&clip).unwrap();
+    let top = r.top_vehicle(&clip).expect("a vehicle is asked about");
+    let scale = Scale::new(&r, &clip, Shading::WholeClip).unwrap();
+    for (f, frame) in clip.frames.iter().enumerate() {
+        if frame.object(&top).is_some() {
+            assert_eq!(scale.of(f, &top), Some(1.0), "frame {f}");
+        }
+    }
+    let per_frame = Scale::new(&r, &clip, Shading::PerFrame).unwrap();
+    let dim = (0..clip.frames.len())
+        .filter(|&f| per_frame.of(f, &top).is_some_and(|t| t < 0.2))
+        .count();
+    assert!(dim > 0, "per frame, the same vehicle fades in some frames");
 }
 
 fn document() -> web_sys::Document {
     web_sys::window().unwrap().document().unwrap()
+}
+
+/// A vehicle's fill with the demo's per-frame shading.
+fn per_frame(clip: &Clip, frame: usize, o: &scenerisk_core::Object, reveal: Option<&Prediction>) -> String {
+    draw::fill(
+        clip,
+        frame,
+        o,
+        reveal.and_then(|r| Scale::new(r, clip, Shading::PerFrame)).as_ref(),
+    )
 }
 
 fn pixel(canvas: &web_sys::HtmlCanvasElement, x: f64, y: f64) -> Vec<u8> {
@@ -277,7 +340,7 @@ fn the_canvas_keeps_the_ego_purple_and_colours_vehicles_by_attention_after_the_r
     let clip = samples().remove(0);
     let canvas: web_sys::HtmlCanvasElement = document().create_element("canvas").unwrap().unchecked_into();
     let view = draw::View::WIDE;
-    draw::draw(&canvas, &view, &clip, 0, None);
+    draw::draw(&canvas, &view, &clip, 0, None, Shading::PerFrame);
     let ego = clip.frames[0].object(&clip.ego_id).unwrap();
     let (px, py) = view.to_px(&clip, 0, ego.x - ego.length / 4.0, ego.y + ego.width / 4.0);
     assert_eq!(canvas.width(), 800);
@@ -291,13 +354,13 @@ fn the_canvas_keeps_the_ego_purple_and_colours_vehicles_by_attention_after_the_r
     assert_eq!(&pixel(&canvas, ox, oy)[..3], &[0x1f, 0x77, 0xb4], "class colour blind");
     let engine = Engine::from_bytes(MODEL).unwrap();
     let r = engine.explain(&clip).unwrap();
-    draw::draw(&canvas, &view, &clip, 0, Some(&r));
+    draw::draw(&canvas, &view, &clip, 0, Some(&r), Shading::PerFrame);
     assert_eq!(
         &pixel(&canvas, px, py)[..3],
         &[0x5e, 0x3c, 0x99],
         "the ego keeps its colour"
     );
-    let want = rgb_of(&draw::fill(&clip, 0, other, Some(&r), r.weight_max(&clip)));
+    let want = rgb_of(&per_frame(&clip, 0, other, Some(&r)));
     let got = pixel(&canvas, ox, oy);
     assert_eq!(
         [f64::from(got[0]), f64::from(got[1]), f64::from(got[2])],
@@ -451,16 +514,43 @@ async fn submissions_stay_queued_in_local_storage_until_acknowledged() {
         prediction_visible: false,
         explains_risk: None,
         time_on_task_ms: Some(1200),
+        watched_ms: Some(3600),
         supersedes: None,
     });
     scenerisk_app::sleep(50).await;
     let stored = queue::load();
     assert_eq!(stored.len(), 1, "kept: no session to send it with");
-    assert_eq!(stored[0].submission_id, uuid);
+    assert_eq!(stored[0].submission_id(), uuid);
     assert_eq!(outbox.status.get_untracked().get(&id), Some(&Status::Pending));
     assert_eq!(outbox.pending.get_untracked(), 1);
     let again = Outbox::start();
     assert_eq!(again.pending.get_untracked(), 1, "a reload restores the queue");
+    store::remove(store::QUEUE_KEY);
+}
+
+#[wasm_bindgen_test]
+async fn an_answer_is_queued_after_the_rating_and_an_older_queue_still_loads() {
+    store::remove(store::ANNOTATOR_KEY);
+    // A queue written before answers existed: ratings only.
+    let old = r#"[{"submission_id":"8c1f0f5e-2b7a-4c3e-9a3d-1f2e3d4c5b6a","clip_id":"c1","value":1,"phase":"blind","prediction_visible":false}]"#;
+    store::set(store::QUEUE_KEY, old);
+    let outbox = Outbox::start();
+    assert_eq!(outbox.pending.get_untracked(), 1, "the old rating is restored");
+    outbox.answer(Answer {
+        submission_id: store::uuid_v4(),
+        clip_id: "c1".into(),
+        explains_risk: true,
+    });
+    scenerisk_app::sleep(50).await;
+    let stored = queue::load();
+    assert!(
+        matches!(&stored[0], queue::Outgoing::Rating(s) if s.value == 1),
+        "{stored:?}"
+    );
+    assert!(
+        matches!(&stored[1], queue::Outgoing::Answer(a) if a.explains_risk && a.clip_id == "c1"),
+        "{stored:?}"
+    );
     store::remove(store::QUEUE_KEY);
 }
 

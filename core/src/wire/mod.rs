@@ -8,7 +8,7 @@ mod rating;
 mod report;
 
 pub use page::Page;
-pub use prediction::{FrameAttention, Prediction, top_vehicle};
+pub use prediction::{FrameAttention, Prediction, clip_weights, top_vehicle};
 pub use rating::{Answer, Phase, Rating, Submission};
 pub use report::Aggregate;
 pub use uuid::Uuid;

@@ -84,6 +84,11 @@ impl Prediction {
         top_vehicle(clip, &self.frames)
     }
 
+    /// Each vehicle's (the ego left out) [`clip_weights`] over this prediction's frames.
+    pub fn clip_weights(&self, clip: &Clip) -> BTreeMap<String, f32> {
+        clip_weights(clip, &self.frames)
+    }
+
     /// Frame `frame`'s vehicles other than the ego by weight, largest first: (id, α, α·β),
     /// pooled-out vehicles left out.
     pub fn ranked(&self, clip: &Clip, frame: usize) -> Vec<(String, f32, f32)> {
@@ -105,17 +110,24 @@ impl Prediction {
 /// other than the ego with the largest `Σ_t β_t α_t` over the frames where pooling kept it (the
 /// reveal's "highlighted vehicle"); `None` when no such object was kept.
 pub fn top_vehicle(clip: &Clip, attention: &[FrameAttention]) -> Option<String> {
-    let mut sum: BTreeMap<&str, f32> = BTreeMap::new();
+    clip_weights(clip, attention)
+        .into_iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(id, _)| id)
+}
+
+/// `Σ_t β_t α_t` of every object other than the ego over the frames where pooling kept it (an
+/// object never kept is absent): how much the model looked at each vehicle over the clip.
+pub fn clip_weights(clip: &Clip, attention: &[FrameAttention]) -> BTreeMap<String, f32> {
+    let mut sum: BTreeMap<String, f32> = BTreeMap::new();
     for (frame, att) in clip.frames.iter().zip(attention) {
         for o in frame.objects.iter().filter(|o| o.id != clip.ego_id) {
             if let Some(a) = att.alpha.get(&o.id).filter(|_| att.kept.contains(&o.id)) {
-                *sum.entry(&o.id).or_default() += a * att.beta;
+                *sum.entry(o.id.clone()).or_default() += a * att.beta;
             }
         }
     }
-    sum.into_iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(id, _)| id.to_owned())
+    sum
 }
 
 #[cfg(test)]
