@@ -60,6 +60,7 @@ const title = async (want) => page.waitForFunction((t) => document.title === t, 
 
 // An unknown path says so; a bad invite link is refused on load, before any form.
 const notFound = await page.goto(BASE + '/no/such/page');
+assert.equal(notFound.status(), 404, 'a path that is no page is a 404');
 const csp = notFound.headers()['content-security-policy'] ?? '';
 assert.match(csp, /'wasm-unsafe-eval'/, `the app is served under the CSP: ${csp}`);
 assert.equal(notFound.headers()['x-frame-options'], 'DENY');
@@ -104,15 +105,22 @@ results.tti_rate_nav_ms = await page.evaluate(() => performance.now());
 await title('Rate clips · SceneRisk');
 log('annotator page interactive after', results.tti_rate_ms, 'ms');
 
-async function rateByKeyboard(key, { second, explains, shotName } = {}) {
+// Rates the clip on screen: pauses it and steps a frame (so the next clip must start playing
+// from frame 1 again), chooses by key (or, with `click`, by clicking the button, which keeps
+// the focus: Enter must still submit), Enter.
+async function rateByKeyboard(key, { second, explains, shotName, click } = {}) {
   const clipId = (await page.locator('.clip-id').textContent()).replace('Clip ', '');
+  await page.getByTestId('play-state').filter({ hasText: 'playing' }).waitFor({ timeout: 3000 });
+  assert.match(await page.locator('.frame-no').textContent(), /^\d+\/36$/);
   await page.keyboard.press('Space');
+  await page.getByTestId('play-state').filter({ hasText: 'paused' }).waitFor();
   await page.keyboard.press('ArrowRight');
-  await page.keyboard.press(key);
+  if (click) await page.locator(`.scale button.rate[data-value="${Number(key) - 3}"]`).click();
+  else await page.keyboard.press(key);
   await page.locator('button.rate.selected').waitFor();
   if (shotName) await shot(`${shotName}-blind`);
   await page.keyboard.press('Enter');
-  await page.locator('.reveal .risk').filter({ hasText: 'Model risk' }).waitFor();
+  await page.getByTestId('model-risk').filter({ hasText: 'The model thinks' }).waitFor();
   if (second) await page.keyboard.press(second);
   if (explains) await page.keyboard.press(explains);
   if (shotName) await shot(`${shotName}-reveal`);
@@ -121,21 +129,31 @@ async function rateByKeyboard(key, { second, explains, shotName } = {}) {
 
 const rated = [];
 rated.push(await rateByKeyboard('4', { second: '5', explains: 'y', shotName: '03-rate1' }));
-// No prediction is stored yet: the browser ran the campaign's model file.
-await page.locator('.reveal .muted').filter({ hasText: 'computed in your browser by /models/default.srm?campaign=e2e' }).waitFor();
-// The server was asked once, after the blind rating was stored: one 404, no 403.
-assert.deepEqual(predictionAsks, [404], 'one prediction request, after the rating was stored');
-// The reveal shows the annotator's own blind rating beside the model's risk, one decimal, and
-// the vehicle asked about is named as the ringed one with its attention readable.
-await page.getByTestId('own-rating').filter({ hasText: 'Your blind rating: +1 risky' }).waitFor();
-assert.match(await page.getByTestId('model-risk').textContent(), /^Model risk: \d+\.\d % \(/);
-assert.match(await page.getByTestId('explains').textContent(), /Does the ringed vehicle \(\S+\) explain the risk\?/);
-await page.getByTestId('legend').filter({ hasText: 'relative to the largest of the clip' }).waitFor();
+// The reveal in plain words: the model's risk, the annotator's own rating beside it, the vehicle
+// it looked at (the ringed one the question asks about); the numbers behind "Details".
+await page.getByTestId('own-rating').filter({ hasText: 'Your rating: +1 risky' }).waitFor();
+assert.match(await page.getByTestId('model-risk').textContent(), /^The model thinks this lane change was (risky|safe): \d+ % risk\.$/);
+const lookedAt = (await page.getByTestId('looked-at').textContent()).match(/^It looked mostly at the ringed (car|truck|motorcycle|vehicle) \((\S+)\)\.$/);
+assert.ok(lookedAt, await page.getByTestId('looked-at').textContent());
+assert.ok((await page.getByTestId('explains').textContent()).includes(`Does the ringed vehicle (${lookedAt[2]}) explain the risk?`));
+assert.equal(await page.getByTestId('legend').isVisible(), false, 'the α/β legend waits behind Details');
+await page.getByText('Details', { exact: true }).click();
+await page.getByTestId('legend').filter({ hasText: 'the same in every frame' }).waitFor();
 assert.match(await page.getByTestId('attention-readout').textContent(), /^Frame \d+ \(β \d\.\d{3}\)/);
+// No prediction is stored yet: the browser ran the campaign's model file, and the server was
+// not asked (the page knows from `next` that it has none: no 404 in the console).
+await page.getByTestId('engine').filter({ hasText: 'computed in your browser by /models/default.srm?campaign=e2e' }).waitFor();
+assert.deepEqual(predictionAsks, [], 'no prediction request for a clip without a stored prediction');
+await shot('03-rate1-details');
 await page.locator('.submissions .saved').first().waitFor();
+await page.locator('.submissions li[data-phase=answer].saved').waitFor();
 await page.keyboard.press('Enter');
 await page.locator('.clip-id').filter({ hasNotText: rated[0] }).waitFor();
-rated.push(await rateByKeyboard('2'));
+// Chosen by a click (the button keeps the focus), Enter submits; answered "no" with no second
+// rating: the answer is kept on its own.
+rated.push(await rateByKeyboard('2', { click: true }));
+await page.getByRole('button', { name: 'No, it does not explain the risk (key n)' }).click();
+await page.locator('.submissions li[data-phase=answer].saved').waitFor();
 await page.keyboard.press('Enter');
 await page.locator('.clip-id').filter({ hasNotText: rated[1] }).waitFor();
 rated.push(await rateByKeyboard('3'));
@@ -188,8 +206,11 @@ assert.deepEqual([...blind.map((r) => r.clip_id)].sort(), [...rated].sort(), 'on
 assert.equal(new Set(ratings.map((r) => r.submission_id)).size, ratings.length, 'unique submission ids');
 assert.equal(revealed.length, 1, 'one revealed rating');
 assert.equal(revealed[0].value, 2);
-assert.equal(revealed[0].explains_risk, true);
 assert.equal(revealed[0].prediction_visible, true);
+// The answers ride on the blind rows in the export, with or without a second rating.
+const answerOf = (clip) => blind.find((r) => r.clip_id === clip).explains_risk;
+assert.deepEqual([answerOf(rated[0]), answerOf(rated[1]), answerOf(rated[2])], [true, false, null], 'answers y, n (no second rating), none');
+assert.ok(blind.every((r) => Number.isInteger(r.watched_ms) && r.watched_ms >= 0), 'the watched time is kept');
 assert.deepEqual(blind.map((r) => r.value).sort(), [1, -1, 0, -2, 2].sort(), 'values of keys 4,2,3,1,5');
 assert.ok(!predictionAsks.includes(403), `no prediction asked before its rating was stored: ${predictionAsks}`);
 results.prediction_requests = predictionAsks.length;
@@ -270,7 +291,7 @@ await shot('07c-admin-revoked');
 await page.goto(BASE + '/rate');
 const asksBefore = predictionAsks.length;
 await rateByKeyboard('3');
-await page.locator('.reveal .muted').filter({ hasText: 'prediction stored on the server' }).waitFor();
+await page.getByTestId('engine').filter({ hasText: 'prediction stored on the server' }).waitFor({ state: 'attached' });
 await page.getByTestId('no-attention').waitFor();
 assert.equal(await page.getByTestId('explains').count(), 0, 'no question about a highlighted vehicle');
 assert.equal(await page.locator('.reveal .chart').count(), 0, 'no empty attention chart');
@@ -423,6 +444,11 @@ log('calibration TOML matches scenerisk calibrate');
 // A phone (390 × 844, touch): a second annotator joins and rates a clip by touch alone. No
 // sideways scrolling, a nav that fits, a road view at least 150 px high, 44 px tap targets.
 const phoneInvite = await api('POST', `/api/v1/campaigns/${campaign.id}/invites`, {});
+// The ids of the objects of `clip`'s frame `f` within 40 m of the ego along the road, sorted.
+const within40 = (clip, f) => {
+  const ego = clip.frames[f].objects.find((o) => o.id === clip.ego_id);
+  return clip.frames[f].objects.filter((o) => Math.abs(o.x - ego.x) <= 40).map((o) => o.id).sort();
+};
 const phone = await browser.newContext({ viewport: { width: 390, height: 844 }, deviceScaleFactor: 3, isMobile: true, hasTouch: true });
 const mobile = await phone.newPage();
 mobile.on('pageerror', (e) => errors.push(String(e)));
@@ -457,13 +483,26 @@ await mobile.waitForTimeout(300);
 await fitsTheScreen('rate');
 await tapTargets('rate');
 const road = await mobile.locator('.player canvas').boundingBox();
-assert.ok(road.height >= 150 && road.x >= 0 && road.x + road.width <= 390, `road view ${JSON.stringify(road)}`);
-results.phone = { road_view_px: [Math.round(road.width), Math.round(road.height)] };
+assert.ok(road.height >= 300 && road.x >= 0 && road.x + road.width <= 390, `road view ${JSON.stringify(road)}`);
+// The phone shows the desktop's ±40 m, the road up the screen: every vehicle within 40 m of the
+// ego is drawn, and the rating buttons are on the same screen.
+const phoneView = mobile.locator('.player canvas');
+assert.equal(await phoneView.getAttribute('data-view-ahead-m'), '40.0');
+assert.equal(await phoneView.getAttribute('data-view-behind-m'), '40.0');
+const phoneHeld = await mobile.evaluate(() => JSON.parse(localStorage.getItem('scenerisk.held')).clip);
+await mobile.getByRole('button', { name: 'Pause (space)' }).tap();
+const phoneFrame = Number((await mobile.locator('.frame-no').textContent()).split('/')[0]) - 1;
+assert.deepEqual((await phoneView.getAttribute('data-drawn')).split(',').sort(), within40(phoneHeld, phoneFrame), `frame ${phoneFrame + 1}`);
+const lastButton = await mobile.locator('.scale button.rate').last().boundingBox();
+assert.equal(await mobile.locator('kbd.key-hint').first().isVisible(), false, 'no keyboard hints on a touch screen');
+assert.equal(await phoneView.evaluate((el) => getComputedStyle(el).touchAction), 'manipulation', 'a swipe on the road scrolls the page');
+results.phone = { road_view_px: [Math.round(road.width), Math.round(road.height)], view_ahead_m: 40,
+  drawn: within40(phoneHeld, phoneFrame).length, rating_buttons_bottom_px: Math.round(lastButton.y + lastButton.height) };
 await phoneShot('12-phone-rate');
 const phoneClip = (await mobile.locator('.clip-id').textContent()).replace('Clip ', '');
 await mobile.locator('button.rate[data-value="1"]').tap();
 await mobile.getByRole('button', { name: 'Submit rating (Enter)' }).tap();
-await mobile.locator('.reveal .risk').filter({ hasText: 'Model risk' }).waitFor();
+await mobile.getByTestId('model-risk').filter({ hasText: 'The model thinks' }).waitFor();
 await mobile.getByTestId('own-rating').filter({ hasText: '+1 risky' }).waitFor();
 // Every clip has a stored risk-only prediction by now: nothing to ask about a vehicle.
 await mobile.getByTestId('no-attention').waitFor();
@@ -495,7 +534,7 @@ assert.equal(await mobile.title(), 'Rate clips · SceneRisk');
 await mobile.locator('button.rate[data-value="-1"]').tap();
 await mobile.getByRole('button', { name: 'Submit rating (Enter)' }).tap();
 await mobile.locator('.outbox').filter({ hasText: '1 rating(s) waiting' }).waitFor();
-await mobile.locator('.reveal .muted').filter({ hasText: 'computed in your browser by /models/default.srm?campaign=e2e' }).waitFor({ timeout: 20000 });
+await mobile.getByTestId('engine').filter({ hasText: 'computed in your browser by /models/default.srm?campaign=e2e' }).waitFor({ state: 'attached', timeout: 20000 });
 await phoneShot('14-phone-offline');
 await phone.setOffline(false);
 await mobile.waitForFunction(() => JSON.parse(localStorage.getItem('scenerisk.queue') || '[]').length === 0, null, { timeout: 20000 });
@@ -503,7 +542,48 @@ const drained = (await api('GET', `/api/v1/campaigns/${campaign.id}/ratings`))
   .filter((r) => r.annotator_id === phoneMe && r.clip_id === heldClip);
 assert.deepEqual(drained.map((r) => [r.phase, r.value]), [['blind', -1]], 'the offline rating arrived once');
 log('phone: reloaded offline, rated', heldClip, 'and the outbox drained online');
+
+// The same clips on the phone and on the desktop: the demo's sample clip, frame by frame, draws
+// every vehicle within 40 m of the ego on both.
+for (const [where, tab] of [['phone', mobile], ['desktop', page]]) {
+  await tab.goto(BASE + '/demo');
+  await tab.getByTestId('ms').filter({ hasText: 'ms' }).waitFor();
+  for (const f of [0, 12, 24, 35]) {
+    await tab.getByLabel('Frame', { exact: true }).fill(String(f));
+    await tab.waitForFunction((n) => document.querySelector('.frame-no').textContent.startsWith(`${n}/`), f + 1);
+    assert.deepEqual((await tab.locator('.player canvas').getAttribute('data-drawn')).split(',').sort(), within40(sample, f), `${where}, frame ${f + 1}`);
+  }
+}
+await phoneShot('15-phone-demo');
 await phone.close();
+
+// A campaign that asks for one full play: the rating buttons unlock once the clip has played to
+// its last frame, and the export keeps how long it played.
+const fullPlay = await api('POST', '/api/v1/campaigns', { name: 'e2e full play', overlap: 1, gold_rate: 0, require_full_play: true });
+assert.equal(fullPlay.require_full_play, true);
+await api('POST', `/api/v1/campaigns/${fullPlay.id}/clips`, clips.trim().split('\n')[0] + '\n', 'application/x-ndjson');
+const fullInvite = await api('POST', `/api/v1/campaigns/${fullPlay.id}/invites`, {});
+const watcher = await api('POST', '/api/v1/join', { invite_token: fullInvite.invite_token, name: 'e2e-watcher' });
+const watching = await (await browser.newContext({ viewport: { width: 1000, height: 1100 } })).newPage();
+await watching.addInitScript((me) => localStorage.setItem('scenerisk.annotator', JSON.stringify(me)), watcher);
+await watching.goto(BASE + '/rate');
+await watching.getByTestId('watch-first').waitFor();
+assert.equal(await watching.locator('.scale button.rate').first().isDisabled(), true, 'locked before a full play');
+await watching.keyboard.press('4');
+assert.equal(await watching.locator('button.rate.selected').count(), 0, 'keys are locked too');
+await watching.getByTestId('watch-first').waitFor({ state: 'detached', timeout: 15000 });
+await watching.keyboard.press('4');
+await watching.keyboard.press('Enter');
+await watching.getByTestId('model-risk').waitFor();
+await watching.waitForFunction(() => JSON.parse(localStorage.getItem('scenerisk.queue') || '[]').length === 0, null, { timeout: 20000 });
+const [watched] = await api('GET', `/api/v1/campaigns/${fullPlay.id}/ratings`);
+assert.ok(watched.watched_ms >= 3000, `a full play of 36 frames at 10 Hz is about 3.6 s: ${watched.watched_ms} ms`);
+results.full_play_watched_ms = watched.watched_ms;
+log('full play: unlocked after', watched.watched_ms, 'ms of playback');
+
+// API reads travel compressed (a clip from `next` is 29–60 KB of JSON).
+const compressed = await fetch(BASE + `/api/v1/campaigns/${campaign.id}/ratings`, { headers: { Authorization: `Bearer ${ADMIN}`, 'Accept-Encoding': 'gzip' } });
+assert.equal(compressed.headers.get('content-encoding'), 'gzip');
 
 assert.deepEqual(errors.filter((e) => !e.includes('net::ERR_FAILED') && !e.includes('Failed to load resource')), [], 'no page errors');
 fs.writeFileSync(path.join(ART, 'e2e-results.json'), JSON.stringify(results, null, 2));
