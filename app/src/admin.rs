@@ -2,21 +2,12 @@
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
-use serde::Deserialize;
 
+pub use crate::campaign::Campaign;
+use crate::campaign::{NewCampaign, Settings};
+use crate::import::ImportClips;
 use crate::reports::Reports;
 use crate::{api, store};
-
-/// A campaign as listed by the server.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct Campaign {
-    /// Id.
-    pub id: i64,
-    /// Name.
-    pub name: String,
-    /// Ratings wanted per clip.
-    pub overlap: i64,
-}
 
 /// Whether a failed request means the admin token itself was refused.
 fn rejected(fail: &api::Fail) -> bool {
@@ -92,7 +83,6 @@ fn Campaigns(token: String, on_rejected: Callback<String>) -> impl IntoView {
     let list = RwSignal::new(Vec::<Campaign>::new());
     let chosen = RwSignal::new(None::<i64>);
     let error = RwSignal::new(String::new());
-    let name = RwSignal::new(String::new());
     let choose = move |id: Option<i64>| {
         match id {
             Some(id) => store::set(store::ADMIN_CAMPAIGN_KEY, &id.to_string()),
@@ -121,19 +111,17 @@ fn Campaigns(token: String, on_rejected: Callback<String>) -> impl IntoView {
         });
     };
     reload();
-    let create = move || {
-        let body = serde_json::json!({"name": name.get_untracked().trim()});
-        spawn_local(async move {
-            match api::post::<Campaign>("/api/v1/campaigns", Some(&token.get_value()), &body).await {
-                Ok(c) => {
-                    name.set(String::new());
-                    choose(Some(c.id));
-                    reload();
-                }
-                Err(e) => fail("Cannot create the campaign", e),
-            }
-        });
-    };
+    let created = Callback::new(move |c: Campaign| {
+        choose(Some(c.id));
+        reload();
+    });
+    let refused = Callback::new(move |e: api::Fail| {
+        on_rejected.run(format!("The server refused the stored token ({e}); enter it again."))
+    });
+    // Bumped after every import that stored clips, so the reports reload at once.
+    let changes = RwSignal::new(0_u64);
+    let imported = Callback::new(move |()| changes.update(|n| *n += 1));
+    let current = Memo::new(move |_| chosen.get().and_then(|id| list.get().into_iter().find(|c| c.id == id)));
     let options = move || {
         list.get()
             .into_iter()
@@ -154,32 +142,29 @@ fn Campaigns(token: String, on_rejected: Callback<String>) -> impl IntoView {
             </label>
         </div>
         {move || match chosen.get() {
-            Some(id) => view! {
-                <Manage id=id token=token.get_value() />
-                <Reports id=id token=token.get_value() overlap=list.get().iter().find(|c| c.id == id).map_or(5, |c| c.overlap) />
-            }.into_any(),
+            Some(id) => {
+                let campaign = current.get();
+                let overlap = campaign.as_ref().map_or(5, |c| c.overlap);
+                view! {
+                    {campaign.map(|c| view! { <Settings campaign=c /> })}
+                    <Manage id=id token=token.get_value() on_imported=imported on_rejected=refused />
+                    <Reports id=id token=token.get_value() overlap=overlap changes=changes.into() />
+                }.into_any()
+            }
             None => view! {
                 <p data-testid="choose-campaign">{move || format!("{} campaign(s) on this server: choose one above, or create one.", list.get().len())}</p>
             }.into_any(),
         }}
-        <section class="panel">
-            <h2>"New campaign"</h2>
-            <form on:submit=move |ev| { ev.prevent_default(); create() }>
-                <label>"Name " <input type="text" bind:value=name aria-label="New campaign name" /></label>
-                " " <button type="submit" disabled=move || name.get().trim().is_empty() aria-label="Create campaign">"Create"</button>
-            </form>
-        </section>
+        <NewCampaign token=token.get_value() on_created=created on_rejected=refused />
     }
 }
 
 /// Invite links and clip import for campaign `id`.
 #[component]
-fn Manage(id: i64, token: String) -> impl IntoView {
+fn Manage(id: i64, token: String, on_imported: Callback<()>, on_rejected: Callback<api::Fail>) -> impl IntoView {
     let token = StoredValue::new(token);
     let invite = RwSignal::new(String::new());
     let invites = RwSignal::new(Vec::<serde_json::Value>::new());
-    let imported = RwSignal::new(String::new());
-    let file = NodeRef::<leptos::html::Input>::new();
     let list_invites = move || {
         spawn_local(async move {
             let url = format!("/api/v1/campaigns/{id}/invites");
@@ -235,34 +220,6 @@ fn Manage(id: i64, token: String) -> impl IntoView {
             })
             .collect_view()
     };
-    let import = move |_| {
-        let Some(input) = file.get() else { return };
-        spawn_local(async move {
-            let Some((name, text)) = crate::read_file(&input).await else {
-                return;
-            };
-            let url = format!("/api/v1/campaigns/{id}/clips?mode=skip");
-            let r = api::send(
-                "POST",
-                &url,
-                Some(&token.get_value()),
-                Some(("application/x-ndjson", text)),
-            )
-            .await;
-            imported.set(match r.and_then(|(_, t)| api::decode::<serde_json::Value>(&t)) {
-                Ok(v) => format!(
-                    "{name}: imported {} clip(s), {} rejected line(s){}",
-                    v["imported"],
-                    v["errors"].as_array().map_or(0, Vec::len),
-                    v["errors"][0]["message"]
-                        .as_str()
-                        .map(|m| format!(" (first: {m})"))
-                        .unwrap_or_default()
-                ),
-                Err(e) => format!("Import failed: {e}"),
-            });
-        });
-    };
     view! {
         <section class="panel">
             <h2>"Invite annotators"</h2>
@@ -273,9 +230,7 @@ fn Manage(id: i64, token: String) -> impl IntoView {
                 <thead><tr><th scope="col">"invite"</th><th scope="col">"joins"</th><th scope="col">"state"</th></tr></thead>
                 <tbody>{invite_rows}</tbody>
             </table>
-            <h2>"Import clips"</h2>
-            <input type="file" accept=".jsonl,application/x-ndjson" node_ref=file on:change=import aria-label="Import clips (JSON Lines)" />
-            " " <output data-testid="imported">{move || imported.get()}</output>
+            <ImportClips id=id token=token.get_value() on_imported=on_imported on_rejected=on_rejected />
         </section>
     }
 }

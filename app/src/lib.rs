@@ -4,9 +4,11 @@
 pub mod admin;
 pub mod api;
 pub mod calibrate;
+pub mod campaign;
 pub mod demo;
 pub mod draw;
 pub mod image_view;
+pub mod import;
 pub mod infer;
 pub mod join;
 pub mod player;

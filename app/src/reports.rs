@@ -18,40 +18,127 @@ async fn download(url: String, token: String, name: String) -> Result<(), api::F
     crate::save_text(&text, &name).map_err(|message| api::Fail::new(0, message))
 }
 
-/// The reports of campaign `id`, refreshed on demand.
+/// How often the open dashboard reloads its reports, ms.
+const REFRESH_MS: u64 = 15_000;
+
+/// Whether the page is in a hidden tab (`document.visibilityState`).
+fn hidden() -> bool {
+    web_sys::window()
+        .and_then(|w| w.document())
+        .and_then(|d| js_sys::Reflect::get(&d, &"visibilityState".into()).ok())
+        .and_then(|v| v.as_string())
+        .is_some_and(|v| v == "hidden")
+}
+
+/// An annotator as the dashboard names it: the name with its id, since names need not be unique.
+pub fn annotator_label(name: &str, id: i64) -> String {
+    format!("{name} (#{id})")
+}
+
+/// One export: the path under the campaign, the downloaded file's name, the button's label and
+/// what the file holds and leaves out.
+pub const EXPORTS: [(&str, &str, &str, &str); 5] = [
+    (
+        "ratings?format=csv",
+        "ratings.csv",
+        "Download ratings as CSV",
+        "every stored rating row (blind and after the reveal, corrections included), gold clips' too",
+    ),
+    (
+        "ratings",
+        "ratings.json",
+        "Download ratings as JSON",
+        "the same rows as ratings.csv, as JSON",
+    ),
+    (
+        "aggregates?format=csv",
+        "aggregates.csv",
+        "Download aggregates as CSV",
+        "one row per clip, unrated and gold clips included (gold marked in its column)",
+    ),
+    (
+        "export/clips.jsonl",
+        "clips.jsonl",
+        "Download labelled clips (JSONL)",
+        "rated clips with their crowd ratings, mean and label, for training; leaves out gold clips and clips without ratings",
+    ),
+    (
+        "export/labels.txt",
+        "labels.txt",
+        "Download labels.txt",
+        "mean, count and label per rated clip, gold clips included (not marked); leaves out clips without ratings",
+    ),
+];
+
+/// The reports of campaign `id`: loaded at once, whenever `changes` moves (an import), every
+/// 15 s while the tab is visible, and on the Refresh button; one load at a time.
 #[component]
-pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
+pub fn Reports(id: i64, token: String, overlap: i64, changes: Signal<u64>) -> impl IntoView {
     let token = StoredValue::new(token);
     let aggregates = RwSignal::new(Vec::<Aggregate>::new());
     let agreement = RwSignal::new(Value::Null);
     let annotators = RwSignal::new(Vec::<Value>::new());
     let ratings = RwSignal::new(0_usize);
     let error = RwSignal::new(String::new());
+    // A load in flight, and whether another was asked for meanwhile (it runs right after).
+    let loading = StoredValue::new(false);
+    let again = StoredValue::new(false);
     let refresh = move || {
+        if loading.get_value() {
+            again.set_value(true);
+            return;
+        }
+        loading.set_value(true);
         spawn_local(async move {
-            let t = token.get_value();
-            let base = format!("/api/v1/campaigns/{id}");
-            let result = async {
-                aggregates.set(api::get(&format!("{base}/aggregates"), Some(&t)).await?);
-                agreement.set(api::get(&format!("{base}/agreement"), Some(&t)).await?);
-                annotators.set(api::get(&format!("{base}/annotators"), Some(&t)).await?);
-                ratings.set(
-                    api::get::<Vec<Value>>(&format!("{base}/ratings"), Some(&t))
-                        .await?
-                        .len(),
+            loop {
+                again.set_value(false);
+                let Some(t) = token.try_get_value() else { return };
+                let base = format!("/api/v1/campaigns/{id}");
+                let result = async {
+                    aggregates.try_set(api::get(&format!("{base}/aggregates"), Some(&t)).await?);
+                    agreement.try_set(api::get(&format!("{base}/agreement"), Some(&t)).await?);
+                    annotators.try_set(api::get(&format!("{base}/annotators"), Some(&t)).await?);
+                    ratings.try_set(
+                        api::get::<Vec<Value>>(&format!("{base}/ratings"), Some(&t))
+                            .await?
+                            .len(),
+                    );
+                    Ok::<_, api::Fail>(())
+                };
+                error.try_set(
+                    result
+                        .await
+                        .err()
+                        .map(|e| format!("Cannot load the reports: {e}"))
+                        .unwrap_or_default(),
                 );
-                Ok::<_, api::Fail>(())
-            };
-            error.set(
-                result
-                    .await
-                    .err()
-                    .map(|e| format!("Cannot load the reports: {e}"))
-                    .unwrap_or_default(),
-            );
+                if !again.try_get_value().unwrap_or(false) {
+                    break;
+                }
+            }
+            loading.try_set_value(false);
         });
     };
-    refresh();
+    Effect::new(move |_| {
+        changes.track();
+        refresh();
+    });
+    if let Ok(timer) = set_interval_with_handle(
+        move || {
+            if !hidden() && !loading.try_get_value().unwrap_or(true) {
+                refresh();
+            }
+        },
+        std::time::Duration::from_millis(REFRESH_MS),
+    ) {
+        on_cleanup(move || timer.clear());
+    }
+    let shown = window_event_listener_untyped("visibilitychange", move |_| {
+        if !hidden() {
+            refresh();
+        }
+    });
+    on_cleanup(move || shown.remove());
     let export = move |path: &'static str, name: &'static str| {
         move |_: leptos::ev::MouseEvent| {
             let url = format!("/api/v1/campaigns/{id}/{path}");
@@ -62,6 +149,12 @@ pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
             });
         }
     };
+    let exports = EXPORTS
+        .into_iter()
+        .map(|(path, name, label, note)| {
+            view! { <li><button on:click=export(path, name) aria-label=label>{name}</button>" "<span class="muted">{note}</span></li> }
+        })
+        .collect_view();
     let progress = move || {
         aggregates.get().into_iter().map(|a| view! {
             <tr>
@@ -89,8 +182,17 @@ pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
         });
     };
     let people = move || {
+        let alphas = agreement.with(|a| {
+            a["annotators"].as_array().map_or_else(Vec::new, |l| {
+                l.iter()
+                    .map(|x| (x["annotator_id"].as_i64(), x["alpha_interval"].as_f64()))
+                    .collect::<Vec<_>>()
+            })
+        });
         annotators.get().into_iter().map(|p| {
             let annotator = p["annotator_id"].as_i64().unwrap_or_default();
+            let label = annotator_label(p["name"].as_str().unwrap_or_default(), annotator);
+            let alpha = alphas.iter().find(|(a, _)| *a == Some(annotator)).and_then(|(_, x)| *x);
             let revoked = p["revoked"].as_bool().unwrap_or(false);
             let state = match (revoked, p["paused"].as_bool().unwrap_or(false)) {
                 (true, _) => "revoked",
@@ -99,12 +201,13 @@ pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
             };
             view! {
                 <tr>
-                    <td>{format!("{} (#{annotator})", p["name"].as_str().unwrap_or_default())}</td>
+                    <td>{label.clone()}</td>
                     <td>{p["blind_ratings"].to_string()}</td>
                     <td>{format!("{} / {}", p["gold_passed"], p["gold_rated"])}</td>
+                    <td>{num(alpha)}</td>
                     <td>{p["median_time_on_task_ms"].as_f64().map_or("—".into(), |t| format!("{:.1} s", t / 1000.0))}</td>
                     <td>{state}" "<Show when=move || !revoked>
-                        <button on:click=move |_| revoke(annotator) aria-label=format!("Revoke annotator {annotator}")>"Revoke"</button>
+                        <button on:click=move |_| revoke(annotator) aria-label=format!("Revoke annotator {annotator} ({label})")>{format!("Revoke #{annotator}")}</button>
                     </Show></td>
                 </tr>
             }
@@ -120,7 +223,7 @@ pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
                 format!("Krippendorff's α: interval {} · ordinal {} over {} clips",
                     num(a["alpha_interval"].as_f64()), num(a["alpha_ordinal"].as_f64()), a["clips"])
             }}</p>
-            <table>
+            <table data-testid="progress">
                 <caption>"Blind ratings per clip"</caption>
                 <thead><tr><th scope="col">"clip"</th><th scope="col">"ratings"</th><th scope="col">"mean"</th><th scope="col">"sd"</th><th scope="col">"open leases"</th></tr></thead>
                 <tbody>{progress}</tbody>
@@ -130,18 +233,31 @@ pub fn Reports(id: i64, token: String, overlap: i64) -> impl IntoView {
             <h2>"Model vs crowd"</h2>
             <RocChart aggregates=aggregates.into() />
             <h2>"Annotators"</h2>
-            <table>
-                <thead><tr><th scope="col">"name"</th><th scope="col">"blind ratings"</th><th scope="col">"gold passed"</th><th scope="col">"median time"</th><th scope="col">"state"</th></tr></thead>
+            <table data-testid="annotators">
+                <thead><tr><th scope="col">"name"</th><th scope="col">"blind ratings"</th><th scope="col">"gold passed"</th><th scope="col">"α vs others"</th><th scope="col">"median time"</th><th scope="col">"state"</th></tr></thead>
                 <tbody>{people}</tbody>
             </table>
             <h2>"Exports"</h2>
-            <div class="toolbar">
-                <button on:click=export("ratings?format=csv", "ratings.csv") aria-label="Download ratings as CSV">"ratings.csv"</button>
-                <button on:click=export("ratings", "ratings.json") aria-label="Download ratings as JSON">"ratings.json"</button>
-                <button on:click=export("aggregates?format=csv", "aggregates.csv") aria-label="Download aggregates as CSV">"aggregates.csv"</button>
-                <button on:click=export("export/clips.jsonl", "clips.jsonl") aria-label="Download labelled clips (JSONL)">"clips.jsonl"</button>
-                <button on:click=export("export/labels.txt", "labels.txt") aria-label="Download labels.txt">"labels.txt"</button>
-            </div>
+            <ul class="exports" data-testid="exports">{exports}</ul>
         </section>
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wasm_bindgen_test::wasm_bindgen_test;
+
+    #[wasm_bindgen_test]
+    fn annotators_with_one_name_are_told_apart_by_id() {
+        assert_ne!(annotator_label("kim", 3), annotator_label("kim", 4));
+        assert_eq!(annotator_label("kim", 3), "kim (#3)");
+    }
+
+    #[wasm_bindgen_test]
+    fn every_export_says_what_it_leaves_out_or_keeps() {
+        let note = |file: &str| EXPORTS.iter().find(|e| e.1 == file).unwrap().3;
+        assert!(note("clips.jsonl").contains("leaves out gold clips"));
+        assert!(note("labels.txt").contains("gold clips included"));
     }
 }
