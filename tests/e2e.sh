@@ -37,8 +37,10 @@ export SCENERISK_ADMIN_TOKEN="e2e-admin-$RANDOM$RANDOM"
 "$bin" serve --data-dir "$data" --addr "127.0.0.1:$port" --dist dist > "$art/server.log" 2>&1 &
 server=$!
 trap 'kill "$server" 2>/dev/null; wait "$server" 2>/dev/null; rm -rf "$data"' EXIT
-for _ in $(seq 100); do
+# The first start after a build compresses dist/ before it listens (minutes on 2 cores).
+for _ in $(seq 3000); do
   curl -fsS "http://127.0.0.1:$port/" > /dev/null 2>&1 && break
+  kill -0 "$server" 2>/dev/null || { echo "the server exited; its log:" >&2; cat "$art/server.log" >&2; exit 1; }
   sleep 0.1
 done
 BASE_URL="http://127.0.0.1:$port" ADMIN_TOKEN="$SCENERISK_ADMIN_TOKEN" ARTIFACTS="$art" SCENERISK_BIN="$bin" \
