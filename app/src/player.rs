@@ -353,7 +353,7 @@ pub fn Player(
                 />
                 <span class="frame-no">{move || format!("{}/{}", frame.get() + 1, frames())}</span>
                 <span class="play-state" class:paused=move || !playing.get() role="status" data-testid="play-state">
-                    {move || if playing.get() { "playing" } else { "⏸ paused" }}
+                    {move || if playing.get() { "playing" } else { "❚❚ paused" }}
                 </span>
                 <label>
                     <input type="checkbox" prop:checked=move || looping.get() on:change=move |ev| looping.set(event_target_checked(&ev)) />

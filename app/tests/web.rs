@@ -299,6 +299,41 @@ fn a_portrait_canvas_says_what_it_shows_and_draws_the_ego_where_it_is() {
 }
 
 #[wasm_bindgen_test]
+fn a_ringed_vehicle_beyond_the_view_gets_a_marker_at_that_end() {
+    let clip = samples().remove(0);
+    let ego = clip.frames[0].object(&clip.ego_id).unwrap();
+    let far = clip.frames[0]
+        .objects
+        .iter()
+        .find(|o| o.x - ego.x > 45.0)
+        .expect("a vehicle more than 45 m ahead in the sample");
+    // Attention on that vehicle alone, in every frame: it is the one ringed.
+    let frames = (0..clip.frames.len())
+        .map(|f| scenerisk_core::wire::FrameAttention {
+            frame: f,
+            beta: 1.0,
+            alpha: [(far.id.clone(), 1.0)].into_iter().collect(),
+            kept: vec![far.id.clone()],
+        })
+        .collect();
+    let r = Prediction {
+        risk: 0.5,
+        frames,
+        ..Prediction::default()
+    };
+    assert_eq!(r.top_vehicle(&clip).as_deref(), Some(far.id.as_str()));
+    let canvas: web_sys::HtmlCanvasElement = document().create_element("canvas").unwrap().unchecked_into();
+    let view = draw::View::WIDE;
+    draw::draw(&canvas, &view, &clip, 0, Some(&r), Shading::WholeClip);
+    let (_, py) = view.to_px(&clip, 0, ego.x, far.y);
+    assert_eq!(
+        &pixel(&canvas, view.along_px - 8.0, py.round())[..3],
+        &[0x00, 0xb4, 0xd8],
+        "the marker at the front end"
+    );
+}
+
+#[wasm_bindgen_test]
 fn the_whole_clip_shading_keeps_the_attended_vehicle_marked_in_every_frame() {
     let clip = samples().remove(0);
     let r = Engine::from_bytes(MODEL).unwrap().explain(&clip).unwrap();
