@@ -1,5 +1,6 @@
 //! Binary classification metrics, pure Rust: accuracy, ROC AUC, F1, MCC, balanced accuracy and
-//! the confusion matrix. Label 1 (risky) is the positive class.
+//! the confusion matrix, and the calibration of risks (reliability bins, expected calibration
+//! error). Label 1 (risky) is the positive class.
 
 use serde::Serialize;
 
@@ -131,6 +132,56 @@ impl Metrics {
     }
 }
 
+/// One bin of a reliability diagram: the clips whose risk falls in `[lower, upper)` (the last
+/// bin includes 1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ReliabilityBin {
+    /// Lowest risk of the bin.
+    pub lower: f64,
+    /// Risk above the bin.
+    pub upper: f64,
+    /// Clips in the bin.
+    pub clips: usize,
+    /// Their mean risk (NaN without clips).
+    pub mean_predicted: f64,
+    /// The fraction of them that is risky (NaN without clips).
+    pub observed: f64,
+}
+
+/// The reliability diagram of risk `scores` against `labels` in `bins` equal-width bins of [0, 1].
+pub fn reliability(labels: &[u8], scores: &[f32], bins: usize) -> Vec<ReliabilityBin> {
+    assert_eq!(labels.len(), scores.len(), "one score per label");
+    let bins = bins.max(1);
+    let mut sums = vec![(0usize, 0.0f64, 0usize); bins];
+    for (&y, &p) in labels.iter().zip(scores) {
+        let bin = ((f64::from(p) * bins as f64) as usize).min(bins - 1);
+        sums[bin].0 += 1;
+        sums[bin].1 += f64::from(p);
+        sums[bin].2 += usize::from(y == 1);
+    }
+    sums.into_iter()
+        .enumerate()
+        .map(|(b, (clips, predicted, risky))| ReliabilityBin {
+            lower: b as f64 / bins as f64,
+            upper: (b + 1) as f64 / bins as f64,
+            clips,
+            mean_predicted: predicted / clips as f64,
+            observed: risky as f64 / clips as f64,
+        })
+        .collect()
+}
+
+/// The expected calibration error of a reliability diagram: the clip-weighted mean gap between
+/// a bin's mean risk and its observed risky fraction.
+pub fn expected_calibration_error(bins: &[ReliabilityBin]) -> f64 {
+    let total: usize = bins.iter().map(|b| b.clips).sum();
+    bins.iter()
+        .filter(|b| b.clips > 0)
+        .map(|b| b.clips as f64 * (b.mean_predicted - b.observed).abs())
+        .sum::<f64>()
+        / total.max(1) as f64
+}
+
 /// Mean and sample standard deviation of `values` (sd 0 for fewer than two).
 pub fn mean_sd(values: &[f64]) -> (f64, f64) {
     let n = values.len() as f64;
@@ -207,6 +258,22 @@ mod tests {
         assert_eq!(curve, [(0.0, 0.0), (0.0, 0.5), (2.0 / 3.0, 1.0), (1.0, 1.0)]);
         assert!((area(&curve) - roc_auc(&labels, &scores)).abs() < 1e-12);
         assert!(roc_curve(&[1, 1], &[0.2, 0.3]).is_empty());
+    }
+
+    #[test]
+    fn reliability_bins_and_their_calibration_error_by_hand() {
+        // Two bins of width 0.5: [0.1, 0.3] and [0.6, 0.9, 1.0] (1.0 in the last).
+        let labels = [0, 1, 1, 0, 1];
+        let scores = [0.1, 0.3, 0.6, 0.9, 1.0];
+        let bins = reliability(&labels, &scores, 2);
+        assert_eq!((bins[0].clips, bins[1].clips), (2, 3));
+        assert!((bins[0].mean_predicted - 0.2).abs() < 1e-7 && (bins[0].observed - 0.5).abs() < 1e-12);
+        assert!((bins[1].mean_predicted - 2.5 / 3.0).abs() < 1e-7);
+        assert!((bins[1].observed - 2.0 / 3.0).abs() < 1e-12);
+        let ece = expected_calibration_error(&bins);
+        assert!((ece - (2.0 * 0.3 + 3.0 * (2.5 / 3.0 - 2.0 / 3.0)) / 5.0).abs() < 1e-7);
+        let empty = reliability(&[0], &[0.05], 10);
+        assert!(empty[5].mean_predicted.is_nan() && expected_calibration_error(&empty) < 0.051);
     }
 
     #[test]

@@ -129,6 +129,14 @@ pub struct ModelConfig {
     /// margin averaged with the network's (0: none).
     #[config(default = 0)]
     pub summary_trees: usize,
+    /// Calibration of the final risk margin (not in the paper): the risk is
+    /// σ(`calibration_scale` · margin + `calibration_shift`), fitted on held-out clips once the
+    /// model is trained (`model::calibration`; 1 and 0: the margin as trained).
+    #[config(default = 1.0)]
+    pub calibration_scale: f64,
+    /// The shift of the calibration's affine map (see `calibration_scale`).
+    #[config(default = 0.0)]
+    pub calibration_shift: f64,
 }
 
 impl ModelConfig {
@@ -239,6 +247,12 @@ impl ModelConfig {
             return Err(format!(
                 "summary_trees must be 0..=1000 and needs clip_summary, got {} (clip_summary {})",
                 self.summary_trees, self.clip_summary
+            ));
+        }
+        if !(self.calibration_scale.is_finite() && self.calibration_scale > 0.0 && self.calibration_shift.is_finite()) {
+            return Err(format!(
+                "calibration_scale must be finite and above 0 and calibration_shift finite, got {} and {}",
+                self.calibration_scale, self.calibration_shift
             ));
         }
         if !(0.0..1.0).contains(&self.dropout) {

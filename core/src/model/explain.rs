@@ -130,6 +130,20 @@ impl RiskModel {
             .collect()
     }
 
+    /// The risk margin (the logit the risk is the sigmoid of) of every clip, in batches of
+    /// `batch_size`, on `device`.
+    pub fn margins(&self, clips: &[&[GraphTensors]], batch_size: usize, device: &Device) -> Vec<f32> {
+        clips
+            .chunks(batch_size.max(1))
+            .flat_map(|chunk| {
+                let logits = self.forward(&self.batch(chunk, device)).logits;
+                let [b, _] = logits.dims();
+                let margin = logits.clone().slice(s![.., 1..2]) - logits.slice(s![.., 0..1]);
+                host(margin.reshape([b]))
+            })
+            .collect()
+    }
+
     /// The prediction and attention of every clip of one batch, on `device`.
     pub fn explain(&self, clips: &[&[GraphTensors]], device: &Device) -> Vec<Explanation> {
         let batch = self.batch(clips, device);

@@ -27,6 +27,8 @@ const ADDED_OPTIONS: &[&str] = &[
     "members",
     "rescale_shown_summary",
     "summary_trees",
+    "calibration_scale",
+    "calibration_shift",
 ];
 
 /// Adds the [`ADDED_OPTIONS`] a header's model config lacks, with their default values, and the

@@ -4,6 +4,7 @@
 
 mod backend;
 pub mod batch;
+pub mod calibration;
 pub mod config;
 pub mod device;
 pub mod dropout;
@@ -24,6 +25,7 @@ use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
 
 pub use batch::GraphBatch;
+use calibration::Calibration;
 pub use config::{Aggregation, Conv, ModelConfig, Pooling, Readout, Temporal};
 use dropout::Dropout;
 use edge::EdgeLayer;
@@ -112,6 +114,8 @@ impl ModelConfig {
                     Self {
                         members: 1,
                         summary_trees: 0,
+                        calibration_scale: 1.0,
+                        calibration_shift: 0.0,
                         ..self.clone()
                     }
                     .init(device)
@@ -199,17 +203,51 @@ impl RiskModel {
         }
     }
 
-    /// The forward pass over `batch`: the network's ([`Self::network_forward`]) with, if the model
-    /// has trees, its risk margin averaged with theirs (α and β are the network's).
-    pub fn forward(&self, batch: &GraphBatch) -> RiskOutput {
-        let out = self.network_forward(batch);
-        let Some(trees) = &self.trees else {
-            return out;
+    /// The model with its risk margin mapped by `calibration` (fitted once it is trained).
+    pub fn with_calibration(self, calibration: Calibration) -> Self {
+        let config = ModelConfig {
+            calibration_scale: calibration.scale,
+            calibration_shift: calibration.shift,
+            ..self.config.clone()
         };
-        let margin = trees.forward(batch.clip_summary.clone());
+        Self { config, ..self }
+    }
+
+    /// The calibration of the model's risk margin ([`ModelConfig::calibration_scale`]).
+    pub fn calibration(&self) -> Calibration {
+        Calibration {
+            scale: self.config.calibration_scale,
+            shift: self.config.calibration_shift,
+        }
+    }
+
+    /// The forward pass over `batch`, the one every risk comes from: the network's
+    /// ([`Self::network_forward`]) with, if the model has trees, its risk margin averaged with
+    /// theirs, then the margin calibrated ([`Self::calibration`]; α and β are the network's).
+    pub fn forward(&self, batch: &GraphBatch) -> RiskOutput {
+        let mut out = self.network_forward(batch);
         let b = batch.layout.clips;
-        let shift = Tensor::cat(vec![Tensor::zeros([b, 1], &batch.device()), margin.reshape([b, 1])], 1);
-        let logits = (out.logits + shift) * 0.5;
+        if let Some(trees) = &self.trees {
+            let margin = trees.forward(batch.clip_summary.clone());
+            let shift = Tensor::cat(vec![Tensor::zeros([b, 1], &batch.device()), margin.reshape([b, 1])], 1);
+            let logits = (out.logits + shift) * 0.5;
+            let risk = softmax(logits.clone(), 1).slice(s![.., 1..2]).reshape([b]);
+            out = RiskOutput { logits, risk, ..out };
+        }
+        let calibration = self.calibration();
+        if calibration.is_identity() {
+            return out;
+        }
+        // Scaling both logits scales their difference, the margin; the shift goes to "risky".
+        let (scale, shift) = (calibration.scale as f32, calibration.shift as f32);
+        let shift = Tensor::cat(
+            vec![
+                Tensor::zeros([b, 1], &batch.device()),
+                Tensor::full([b, 1], shift, &batch.device()),
+            ],
+            1,
+        );
+        let logits = out.logits * scale + shift;
         let risk = softmax(logits.clone(), 1).slice(s![.., 1..2]).reshape([b]);
         RiskOutput { logits, risk, ..out }
     }
