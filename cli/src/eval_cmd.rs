@@ -9,7 +9,7 @@ use scenerisk_core::baseline::kinematic::kinematic_summary;
 use scenerisk_core::baseline::logistic::Logistic;
 use scenerisk_core::baseline::summary::graph_summary;
 use scenerisk_core::baseline::{GapThreshold, SUMMARY_L2, Vehicles, closest_relation_m, min_corridor_gap_m};
-use scenerisk_core::metrics::{Metrics, mean_sd};
+use scenerisk_core::metrics::{Metrics, ReliabilityBin, expected_calibration_error, mean_sd, reliability};
 use scenerisk_core::model::faithfulness::{Faithfulness, RemovalDrop};
 use scenerisk_core::model::train::{Dataset, TrainConfig};
 use scenerisk_core::model::{ModelConfig, device};
@@ -22,6 +22,7 @@ use crate::fit::fit;
 use crate::input::CliError;
 use crate::opts::GraphArgs;
 use crate::opts::{ModelArgs, TrainArgs};
+use crate::reliability::{BINS, print_table, svg, svg_path};
 use crate::workers::{RunResult, run_in_workers, runs_of, write_worker_results};
 
 /// Arguments of `scenerisk eval`.
@@ -62,6 +63,10 @@ pub struct Args {
     /// drops.
     #[arg(long)]
     faithfulness: bool,
+    /// Also write every table's reliability diagram of the model rows as SVG here (with several
+    /// `--test-on` sets, one file each, numbered from 1 before the extension).
+    #[arg(long, value_name = "PATH")]
+    reliability_svg: Option<PathBuf>,
     /// Where to write the run summary (JSON).
     #[arg(long, default_value = "eval-summary.json")]
     summary: PathBuf,
@@ -101,6 +106,12 @@ struct RowResult {
     /// With `--faithfulness`: the removal test over every split's risky test clips.
     #[serde(skip_serializing_if = "Option::is_none")]
     faithfulness: Option<Faithfulness>,
+    /// A model row's expected calibration error ([`BINS`] bins) per split.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    ece: Vec<f64>,
+    /// A model row's reliability diagram over every split's test clips pooled.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    reliability: Vec<ReliabilityBin>,
 }
 
 /// Names of the baseline rows, in [`Labelled::baselines`] order.
@@ -248,6 +259,7 @@ impl Report<'_> {
         for (r, (name, config)) in self.rows.iter().enumerate() {
             let mut row = empty_row(name, Some(config.clone()));
             let mut drops = Vec::new();
+            let (mut pooled_labels, mut pooled_risks) = (Vec::new(), Vec::new());
             for (split, (_, test)) in splits.iter().enumerate() {
                 let outcome = &outcomes[r * splits.len() + split];
                 // A split's risks cover its test clips (`range` starts at 0); a transfer run's
@@ -258,10 +270,15 @@ impl Report<'_> {
                 drops.extend(outcome.drops.iter().filter(in_part).map(|(_, d)| d.clone()));
                 let labels: Vec<u8> = test.iter().map(|&i| test_set.data.labels[i]).collect();
                 let m = Metrics::of(&labels, risk);
-                print_split(name, split, &m, &format!("epoch {}", outcome.best_epoch));
+                let ece = expected_calibration_error(&reliability(&labels, risk, BINS));
+                print_split(name, split, &m, &format!("epoch {}, ece {ece:.3}", outcome.best_epoch));
                 row.splits.push(m);
+                row.ece.push(ece);
                 row.best_epochs.push(outcome.best_epoch);
+                pooled_labels.extend(labels);
+                pooled_risks.extend_from_slice(risk);
             }
+            row.reliability = reliability(&pooled_labels, &pooled_risks, BINS);
             if self.args.faithfulness {
                 let f = Faithfulness::of(&drops);
                 outln!(
@@ -275,11 +292,19 @@ impl Report<'_> {
             }
             results.push(row);
         }
-        outln!("\n| Model | Accuracy | ROC AUC | F1 | MCC | Balanced acc. |\n|---|---|---|---|---|---|");
+        outln!(
+            "\n| Model | Accuracy | ROC AUC | F1 | MCC | Balanced acc. | ECE ({BINS} bins) |\n|---|---|---|---|---|---|---|"
+        );
         for row in &results {
             let s = &row.splits;
+            let ece = if row.ece.is_empty() {
+                "—".to_owned()
+            } else {
+                let (mean, sd) = mean_sd(&row.ece);
+                format!("{mean:.3}±{sd:.3}")
+            };
             outln!(
-                "| {} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {} | {} | {} | {} | {ece} |",
                 row.name,
                 cell(s, |m| m.accuracy),
                 cell(s, |m| m.auc),
@@ -287,6 +312,9 @@ impl Report<'_> {
                 cell(s, |m| m.mcc),
                 cell(s, |m| m.balanced_accuracy)
             );
+        }
+        for row in results.iter().filter(|r| !r.reliability.is_empty()) {
+            print_table(&row.name, &row.reliability);
         }
         results
     }
@@ -302,6 +330,8 @@ fn empty_row(name: &str, model: Option<ModelConfig>) -> RowResult {
         gap_thresholds_m: vec![],
         l2: None,
         faithfulness: None,
+        ece: vec![],
+        reliability: vec![],
     }
 }
 
@@ -379,7 +409,7 @@ fn train_and_predict(
     label: &str,
 ) -> Result<RunResult, CliError> {
     let show_bar = args.worker.is_none();
-    let (trained, _) = fit(config, train_config, &args.train, train, Some(test), label, show_bar);
+    let (trained, _, _) = fit(config, train_config, &args.train, train, Some(test), label, show_bar);
     let clips: Vec<&[GraphTensors]> = test.clips.iter().map(Vec::as_slice).collect();
     let risk = trained
         .model
@@ -533,7 +563,21 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             train_set: &train_set,
             test_set,
         };
-        tables.push(report.table(&outcomes, range.clone()));
+        let rows = report.table(&outcomes, range.clone());
+        if let Some(path) = &args.reliability_svg {
+            let path = svg_path(path, p, parts.len());
+            let title = args
+                .test_on
+                .get(p)
+                .map_or("test splits".into(), |t| t.display().to_string());
+            let model_rows: Vec<(String, Vec<ReliabilityBin>)> = rows
+                .iter()
+                .filter(|r| !r.reliability.is_empty())
+                .map(|r| (r.name.clone(), r.reliability.clone()))
+                .collect();
+            crate::output::write_atomic(&path, &svg(&title, &model_rows))?;
+        }
+        tables.push(rows);
     }
     let mut summary = serde_json::json!({
         "splits": args.splits,

@@ -1,9 +1,13 @@
-//! One training run with its progress report: carve the validation split, train, select.
+//! One training run with its progress report: carve the validation split, train, select; the
+//! runs averaged, the summary trees fitted, and the risk calibrated on a split none of them saw.
 
 use indicatif::{ProgressBar, ProgressStyle};
+use scenerisk_core::GraphTensors;
+use scenerisk_core::metrics::{expected_calibration_error, reliability};
+use scenerisk_core::model::calibration::{Calibration, CalibrationKind, log_loss};
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trained, train};
 use scenerisk_core::model::trees::SummaryTrees;
-use scenerisk_core::model::{ModelConfig, RiskModel};
+use scenerisk_core::model::{ModelConfig, RiskModel, device};
 use scenerisk_core::split::{Rng, stratified_split};
 use serde::Serialize;
 
@@ -13,10 +17,39 @@ use crate::opts::TrainArgs;
 /// with `--paper-selection`; with [`TrainConfig::independent_members`] N, N such runs (seeds
 /// `seed`, `seed + 1`, …, each with a validation split of its own) averaged in one model, whose
 /// selected epoch and history are the first run's; with [`ModelConfig::summary_trees`], the trees
-/// fitted on all of `data` once the network is trained. Also returns every run's [`Run`]. With
-/// `show_bar`, progress shows as a bar prefixed by `label`; without, not at all (for worker
-/// processes, whose bars would garble one another).
+/// fitted on all of `data` once the network is trained. With `args.calibration` (not `none`) and
+/// `args.calibration_frac` > 0, a stratified share of `data` is first set aside from all of this
+/// (no network trains or selects on it, no tree is fitted on it), and the finished model's risk
+/// margin is calibrated on it ([`Calibrated`]). Also returns every run's [`Run`] and the
+/// calibration. With `show_bar`, progress shows as a bar prefixed by `label`; without, not at all
+/// (for worker processes, whose bars would garble one another).
 pub fn fit(
+    model: &ModelConfig,
+    config: &TrainConfig,
+    args: &TrainArgs,
+    data: &Dataset,
+    test: Option<&Dataset>,
+    label: &str,
+    show_bar: bool,
+) -> (Trained, Vec<Run>, Option<Calibrated>) {
+    let calibrating = args.calibration != CalibrationKind::None && args.calibration_frac > 0.0;
+    let Some((rest, held_out)) =
+        calibrating.then(|| stratified_split(&data.labels, args.calibration_frac, &mut Rng::new(config.seed ^ 0xCA11)))
+    else {
+        let (trained, runs) = fit_uncalibrated(model, config, args, data, test, label, show_bar);
+        return (trained, runs, None);
+    };
+    let (trained, runs) = fit_uncalibrated(model, config, args, &data.subset(&rest), test, label, show_bar);
+    let calibrated = Calibrated::fit(args.calibration, &trained.model, &data.subset(&held_out));
+    let trained = Trained {
+        model: trained.model.with_calibration(calibrated.calibration),
+        ..trained
+    };
+    (trained, runs, Some(calibrated))
+}
+
+/// What [`fit`] does before the calibration, on all of `data`.
+fn fit_uncalibrated(
     model: &ModelConfig,
     config: &TrainConfig,
     args: &TrainArgs,
@@ -52,6 +85,57 @@ pub fn fit(
         ..first
     };
     (trained, runs)
+}
+
+/// The calibration of [`fit`]: the map and what it was fitted on.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Calibrated {
+    /// The kind of map.
+    pub kind: CalibrationKind,
+    /// The map.
+    pub calibration: Calibration,
+    /// The clips it was fitted on (set aside before training), and the risky ones among them.
+    pub clips: usize,
+    /// See `clips`.
+    pub risky: usize,
+    /// The expected calibration error (10 bins) on those clips without a map and with the
+    /// temperature and the Platt map fitted on them.
+    pub ece_none_temperature_platt: [f64; 3],
+    /// The mean log loss, in the same order.
+    pub log_loss_none_temperature_platt: [f64; 3],
+}
+
+impl Calibrated {
+    /// The `kind` map fitted on the risk margins `model` gives the clips of `held_out`.
+    fn fit(kind: CalibrationKind, model: &RiskModel, held_out: &Dataset) -> Self {
+        let clips: Vec<&[GraphTensors]> = held_out.clips.iter().map(Vec::as_slice).collect();
+        let margins: Vec<f64> = model
+            .margins(&clips, 64, &device::inference_device())
+            .into_iter()
+            .map(f64::from)
+            .collect();
+        let labels = &held_out.labels;
+        let (mut ece, mut loss) = ([0.0; 3], [0.0; 3]);
+        let kinds = [
+            CalibrationKind::None,
+            CalibrationKind::Temperature,
+            CalibrationKind::Platt,
+        ];
+        for (i, k) in kinds.into_iter().enumerate() {
+            let c = Calibration::fit(k, &margins, labels);
+            let risks: Vec<f32> = margins.iter().map(|&m| c.risk(m) as f32).collect();
+            ece[i] = expected_calibration_error(&reliability(labels, &risks, 10));
+            loss[i] = log_loss(&c, &margins, labels);
+        }
+        Self {
+            kind,
+            calibration: Calibration::fit(kind, &margins, labels),
+            clips: labels.len(),
+            risky: labels.iter().filter(|&&y| y == 1).count(),
+            ece_none_temperature_platt: ece,
+            log_loss_none_temperature_platt: loss,
+        }
+    }
 }
 
 /// What one training run of [`fit`] did.

@@ -40,6 +40,7 @@ mod input;
 mod opts;
 mod output;
 mod predict_cmd;
+mod reliability;
 mod render_cmd;
 mod serve_cmd;
 mod simulate_cmd;

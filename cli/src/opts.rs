@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use scenerisk_core::import::OnError;
+use scenerisk_core::model::calibration::CalibrationKind;
 use scenerisk_core::model::train::TrainConfig;
 use scenerisk_core::model::{Aggregation, Conv, ModelConfig, Pooling, Readout, Temporal};
 use scenerisk_core::{Clip, GraphConfig};
@@ -245,6 +246,24 @@ pub struct TrainArgs {
     /// `--members`, trained together; not in the paper) [paper: 1, kinematic: 3].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=8))]
     pub independent_members: Option<u64>,
+    /// Calibrate the trained model's risk on a stratified split of the training clips set aside
+    /// before anything is trained (not in the paper): `platt` (σ(a · margin + b)), `temperature`
+    /// (σ(a · margin)) or `none` (every clip trains, the risk as trained) [platt].
+    #[arg(long, default_value = "platt", value_parser = parse_calibration)]
+    pub calibration: CalibrationKind,
+    /// Fraction of the training clips set aside for `--calibration`, in [0, 1) (0: no
+    /// calibration).
+    #[arg(long, default_value_t = 0.15, value_parser = fraction_below_one)]
+    pub calibration_frac: f64,
+}
+
+fn parse_calibration(s: &str) -> Result<CalibrationKind, String> {
+    match s {
+        "none" => Ok(CalibrationKind::None),
+        "temperature" => Ok(CalibrationKind::Temperature),
+        "platt" => Ok(CalibrationKind::Platt),
+        _ => Err("expected platt, temperature or none".into()),
+    }
 }
 
 /// A count of at least 1.
@@ -356,6 +375,9 @@ impl ModelArgs {
             summary_dropout: self.summary_dropout.unwrap_or(base.summary_dropout),
             rescale_shown_summary: self.rescale_shown_summary.unwrap_or(base.rescale_shown_summary),
             summary_trees: self.summary_trees.unwrap_or(base.summary_trees),
+            // Fitted after training (`fit`), never chosen on the command line.
+            calibration_scale: base.calibration_scale,
+            calibration_shift: base.calibration_shift,
         };
         config.validate()?;
         Ok(config)

@@ -47,7 +47,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         (None, false) => None,
     };
     let started = std::time::Instant::now();
-    let (trained, runs) = fit(&model, &train, &args.train, &data, test.as_ref(), "train", true);
+    let (trained, runs, calibrated) = fit(&model, &train, &args.train, &data, test.as_ref(), "train", true);
     let seconds = started.elapsed().as_secs_f64();
     for s in &trained.history {
         let select = s.select_loss.map_or(String::new(), |l| format!(" select_loss {l:.5}"));
@@ -58,6 +58,14 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             if s.selected { " *" } else { "" }
         );
     }
+    if let Some(c) = &calibrated {
+        let [e0, e1, e2] = c.ece_none_temperature_platt;
+        let [l0, l1, l2] = c.log_loss_none_temperature_platt;
+        eprintln!(
+            "calibration ({:?}) on {} set-aside clips ({} risky): risk = σ({:.4} · margin + {:.4}); on them, ECE (10 bins) / log loss: none {e0:.4} / {l0:.4}, temperature {e1:.4} / {l1:.4}, platt {e2:.4} / {l2:.4}",
+            c.kind, c.clips, c.risky, c.calibration.scale, c.calibration.shift
+        );
+    }
     // The model file carries everything but the timing, so the same command writes the same bytes.
     let metadata = serde_json::json!({
         "data": args.data,
@@ -66,16 +74,19 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "model": trained.model.config,
         "train": train,
         "val_frac": args.train.val_frac,
+        "calibration_frac": args.train.calibration_frac,
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
         "best_epoch": trained.best_epoch,
         "runs": runs,
         "class_weights": trained.class_weights,
+        "calibration": calibrated,
         "history": trained.history,
     });
     let mut summary = metadata.clone();
     summary["seconds"] = seconds.into();
     let epochs_run = runs.iter().map(|r| r.epochs).sum::<usize>().max(1);
-    summary["clips_per_second"] = ((data.len() * epochs_run) as f64 / seconds).into();
+    let trained_on = data.len() - calibrated.as_ref().map_or(0, |c| c.clips);
+    summary["clips_per_second"] = ((trained_on * epochs_run) as f64 / seconds).into();
     // The trained model's own config: with independent members it holds them all.
     let header = ModelHeader::new(trained.model.config.clone(), graph, metadata);
     let bytes = to_bytes(&trained.model, &header).map_err(|e| e.to_string())?;
@@ -88,8 +99,8 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
     std::fs::write(&summary_path, text).map_err(|e| format!("{}: {e}", summary_path.display()))?;
     outln!(
-        "trained on {} clips in {seconds:.1} s; selected epoch {}; wrote {} and {}",
-        data.len(),
+        "trained on {trained_on} clips ({} set aside for the calibration) in {seconds:.1} s; selected epoch {}; wrote {} and {}",
+        data.len() - trained_on,
         trained.best_epoch,
         args.out.display(),
         summary_path.display()
