@@ -18,9 +18,9 @@ use crate::opts::TrainArgs;
 /// `seed`, `seed + 1`, …, each with a validation split of its own) averaged in one model, whose
 /// selected epoch and history are the first run's; with [`ModelConfig::summary_trees`], the trees
 /// fitted on all of `data` once the network is trained. With `args.calibration` (not `none`) and
-/// `args.calibration_frac` > 0, a stratified share of `data` is first set aside from all of this
-/// (no network trains or selects on it, no tree is fitted on it), and the finished model's risk
-/// margin is calibrated on it ([`Calibrated`]). Also returns every run's [`Run`] and the
+/// [`TrainConfig::calibration_frac`] above 0, that stratified share of `data` is first set aside
+/// from all of this (no network trains or selects on it, no tree is fitted on it), and the
+/// finished model's risk margin is calibrated on it ([`Calibrated`]). Also returns every run's [`Run`] and the
 /// calibration. With `show_bar`, progress shows as a bar prefixed by `label`; without, not at all
 /// (for worker processes, whose bars would garble one another).
 pub fn fit(
@@ -32,10 +32,14 @@ pub fn fit(
     label: &str,
     show_bar: bool,
 ) -> (Trained, Vec<Run>, Option<Calibrated>) {
-    let calibrating = args.calibration != CalibrationKind::None && args.calibration_frac > 0.0;
-    let Some((rest, held_out)) =
-        calibrating.then(|| stratified_split(&data.labels, args.calibration_frac, &mut Rng::new(config.seed ^ 0xCA11)))
-    else {
+    let calibrating = args.calibration != CalibrationKind::None && config.calibration_frac > 0.0;
+    let Some((rest, held_out)) = calibrating.then(|| {
+        stratified_split(
+            &data.labels,
+            config.calibration_frac,
+            &mut Rng::new(config.seed ^ 0xCA11),
+        )
+    }) else {
         let (trained, runs) = fit_uncalibrated(model, config, args, data, test, label, show_bar);
         return (trained, runs, None);
     };

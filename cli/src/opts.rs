@@ -246,15 +246,15 @@ pub struct TrainArgs {
     /// `--members`, trained together; not in the paper) [paper: 1, kinematic: 3].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=8))]
     pub independent_members: Option<u64>,
-    /// Calibrate the trained model's risk on a stratified split of the training clips set aside
-    /// before anything is trained (not in the paper): `platt` (σ(a · margin + b)), `temperature`
-    /// (σ(a · margin)) or `none` (every clip trains, the risk as trained) [platt].
+    /// How to calibrate the trained model's risk on the clips `--calibration-frac` sets aside
+    /// (not in the paper): `platt` (σ(a · margin + b)), `temperature` (σ(a · margin)) or `none`
+    /// (no clip set aside, the risk as trained) [platt].
     #[arg(long, default_value = "platt", value_parser = parse_calibration)]
     pub calibration: CalibrationKind,
-    /// Fraction of the training clips set aside for `--calibration`, in [0, 1) (0: no
-    /// calibration).
-    #[arg(long, default_value_t = 0.15, value_parser = fraction_below_one)]
-    pub calibration_frac: f64,
+    /// Fraction of the training clips set aside (stratified, before anything is trained) to
+    /// calibrate the risk on, in [0, 1) (0: no calibration) [paper: 0, kinematic: 0.15].
+    #[arg(long, value_parser = fraction_below_one)]
+    pub calibration_frac: Option<f64>,
 }
 
 fn parse_calibration(s: &str) -> Result<CalibrationKind, String> {
@@ -401,6 +401,10 @@ impl TrainArgs {
             independent_members: self
                 .independent_members
                 .map_or(base.independent_members, |n| n as usize),
+            calibration_frac: match self.calibration {
+                CalibrationKind::None => 0.0,
+                _ => self.calibration_frac.unwrap_or(base.calibration_frac),
+            },
         }
     }
 }

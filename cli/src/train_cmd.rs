@@ -74,7 +74,6 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "model": trained.model.config,
         "train": train,
         "val_frac": args.train.val_frac,
-        "calibration_frac": args.train.calibration_frac,
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
         "best_epoch": trained.best_epoch,
         "runs": runs,

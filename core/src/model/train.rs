@@ -57,19 +57,25 @@ pub struct TrainConfig {
     /// paper.
     #[config(default = 1)]
     pub independent_members: usize,
+    /// Share of the training clips set aside (stratified, before anything is trained) to
+    /// calibrate the finished model's risk on (`model::calibration`; 0: none, every clip trains).
+    /// Not in the paper.
+    #[config(default = 0.0)]
+    pub calibration_frac: f64,
 }
 
 impl TrainConfig {
     /// The training of [`ModelConfig::kinematic`], chosen on validation data (see
     /// `docs/model-card.md`): a larger learning rate, early stopping after 20 epochs without a
-    /// better validation loss, mirror images, and the average of three models trained one after
-    /// the other.
+    /// better validation loss, mirror images, the average of three models trained one after
+    /// the other, and 15 % of the clips set aside for the calibration.
     pub fn kinematic() -> Self {
         Self {
             lr: 1e-3,
             patience: Some(20),
             mirror: true,
             independent_members: 3,
+            calibration_frac: 0.15,
             ..Self::new()
         }
     }
