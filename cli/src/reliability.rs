@@ -147,7 +147,7 @@ mod tests {
 
     #[test]
     fn the_diagram_has_a_dot_per_non_empty_bin() {
-        let bins = scenerisk_core::metrics::reliability(&[0, 1, 1], &[0.1, 0.8, 0.9], BINS);
+        let bins = scenerisk_core::metrics::reliability(&[0, 1, 1], &[0.15, 0.55, 0.95], BINS);
         let svg = svg("t <1>", &[("model".into(), bins)]);
         assert_eq!(svg.matches("<circle").count(), 3);
         assert!(svg.contains("t &lt;1&gt;") && svg.ends_with("</svg>\n"));

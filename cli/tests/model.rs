@@ -332,7 +332,7 @@ fn eval_in_worker_processes_matches_one_process() {
         .lines()
         .find(|l| l.starts_with("best config | split  2:"))
         .unwrap();
-    let after = |key: &str| line.split(key).nth(1).unwrap().split([' ', ')']).next().unwrap();
+    let after = |key: &str| line.split(key).nth(1).unwrap().split([' ', ')', ',']).next().unwrap();
     let report = format!(
         "best config split 2/2: done, epoch {} selected, test acc {} auc {}\n",
         after("(epoch "),
