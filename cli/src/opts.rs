@@ -4,6 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use scenerisk_core::import::OnError;
+use scenerisk_core::model::calibration::CalibrationKind;
 use scenerisk_core::model::train::TrainConfig;
 use scenerisk_core::model::{Aggregation, Conv, ModelConfig, Pooling, Readout, Temporal};
 use scenerisk_core::{Clip, GraphConfig};
@@ -245,6 +246,24 @@ pub struct TrainArgs {
     /// `--members`, trained together; not in the paper) [paper: 1, kinematic: 3].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=8))]
     pub independent_members: Option<u64>,
+    /// How to calibrate the trained model's risk on the clips `--calibration-frac` sets aside
+    /// (not in the paper): `platt` (σ(a · margin + b)), `temperature` (σ(a · margin)) or `none`
+    /// (no clip set aside, the risk as trained) [platt].
+    #[arg(long, default_value = "platt", value_parser = parse_calibration)]
+    pub calibration: CalibrationKind,
+    /// Fraction of the training clips set aside (stratified, before anything is trained) to
+    /// calibrate the risk on, in [0, 1) (0: no calibration) [paper: 0, kinematic: 0.15].
+    #[arg(long, value_parser = fraction_below_one)]
+    pub calibration_frac: Option<f64>,
+}
+
+fn parse_calibration(s: &str) -> Result<CalibrationKind, String> {
+    match s {
+        "none" => Ok(CalibrationKind::None),
+        "temperature" => Ok(CalibrationKind::Temperature),
+        "platt" => Ok(CalibrationKind::Platt),
+        _ => Err("expected platt, temperature or none".into()),
+    }
 }
 
 /// A count of at least 1.
@@ -356,6 +375,9 @@ impl ModelArgs {
             summary_dropout: self.summary_dropout.unwrap_or(base.summary_dropout),
             rescale_shown_summary: self.rescale_shown_summary.unwrap_or(base.rescale_shown_summary),
             summary_trees: self.summary_trees.unwrap_or(base.summary_trees),
+            // Fitted after training (`fit`), never chosen on the command line.
+            calibration_scale: base.calibration_scale,
+            calibration_shift: base.calibration_shift,
         };
         config.validate()?;
         Ok(config)
@@ -379,6 +401,10 @@ impl TrainArgs {
             independent_members: self
                 .independent_members
                 .map_or(base.independent_members, |n| n as usize),
+            calibration_frac: match self.calibration {
+                CalibrationKind::None => 0.0,
+                _ => self.calibration_frac.unwrap_or(base.calibration_frac),
+            },
         }
     }
 }
