@@ -36,21 +36,26 @@ const errors = [];
 page.on('pageerror', (e) => errors.push(String(e)));
 page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); });
 const shot = async (name) => page.screenshot({ path: path.join(ART, `${name}.png`), fullPage: true });
-// Report loads of one campaign in flight at once (the dashboard never starts a second before
-// the first is done; a campaign left while its load runs may overlap the next one's).
-let mostInFlight = 0, reportLoads = 0;
-const inFlight = new Map();
+// Report loads: counted as the page sends them, and how many of one campaign's are in flight at
+// once, measured in the page itself (its fetch wrapped), so the check does not depend on when the
+// browser reports a response finished.
+let reportLoads = 0;
 const isReport = (r) => /\/api\/v1\/campaigns\/\d+\/aggregates$/.test(new URL(r.url()).pathname);
-const key = (r) => new URL(r.url()).pathname;
-page.on('request', (r) => {
-  if (!isReport(r)) return;
-  reportLoads++;
-  inFlight.set(key(r), (inFlight.get(key(r)) ?? 0) + 1);
-  mostInFlight = Math.max(mostInFlight, inFlight.get(key(r)));
+page.on('request', (r) => { if (isReport(r)) reportLoads++; });
+await page.addInitScript(() => {
+  const plain = window.fetch.bind(window);
+  const inFlight = new Map();
+  window.__reportLoads = { most: 0, log: [] };
+  window.fetch = (input, init) => {
+    const url = new URL(typeof input === 'string' ? input : input.url, location.href).pathname;
+    if (!/\/api\/v1\/campaigns\/\d+\/aggregates$/.test(url)) return plain(input, init);
+    inFlight.set(url, (inFlight.get(url) ?? 0) + 1);
+    window.__reportLoads.most = Math.max(window.__reportLoads.most, inFlight.get(url));
+    window.__reportLoads.log.push(`${Math.round(performance.now())} start ${url} (${inFlight.get(url)})`);
+    const settle = () => { inFlight.set(url, inFlight.get(url) - 1); window.__reportLoads.log.push(`${Math.round(performance.now())} end ${url}`); };
+    return plain(input, init).then((r) => { settle(); return r; }, (e) => { settle(); throw e; });
+  };
 });
-const done = (r) => { if (isReport(r)) inFlight.set(key(r), inFlight.get(key(r)) - 1); };
-page.on('requestfinished', done);
-page.on('requestfailed', done);
 
 await page.goto(BASE + '/admin');
 await page.getByLabel('Admin token', { exact: true }).fill(ADMIN);
@@ -186,8 +191,9 @@ await page.evaluate(() => {
 await page.waitForFunction(() => true);
 await page.waitForTimeout(1000);
 assert.ok(reportLoads > before, 'reloads when shown again');
-assert.equal(mostInFlight, 1, 'never two report loads of one campaign in flight at once');
-log('report loads', reportLoads, 'at most', mostInFlight, 'in flight');
+const measured = await page.evaluate(() => window.__reportLoads);
+assert.equal(measured.most, 1, `never two report loads of one campaign in flight at once: ${measured.log.join('; ')}`);
+log('report loads', reportLoads, 'at most', measured.most, 'in flight');
 
 assert.deepEqual(errors.filter((e) => !e.includes('net::ERR_FAILED') && !e.includes('Failed to load resource')), [], 'no page errors');
 await browser.close();
