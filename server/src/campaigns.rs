@@ -3,7 +3,7 @@
 use axum::Json;
 use axum::extract::State;
 
-use axum::http::{Extensions, HeaderMap, StatusCode};
+use axum::http::StatusCode;
 use scenerisk_core::labels::LabelRule;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -11,7 +11,7 @@ use sqlx::Row;
 use sqlx::any::AnyRow;
 
 use crate::AppState;
-use crate::auth::{Caller, hash_token, new_token, request_client};
+use crate::auth::{Caller, hash_token, new_token};
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
 
@@ -281,88 +281,6 @@ pub async fn create_invite(
     Ok((
         StatusCode::CREATED,
         Json(json!({"invite_token": token, "invite_id": invite_id, "url": url, "max_uses": max_uses})),
-    ))
-}
-
-/// A join request: the invite token and an optional display name.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Join {
-    invite_token: String,
-    #[serde(default)]
-    name: Option<String>,
-}
-
-/// `POST /api/v1/join`: trade an invite token for an annotator token (rate-limited per client).
-pub async fn join(
-    State(state): State<AppState>,
-    extensions: Extensions,
-    headers: HeaderMap,
-    ApiJson(join): ApiJson<Join>,
-) -> ApiResult<(StatusCode, Json<Value>)> {
-    let client = request_client(&state, &extensions, &headers);
-    // Failed tries have a small budget; successful ones a larger one, so a class behind one
-    // address can all join with a good link while a leaked link cannot flood the campaign.
-    state.join_limiter().check(&client)?;
-    state.successful_join_limiter().check(&client)?;
-    let name = match join.name.as_deref().map(str::trim).filter(|n| !n.is_empty()) {
-        Some(name) => Some(check_text("name", name, MAX_ANNOTATOR_NAME_CHARS)?.to_owned()),
-        None => None,
-    };
-    let invite_hash = hash_token(join.invite_token.trim());
-    let mut ledger = state.write_lock().await;
-    let mut tx = state.db().pool.begin().await?;
-    let invite = sqlx::query("SELECT campaign_id, uses, max_uses, revoked_at FROM invites WHERE hash = $1")
-        .bind(&invite_hash)
-        .fetch_optional(&mut *tx)
-        .await?;
-    let Some(invite) = invite else {
-        return Err(state.join_limiter().failed_join(&client));
-    };
-    let (campaign_id, uses, max_uses): (i64, i64, Option<i64>) =
-        (invite.try_get(0)?, invite.try_get(1)?, invite.try_get(2)?);
-    crate::invites::refuse_unusable(uses, max_uses, invite.try_get(3)?)?;
-    ledger.changing(&mut tx, campaign_id).await?;
-    let token = new_token();
-    let seed = i64::from_str_radix(&token[..15], 16).unwrap_or(0);
-    let name = name.unwrap_or_else(|| format!("annotator-{}", &token[..6]));
-    let now = now_ms();
-    let id: i64 = sqlx::query(
-        "INSERT INTO annotators (campaign_id, name, seed, created_at) VALUES ($1, $2, $3, $4) RETURNING id",
-    )
-    .bind(campaign_id)
-    .bind(&name)
-    .bind(seed)
-    .bind(now)
-    .fetch_one(&mut *tx)
-    .await?
-    .try_get(0)?;
-    sqlx::query("INSERT INTO tokens (hash, role, annotator_id, created_at) VALUES ($1, 'annotator', $2, $3)")
-        .bind(hash_token(&token))
-        .bind(id)
-        .bind(now)
-        .execute(&mut *tx)
-        .await?;
-    // Conditional, so servers sharing the database can never use an invite beyond max_uses.
-    let counted = sqlx::query(
-        "UPDATE invites SET uses = uses + 1 WHERE hash = $1 AND revoked_at IS NULL \
-         AND (max_uses IS NULL OR uses < max_uses)",
-    )
-    .bind(&invite_hash)
-    .execute(&mut *tx)
-    .await?;
-    if counted.rows_affected() == 0 {
-        return Err(ApiError::forbidden("this invite link has been used up"));
-    }
-    tx.commit().await?;
-    // No reload: the loaded ledger gains the annotator (the version it bumped is its own).
-    ledger.committed(campaign_id);
-    ledger.add_annotator(campaign_id, id, seed);
-    drop(ledger);
-    state.successful_join_limiter().count(&client);
-    Ok((
-        StatusCode::CREATED,
-        Json(json!({"token": token, "annotator_id": id, "campaign_id": campaign_id, "name": name})),
     ))
 }
 

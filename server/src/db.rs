@@ -16,6 +16,8 @@ const SCHEMA_V2: &str = include_str!("../migrations/0002_ledger_version.sql");
 const SCHEMA_V3: &str = include_str!("../migrations/0003_revocation.sql");
 /// The reveal's answers, watched time, full-play campaigns; `{{ID_PRIMARY_KEY}}` as in V1.
 const SCHEMA_V4: &str = include_str!("../migrations/0004_answers.sql");
+/// Crowd-platform participant ids.
+const SCHEMA_V5: &str = include_str!("../migrations/0005_participants.sql");
 
 /// Which database the pool talks to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -127,6 +129,13 @@ async fn migrate(db: &Db) -> Result<(), sqlx::Error> {
             Cow::Borrowed("answers"),
             MigrationType::Simple,
             Cow::Owned(SCHEMA_V4.replace("{{ID_PRIMARY_KEY}}", id)),
+            false,
+        ),
+        Migration::new(
+            5,
+            Cow::Borrowed("participants"),
+            MigrationType::Simple,
+            Cow::Owned(SCHEMA_V5.replace("{{ID_PRIMARY_KEY}}", id)),
             false,
         ),
     ];

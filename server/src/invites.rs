@@ -1,5 +1,5 @@
 //! Checking an invite link before joining, so the join page can say at once that a link is
-//! unknown, used up or revoked (joining itself is `campaigns::join`), and the owner's list of a
+//! unknown, used up or revoked (joining itself is `join::join`), and the owner's list of a
 //! campaign's invites with their joins, and revoking one.
 
 use axum::Json;

@@ -15,6 +15,7 @@ pub mod db;
 pub mod error;
 pub mod gold;
 pub mod invites;
+pub mod join;
 pub mod ledger;
 pub mod precompress;
 pub mod ratings;
@@ -246,7 +247,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .route("/campaigns/{id}/export/clips.jsonl", get(reports::export_clips))
         .route("/campaigns/{id}/export/labels.txt", get(reports::export_label_txt))
         .route("/admin/rotate-token", post(auth::rotate_admin_token))
-        .route("/join", post(campaigns::join).layer(limited(PUBLIC_BODY_LIMIT)))
+        .route("/join", post(join::join).layer(limited(PUBLIC_BODY_LIMIT)))
         .route("/invites/check", post(invites::check).layer(limited(PUBLIC_BODY_LIMIT)))
         .route("/me", get(campaigns::me))
         .route("/next", get(annotate::next))

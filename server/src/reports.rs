@@ -325,14 +325,24 @@ pub async fn get_annotators(
     cached(&state, id, "annotators", async || {
         let pool = &state.db().pool;
         let gold = gold::scores(pool, id).await?;
-        let people =
-            sqlx::query("SELECT id, name, paused, revoked_at FROM annotators WHERE campaign_id = $1 ORDER BY id")
-                .bind(id)
-                .fetch_all(pool)
-                .await?;
-        let people: Vec<(i64, String, i64, Option<i64>)> = people
+        let people = sqlx::query(
+            "SELECT id, name, paused, revoked_at, external_id FROM annotators WHERE campaign_id = $1 ORDER BY id",
+        )
+        .bind(id)
+        .fetch_all(pool)
+        .await?;
+        type Person = (i64, String, i64, Option<i64>, Option<String>);
+        let people: Vec<Person> = people
             .iter()
-            .map(|r| Ok((r.try_get(0)?, r.try_get(1)?, r.try_get(2)?, r.try_get(3)?)))
+            .map(|r| {
+                Ok((
+                    r.try_get(0)?,
+                    r.try_get(1)?,
+                    r.try_get(2)?,
+                    r.try_get(3)?,
+                    r.try_get(4)?,
+                ))
+            })
             .collect::<Result<_, sqlx::Error>>()?;
         let times =
             sqlx::query("SELECT annotator_id, time_on_task_ms FROM ratings WHERE campaign_id = $1 AND phase = 'blind'")
@@ -346,12 +356,13 @@ pub async fn get_annotators(
         }
         blocking(move || {
             let mut out = Vec::with_capacity(people.len());
-            for (a, name, paused, revoked_at) in people {
+            for (a, name, paused, revoked_at, external_id) in people {
                 let mut t = by_annotator.remove(&a).unwrap_or_default();
                 t.sort_unstable();
                 let score = gold.get(&a).copied().unwrap_or_default();
                 out.push(json!({
-                    "annotator_id": a, "name": name, "paused": paused != 0, "revoked": revoked_at.is_some(),
+                    "annotator_id": a, "name": name, "external_id": external_id, "paused": paused != 0,
+                    "revoked": revoked_at.is_some(),
                     "blind_ratings": t.len(),
                     "median_time_on_task_ms": t.get(t.len() / 2), "gold_rated": score.rated,
                     "gold_passed": score.passed, "gold_score": score.fraction(),

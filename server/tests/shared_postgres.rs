@@ -145,3 +145,35 @@ async fn a_server_sees_annotators_and_clips_added_through_another() {
     assert_eq!(status, StatusCode::OK, "{body}");
     assert_eq!(second.next(&late).await.as_deref(), Some("added-later"));
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn racing_joins_with_one_external_id_on_three_servers_make_one_annotator() {
+    let Some(servers) = three_servers().await else { return };
+    let c = servers[0].campaign(json!({})).await;
+    let invite = servers[0].invite(c, "").await;
+    let ids = json!({"external_id": "PID-race", "study_id": "S", "session_id": "X"});
+    let joins = servers
+        .iter()
+        .cycle()
+        .take(6)
+        .map(|server| server.join_with(&invite, ids.clone()));
+    let joined = futures::future::join_all(joins).await;
+    let created = joined
+        .iter()
+        .filter(|(status, _)| *status == StatusCode::CREATED)
+        .count();
+    let resumed = joined.iter().filter(|(status, _)| *status == StatusCode::OK).count();
+    assert_eq!((created, resumed), (1, 5), "{joined:?}");
+    assert!(
+        joined
+            .iter()
+            .all(|(_, body)| body["annotator_id"] == joined[0].1["annotator_id"])
+    );
+    let rows: i64 = sqlx::query("SELECT COUNT(*) FROM annotators WHERE campaign_id = $1")
+        .bind(c)
+        .fetch_one(&servers[0].state.db().pool)
+        .await
+        .unwrap()
+        .get(0);
+    assert_eq!(rows, 1);
+}

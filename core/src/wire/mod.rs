@@ -2,11 +2,13 @@
 //! (serde only, so it compiles for `wasm32-unknown-unknown`): ratings, answers, aggregates, the model's
 //! predictions and the app's pages. `docs/api.md` documents the routes that carry them.
 
+mod crowd;
 mod page;
 mod prediction;
 mod rating;
 mod report;
 
+pub use crowd::JoinRequest;
 pub use page::Page;
 pub use prediction::{FrameAttention, Prediction, clip_weights, top_vehicle};
 pub use rating::{Answer, Phase, Rating, Submission};

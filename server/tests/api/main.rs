@@ -1,5 +1,6 @@
 //! The annotation API end to end through the router (`tower::ServiceExt::oneshot`), one behaviour
-//! per test: auth, assignment, ratings, the reveal and its answers, bad input, imports, reports, invites.
+//! per test: auth, assignment, ratings, the reveal and its answers, bad input, imports, reports, invites,
+//! crowd-platform participants.
 
 #[path = "../common/mod.rs"]
 mod common;
@@ -12,6 +13,7 @@ mod batching;
 mod imports;
 mod invites;
 mod operators;
+mod participants;
 mod ratings;
 mod reports;
 mod reveal;

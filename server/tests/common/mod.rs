@@ -163,6 +163,33 @@ impl TestApp {
             .await
     }
 
+    /// POST /join with `ids` (`external_id`, `study_id`, `session_id`, `name`) beside the invite.
+    pub async fn join_with(&self, invite: &str, ids: Value) -> (StatusCode, Value) {
+        let mut body = json!({"invite_token": invite});
+        body.as_object_mut().unwrap().extend(ids.as_object().unwrap().clone());
+        self.send(
+            "POST",
+            "/api/v1/join",
+            None,
+            Some(Body::from(body.to_string())),
+            "application/json",
+        )
+        .await
+    }
+
+    /// A new invite token of `campaign` (`query`: e.g. `?max_uses=1`, or empty).
+    pub async fn invite(&self, campaign: i64, query: &str) -> String {
+        let (status, invite) = self
+            .post(
+                &format!("/api/v1/campaigns/{campaign}/invites{query}"),
+                ADMIN,
+                json!({}),
+            )
+            .await;
+        assert_eq!(status, StatusCode::CREATED, "{invite}");
+        invite["invite_token"].as_str().unwrap().to_owned()
+    }
+
     /// The clip id `next` hands to `token`.
     pub async fn next(&self, token: &str) -> Option<String> {
         let (status, body) = self.get("/api/v1/next", token).await;

@@ -1,0 +1,108 @@
+//! The crowd-platform bodies: a join carrying the participant's platform ids.
+
+use serde::{Deserialize, Serialize};
+
+/// `POST /api/v1/join`: the invite token, an optional display name and the ids a crowd platform
+/// put in the study link (Prolific's `PROLIFIC_PID`, `STUDY_ID`, `SESSION_ID`; Mechanical Turk's
+/// `workerId`, `hitId`, `assignmentId`; or a generic `pid`).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JoinRequest {
+    /// The invite token from the link.
+    pub invite_token: String,
+    /// Display name (optional; the external id stands in for it when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
+    /// The participant's platform id: one annotator per external id per campaign.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub external_id: Option<String>,
+    /// The platform's study (Prolific `STUDY_ID`, MTurk `hitId`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub study_id: Option<String>,
+    /// The platform's session (Prolific `SESSION_ID`, MTurk `assignmentId`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub session_id: Option<String>,
+}
+
+/// The query parameters each platform's id arrives in, in order of preference, per field.
+pub const EXTERNAL_ID_PARAMS: [&str; 3] = ["PROLIFIC_PID", "workerId", "pid"];
+/// The query parameters of the study id.
+pub const STUDY_ID_PARAMS: [&str; 2] = ["STUDY_ID", "hitId"];
+/// The query parameters of the session id.
+pub const SESSION_ID_PARAMS: [&str; 2] = ["SESSION_ID", "assignmentId"];
+
+impl JoinRequest {
+    /// A join with `invite_token` and the platform ids found in `query` (a URL query string
+    /// without the `?`, as `location.search` gives it after its first character); empty values
+    /// are ignored, `+` and `%XX` are decoded.
+    pub fn from_query(invite_token: &str, query: &str) -> Self {
+        let pairs: Vec<(String, String)> = query
+            .split('&')
+            .filter_map(|pair| pair.split_once('='))
+            .map(|(k, v)| (decode(k), decode(v)))
+            .filter(|(_, v)| !v.trim().is_empty())
+            .collect();
+        let first = |names: &[&str]| {
+            names
+                .iter()
+                .find_map(|name| pairs.iter().find(|(k, _)| k == name).map(|(_, v)| v.trim().to_owned()))
+        };
+        Self {
+            invite_token: invite_token.to_owned(),
+            name: None,
+            external_id: first(&EXTERNAL_ID_PARAMS),
+            study_id: first(&STUDY_ID_PARAMS),
+            session_id: first(&SESSION_ID_PARAMS),
+        }
+    }
+}
+
+/// Percent-decodes a query component (`+` is a space); invalid escapes are kept as they are.
+fn decode(text: &str) -> String {
+    let bytes = text.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        match bytes[i] {
+            b'+' => out.push(b' '),
+            b'%' if i + 2 < bytes.len() => {
+                let hex = std::str::from_utf8(&bytes[i + 1..i + 3]).ok();
+                match hex.and_then(|h| u8::from_str_radix(h, 16).ok()) {
+                    Some(b) => {
+                        out.push(b);
+                        i += 2;
+                    }
+                    None => out.push(b'%'),
+                }
+            }
+            b => out.push(b),
+        }
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prolific_ids_are_read_from_the_query() {
+        let join = JoinRequest::from_query("t", "PROLIFIC_PID=abc123&STUDY_ID=s%2D1&SESSION_ID=x+y&other=1");
+        assert_eq!(join.external_id.as_deref(), Some("abc123"));
+        assert_eq!(join.study_id.as_deref(), Some("s-1"));
+        assert_eq!(join.session_id.as_deref(), Some("x y"));
+    }
+
+    #[test]
+    fn mturk_ids_and_empty_values() {
+        let join = JoinRequest::from_query("t", "workerId=W1&hitId=&assignmentId=A9&pid=ignored");
+        assert_eq!(join.external_id.as_deref(), Some("W1"));
+        assert_eq!(join.study_id, None, "an empty value is no id");
+        assert_eq!(join.session_id.as_deref(), Some("A9"));
+        assert_eq!(
+            JoinRequest::from_query("t", "pid=%zz").external_id.as_deref(),
+            Some("%zz")
+        );
+    }
+}
