@@ -41,9 +41,9 @@ pub async fn next(
         .map(str::to_owned)
         .collect();
     let Some((clip_id, expires_at)) = commit::next(&state, annotator, campaign_id, skip).await? else {
-        return Ok(
-            Json(json!({"done": true, "message": "no clip needs your rating right now; thank you"})).into_response(),
-        );
+        let (study, message) = crate::participant::nothing_left(&state, annotator, campaign_id).await?;
+        let message = message.unwrap_or_else(|| "no clip needs your rating right now; thank you".into());
+        return Ok(Json(json!({"done": true, "state": study, "message": message})).into_response());
     };
     let view = clip_view(&state, campaign_id, clip_id).await?;
     // The stored annotator view is spliced in as is (it was written by `Clip::to_json_line`).

@@ -7,7 +7,9 @@
 //!    one); an open lease not listed in `?skip=` is handed out again.
 //! 2. Assignment number `seq` is a gold turn when `seq < 3`, or when the annotator's seeded hash of
 //!    `seq` falls below the campaign's gold rate; gold clips are given in the annotator's order.
-//! 3. Otherwise the candidates are non-gold clips the annotator never had whose completed blind
+//! 3. Nothing more once the annotator's rated plus held clips reach the campaign's `quota`, or
+//!    its `time_limit_minutes` since joining passed.
+//! 4. Otherwise the candidates are non-gold clips the annotator never had whose completed blind
 //!    ratings plus open leases are below the overlap k; the clip closest to completion wins, ties
 //!    in the annotator's seeded random order.
 
@@ -31,6 +33,9 @@ pub async fn lease(
     campaign.refuse_paused(annotator)?;
     campaign.rank_clips(annotator);
     let now = now_ms();
+    if campaign.time_is_up(annotator, now) {
+        return Ok(None);
+    }
     let skip: Vec<&str> = skip.iter().map(String::as_str).collect();
     let (clip, expires_at) = match campaign.choose(annotator, now, &skip) {
         Choice::Existing(clip, expires) => (clip, expires),

@@ -36,6 +36,16 @@ pub struct NewCampaign {
     model_file: Option<String>,
     #[serde(default)]
     require_full_play: bool,
+    #[serde(default)]
+    quota: Option<i64>,
+    #[serde(default)]
+    time_limit_minutes: Option<i64>,
+    #[serde(default)]
+    completion_code: Option<String>,
+    #[serde(default)]
+    completion_url: Option<String>,
+    #[serde(default)]
+    screened_out_message: Option<String>,
 }
 
 fn default_overlap() -> i64 {
@@ -58,6 +68,12 @@ pub const MAX_INVITE_USES: i64 = 1_000_000;
 const MAX_NAME_CHARS: usize = 200;
 /// Longest instructions, in characters.
 const MAX_INSTRUCTIONS_CHARS: usize = 20_000;
+/// Largest quota of blind ratings per participant.
+pub const MAX_QUOTA: i64 = 100_000;
+/// Longest time limit: a week, in minutes.
+pub const MAX_TIME_LIMIT_MINUTES: i64 = 7 * 24 * 60;
+/// Longest message to participants (screened out, declined), in characters.
+pub const MAX_MESSAGE_CHARS: usize = 2_000;
 
 /// A 422 naming `field` unless `value` lies in `range`.
 fn check_range<T: PartialOrd + std::fmt::Display>(
@@ -100,6 +116,26 @@ impl NewCampaign {
         if let Some(url) = &self.model_file {
             check_model_file(url)?;
         }
+        if let Some(quota) = self.quota {
+            check_range("quota", quota, 1..=MAX_QUOTA)?;
+        }
+        if let Some(minutes) = self.time_limit_minutes {
+            check_range("time_limit_minutes", minutes, 1..=MAX_TIME_LIMIT_MINUTES)?;
+        }
+        if let Some(code) = &self.completion_code {
+            let allowed = |c: char| c.is_ascii_alphanumeric() || c == '-' || c == '_';
+            if code.is_empty() || code.len() > 64 || !code.chars().all(allowed) {
+                return Err(ApiError::invalid(
+                    "completion_code: expected 1 to 64 ASCII letters, digits, - and _",
+                ));
+            }
+        }
+        if let Some(url) = &self.completion_url {
+            check_platform_url("completion_url", url)?;
+        }
+        if let Some(message) = &self.screened_out_message {
+            check_text("screened_out_message", message, MAX_MESSAGE_CHARS)?;
+        }
         Ok(())
     }
 }
@@ -127,12 +163,32 @@ pub struct Campaign {
     pub model_file: Option<String>,
     /// Whether the web app unlocks the blind rating only after the clip played through once.
     pub require_full_play: bool,
+    /// Blind ratings (gold clips included) after which a participant is done.
+    pub quota: Option<i64>,
+    /// Minutes after joining after which no more clips are handed out.
+    pub time_limit_minutes: Option<i64>,
+    /// The code a participant who finished is shown (`GET /me`; never before).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub completion_code: Option<String>,
+    /// The platform's completion URL the finished participant's button leads to.
+    pub completion_url: Option<String>,
+    /// What a participant paused for a low gold score is told.
+    pub screened_out_message: Option<String>,
 }
 
 impl Campaign {
     /// The parsed label rule (validated on creation).
     pub fn rule(&self) -> LabelRule {
         self.label_rule.parse().unwrap_or_default()
+    }
+
+    /// The campaign as `caller` may see it: an annotator never gets the completion code here
+    /// (only `GET /me`, once finished).
+    pub fn seen_by(mut self, caller: Caller) -> Self {
+        if matches!(caller, Caller::Annotator { .. }) {
+            self.completion_code = None;
+        }
+        self
     }
 
     fn from_row(row: &AnyRow) -> Result<Self, sqlx::Error> {
@@ -147,12 +203,17 @@ impl Campaign {
             lease_seconds: row.try_get("lease_seconds")?,
             model_file: row.try_get("model_file")?,
             require_full_play: row.try_get::<i64, _>("require_full_play")? != 0,
+            quota: row.try_get("quota")?,
+            time_limit_minutes: row.try_get("time_limit_minutes")?,
+            completion_code: row.try_get("completion_code")?,
+            completion_url: row.try_get("completion_url")?,
+            screened_out_message: row.try_get("screened_out_message")?,
         })
     }
 }
 
 const CAMPAIGN_COLUMNS: &str = "id, name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, \
-     model_file, require_full_play";
+     model_file, require_full_play, quota, time_limit_minutes, completion_code, completion_url, screened_out_message";
 
 /// Loads campaign `id`, or 404.
 pub async fn load(state: &AppState, id: i64) -> ApiResult<Campaign> {
@@ -176,7 +237,7 @@ pub async fn load_for(state: &AppState, caller: Caller, id: i64) -> ApiResult<Ca
     {
         return Err(ApiError::forbidden("annotators can only see their own campaign"));
     }
-    load(state, id).await
+    Ok(load(state, id).await?.seen_by(caller))
 }
 
 /// A campaign's `model_file` is the URL the annotators' browsers load it from: a path on this
@@ -194,6 +255,19 @@ fn check_model_file(url: &str) -> ApiResult<()> {
     Ok(())
 }
 
+/// A 422 naming `field` unless `url` is an `http(s)://` URL of at most 2,048 bytes without
+/// whitespace, control characters or backslashes (a crowd platform's completion or return URL).
+fn check_platform_url(field: &str, url: &str) -> ApiResult<()> {
+    let odd = |c: char| c.is_whitespace() || c.is_control() || c == '\\';
+    let scheme = url.starts_with("https://") || url.starts_with("http://");
+    if !scheme || url.len() > 2048 || url.chars().any(odd) {
+        return Err(ApiError::invalid(format!(
+            "{field}: expected an http(s):// URL of at most 2048 bytes without spaces, got {url:?}"
+        )));
+    }
+    Ok(())
+}
+
 /// `POST /api/v1/campaigns` (admin).
 pub async fn create(
     State(state): State<AppState>,
@@ -203,8 +277,9 @@ pub async fn create(
     caller.require_admin()?;
     new.check()?;
     let row = sqlx::query(&format!(
-        "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, require_full_play, created_at) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) RETURNING {CAMPAIGN_COLUMNS}"
+        "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, require_full_play, created_at, \
+         quota, time_limit_minutes, completion_code, completion_url, screened_out_message) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) RETURNING {CAMPAIGN_COLUMNS}"
     ))
     .bind(new.name.trim().to_owned())
     .bind(new.instructions)
@@ -216,6 +291,11 @@ pub async fn create(
     .bind(new.model_file)
     .bind(i64::from(new.require_full_play))
     .bind(now_ms())
+    .bind(new.quota)
+    .bind(new.time_limit_minutes)
+    .bind(new.completion_code)
+    .bind(new.completion_url)
+    .bind(new.screened_out_message)
     .fetch_one(&state.db().pool)
     .await?;
     Ok((StatusCode::CREATED, Json(Campaign::from_row(&row)?)))
@@ -236,7 +316,8 @@ pub async fn list(State(state): State<AppState>, caller: Caller) -> ApiResult<Js
                 .await?
         }
     };
-    Ok(Json(rows.iter().map(Campaign::from_row).collect::<Result<_, _>>()?))
+    let campaigns: Vec<Campaign> = rows.iter().map(Campaign::from_row).collect::<Result<_, _>>()?;
+    Ok(Json(campaigns.into_iter().map(|c| c.seen_by(caller)).collect()))
 }
 
 /// `GET /api/v1/campaigns/{id}`.
@@ -298,19 +379,14 @@ pub fn check_text<'a>(field: &str, value: &'a str, max_chars: usize) -> ApiResul
     Ok(value)
 }
 
-/// `GET /api/v1/me`: who the token belongs to.
+/// `GET /api/v1/me`: who the token belongs to; for an annotator, where it stands in the study
+/// (`scenerisk_core::wire::Me`, see `participant`).
 pub async fn me(State(state): State<AppState>, caller: Caller) -> ApiResult<Json<Value>> {
     match caller {
         Caller::Admin => Ok(Json(json!({"role": "admin"}))),
         Caller::Annotator { id, campaign_id } => {
-            let row = sqlx::query("SELECT name, paused FROM annotators WHERE id = $1")
-                .bind(id)
-                .fetch_one(&state.db().pool)
-                .await?;
-            let (name, paused): (String, i64) = (row.try_get(0)?, row.try_get(1)?);
-            Ok(Json(
-                json!({"role": "annotator", "annotator_id": id, "campaign_id": campaign_id, "name": name, "paused": paused != 0}),
-            ))
+            let me = crate::participant::me(&state, id, campaign_id).await?;
+            Ok(Json(serde_json::to_value(me).unwrap_or(Value::Null)))
         }
     }
 }

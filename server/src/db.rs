@@ -18,6 +18,8 @@ const SCHEMA_V3: &str = include_str!("../migrations/0003_revocation.sql");
 const SCHEMA_V4: &str = include_str!("../migrations/0004_answers.sql");
 /// Crowd-platform participant ids.
 const SCHEMA_V5: &str = include_str!("../migrations/0005_participants.sql");
+/// Quotas, completion codes and URLs.
+const SCHEMA_V6: &str = include_str!("../migrations/0006_quota.sql");
 
 /// Which database the pool talks to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -136,6 +138,13 @@ async fn migrate(db: &Db) -> Result<(), sqlx::Error> {
             Cow::Borrowed("participants"),
             MigrationType::Simple,
             Cow::Owned(SCHEMA_V5.replace("{{ID_PRIMARY_KEY}}", id)),
+            false,
+        ),
+        Migration::new(
+            6,
+            Cow::Borrowed("quota"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V6),
             false,
         ),
     ];

@@ -226,7 +226,7 @@ async fn join_once(
     tx.commit().await?;
     // No reload: the loaded ledger gains the annotator (the version it bumped is its own).
     ledger.committed(campaign_id);
-    ledger.add_annotator(campaign_id, id, seed);
+    ledger.add_annotator(campaign_id, id, seed, now);
     Ok(Joined {
         token,
         id,

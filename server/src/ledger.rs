@@ -66,6 +66,8 @@ pub struct AnnotatorState {
     pub seed: i64,
     /// Paused for a low gold score.
     pub paused: bool,
+    /// When it joined (ms since the epoch; the campaign's time limit counts from it).
+    pub started_at: i64,
     /// Assignments by clip index.
     pub assigned: HashMap<usize, Assignment>,
     /// The annotator's seeded rank of every clip, by clip index: computed on the annotator's first
@@ -167,10 +169,11 @@ impl Ledger {
     }
 
     /// After a committed join: a loaded campaign gains the annotator (no reload).
-    pub fn add_annotator(&mut self, campaign_id: i64, annotator: i64, seed: i64) {
+    pub fn add_annotator(&mut self, campaign_id: i64, annotator: i64, seed: i64, started_at: i64) {
         if let Some(state) = self.campaigns.get_mut(&campaign_id) {
             let fresh = AnnotatorState {
                 seed,
+                started_at,
                 ..AnnotatorState::default()
             };
             state.annotators.insert(annotator, fresh);
@@ -288,7 +291,7 @@ impl CampaignState {
             index,
             annotators: HashMap::new(),
         };
-        for row in sqlx::query("SELECT id, seed, paused FROM annotators WHERE campaign_id = $1")
+        for row in sqlx::query("SELECT id, seed, paused, created_at FROM annotators WHERE campaign_id = $1")
             .bind(id)
             .fetch_all(pool)
             .await?
@@ -297,6 +300,7 @@ impl CampaignState {
             let annotator = AnnotatorState {
                 seed,
                 paused: paused != 0,
+                started_at: row.try_get(3)?,
                 assigned: HashMap::new(),
                 ranks: Vec::new(),
             };
@@ -412,6 +416,14 @@ impl CampaignState {
         }
     }
 
+    /// Whether the campaign's time limit for the annotator has passed at `now`.
+    pub fn time_is_up(&self, annotator: i64, now: i64) -> bool {
+        let started = self.annotators.get(&annotator).map_or(now, |a| a.started_at);
+        self.campaign
+            .time_limit_minutes
+            .is_some_and(|minutes| now >= started.saturating_add(minutes.saturating_mul(60_000)))
+    }
+
     /// Picks the annotator's next clip (rules in `assign`'s module docs).
     pub fn choose(&self, annotator: i64, now: i64, skip: &[&str]) -> Choice {
         let Some(me) = self.annotators.get(&annotator) else {
@@ -429,6 +441,15 @@ impl CampaignState {
             .find(|(_, c, _)| !skip.contains(&self.clips[*c].clip_id.as_str()))
         {
             return Choice::Existing(clip, expires);
+        }
+        let rated = me.assigned.values().filter(|a| a.completed).count();
+        if self
+            .campaign
+            .quota
+            .is_some_and(|quota| (rated + open.len()) as i64 >= quota)
+        {
+            // Its quota is rated or held: nothing more (held leases were handed out above).
+            return Choice::Done;
         }
         if open.len() >= MAX_OPEN_LEASES {
             return Choice::TooManyLeases;
@@ -492,6 +513,11 @@ mod tests {
                 lease_seconds: 600,
                 model_file: None,
                 require_full_play: false,
+                quota: None,
+                time_limit_minutes: None,
+                completion_code: None,
+                completion_url: None,
+                screened_out_message: None,
             },
             clips,
             index,
@@ -565,6 +591,36 @@ mod tests {
             state.refuse_late_rating(ME, 0, NOW + 10).is_ok(),
             "their leases expired too: the slot is free again"
         );
+    }
+
+    #[test]
+    fn nothing_beyond_the_quota_is_handed_out() {
+        let mut state = campaign(5, 0, 3);
+        state.campaign.quota = Some(2);
+        lease(&mut state, ME, 0, 0, NOW + 10);
+        state.complete(ME, 0);
+        lease(&mut state, ME, 1, 1, NOW + 10);
+        assert_eq!(
+            state.choose(ME, NOW, &[]),
+            Choice::Existing(1, NOW + 10),
+            "the held one"
+        );
+        assert_eq!(
+            state.choose(ME, NOW, &["c1"]),
+            Choice::Done,
+            "rated plus held reach the quota"
+        );
+        state.complete(ME, 1);
+        assert_eq!(state.choose(ME, NOW, &[]), Choice::Done);
+    }
+
+    #[test]
+    fn the_time_limit_counts_from_the_join() {
+        let mut state = campaign(1, 0, 1);
+        state.campaign.time_limit_minutes = Some(1);
+        state.annotators.get_mut(&ME).unwrap().started_at = NOW;
+        assert!(!state.time_is_up(ME, NOW + 59_999));
+        assert!(state.time_is_up(ME, NOW + 60_000));
     }
 
     #[test]

@@ -17,6 +17,7 @@ pub mod gold;
 pub mod invites;
 pub mod join;
 pub mod ledger;
+pub mod participant;
 pub mod precompress;
 pub mod ratings;
 pub mod report_cache;

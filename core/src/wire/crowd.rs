@@ -1,4 +1,5 @@
-//! The crowd-platform bodies: a join carrying the participant's platform ids.
+//! The crowd-platform bodies: a join carrying the participant's platform ids, and where a
+//! participant stands in the study (`GET /api/v1/me`).
 
 use serde::{Deserialize, Serialize};
 
@@ -55,6 +56,54 @@ impl JoinRequest {
             session_id: first(&SESSION_ID_PARAMS),
         }
     }
+}
+
+/// Where an annotator stands in its campaign's study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StudyState {
+    /// Still rating.
+    Rating,
+    /// Rated the quota, or the campaign had nothing left for it: the completion code is shown.
+    Finished,
+    /// Paused for a low gold or attention score: the study ended without a code.
+    ScreenedOut,
+    /// The campaign's time limit passed before the quota was rated.
+    TimeUp,
+}
+
+/// `GET /api/v1/me` for an annotator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Me {
+    /// Always `annotator` here (the admin gets `{role: "admin"}`).
+    pub role: String,
+    /// Annotator id.
+    pub annotator_id: i64,
+    /// Its campaign.
+    pub campaign_id: i64,
+    /// Display name.
+    pub name: String,
+    /// Paused for a low gold score.
+    pub paused: bool,
+    /// The platform id it joined with.
+    #[serde(default)]
+    pub external_id: Option<String>,
+    /// Clips whose blind rating is stored (gold clips included).
+    pub rated: i64,
+    /// The campaign's quota of blind ratings per participant.
+    #[serde(default)]
+    pub quota: Option<i64>,
+    /// Where it stands.
+    pub state: StudyState,
+    /// The completion code: only once `state` is `finished`.
+    #[serde(default)]
+    pub completion_code: Option<String>,
+    /// The platform's completion URL: only once `state` is `finished`.
+    #[serde(default)]
+    pub completion_url: Option<String>,
+    /// What to tell the participant when the study ended for it.
+    #[serde(default)]
+    pub message: Option<String>,
 }
 
 /// Percent-decodes a query component (`+` is a space); invalid escapes are kept as they are.

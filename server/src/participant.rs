@@ -1,0 +1,157 @@
+//! Where a participant stands in a crowd study: the quota, the time limit, the completion code
+//! (`GET /api/v1/me`, and `next` once nothing is left). The code is given only to an annotator that
+//! is not paused and has rated the campaign's `quota` clips or been told nothing is left.
+
+use scenerisk_core::wire::{Me, StudyState};
+use sqlx::Row;
+
+use crate::AppState;
+use crate::campaigns::{self, Campaign};
+use crate::db::now_ms;
+use crate::error::ApiResult;
+
+/// What the database says of one annotator's progress.
+struct Standing {
+    name: String,
+    paused: bool,
+    external_id: Option<String>,
+    started_at: i64,
+    completed_at: Option<i64>,
+    code_shown_at: Option<i64>,
+    rated: i64,
+    open_leases: i64,
+}
+
+/// Reads the annotator's progress.
+async fn standing(state: &AppState, annotator: i64, now: i64) -> ApiResult<Standing> {
+    let pool = &state.db().pool;
+    let row = sqlx::query(
+        "SELECT name, paused, external_id, created_at, completed_at, code_shown_at FROM annotators WHERE id = $1",
+    )
+    .bind(annotator)
+    .fetch_one(pool)
+    .await?;
+    let counts = sqlx::query(
+        "SELECT COALESCE(SUM(CASE WHEN completed_at IS NOT NULL THEN 1 ELSE 0 END), 0), \
+         COALESCE(SUM(CASE WHEN completed_at IS NULL AND expires_at > $2 THEN 1 ELSE 0 END), 0) \
+         FROM assignments WHERE annotator_id = $1",
+    )
+    .bind(annotator)
+    .bind(now)
+    .fetch_one(pool)
+    .await?;
+    Ok(Standing {
+        name: row.try_get(0)?,
+        paused: row.try_get::<i64, _>(1)? != 0,
+        external_id: row.try_get(2)?,
+        started_at: row.try_get(3)?,
+        completed_at: row.try_get(4)?,
+        code_shown_at: row.try_get(5)?,
+        rated: counts.try_get(0)?,
+        open_leases: counts.try_get(1)?,
+    })
+}
+
+/// Whether a campaign runs as a crowd study (a quota or a completion code), so that running out
+/// of clips finishes a participant; other campaigns keep their annotators rating new imports.
+fn is_study(campaign: &Campaign) -> bool {
+    campaign.quota.is_some() || campaign.completion_code.is_some()
+}
+
+/// The study state of `standing` at `now`.
+fn study_state(campaign: &Campaign, standing: &Standing, now: i64) -> StudyState {
+    let time_up = campaign
+        .time_limit_minutes
+        .is_some_and(|m| now >= standing.started_at.saturating_add(m.saturating_mul(60_000)));
+    if standing.paused {
+        StudyState::ScreenedOut
+    } else if standing.completed_at.is_some() || campaign.quota.is_some_and(|q| standing.rated >= q) {
+        StudyState::Finished
+    } else if time_up {
+        StudyState::TimeUp
+    } else {
+        StudyState::Rating
+    }
+}
+
+/// What the participant is told in `state`.
+fn message(campaign: &Campaign, state: StudyState) -> Option<String> {
+    match state {
+        StudyState::Rating => None,
+        StudyState::Finished => Some("You have finished this study: thank you.".into()),
+        StudyState::ScreenedOut => Some(campaign.screened_out_message.clone().unwrap_or_else(|| {
+            "Thank you for your time. Your ratings of the check clips did not match their answers, so this \
+             study has ended for you."
+                .into()
+        })),
+        StudyState::TimeUp => Some("The time for this study is up; thank you.".into()),
+    }
+}
+
+/// Sets one of the annotator's time columns (`completed_at`, `code_shown_at`) unless set, in a
+/// transaction that goes through the ledger (the campaign's version moves, so kept reports and
+/// other servers see it).
+async fn stamp(state: &AppState, campaign_id: i64, annotator: i64, column: &str, now: i64) -> ApiResult<()> {
+    let mut ledger = state.write_lock().await;
+    let mut tx = state.db().pool.begin().await?;
+    ledger.changing(&mut tx, campaign_id).await?;
+    sqlx::query(&format!(
+        "UPDATE annotators SET {column} = $1 WHERE id = $2 AND {column} IS NULL"
+    ))
+    .bind(now)
+    .bind(annotator)
+    .execute(&mut *tx)
+    .await?;
+    tx.commit().await?;
+    ledger.committed(campaign_id);
+    Ok(())
+}
+
+/// `next` had no clip for the annotator: in a crowd study that holds no open lease and is still
+/// rating, it has finished (the campaign has nothing left for it). The study state and message.
+pub async fn nothing_left(
+    state: &AppState,
+    annotator: i64,
+    campaign_id: i64,
+) -> ApiResult<(StudyState, Option<String>)> {
+    let campaign = campaigns::load(state, campaign_id).await?;
+    let now = now_ms();
+    let standing = standing(state, annotator, now).await?;
+    let mut study = study_state(&campaign, &standing, now);
+    let finished_now = study == StudyState::Finished && standing.completed_at.is_none();
+    let ran_out = study == StudyState::Rating && standing.open_leases == 0 && is_study(&campaign);
+    if finished_now || ran_out {
+        stamp(state, campaign_id, annotator, "completed_at", now).await?;
+        study = StudyState::Finished;
+    }
+    Ok((study, message(&campaign, study)))
+}
+
+/// `GET /api/v1/me` for an annotator; the first time it carries the code, that is stored.
+pub async fn me(state: &AppState, annotator: i64, campaign_id: i64) -> ApiResult<Me> {
+    let campaign = campaigns::load(state, campaign_id).await?;
+    let now = now_ms();
+    let standing = standing(state, annotator, now).await?;
+    let study = study_state(&campaign, &standing, now);
+    let finished = study == StudyState::Finished;
+    if finished && standing.completed_at.is_none() {
+        stamp(state, campaign_id, annotator, "completed_at", now).await?;
+    }
+    if finished && campaign.completion_code.is_some() && standing.code_shown_at.is_none() {
+        stamp(state, campaign_id, annotator, "code_shown_at", now).await?;
+    }
+    Ok(Me {
+        role: "annotator".into(),
+        annotator_id: annotator,
+        campaign_id,
+        name: standing.name,
+        paused: standing.paused,
+        external_id: standing.external_id,
+        rated: standing.rated,
+        quota: campaign.quota,
+        state: study,
+        completion_code: campaign.completion_code.clone().filter(|_| finished),
+        completion_url: campaign.completion_url.clone().filter(|_| finished),
+        message: message(&campaign, study),
+    })
+}
