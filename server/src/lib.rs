@@ -18,6 +18,7 @@ pub mod invites;
 pub mod join;
 pub mod ledger;
 pub mod participant;
+pub mod payments;
 pub mod precompress;
 pub mod ratings;
 pub mod report_cache;
@@ -241,6 +242,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .route("/campaigns/{id}/ratings", get(reports::get_ratings))
         .route("/campaigns/{id}/agreement", get(reports::get_agreement))
         .route("/campaigns/{id}/annotators", get(reports::get_annotators))
+        .route("/campaigns/{id}/participants", get(payments::get_participants))
         .route(
             "/campaigns/{id}/annotators/{annotator_id}/revoke",
             post(auth::revoke_annotator),

@@ -36,8 +36,9 @@ pub enum Format {
 /// `?format=json|csv`.
 #[derive(Deserialize)]
 pub struct FormatQuery {
+    /// The format asked for.
     #[serde(default)]
-    format: Format,
+    pub format: Format,
 }
 
 /// Current blind ratings of a campaign: clip id → [(annotator, value)] (every clip present), and
@@ -169,13 +170,13 @@ fn summarise(campaign: &Campaign, inputs: &AggregateInputs) -> Vec<Aggregate> {
 }
 
 /// Loads the campaign for an admin-only report.
-async fn admin_campaign(state: &AppState, caller: Caller, id: i64) -> ApiResult<Campaign> {
+pub(crate) async fn admin_campaign(state: &AppState, caller: Caller, id: i64) -> ApiResult<Campaign> {
     caller.require_admin()?;
     load(state, id).await
 }
 
 /// Serialises rows as CSV (header from the first row's field names) or JSON.
-fn table<T: Serialize>(rows: &[T], format: Format, rule: &str) -> ApiResult<Report> {
+pub(crate) fn table<T: Serialize>(rows: &[T], format: Format, rule: &str) -> ApiResult<Report> {
     let rule = Some(rule.to_owned());
     let csv_error = |e: &dyn std::fmt::Display| ApiError::invalid(format!("cannot write CSV: {e}"));
     match format {

@@ -106,6 +106,61 @@ pub struct Me {
     pub message: Option<String>,
 }
 
+/// What the payment report suggests for one participant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Suggestion {
+    /// Nothing found against the work: approve it.
+    Approve,
+    /// Look before approving (the reasons say why).
+    Review,
+}
+
+/// One participant of `GET /api/v1/campaigns/{id}/participants` (the payment report).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PaymentRow {
+    /// Annotator id.
+    pub annotator_id: i64,
+    /// Display name.
+    pub name: String,
+    /// The platform id (Prolific PID, MTurk worker id).
+    pub external_id: Option<String>,
+    /// The platform's study id (Prolific study, MTurk HIT).
+    pub study_id: Option<String>,
+    /// The platform's session id (Prolific session, MTurk assignment).
+    pub session_id: Option<String>,
+    /// Current blind ratings, gold clips included.
+    pub blind_ratings: usize,
+    /// Gold clips rated.
+    pub gold_rated: usize,
+    /// Of those, within tolerance.
+    pub gold_passed: usize,
+    /// gold_passed / gold_rated.
+    pub gold_score: Option<f64>,
+    /// Median time on task of the blind ratings, ms.
+    pub median_time_on_task_ms: Option<i64>,
+    /// Total time on task of the blind ratings, ms.
+    pub total_time_on_task_ms: i64,
+    /// Blind ratings given in under the report's "implausibly fast" time.
+    pub fast_ratings: usize,
+    /// Every blind rating of a plain clip has the same value (with enough of them to tell).
+    pub straight_lined: bool,
+    /// When it joined, ms since the epoch.
+    pub started_at: i64,
+    /// When it finished (quota rated or nothing left), if it did.
+    pub completed_at: Option<i64>,
+    /// When the completion code was first shown to it, if it was.
+    pub code_shown_at: Option<i64>,
+    /// Paused for a low gold score.
+    pub paused: bool,
+    /// Its access revoked by the owner.
+    pub revoked: bool,
+    /// Approve or review.
+    pub suggestion: Suggestion,
+    /// Why review, `; `-separated (empty for approve).
+    pub reasons: String,
+}
+
 /// Percent-decodes a query component (`+` is a space); invalid escapes are kept as they are.
 fn decode(text: &str) -> String {
     let bytes = text.as_bytes();

@@ -14,6 +14,7 @@ mod imports;
 mod invites;
 mod operators;
 mod participants;
+mod payments;
 mod quota;
 mod ratings;
 mod reports;
