@@ -31,6 +31,7 @@ pub async fn lease(
 ) -> ApiResult<Option<(String, i64)>> {
     let campaign = ledger.campaign(&state.db().pool, campaign_id).await?;
     campaign.refuse_paused(annotator)?;
+    campaign.refuse_without_consent(annotator)?;
     campaign.rank_clips(annotator);
     let now = now_ms();
     if campaign.time_is_up(annotator, now) {

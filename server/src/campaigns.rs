@@ -46,6 +46,10 @@ pub struct NewCampaign {
     completion_url: Option<String>,
     #[serde(default)]
     screened_out_message: Option<String>,
+    #[serde(default)]
+    consent_text: Option<String>,
+    #[serde(default)]
+    returned_url: Option<String>,
 }
 
 fn default_overlap() -> i64 {
@@ -136,6 +140,17 @@ impl NewCampaign {
         if let Some(message) = &self.screened_out_message {
             check_text("screened_out_message", message, MAX_MESSAGE_CHARS)?;
         }
+        if let Some(text) = &self.consent_text
+            && (text.trim().is_empty() || text.chars().count() > MAX_INSTRUCTIONS_CHARS || text.chars().any(odd))
+        {
+            return Err(ApiError::invalid(format!(
+                "consent_text: expected 1 to {MAX_INSTRUCTIONS_CHARS} characters without control characters \
+                 (newlines and tabs are fine)"
+            )));
+        }
+        if let Some(url) = &self.returned_url {
+            check_platform_url("returned_url", url)?;
+        }
         Ok(())
     }
 }
@@ -174,6 +189,10 @@ pub struct Campaign {
     pub completion_url: Option<String>,
     /// What a participant paused for a low gold score is told.
     pub screened_out_message: Option<String>,
+    /// The consent a participant must accept before the instructions, if any.
+    pub consent_text: Option<String>,
+    /// Where a participant who declines (or is screened out) is sent back to the platform.
+    pub returned_url: Option<String>,
 }
 
 impl Campaign {
@@ -208,12 +227,15 @@ impl Campaign {
             completion_code: row.try_get("completion_code")?,
             completion_url: row.try_get("completion_url")?,
             screened_out_message: row.try_get("screened_out_message")?,
+            consent_text: row.try_get("consent_text")?,
+            returned_url: row.try_get("returned_url")?,
         })
     }
 }
 
 const CAMPAIGN_COLUMNS: &str = "id, name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, \
-     model_file, require_full_play, quota, time_limit_minutes, completion_code, completion_url, screened_out_message";
+     model_file, require_full_play, quota, time_limit_minutes, completion_code, completion_url, screened_out_message, \
+     consent_text, returned_url";
 
 /// Loads campaign `id`, or 404.
 pub async fn load(state: &AppState, id: i64) -> ApiResult<Campaign> {
@@ -278,8 +300,8 @@ pub async fn create(
     new.check()?;
     let row = sqlx::query(&format!(
         "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, require_full_play, created_at, \
-         quota, time_limit_minutes, completion_code, completion_url, screened_out_message) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15) RETURNING {CAMPAIGN_COLUMNS}"
+         quota, time_limit_minutes, completion_code, completion_url, screened_out_message, consent_text, returned_url) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17) RETURNING {CAMPAIGN_COLUMNS}"
     ))
     .bind(new.name.trim().to_owned())
     .bind(new.instructions)
@@ -296,6 +318,8 @@ pub async fn create(
     .bind(new.completion_code)
     .bind(new.completion_url)
     .bind(new.screened_out_message)
+    .bind(new.consent_text)
+    .bind(new.returned_url)
     .fetch_one(&state.db().pool)
     .await?;
     Ok((StatusCode::CREATED, Json(Campaign::from_row(&row)?)))

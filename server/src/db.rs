@@ -20,6 +20,8 @@ const SCHEMA_V4: &str = include_str!("../migrations/0004_answers.sql");
 const SCHEMA_V5: &str = include_str!("../migrations/0005_participants.sql");
 /// Quotas, completion codes and URLs.
 const SCHEMA_V6: &str = include_str!("../migrations/0006_quota.sql");
+/// Consent.
+const SCHEMA_V7: &str = include_str!("../migrations/0007_consent.sql");
 
 /// Which database the pool talks to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -145,6 +147,13 @@ async fn migrate(db: &Db) -> Result<(), sqlx::Error> {
             Cow::Borrowed("quota"),
             MigrationType::Simple,
             Cow::Borrowed(SCHEMA_V6),
+            false,
+        ),
+        Migration::new(
+            7,
+            Cow::Borrowed("consent"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V7),
             false,
         ),
     ];

@@ -32,6 +32,9 @@ pub fn seeded_rank(seed: i64, key: &str) -> u64 {
 /// went to others (the app shows it as "given to someone else" and drops it from its outbox).
 pub const LEASE_REASSIGNED: &str = "lease_reassigned";
 
+/// The error code of `next` before the annotator accepted the campaign's consent text.
+pub const CONSENT_REQUIRED: &str = "consent_required";
+
 /// Leases an annotator may hold at once (current clip + the prefetched one).
 pub const MAX_OPEN_LEASES: usize = 2;
 
@@ -68,6 +71,10 @@ pub struct AnnotatorState {
     pub paused: bool,
     /// When it joined (ms since the epoch; the campaign's time limit counts from it).
     pub started_at: i64,
+    /// Whether it accepted the campaign's consent text.
+    pub consented: bool,
+    /// Whether it declined it (the study ended for it).
+    pub declined: bool,
     /// Assignments by clip index.
     pub assigned: HashMap<usize, Assignment>,
     /// The annotator's seeded rank of every clip, by clip index: computed on the annotator's first
@@ -177,6 +184,18 @@ impl Ledger {
                 ..AnnotatorState::default()
             };
             state.annotators.insert(annotator, fresh);
+        }
+    }
+
+    /// After a committed consent answer: a loaded campaign's annotator has accepted or declined.
+    pub fn set_consent(&mut self, campaign_id: i64, annotator: i64, accepted: bool) {
+        if let Some(a) = self
+            .campaigns
+            .get_mut(&campaign_id)
+            .and_then(|c| c.annotators.get_mut(&annotator))
+        {
+            a.consented = accepted;
+            a.declined = !accepted;
         }
     }
 
@@ -291,16 +310,20 @@ impl CampaignState {
             index,
             annotators: HashMap::new(),
         };
-        for row in sqlx::query("SELECT id, seed, paused, created_at FROM annotators WHERE campaign_id = $1")
-            .bind(id)
-            .fetch_all(pool)
-            .await?
+        for row in sqlx::query(
+            "SELECT id, seed, paused, created_at, consented_at, declined_at FROM annotators WHERE campaign_id = $1",
+        )
+        .bind(id)
+        .fetch_all(pool)
+        .await?
         {
             let (seed, paused): (i64, i64) = (row.try_get(1)?, row.try_get(2)?);
             let annotator = AnnotatorState {
                 seed,
                 paused: paused != 0,
                 started_at: row.try_get(3)?,
+                consented: row.try_get::<Option<i64>, _>(4)?.is_some(),
+                declined: row.try_get::<Option<i64>, _>(5)?.is_some(),
                 assigned: HashMap::new(),
                 ranks: Vec::new(),
             };
@@ -345,6 +368,27 @@ impl CampaignState {
             ));
         }
         Ok(())
+    }
+
+    /// A 403 `consent_required` while the campaign has consent text the annotator has not
+    /// accepted (a declined annotator gets no clips either).
+    pub fn refuse_without_consent(&self, annotator: i64) -> ApiResult<()> {
+        if self.campaign.consent_text.is_none() {
+            return Ok(());
+        }
+        match self.annotators.get(&annotator) {
+            Some(a) if a.consented => Ok(()),
+            Some(a) if a.declined => Err(ApiError::new(
+                axum::http::StatusCode::FORBIDDEN,
+                CONSENT_REQUIRED,
+                "you declined the consent for this study, so it has ended for you",
+            )),
+            _ => Err(ApiError::new(
+                axum::http::StatusCode::FORBIDDEN,
+                CONSENT_REQUIRED,
+                "accept the study's consent first (POST /api/v1/consent)",
+            )),
+        }
     }
 
     /// Adds an assignment to the clip and annotator views.
@@ -518,6 +562,8 @@ mod tests {
                 completion_code: None,
                 completion_url: None,
                 screened_out_message: None,
+                consent_text: None,
+                returned_url: None,
             },
             clips,
             index,

@@ -253,6 +253,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .route("/join", post(join::join).layer(limited(PUBLIC_BODY_LIMIT)))
         .route("/invites/check", post(invites::check).layer(limited(PUBLIC_BODY_LIMIT)))
         .route("/me", get(campaigns::me))
+        .route("/consent", post(participant::consent))
         .route("/next", get(annotate::next))
         .route("/ratings", post(annotate::submit))
         .route("/answers", post(annotate::answer))

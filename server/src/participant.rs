@@ -1,14 +1,18 @@
 //! Where a participant stands in a crowd study: the quota, the time limit, the completion code
 //! (`GET /api/v1/me`, and `next` once nothing is left). The code is given only to an annotator that
-//! is not paused and has rated the campaign's `quota` clips or been told nothing is left.
+//! is not paused and has rated the campaign's `quota` clips or been told nothing is left. A
+//! campaign's consent text is accepted or declined once (`POST /api/v1/consent`), before any clip.
 
-use scenerisk_core::wire::{Me, StudyState};
+use axum::Json;
+use axum::extract::State;
+use scenerisk_core::wire::{ConsentAnswer, Me, StudyState};
 use sqlx::Row;
 
 use crate::AppState;
+use crate::auth::Caller;
 use crate::campaigns::{self, Campaign};
 use crate::db::now_ms;
-use crate::error::ApiResult;
+use crate::error::{ApiError, ApiJson, ApiResult};
 
 /// What the database says of one annotator's progress.
 struct Standing {
@@ -18,6 +22,8 @@ struct Standing {
     started_at: i64,
     completed_at: Option<i64>,
     code_shown_at: Option<i64>,
+    consented_at: Option<i64>,
+    declined_at: Option<i64>,
     rated: i64,
     open_leases: i64,
 }
@@ -26,7 +32,8 @@ struct Standing {
 async fn standing(state: &AppState, annotator: i64, now: i64) -> ApiResult<Standing> {
     let pool = &state.db().pool;
     let row = sqlx::query(
-        "SELECT name, paused, external_id, created_at, completed_at, code_shown_at FROM annotators WHERE id = $1",
+        "SELECT name, paused, external_id, created_at, completed_at, code_shown_at, consented_at, declined_at \
+         FROM annotators WHERE id = $1",
     )
     .bind(annotator)
     .fetch_one(pool)
@@ -47,6 +54,8 @@ async fn standing(state: &AppState, annotator: i64, now: i64) -> ApiResult<Stand
         started_at: row.try_get(3)?,
         completed_at: row.try_get(4)?,
         code_shown_at: row.try_get(5)?,
+        consented_at: row.try_get(6)?,
+        declined_at: row.try_get(7)?,
         rated: counts.try_get(0)?,
         open_leases: counts.try_get(1)?,
     })
@@ -65,6 +74,10 @@ fn study_state(campaign: &Campaign, standing: &Standing, now: i64) -> StudyState
         .is_some_and(|m| now >= standing.started_at.saturating_add(m.saturating_mul(60_000)));
     if standing.paused {
         StudyState::ScreenedOut
+    } else if standing.declined_at.is_some() {
+        StudyState::Declined
+    } else if campaign.consent_text.is_some() && standing.consented_at.is_none() {
+        StudyState::Consent
     } else if standing.completed_at.is_some() || campaign.quota.is_some_and(|q| standing.rated >= q) {
         StudyState::Finished
     } else if time_up {
@@ -77,7 +90,10 @@ fn study_state(campaign: &Campaign, standing: &Standing, now: i64) -> StudyState
 /// What the participant is told in `state`.
 fn message(campaign: &Campaign, state: StudyState) -> Option<String> {
     match state {
-        StudyState::Rating => None,
+        StudyState::Rating | StudyState::Consent => None,
+        StudyState::Declined => {
+            Some("You declined the consent, so this study has ended for you; nothing was recorded. Thank you.".into())
+        }
         StudyState::Finished => Some("You have finished this study: thank you.".into()),
         StudyState::ScreenedOut => Some(campaign.screened_out_message.clone().unwrap_or_else(|| {
             "Thank you for your time. Your ratings of the check clips did not match their answers, so this \
@@ -153,5 +169,42 @@ pub async fn me(state: &AppState, annotator: i64, campaign_id: i64) -> ApiResult
         completion_code: campaign.completion_code.clone().filter(|_| finished),
         completion_url: campaign.completion_url.clone().filter(|_| finished),
         message: message(&campaign, study),
+        consented_at: standing.consented_at,
+        returned_url: campaign
+            .returned_url
+            .clone()
+            .filter(|_| matches!(study, StudyState::Declined | StudyState::ScreenedOut)),
     })
+}
+
+/// `POST /api/v1/consent` (annotator): accepts or declines the campaign's consent text, stored
+/// with the time; the first answer stands. Answers with `GET /me`'s body.
+pub async fn consent(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiJson(answer): ApiJson<ConsentAnswer>,
+) -> ApiResult<Json<Me>> {
+    let (annotator, campaign_id) = caller.annotator()?;
+    let campaign = campaigns::load(&state, campaign_id).await?;
+    if campaign.consent_text.is_none() {
+        return Err(ApiError::conflict("this campaign asks for no consent"));
+    }
+    let column = if answer.accept { "consented_at" } else { "declined_at" };
+    let mut ledger = state.write_lock().await;
+    let mut tx = state.db().pool.begin().await?;
+    ledger.changing(&mut tx, campaign_id).await?;
+    let answered = sqlx::query(&format!(
+        "UPDATE annotators SET {column} = $1 WHERE id = $2 AND consented_at IS NULL AND declined_at IS NULL"
+    ))
+    .bind(now_ms())
+    .bind(annotator)
+    .execute(&mut *tx)
+    .await?;
+    tx.commit().await?;
+    ledger.committed(campaign_id);
+    if answered.rows_affected() == 1 {
+        ledger.set_consent(campaign_id, annotator, answer.accept);
+    }
+    drop(ledger);
+    Ok(Json(me(&state, annotator, campaign_id).await?))
 }

@@ -46,6 +46,10 @@ pub struct Person {
     pub study_id: Option<String>,
     /// Platform session id.
     pub session_id: Option<String>,
+    /// When it accepted the consent text.
+    pub consented_at: Option<i64>,
+    /// Whether it declined the consent text.
+    pub declined: bool,
     /// When it joined.
     pub started_at: i64,
     /// When it finished.
@@ -68,6 +72,9 @@ pub fn assess(person: Person, ratings: &[BlindRating], score: GoldScore) -> Paym
     let mut reasons = Vec::new();
     if person.paused {
         reasons.push("screened out by gold clips".to_owned());
+    }
+    if person.declined {
+        reasons.push("declined the consent".to_owned());
     }
     if person.revoked {
         reasons.push("access revoked".to_owned());
@@ -98,6 +105,7 @@ pub fn assess(person: Person, ratings: &[BlindRating], score: GoldScore) -> Paym
         total_time_on_task_ms: times.iter().sum(),
         fast_ratings: fast,
         straight_lined: straight,
+        consented_at: person.consented_at,
         started_at: person.started_at,
         completed_at: person.completed_at,
         code_shown_at: person.code_shown_at,
@@ -130,7 +138,7 @@ pub async fn get_participants(
         let mut people = Vec::new();
         for r in sqlx::query(
             "SELECT id, name, external_id, study_id, session_id, created_at, completed_at, code_shown_at, paused, \
-             revoked_at FROM annotators WHERE campaign_id = $1 ORDER BY id",
+             revoked_at, consented_at, declined_at FROM annotators WHERE campaign_id = $1 ORDER BY id",
         )
         .bind(id)
         .fetch_all(pool)
@@ -147,6 +155,8 @@ pub async fn get_participants(
                 code_shown_at: r.try_get(7)?,
                 paused: r.try_get::<i64, _>(8)? != 0,
                 revoked: r.try_get::<Option<i64>, _>(9)?.is_some(),
+                consented_at: r.try_get(10)?,
+                declined: r.try_get::<Option<i64>, _>(11)?.is_some(),
             });
         }
         let mut ratings: BTreeMap<i64, Vec<BlindRating>> = BTreeMap::new();

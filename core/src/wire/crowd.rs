@@ -70,6 +70,18 @@ pub enum StudyState {
     ScreenedOut,
     /// The campaign's time limit passed before the quota was rated.
     TimeUp,
+    /// The campaign asks for consent the annotator has not given yet.
+    Consent,
+    /// The annotator declined the consent: the study ended without a code.
+    Declined,
+}
+
+/// `POST /api/v1/consent`: the participant's answer to the campaign's consent text.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConsentAnswer {
+    /// Accepted (true) or declined (false).
+    pub accept: bool,
 }
 
 /// `GET /api/v1/me` for an annotator.
@@ -104,6 +116,12 @@ pub struct Me {
     /// What to tell the participant when the study ended for it.
     #[serde(default)]
     pub message: Option<String>,
+    /// When it accepted the consent text.
+    #[serde(default)]
+    pub consented_at: Option<i64>,
+    /// Where to send it back to the platform: only once it declined or was screened out.
+    #[serde(default)]
+    pub returned_url: Option<String>,
 }
 
 /// What the payment report suggests for one participant.
@@ -145,6 +163,8 @@ pub struct PaymentRow {
     pub fast_ratings: usize,
     /// Every blind rating of a plain clip has the same value (with enough of them to tell).
     pub straight_lined: bool,
+    /// When it accepted the campaign's consent text, if it did.
+    pub consented_at: Option<i64>,
     /// When it joined, ms since the epoch.
     pub started_at: i64,
     /// When it finished (quota rated or nothing left), if it did.

@@ -8,7 +8,7 @@ mod prediction;
 mod rating;
 mod report;
 
-pub use crowd::{JoinRequest, Me, PaymentRow, StudyState, Suggestion};
+pub use crowd::{ConsentAnswer, JoinRequest, Me, PaymentRow, StudyState, Suggestion};
 pub use page::Page;
 pub use prediction::{FrameAttention, Prediction, clip_weights, top_vehicle};
 pub use rating::{Answer, Phase, Rating, Submission};

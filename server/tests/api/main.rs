@@ -10,6 +10,7 @@ mod assignment;
 mod auth;
 mod bad_input;
 mod batching;
+mod consent;
 mod imports;
 mod invites;
 mod operators;
