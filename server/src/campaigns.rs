@@ -50,6 +50,8 @@ pub struct NewCampaign {
     consent_text: Option<String>,
     #[serde(default)]
     returned_url: Option<String>,
+    #[serde(default)]
+    attention_fail_limit: Option<i64>,
 }
 
 fn default_overlap() -> i64 {
@@ -151,6 +153,9 @@ impl NewCampaign {
         if let Some(url) = &self.returned_url {
             check_platform_url("returned_url", url)?;
         }
+        if let Some(limit) = self.attention_fail_limit {
+            check_range("attention_fail_limit", limit, 1..=100)?;
+        }
         Ok(())
     }
 }
@@ -193,6 +198,8 @@ pub struct Campaign {
     pub consent_text: Option<String>,
     /// Where a participant who declines (or is screened out) is sent back to the platform.
     pub returned_url: Option<String>,
+    /// Failed attention checks that pause a participant.
+    pub attention_fail_limit: Option<i64>,
 }
 
 impl Campaign {
@@ -229,13 +236,14 @@ impl Campaign {
             screened_out_message: row.try_get("screened_out_message")?,
             consent_text: row.try_get("consent_text")?,
             returned_url: row.try_get("returned_url")?,
+            attention_fail_limit: row.try_get("attention_fail_limit")?,
         })
     }
 }
 
 const CAMPAIGN_COLUMNS: &str = "id, name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, \
      model_file, require_full_play, quota, time_limit_minutes, completion_code, completion_url, screened_out_message, \
-     consent_text, returned_url";
+     consent_text, returned_url, attention_fail_limit";
 
 /// Loads campaign `id`, or 404.
 pub async fn load(state: &AppState, id: i64) -> ApiResult<Campaign> {
@@ -300,8 +308,9 @@ pub async fn create(
     new.check()?;
     let row = sqlx::query(&format!(
         "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, require_full_play, created_at, \
-         quota, time_limit_minutes, completion_code, completion_url, screened_out_message, consent_text, returned_url) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17) RETURNING {CAMPAIGN_COLUMNS}"
+         quota, time_limit_minutes, completion_code, completion_url, screened_out_message, consent_text, returned_url, \
+         attention_fail_limit) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18) RETURNING {CAMPAIGN_COLUMNS}"
     ))
     .bind(new.name.trim().to_owned())
     .bind(new.instructions)
@@ -320,6 +329,7 @@ pub async fn create(
     .bind(new.screened_out_message)
     .bind(new.consent_text)
     .bind(new.returned_url)
+    .bind(new.attention_fail_limit)
     .fetch_one(&state.db().pool)
     .await?;
     Ok((StatusCode::CREATED, Json(Campaign::from_row(&row)?)))

@@ -226,13 +226,16 @@ pub struct Gold {
     value: i64,
     #[serde(default = "default_tolerance")]
     tolerance: i64,
+    #[serde(default)]
+    attention: bool,
 }
 
 fn default_tolerance() -> i64 {
     1
 }
 
-/// `POST /api/v1/campaigns/{id}/gold` (admin): body is a list of `{clip_id, value, tolerance}`.
+/// `POST /api/v1/campaigns/{id}/gold` (admin): body is a list of `{clip_id, value, tolerance,
+/// attention}` (`attention`: an attention check, scored apart from gold accuracy).
 pub async fn mark_gold(
     State(state): State<AppState>,
     caller: Caller,
@@ -261,12 +264,13 @@ pub async fn mark_gold(
     ledger.changing(&mut tx, id).await?;
     for (i, gold) in golds.iter().enumerate() {
         let updated = sqlx::query(
-            "UPDATE clips SET gold_value = $1, gold_tolerance = $2 WHERE campaign_id = $3 AND clip_id = $4",
+            "UPDATE clips SET gold_value = $1, gold_tolerance = $2, attention = $5 WHERE campaign_id = $3 AND clip_id = $4",
         )
         .bind(gold.value)
         .bind(gold.tolerance)
         .bind(id)
         .bind(&gold.clip_id)
+        .bind(i64::from(gold.attention))
         .execute(&mut *tx)
         .await?;
         if updated.rows_affected() == 0 {

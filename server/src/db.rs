@@ -22,6 +22,8 @@ const SCHEMA_V5: &str = include_str!("../migrations/0005_participants.sql");
 const SCHEMA_V6: &str = include_str!("../migrations/0006_quota.sql");
 /// Consent.
 const SCHEMA_V7: &str = include_str!("../migrations/0007_consent.sql");
+/// Attention checks.
+const SCHEMA_V8: &str = include_str!("../migrations/0008_attention.sql");
 
 /// Which database the pool talks to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -154,6 +156,13 @@ async fn migrate(db: &Db) -> Result<(), sqlx::Error> {
             Cow::Borrowed("consent"),
             MigrationType::Simple,
             Cow::Borrowed(SCHEMA_V7),
+            false,
+        ),
+        Migration::new(
+            8,
+            Cow::Borrowed("attention"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V8),
             false,
         ),
     ];

@@ -564,6 +564,7 @@ mod tests {
                 screened_out_message: None,
                 consent_text: None,
                 returned_url: None,
+                attention_fail_limit: None,
             },
             clips,
             index,

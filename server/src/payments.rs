@@ -62,8 +62,8 @@ pub struct Person {
     pub revoked: bool,
 }
 
-/// The report's row of `person`, from its current blind ratings and gold score.
-pub fn assess(person: Person, ratings: &[BlindRating], score: GoldScore) -> PaymentRow {
+/// The report's row of `person`, from its current blind ratings, gold score and attention checks.
+pub fn assess(person: Person, ratings: &[BlindRating], score: GoldScore, checks: GoldScore) -> PaymentRow {
     let mut times: Vec<i64> = ratings.iter().filter_map(|r| r.time_on_task_ms).collect();
     times.sort_unstable();
     let fast = times.iter().filter(|&&t| t < FAST_RATING_MS).count();
@@ -81,6 +81,10 @@ pub fn assess(person: Person, ratings: &[BlindRating], score: GoldScore) -> Paym
     }
     if score.fraction().is_some_and(|f| f < REVIEW_GOLD_BELOW) {
         reasons.push(format!("gold score below {REVIEW_GOLD_BELOW}"));
+    }
+    let failed = checks.rated - checks.passed;
+    if failed > 0 {
+        reasons.push(format!("failed {failed} of {} attention checks", checks.rated));
     }
     if straight {
         reasons.push("the same value on every clip".to_owned());
@@ -101,6 +105,8 @@ pub fn assess(person: Person, ratings: &[BlindRating], score: GoldScore) -> Paym
         gold_rated: score.rated,
         gold_passed: score.passed,
         gold_score: score.fraction(),
+        attention_rated: checks.rated,
+        attention_failed: failed,
         median_time_on_task_ms: times.get(times.len() / 2).copied(),
         total_time_on_task_ms: times.iter().sum(),
         fast_ratings: fast,
@@ -135,6 +141,7 @@ pub async fn get_participants(
     cached(&state, id, kind, async || {
         let pool = &state.db().pool;
         let scores = gold::scores(pool, id).await?;
+        let checks = gold::attention(pool, id).await?;
         let mut people = Vec::new();
         for r in sqlx::query(
             "SELECT id, name, external_id, study_id, session_id, created_at, completed_at, code_shown_at, paused, \
@@ -181,8 +188,9 @@ pub async fn get_participants(
                 .into_iter()
                 .map(|person| {
                     let score = scores.get(&person.id).copied().unwrap_or_default();
+                    let check = checks.get(&person.id).copied().unwrap_or_default();
                     let mine = ratings.remove(&person.id).unwrap_or_default();
-                    assess(person, &mine, score)
+                    assess(person, &mine, score, check)
                 })
                 .collect();
             table(&rows, q.format, &campaign.label_rule)
@@ -214,7 +222,12 @@ mod tests {
     #[test]
     fn varied_unhurried_finished_work_is_approved() {
         let ratings: Vec<_> = [-1, 0, 1, 2, 0].iter().map(|&v| rating(v, 4_000)).collect();
-        let row = assess(finished(), &ratings, GoldScore { rated: 2, passed: 2 });
+        let row = assess(
+            finished(),
+            &ratings,
+            GoldScore { rated: 2, passed: 2 },
+            GoldScore::default(),
+        );
         assert_eq!((row.suggestion, row.reasons.as_str()), (Suggestion::Approve, ""));
         assert_eq!(
             (row.median_time_on_task_ms, row.total_time_on_task_ms),
@@ -225,12 +238,19 @@ mod tests {
     #[test]
     fn straight_lining_fast_clicking_and_low_gold_are_each_named() {
         let ratings: Vec<_> = (0..6).map(|_| rating(1, 800)).collect();
-        let row = assess(finished(), &ratings, GoldScore { rated: 3, passed: 1 });
+        let row = assess(
+            finished(),
+            &ratings,
+            GoldScore { rated: 3, passed: 1 },
+            GoldScore { rated: 2, passed: 1 },
+        );
         assert_eq!(row.suggestion, Suggestion::Review);
         assert_eq!(
             row.reasons,
-            "gold score below 0.7; the same value on every clip; most ratings faster than 1500 ms"
+            "gold score below 0.7; failed 1 of 2 attention checks; the same value on every clip; \
+             most ratings faster than 1500 ms"
         );
+        assert_eq!((row.attention_rated, row.attention_failed), (2, 1));
         assert!(row.straight_lined);
         assert_eq!(row.fast_ratings, 6);
     }
@@ -238,12 +258,12 @@ mod tests {
     #[test]
     fn four_equal_ratings_are_too_few_to_call_straight_lining() {
         let ratings: Vec<_> = (0..4).map(|_| rating(0, 3_000)).collect();
-        assert!(!assess(finished(), &ratings, GoldScore::default()).straight_lined);
+        assert!(!assess(finished(), &ratings, GoldScore::default(), GoldScore::default()).straight_lined);
     }
 
     #[test]
     fn an_unfinished_participant_is_reviewed() {
-        let row = assess(Person::default(), &[], GoldScore::default());
+        let row = assess(Person::default(), &[], GoldScore::default(), GoldScore::default());
         assert_eq!(
             (row.suggestion, row.reasons.as_str()),
             (Suggestion::Review, "did not finish")

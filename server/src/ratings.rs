@@ -150,7 +150,7 @@ pub async fn record(
         .await?;
         campaign.complete(annotator, clip);
     }
-    if campaign.clips[clip].gold && crate::gold::should_pause(&mut **tx, &campaign.campaign, annotator).await? {
+    if campaign.clips[clip].gold && crate::gold::should_pause(tx, &campaign.campaign, annotator).await? {
         sqlx::query("UPDATE annotators SET paused = 1 WHERE id = $1")
             .bind(annotator)
             .execute(&mut **tx)

@@ -153,8 +153,12 @@ pub struct PaymentRow {
     pub gold_rated: usize,
     /// Of those, within tolerance.
     pub gold_passed: usize,
-    /// gold_passed / gold_rated.
+    /// gold_passed / gold_rated (attention checks not included).
     pub gold_score: Option<f64>,
+    /// Attention checks rated.
+    pub attention_rated: usize,
+    /// Of those, failed (outside their tolerance).
+    pub attention_failed: usize,
     /// Median time on task of the blind ratings, ms.
     pub median_time_on_task_ms: Option<i64>,
     /// Total time on task of the blind ratings, ms.

@@ -7,6 +7,7 @@ mod common;
 
 mod answers;
 mod assignment;
+mod attention;
 mod auth;
 mod bad_input;
 mod batching;
