@@ -106,6 +106,9 @@ pub struct CampaignInfo {
     /// Whether the rating unlocks only after the clip played through once.
     #[serde(default)]
     pub require_full_play: bool,
+    /// The consent a participant accepts before the instructions (crowd studies).
+    #[serde(default)]
+    pub consent_text: Option<String>,
 }
 
 impl CampaignInfo {

@@ -39,6 +39,24 @@ pub struct Campaign {
     /// without the setting).
     #[serde(default)]
     pub require_full_play: Option<bool>,
+    /// Crowd study: blind ratings per participant.
+    #[serde(default)]
+    pub quota: Option<i64>,
+    /// Crowd study: minutes from joining after which no more clips are handed out.
+    #[serde(default)]
+    pub time_limit_minutes: Option<i64>,
+    /// Crowd study: the completion code (the admin sees it).
+    #[serde(default)]
+    pub completion_code: Option<String>,
+    /// Crowd study: the platform's completion URL.
+    #[serde(default)]
+    pub completion_url: Option<String>,
+    /// Crowd study: the consent text.
+    #[serde(default)]
+    pub consent_text: Option<String>,
+    /// Crowd study: failed attention checks that pause a participant.
+    #[serde(default)]
+    pub attention_fail_limit: Option<i64>,
 }
 
 /// Largest overlap the server accepts.
@@ -69,6 +87,65 @@ pub struct Draft {
     pub model_file: String,
     /// Require one full play before rating.
     pub require_full_play: bool,
+    /// The crowd-study settings, as typed (each empty for none).
+    pub study: StudyDraft,
+}
+
+/// The crowd-study settings of the new-campaign form, as typed; empty means unset.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StudyDraft {
+    /// Blind ratings per participant.
+    pub quota: String,
+    /// Time limit in minutes.
+    pub time_limit_minutes: String,
+    /// Completion code.
+    pub completion_code: String,
+    /// The platform's completion URL.
+    pub completion_url: String,
+    /// What a screened-out participant is told.
+    pub screened_out_message: String,
+    /// Consent text.
+    pub consent_text: String,
+    /// Where a participant who declines is sent back.
+    pub returned_url: String,
+    /// Failed attention checks that pause.
+    pub attention_fail_limit: String,
+}
+
+impl StudyDraft {
+    /// Adds the fields that were filled in to `body`.
+    fn add_to(&self, body: &mut Map<String, Value>) -> Result<(), String> {
+        for (field, text) in [
+            ("quota", &self.quota),
+            ("time_limit_minutes", &self.time_limit_minutes),
+            ("attention_fail_limit", &self.attention_fail_limit),
+        ] {
+            if !text.trim().is_empty() {
+                body.insert(
+                    field.into(),
+                    json!(number::<i64>(field, text, "a whole number or nothing")?),
+                );
+            }
+        }
+        for (field, text) in [
+            ("completion_code", &self.completion_code),
+            ("completion_url", &self.completion_url),
+            ("returned_url", &self.returned_url),
+        ] {
+            if !text.trim().is_empty() {
+                body.insert(field.into(), json!(text.trim()));
+            }
+        }
+        for (field, text) in [
+            ("screened_out_message", &self.screened_out_message),
+            ("consent_text", &self.consent_text),
+        ] {
+            if !text.trim().is_empty() {
+                body.insert(field.into(), json!(text));
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for Draft {
@@ -85,6 +162,7 @@ impl Default for Draft {
             lease_seconds: "600".into(),
             model_file: String::new(),
             require_full_play: false,
+            study: StudyDraft::default(),
         }
     }
 }
@@ -128,6 +206,7 @@ impl Draft {
         if self.require_full_play {
             body.insert("require_full_play".into(), json!(true));
         }
+        self.study.add_to(&mut body)?;
         Ok(Value::Object(body))
     }
 }
@@ -153,6 +232,24 @@ pub fn settings(c: &Campaign) -> Vec<(&'static str, String)> {
             "full play before rating",
             if full { "required" } else { "not required" }.into(),
         ));
+    }
+    if let Some(quota) = c.quota {
+        rows.push(("quota", format!("{quota} blind ratings per participant")));
+    }
+    if let Some(minutes) = c.time_limit_minutes {
+        rows.push(("time limit", format!("{minutes} min")));
+    }
+    if let Some(code) = &c.completion_code {
+        rows.push(("completion code", code.clone()));
+    }
+    if let Some(url) = &c.completion_url {
+        rows.push(("completion URL", url.clone()));
+    }
+    if let Some(limit) = c.attention_fail_limit {
+        rows.push(("pause after failed attention checks", limit.to_string()));
+    }
+    if c.consent_text.is_some() {
+        rows.push(("consent", "asked before the instructions".into()));
     }
     rows.push((
         "instructions",
@@ -196,6 +293,7 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
     let lease_seconds = RwSignal::new(d.lease_seconds);
     let model_file = RwSignal::new(d.model_file);
     let full_play = RwSignal::new(false);
+    let study = RwSignal::new(StudyDraft::default());
     let error = RwSignal::new(String::new());
     let busy = RwSignal::new(false);
     let draft = move || Draft {
@@ -209,6 +307,7 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
         lease_seconds: lease_seconds.get_untracked(),
         model_file: model_file.get_untracked(),
         require_full_play: full_play.get_untracked(),
+        study: study.get_untracked(),
     };
     let create = move || {
         let body = match draft().body() {
@@ -231,6 +330,7 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
                     lease_seconds.set(d.lease_seconds);
                     model_file.set(d.model_file);
                     full_play.set(d.require_full_play);
+                    study.set(d.study);
                     on_created.run(c);
                 }
                 Err(e) if e.status == 401 || e.status == 403 => on_rejected.run(e),
@@ -262,10 +362,50 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
                 <label>"Lease (seconds) " <input type="number" min="1" max=MAX_LEASE_SECONDS.to_string() step="1" required=true bind:value=lease_seconds aria-label="Lease seconds" /></label>
                 <label class="wide">"Model file " <input type="text" maxlength="2048" placeholder="/models/default.srm (the app's default)" bind:value=model_file aria-label="Model file URL" /></label>
                 <label class="wide"><input type="checkbox" bind:checked=full_play aria-label="Require one full play before rating" />" require one full play before rating"</label>
+                <StudyFields study=study />
                 <p class="wide"><button type="submit" disabled=move || busy.get() || name.get().trim().is_empty() aria-label="Create campaign">"Create"</button>
                     " " <span class="error" role="alert" data-testid="campaign-error">{move || error.get()}</span></p>
             </form>
         </section>
+    }
+}
+
+/// One text input of the crowd-study fieldset, bound to a field of `study`.
+fn study_input(
+    study: RwSignal<StudyDraft>,
+    label: &'static str,
+    kind: &'static str,
+    placeholder: &'static str,
+    field: fn(&mut StudyDraft) -> &mut String,
+) -> impl IntoView {
+    view! {
+        <label>{label}" "
+            <input type=kind placeholder=placeholder aria-label=label
+                prop:value=move || study.with(|s| field(&mut s.clone()).clone())
+                on:input=move |ev| study.update(|s| *field(s) = event_target_value(&ev)) />
+        </label>
+    }
+}
+
+/// The new-campaign form's crowd-study settings (Prolific, Mechanical Turk; see
+/// docs/crowd-platforms.md).
+#[component]
+fn StudyFields(study: RwSignal<StudyDraft>) -> impl IntoView {
+    view! {
+        <fieldset class="wide study">
+            <legend>"Crowd study (optional: Prolific, Mechanical Turk)"</legend>
+            {study_input(study, "Quota (blind ratings per participant)", "number", "none", |s| &mut s.quota)}
+            {study_input(study, "Time limit (minutes)", "number", "none", |s| &mut s.time_limit_minutes)}
+            {study_input(study, "Completion code", "text", "e.g. C1A2B3C4", |s| &mut s.completion_code)}
+            {study_input(study, "Completion URL", "url", "https://app.prolific.com/submissions/complete?cc=…", |s| &mut s.completion_url)}
+            {study_input(study, "Return URL (declined or screened out)", "url", "none", |s| &mut s.returned_url)}
+            {study_input(study, "Pause after failed attention checks", "number", "never", |s| &mut s.attention_fail_limit)}
+            {study_input(study, "Message when screened out", "text", "the default message", |s| &mut s.screened_out_message)}
+            <label class="wide">"Consent text (asked before the instructions) "
+                <textarea rows="3" maxlength="20000" aria-label="Consent text" prop:value=move || study.with(|s| s.consent_text.clone())
+                    on:input=move |ev| study.update(|s| s.consent_text = event_target_value(&ev))></textarea>
+            </label>
+        </fieldset>
     }
 }
 
@@ -300,12 +440,43 @@ mod tests {
             lease_seconds: "90".into(),
             model_file: "/models/x.srm".into(),
             require_full_play: true,
+            study: StudyDraft::default(),
         };
         assert_eq!(
             d.body().unwrap(),
             json!({"name": "c", "instructions": "Watch\nthe merge", "overlap": 3, "gold_rate": 0.25,
                    "gold_pause_below": 0.5, "label_rule": "top:12.5", "lease_seconds": 90,
                    "model_file": "/models/x.srm", "require_full_play": true})
+        );
+    }
+
+    #[wasm_bindgen_test]
+    fn the_study_fields_filled_in_are_sent() {
+        let d = Draft {
+            name: "study".into(),
+            study: StudyDraft {
+                quota: "20".into(),
+                completion_code: " C0DE ".into(),
+                completion_url: "https://app.prolific.com/submissions/complete?cc=C0DE".into(),
+                consent_text: "I agree.".into(),
+                ..StudyDraft::default()
+            },
+            ..Draft::default()
+        };
+        let body = d.body().unwrap();
+        assert_eq!((&body["quota"], &body["completion_code"]), (&json!(20), &json!("C0DE")));
+        assert_eq!(body["consent_text"], "I agree.");
+        assert!(body.get("time_limit_minutes").is_none() && body.get("returned_url").is_none());
+        let bad = Draft {
+            study: StudyDraft {
+                quota: "many".into(),
+                ..StudyDraft::default()
+            },
+            ..Draft::default()
+        };
+        assert_eq!(
+            bad.body().unwrap_err(),
+            r#"quota: expected a whole number or nothing, got "many""#
         );
     }
 
@@ -331,6 +502,12 @@ mod tests {
             lease_seconds: 90,
             model_file: None,
             require_full_play: None,
+            quota: None,
+            time_limit_minutes: None,
+            completion_code: None,
+            completion_url: None,
+            consent_text: None,
+            attention_fail_limit: None,
         };
         let rows = settings(&c);
         assert!(rows.contains(&("overlap", "3 ratings per clip".into())));

@@ -4,6 +4,7 @@ use std::sync::Arc;
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
+use scenerisk_core::wire::JoinRequest;
 use scenerisk_core::{Clip, parse_clip_line};
 
 use crate::player::Player;
@@ -57,10 +58,23 @@ pub async fn check_invite(token: &str) -> InviteState {
     }
 }
 
+/// The platform ids in this page's query string (`?PROLIFIC_PID=…`, `?workerId=…`, `?pid=…`).
+fn platform_join(token: &str) -> JoinRequest {
+    let search = web_sys::window()
+        .and_then(|w| w.location().search().ok())
+        .unwrap_or_default();
+    JoinRequest::from_query(token, search.trim_start_matches('?'))
+}
+
 /// `/join/{token}`: checks the invite on load, then trades it for an annotator token (kept in
-/// localStorage).
+/// localStorage). When a crowd platform put the participant's id in the link, the name field is
+/// left out and the join carries the ids (the server resumes a participant that joined before);
+/// the page then goes where the study stands (consent, instructions, or its end).
 #[component]
 pub fn Join(token: String) -> impl IntoView {
+    let platform = StoredValue::new(platform_join(&token));
+    let from_platform = platform.with_value(|p| p.external_id.is_some());
+    let preview = platform.with_value(|p| p.session_id.as_deref() == Some(crate::study::MTURK_PREVIEW));
     let name = RwSignal::new(String::new());
     let error = RwSignal::new(String::new());
     let busy = RwSignal::new(false);
@@ -71,11 +85,17 @@ pub fn Join(token: String) -> impl IntoView {
         let token = token.clone();
         busy.set(true);
         spawn_local(async move {
-            let body = serde_json::json!({"invite_token": token, "name": name.get_untracked()});
+            let mut request = platform.get_value();
+            request.invite_token = token;
+            if !from_platform {
+                request.name = Some(name.get_untracked());
+            }
+            let body = serde_json::to_value(&request).unwrap_or_default();
             match api::post::<store::Annotator>("/api/v1/join", None, &body).await {
                 Ok(me) => {
                     store::set_json(store::ANNOTATOR_KEY, &me);
-                    navigate("/instructions");
+                    let state = crate::study::me(&me.token).await.map(|m| m.state);
+                    navigate(state.map_or("/instructions", crate::study::page_for));
                 }
                 Err(e) => error.set(format!("Could not join: {e}")),
             }
@@ -88,6 +108,18 @@ pub fn Join(token: String) -> impl IntoView {
         {move || match invite.get() {
             InviteState::Checking => view! { <p class="muted" role="status">"Checking your invite link…"</p> }.into_any(),
             InviteState::Refused(why) => view! { <p class="error" role="alert" data-testid="invite-refused">{why}</p> }.into_any(),
+            InviteState::Valid(_) if preview => view! {
+                <p class="notice" data-testid="mturk-preview">"This is a preview: accept the HIT to start the study."</p>
+            }.into_any(),
+            InviteState::Valid(campaign) if from_platform => {
+                let submit = submit.clone();
+                view! {
+                    <p data-testid="invite-valid">{format!("You are invited to rate clips for “{campaign}”.")}</p>
+                    <form on:submit=move |ev| { ev.prevent_default(); submit() }>
+                        <button type="submit" class="primary" disabled=move || busy.get() aria-label="Start the study" data-testid="start-study">"Start"</button>
+                    </form>
+                }.into_any()
+            }
             InviteState::Valid(campaign) => {
                 let submit = submit.clone();
                 view! {

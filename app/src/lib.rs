@@ -11,6 +11,7 @@ pub mod image_view;
 pub mod import;
 pub mod infer;
 pub mod join;
+pub mod payments;
 pub mod player;
 pub mod queue;
 pub mod rate;
@@ -18,6 +19,7 @@ pub mod reports;
 pub mod roc;
 pub mod select;
 pub mod store;
+pub mod study;
 pub mod webgpu;
 pub mod widgets;
 
@@ -101,6 +103,8 @@ pub fn App() -> impl IntoView {
         Some(Page::Demo) => view! { <demo::Demo /> }.into_any(),
         Some(Page::Admin) => view! { <admin::Admin /> }.into_any(),
         Some(Page::Calibrate) => view! { <calibrate::Calibrate /> }.into_any(),
+        Some(Page::Consent) => view! { <study::Consent /> }.into_any(),
+        Some(Page::Done) => view! { <study::Done /> }.into_any(),
         Some(Page::Home) => view! { <Home /> }.into_any(),
         None => view! { <NotFound /> }.into_any(),
     };

@@ -217,6 +217,10 @@ pub fn Rate() -> impl IntoView {
             None => {
                 current.set(None);
                 message.set("No clip needs your rating right now — thank you!".into());
+                // In a crowd study this may be its end: the end page says so, with the code.
+                spawn_local(async move {
+                    crate::study::leave_if_ended(&token.get_value()).await;
+                });
             }
         }
     };
@@ -240,6 +244,7 @@ pub fn Rate() -> impl IntoView {
                         message.set("Waiting for your saved ratings to reach the server…".into());
                         sleep(1500).await;
                     }
+                    Err(f) if f.status == 403 && crate::study::leave_if_ended(&token.get_value()).await => return,
                     Err(f) => return message.set(format!("Cannot get a clip: {f}")),
                 }
             }

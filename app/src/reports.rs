@@ -1,4 +1,5 @@
-//! Dashboard reports: progress per clip, agreement, annotators, disagreement and exports.
+//! Dashboard reports: progress per clip, agreement, annotators, disagreement, the payment report
+//! and exports.
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
@@ -6,6 +7,7 @@ pub use scenerisk_core::wire::Aggregate;
 use serde_json::Value;
 
 use crate::api;
+use crate::payments::PaymentTable;
 use crate::roc::RocChart;
 
 fn num(v: Option<f64>) -> String {
@@ -37,7 +39,7 @@ pub fn annotator_label(name: &str, id: i64) -> String {
 
 /// One export: the path under the campaign, the downloaded file's name, the button's label and
 /// what the file holds and leaves out.
-pub const EXPORTS: [(&str, &str, &str, &str); 5] = [
+pub const EXPORTS: [(&str, &str, &str, &str); 7] = [
     (
         "ratings?format=csv",
         "ratings.csv",
@@ -63,6 +65,18 @@ pub const EXPORTS: [(&str, &str, &str, &str); 5] = [
         "rated clips with their crowd ratings, mean and label, for training; leaves out gold clips and clips without ratings",
     ),
     (
+        "participants?format=csv",
+        "participants.csv",
+        "Download the payment report as CSV",
+        "one row per participant: platform ids, ratings, gold and attention results, times, consent, completion and the approve/review suggestion",
+    ),
+    (
+        "participants",
+        "participants.json",
+        "Download the payment report as JSON",
+        "the same rows as participants.csv, as JSON",
+    ),
+    (
         "export/labels.txt",
         "labels.txt",
         "Download labels.txt",
@@ -78,6 +92,7 @@ pub fn Reports(id: i64, token: String, overlap: i64, changes: Signal<u64>) -> im
     let aggregates = RwSignal::new(Vec::<Aggregate>::new());
     let agreement = RwSignal::new(Value::Null);
     let annotators = RwSignal::new(Vec::<Value>::new());
+    let participants = RwSignal::new(Vec::<scenerisk_core::wire::PaymentRow>::new());
     let ratings = RwSignal::new(0_usize);
     let error = RwSignal::new(String::new());
     // A load in flight, and whether another was asked for meanwhile (it runs right after).
@@ -98,6 +113,7 @@ pub fn Reports(id: i64, token: String, overlap: i64, changes: Signal<u64>) -> im
                     aggregates.try_set(api::get(&format!("{base}/aggregates"), Some(&t)).await?);
                     agreement.try_set(api::get(&format!("{base}/agreement"), Some(&t)).await?);
                     annotators.try_set(api::get(&format!("{base}/annotators"), Some(&t)).await?);
+                    participants.try_set(api::get(&format!("{base}/participants"), Some(&t)).await?);
                     ratings.try_set(
                         api::get::<Vec<Value>>(&format!("{base}/ratings"), Some(&t))
                             .await?
@@ -237,6 +253,8 @@ pub fn Reports(id: i64, token: String, overlap: i64, changes: Signal<u64>) -> im
                 <thead><tr><th scope="col">"name"</th><th scope="col">"blind ratings"</th><th scope="col">"gold passed"</th><th scope="col">"α vs others"</th><th scope="col">"median time"</th><th scope="col">"state"</th></tr></thead>
                 <tbody>{people}</tbody>
             </table>
+            <h2>"Participants and payment"</h2>
+            <PaymentTable rows=participants.into() />
             <h2>"Exports"</h2>
             <ul class="exports" data-testid="exports">{exports}</ul>
         </section>

@@ -18,6 +18,10 @@ pub enum Page {
     Admin,
     /// `/calibrate`: camera calibration.
     Calibrate,
+    /// `/consent`: a crowd study's consent, before the instructions.
+    Consent,
+    /// `/done`: the end of a crowd study (the completion code, or why it ended).
+    Done,
 }
 
 impl Page {
@@ -32,6 +36,8 @@ impl Page {
             ["demo"] => Page::Demo,
             ["admin"] => Page::Admin,
             ["calibrate"] => Page::Calibrate,
+            ["consent"] => Page::Consent,
+            ["done"] => Page::Done,
             _ => return None,
         })
     }
@@ -46,6 +52,8 @@ impl Page {
             Page::Demo => "Demo",
             Page::Admin => "Campaign dashboard",
             Page::Calibrate => "Camera calibration",
+            Page::Consent => "Consent",
+            Page::Done => "End of the study",
         }
     }
 }
@@ -60,6 +68,8 @@ mod tests {
         assert_eq!(Page::of(""), Some(Page::Home));
         assert_eq!(Page::of("/rate/"), Some(Page::Rate));
         assert_eq!(Page::of("/join/abc"), Some(Page::Join("abc".into())));
+        assert_eq!(Page::of("/done"), Some(Page::Done));
+        assert_eq!(Page::of("/consent"), Some(Page::Consent));
         assert_eq!(Page::of("/join"), None);
         assert_eq!(Page::of("/join/a/b"), None);
         assert_eq!(Page::of("/nowhere"), None);
