@@ -141,12 +141,13 @@ fn Campaigns(token: String, on_rejected: Callback<String>) -> impl IntoView {
                 </select>
             </label>
         </div>
+        // Keyed on the chosen id alone: the list reloading (after a campaign is created) redraws the
+        // settings, never the reports, so no second load of one campaign starts beside the first.
         {move || match chosen.get() {
             Some(id) => {
-                let campaign = current.get();
-                let overlap = campaign.as_ref().map_or(5, |c| c.overlap);
+                let overlap = Signal::derive(move || current.get().map_or(5, |c| c.overlap));
                 view! {
-                    {campaign.map(|c| view! { <Settings campaign=c /> })}
+                    {move || current.get().map(|c| view! { <Settings campaign=c /> })}
                     <Manage id=id token=token.get_value() on_imported=imported on_rejected=refused />
                     <Reports id=id token=token.get_value() overlap=overlap changes=changes.into() />
                 }.into_any()

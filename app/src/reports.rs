@@ -87,7 +87,7 @@ pub const EXPORTS: [(&str, &str, &str, &str); 7] = [
 /// The reports of campaign `id`: loaded at once, whenever `changes` moves (an import), every
 /// 15 s while the tab is visible, and on the Refresh button; one load at a time.
 #[component]
-pub fn Reports(id: i64, token: String, overlap: i64, changes: Signal<u64>) -> impl IntoView {
+pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64>) -> impl IntoView {
     let token = StoredValue::new(token);
     let aggregates = RwSignal::new(Vec::<Aggregate>::new());
     let agreement = RwSignal::new(Value::Null);
@@ -175,7 +175,7 @@ pub fn Reports(id: i64, token: String, overlap: i64, changes: Signal<u64>) -> im
         aggregates.get().into_iter().map(|a| view! {
             <tr>
                 <td>{a.clip_id.clone()}{if a.gold { " (gold)" } else { "" }}</td>
-                <td><progress max=overlap.to_string() value=a.n.to_string() aria-label=format!("{} ratings", a.n)></progress>" "{a.n}</td>
+                <td><progress max=overlap.get().to_string() value=a.n.to_string() aria-label=format!("{} ratings", a.n)></progress>" "{a.n}</td>
                 <td>{num(a.mean)}</td><td>{num(a.sd)}</td><td>{a.open_leases}</td>
             </tr>
         }).collect_view()
