@@ -46,4 +46,5 @@ done
 BASE_URL="http://127.0.0.1:$port" ADMIN_TOKEN="$SCENERISK_ADMIN_TOKEN" ARTIFACTS="$art" SCENERISK_BIN="$bin" \
   node tests/e2e/e2e.mjs
 BASE_URL="http://127.0.0.1:$port" ADMIN_TOKEN="$SCENERISK_ADMIN_TOKEN" ARTIFACTS="$art" node tests/e2e/dashboard.mjs
+BASE_URL="http://127.0.0.1:$port" ADMIN_TOKEN="$SCENERISK_ADMIN_TOKEN" ARTIFACTS="$art" node tests/e2e/crowd.mjs
 BASE_URL="http://127.0.0.1:$port" ARTIFACTS="$art" node tests/e2e/webgpu.mjs

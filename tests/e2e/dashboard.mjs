@@ -93,7 +93,10 @@ const campaign = await api('GET', `/api/v1/campaigns/${listed.id}`);
 assert.deepEqual(
   { ...campaign, require_full_play: undefined },
   { id: listed.id, name: 'dashboard e2e', instructions, overlap: 2, gold_rate: 0.2, gold_pause_below: 0.4,
-    label_rule: 'top:20', lease_seconds: 120, model_file: '/models/default.srm?dash=1', require_full_play: undefined },
+    label_rule: 'top:20', lease_seconds: 120, model_file: '/models/default.srm?dash=1', require_full_play: undefined,
+    // The crowd-study settings, left empty, are unset (the completion code is not listed then).
+    quota: null, time_limit_minutes: null, completion_url: null, screened_out_message: null, consent_text: null,
+    returned_url: null, attention_fail_limit: null },
 );
 if ('require_full_play' in campaign) assert.equal(campaign.require_full_play, false, 'unticked: not required');
 for (const text of ['120 s', 'top:20', '0.4', '/models/default.srm?dash=1', 'Rate the merge']) {
@@ -102,6 +105,10 @@ for (const text of ['120 s', 'top:20', '0.4', '/models/default.srm?dash=1', 'Rat
 log('created campaign', campaign.id, JSON.stringify(campaign));
 
 // "Require one full play": sent only when ticked; a server without the setting refuses it by name.
+// (Before a campaign is left, its report load is let finish: one left while its load runs and
+// opened again at once would overlap with itself, which the in-flight check below counts.)
+const settled = async () => { while ([...inFlight.values()].some((n) => n > 0)) await page.waitForTimeout(50); };
+await settled();
 await field('New campaign name').fill('dashboard e2e full play');
 await field('Require one full play before rating').check();
 await page.getByRole('button', { name: 'Create campaign' }).click();
@@ -117,6 +124,28 @@ if (fullPlay === 'stored') {
   await field('Require one full play before rating').uncheck();
 }
 log('require_full_play:', fullPlay);
+
+// A crowd study through the form's optional fields: each one filled in is stored and listed.
+await settled();
+await field('New campaign name').fill('dashboard e2e study');
+await field('Quota (blind ratings per participant)').fill('3');
+await field('Time limit (minutes)').fill('30');
+await field('Completion code').fill('DASH-CODE');
+await field('Completion URL').fill('https://app.prolific.com/submissions/complete?cc=DASH-CODE');
+await field('Pause after failed attention checks').fill('2');
+await field('Consent text').fill('I agree.');
+await page.getByRole('button', { name: 'Create campaign' }).click();
+await settings.filter({ hasText: '3 blind ratings per participant' }).waitFor();
+const [study] = await named('dashboard e2e study');
+assert.deepEqual([study.quota, study.time_limit_minutes, study.completion_code, study.attention_fail_limit, study.consent_text],
+  [3, 30, 'DASH-CODE', 2, 'I agree.']);
+for (const text of ['DASH-CODE', '30 min', 'asked before the instructions']) {
+  assert.ok((await settings.textContent()).includes(text), `settings show ${text}: ${await settings.textContent()}`);
+}
+assert.equal(await field('Quota (blind ratings per participant)').inputValue(), '', 'the form is cleared');
+await page.getByLabel('Campaign', { exact: true }).selectOption({ label: `#${campaign.id} dashboard e2e (overlap 2)` });
+await settings.filter({ hasText: '2 ratings per clip' }).waitFor();
+log('crowd study campaign', study.id, 'created through the form');
 
 // An import with three bad lines: all or nothing by default, every bad line listed in the file.
 const good = fs.readFileSync(path.join(here, 'clips.jsonl'), 'utf8').trim().split('\n').slice(0, 4);
@@ -166,10 +195,17 @@ for (const who of [a, b]) {
 }
 log('annotators', a.annotator_id, b.annotator_id, 'listed apart');
 
+// The payment report lists them too, each with why it needs a review.
+const payments = page.getByTestId('payments');
+for (const who of [a, b]) {
+  await payments.locator('tr', { hasText: `Sam (#${who.annotator_id})` }).filter({ hasText: 'review: did not finish' }).waitFor({ timeout: 20000 });
+}
+
 // Every export says what it holds and leaves out.
 const exports = page.getByTestId('exports');
 assert.ok((await exports.locator('li', { hasText: 'clips.jsonl' }).textContent()).includes('leaves out gold clips'));
 assert.ok((await exports.locator('li', { hasText: 'labels.txt' }).textContent()).includes('gold clips included'));
+assert.ok((await exports.locator('li', { hasText: 'participants.csv' }).first().textContent()).includes('approve/review'));
 await exports.scrollIntoViewIfNeeded();
 await shot('dash-04-annotators-exports');
 
