@@ -57,6 +57,9 @@ pub struct Campaign {
     /// Crowd study: failed attention checks that pause a participant.
     #[serde(default)]
     pub attention_fail_limit: Option<i64>,
+    /// Crowd study: seconds before the end page goes to the completion URL by itself.
+    #[serde(default)]
+    pub completion_redirect_seconds: Option<i64>,
 }
 
 /// Largest overlap the server accepts.
@@ -110,6 +113,8 @@ pub struct StudyDraft {
     pub returned_url: String,
     /// Failed attention checks that pause.
     pub attention_fail_limit: String,
+    /// Seconds before the automatic redirect to the completion URL.
+    pub completion_redirect_seconds: String,
 }
 
 impl StudyDraft {
@@ -119,6 +124,7 @@ impl StudyDraft {
             ("quota", &self.quota),
             ("time_limit_minutes", &self.time_limit_minutes),
             ("attention_fail_limit", &self.attention_fail_limit),
+            ("completion_redirect_seconds", &self.completion_redirect_seconds),
         ] {
             if !text.trim().is_empty() {
                 body.insert(
@@ -244,6 +250,9 @@ pub fn settings(c: &Campaign) -> Vec<(&'static str, String)> {
     }
     if let Some(url) = &c.completion_url {
         rows.push(("completion URL", url.clone()));
+    }
+    if let Some(seconds) = c.completion_redirect_seconds {
+        rows.push(("redirect to the completion URL", format!("after {seconds} s")));
     }
     if let Some(limit) = c.attention_fail_limit {
         rows.push(("pause after failed attention checks", limit.to_string()));
@@ -398,6 +407,7 @@ fn StudyFields(study: RwSignal<StudyDraft>) -> impl IntoView {
             {study_input(study, "Time limit (minutes)", "number", "none", |s| &mut s.time_limit_minutes)}
             {study_input(study, "Completion code", "text", "e.g. C1A2B3C4", |s| &mut s.completion_code)}
             {study_input(study, "Completion URL", "url", "https://app.prolific.com/submissions/complete?cc=…", |s| &mut s.completion_url)}
+            {study_input(study, "Redirect to it after (seconds)", "number", "no redirect", |s| &mut s.completion_redirect_seconds)}
             {study_input(study, "Return URL (declined or screened out)", "url", "none", |s| &mut s.returned_url)}
             {study_input(study, "Pause after failed attention checks", "number", "never", |s| &mut s.attention_fail_limit)}
             {study_input(study, "Message when screened out", "text", "the default message", |s| &mut s.screened_out_message)}
@@ -508,6 +518,7 @@ mod tests {
             completion_url: None,
             consent_text: None,
             attention_fail_limit: None,
+            completion_redirect_seconds: None,
         };
         let rows = settings(&c);
         assert!(rows.contains(&("overlap", "3 ratings per clip".into())));

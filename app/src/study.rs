@@ -41,6 +41,34 @@ pub async fn leave_if_ended(token: &str) -> bool {
     false
 }
 
+/// The countdown line of the automatic redirect.
+pub fn redirect_text(seconds: i64) -> String {
+    format!("Taking you to the platform in {seconds} s.")
+}
+
+/// The seconds left before the page goes to `url` by itself (`None`: no redirect, or the
+/// participant chose to stay), counting down once a second.
+fn redirect_after(seconds: Option<i64>, url: Option<String>) -> RwSignal<Option<i64>> {
+    let countdown = RwSignal::new(seconds.filter(|_| url.is_some()));
+    let (Some(_), Some(url)) = (seconds, url) else {
+        return countdown;
+    };
+    let tick = move || match countdown.get_untracked() {
+        Some(n) if n <= 1 => {
+            countdown.set(None);
+            if let Some(window) = web_sys::window() {
+                let _ = window.location().set_href(&url);
+            }
+        }
+        Some(n) => countdown.set(Some(n - 1)),
+        None => {}
+    };
+    if let Ok(timer) = set_interval_with_handle(tick, std::time::Duration::from_secs(1)) {
+        on_cleanup(move || timer.clear());
+    }
+    countdown
+}
+
 /// What an annotator without a session in this browser is told.
 fn not_joined() -> AnyView {
     view! { <p>"You have not joined a study in this browser yet: open the link you were given."</p> }.into_any()
@@ -112,16 +140,24 @@ pub fn Done() -> impl IntoView {
 fn standing_view(me: Me) -> AnyView {
     let message = me.message.clone().unwrap_or_default();
     match me.state {
-        StudyState::Finished => view! {
-            <p data-testid="done-message" role="status">{message}</p>
-            {me.completion_code.map(|code| view! {
-                <p class="completion">"Your completion code: "<b data-testid="completion-code">{code}</b></p>
-            })}
-            {me.completion_url.map(|url| view! {
-                <p><a class="button primary" href=url data-testid="completion-link" rel="noreferrer">"Complete the study on the platform"</a></p>
-            })}
+        StudyState::Finished => {
+            let countdown = redirect_after(me.redirect_seconds, me.completion_url.clone());
+            view! {
+                <p data-testid="done-message" role="status">{message}</p>
+                {me.completion_code.map(|code| view! {
+                    <p class="completion">"Your completion code: "<b data-testid="completion-code">{code}</b></p>
+                })}
+                {me.completion_url.map(|url| view! {
+                    <p><a class="button primary" href=url data-testid="completion-link" rel="noreferrer">"Complete the study on the platform"</a></p>
+                })}
+                {move || countdown.get().map(|n| view! {
+                    <p data-testid="redirect-countdown">{redirect_text(n)}" "
+                        <button on:click=move |_| countdown.set(None) data-testid="stay">"Stay on this page"</button>
+                    </p>
+                })}
+            }
+            .into_any()
         }
-        .into_any(),
         StudyState::Rating => view! {
             <p data-testid="done-message">{format!("You have rated {} clips so far; the study goes on.", me.rated)}</p>
             <p><a class="button primary" href="/rate">"Go on rating"</a></p>
@@ -146,6 +182,16 @@ fn standing_view(me: Me) -> AnyView {
 mod tests {
     use super::*;
     use wasm_bindgen_test::wasm_bindgen_test;
+
+    #[wasm_bindgen_test]
+    fn a_redirect_needs_a_url_and_says_when() {
+        assert_eq!(redirect_after(Some(5), None).get_untracked(), None);
+        assert_eq!(
+            redirect_after(None, Some("https://x.test/".into())).get_untracked(),
+            None
+        );
+        assert_eq!(redirect_text(3), "Taking you to the platform in 3 s.");
+    }
 
     #[wasm_bindgen_test]
     fn each_study_state_has_its_page() {

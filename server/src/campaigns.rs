@@ -52,6 +52,8 @@ pub struct NewCampaign {
     returned_url: Option<String>,
     #[serde(default)]
     attention_fail_limit: Option<i64>,
+    #[serde(default)]
+    completion_redirect_seconds: Option<i64>,
 }
 
 fn default_overlap() -> i64 {
@@ -156,6 +158,14 @@ impl NewCampaign {
         if let Some(limit) = self.attention_fail_limit {
             check_range("attention_fail_limit", limit, 1..=100)?;
         }
+        if let Some(seconds) = self.completion_redirect_seconds {
+            check_range("completion_redirect_seconds", seconds, 1..=60)?;
+            if self.completion_url.is_none() {
+                return Err(ApiError::invalid(
+                    "completion_redirect_seconds: needs a completion_url to redirect to",
+                ));
+            }
+        }
         Ok(())
     }
 }
@@ -200,6 +210,8 @@ pub struct Campaign {
     pub returned_url: Option<String>,
     /// Failed attention checks that pause a participant.
     pub attention_fail_limit: Option<i64>,
+    /// Seconds after showing the code before the page goes to `completion_url` by itself.
+    pub completion_redirect_seconds: Option<i64>,
 }
 
 impl Campaign {
@@ -237,13 +249,14 @@ impl Campaign {
             consent_text: row.try_get("consent_text")?,
             returned_url: row.try_get("returned_url")?,
             attention_fail_limit: row.try_get("attention_fail_limit")?,
+            completion_redirect_seconds: row.try_get("completion_redirect_seconds")?,
         })
     }
 }
 
 const CAMPAIGN_COLUMNS: &str = "id, name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, \
      model_file, require_full_play, quota, time_limit_minutes, completion_code, completion_url, screened_out_message, \
-     consent_text, returned_url, attention_fail_limit";
+     consent_text, returned_url, attention_fail_limit, completion_redirect_seconds";
 
 /// Loads campaign `id`, or 404.
 pub async fn load(state: &AppState, id: i64) -> ApiResult<Campaign> {
@@ -309,8 +322,8 @@ pub async fn create(
     let row = sqlx::query(&format!(
         "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, require_full_play, created_at, \
          quota, time_limit_minutes, completion_code, completion_url, screened_out_message, consent_text, returned_url, \
-         attention_fail_limit) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18) RETURNING {CAMPAIGN_COLUMNS}"
+         attention_fail_limit, completion_redirect_seconds) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19) RETURNING {CAMPAIGN_COLUMNS}"
     ))
     .bind(new.name.trim().to_owned())
     .bind(new.instructions)
@@ -330,6 +343,7 @@ pub async fn create(
     .bind(new.consent_text)
     .bind(new.returned_url)
     .bind(new.attention_fail_limit)
+    .bind(new.completion_redirect_seconds)
     .fetch_one(&state.db().pool)
     .await?;
     Ok((StatusCode::CREATED, Json(Campaign::from_row(&row)?)))

@@ -24,6 +24,8 @@ const SCHEMA_V6: &str = include_str!("../migrations/0006_quota.sql");
 const SCHEMA_V7: &str = include_str!("../migrations/0007_consent.sql");
 /// Attention checks.
 const SCHEMA_V8: &str = include_str!("../migrations/0008_attention.sql");
+/// The automatic redirect to the completion URL.
+const SCHEMA_V9: &str = include_str!("../migrations/0009_redirect.sql");
 
 /// Which database the pool talks to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -163,6 +165,13 @@ async fn migrate(db: &Db) -> Result<(), sqlx::Error> {
             Cow::Borrowed("attention"),
             MigrationType::Simple,
             Cow::Borrowed(SCHEMA_V8),
+            false,
+        ),
+        Migration::new(
+            9,
+            Cow::Borrowed("redirect"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V9),
             false,
         ),
     ];

@@ -168,6 +168,9 @@ pub async fn me(state: &AppState, annotator: i64, campaign_id: i64) -> ApiResult
         state: study,
         completion_code: campaign.completion_code.clone().filter(|_| finished),
         completion_url: campaign.completion_url.clone().filter(|_| finished),
+        redirect_seconds: campaign
+            .completion_redirect_seconds
+            .filter(|_| finished && campaign.completion_url.is_some()),
         message: message(&campaign, study),
         consented_at: standing.consented_at,
         returned_url: campaign

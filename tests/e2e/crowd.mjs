@@ -1,7 +1,8 @@
 // End-to-end test of a crowd study on a phone against a running `scenerisk serve`, in headless
 // system Chromium through playwright-core: a Prolific participant arrives with
 // ?PROLIFIC_PID=…&STUDY_ID=…&SESSION_ID=…, is not asked for a name, accepts the consent, rates the
-// quota of clips by touch, sees the completion code and the button to the completion URL; then
+// quota of clips by touch, sees the completion code, the button to the completion URL and the
+// automatic redirect's countdown (and stays); then
 // opens the same link again on another device and is told they have finished (the same
 // annotator, resumed by id). Env: BASE_URL, ADMIN_TOKEN, ARTIFACTS (screenshot dir).
 import { chromium } from 'playwright-core';
@@ -33,7 +34,7 @@ const COMPLETE = `https://app.prolific.com/submissions/complete?cc=${CODE}`;
 const CONSENT = 'I agree to rate lane changes for this study.\nMy ratings are stored with my Prolific ID.';
 const campaign = await api('POST', '/api/v1/campaigns', {
   name: 'crowd e2e', overlap: 3, gold_rate: 0, quota: QUOTA, completion_code: CODE,
-  completion_url: COMPLETE, consent_text: CONSENT,
+  completion_url: COMPLETE, completion_redirect_seconds: 60, consent_text: CONSENT,
 });
 await api('POST', `/api/v1/campaigns/${campaign.id}/clips`, fs.readFileSync(path.join(here, 'clips.jsonl'), 'utf8'), 'application/x-ndjson');
 const invite = await api('POST', `/api/v1/campaigns/${campaign.id}/invites`, {});
@@ -91,6 +92,10 @@ for (let i = 0; i < QUOTA; i++) {
 await mobile.getByTestId('completion-code').filter({ hasText: CODE }).waitFor({ timeout: 30000 });
 assert.equal(await mobile.getByTestId('completion-link').getAttribute('href'), COMPLETE);
 assert.equal(new URL(mobile.url()).pathname, '/done');
+// The automatic redirect counts down, and the participant may stay.
+await mobile.getByTestId('redirect-countdown').filter({ hasText: 'Taking you to the platform in' }).waitFor();
+await mobile.getByTestId('stay').tap();
+await mobile.getByTestId('redirect-countdown').waitFor({ state: 'detached' });
 await fitsTheScreen(mobile, 'done');
 await shot(mobile, 'crowd-2-phone-code');
 const first = await mobile.evaluate(() => JSON.parse(localStorage.getItem('scenerisk.annotator')).annotator_id);
@@ -103,6 +108,7 @@ await second.goto(link);
 await second.getByTestId('start-study').tap();
 await second.getByTestId('done-message').filter({ hasText: 'You have finished this study' }).waitFor();
 await second.getByTestId('completion-code').filter({ hasText: CODE }).waitFor();
+await second.getByTestId('stay').tap();
 const resumed = await second.evaluate(() => JSON.parse(localStorage.getItem('scenerisk.annotator')).annotator_id);
 assert.equal(resumed, first, 'the same annotator, resumed by its Prolific id');
 await shot(second, 'crowd-3-phone-again');

@@ -96,7 +96,7 @@ assert.deepEqual(
     label_rule: 'top:20', lease_seconds: 120, model_file: '/models/default.srm?dash=1', require_full_play: undefined,
     // The crowd-study settings, left empty, are unset (the completion code is not listed then).
     quota: null, time_limit_minutes: null, completion_url: null, screened_out_message: null, consent_text: null,
-    returned_url: null, attention_fail_limit: null },
+    returned_url: null, attention_fail_limit: null, completion_redirect_seconds: null },
 );
 if ('require_full_play' in campaign) assert.equal(campaign.require_full_play, false, 'unticked: not required');
 for (const text of ['120 s', 'top:20', '0.4', '/models/default.srm?dash=1', 'Rate the merge']) {

@@ -122,6 +122,9 @@ pub struct Me {
     /// Where to send it back to the platform: only once it declined or was screened out.
     #[serde(default)]
     pub returned_url: Option<String>,
+    /// Seconds after which the end page goes to `completion_url` by itself: only with it.
+    #[serde(default)]
+    pub redirect_seconds: Option<i64>,
 }
 
 /// What the payment report suggests for one participant.

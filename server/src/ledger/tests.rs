@@ -36,6 +36,7 @@ fn campaign(clips: usize, gold: usize, k: i64) -> CampaignState {
             consent_text: None,
             returned_url: None,
             attention_fail_limit: None,
+            completion_redirect_seconds: None,
         },
         clips,
         index,

@@ -96,6 +96,41 @@ async fn the_code_is_given_only_after_the_quota() {
 }
 
 #[tokio::test]
+async fn the_automatic_redirect_comes_with_the_code_only() {
+    let app = TestApp::new().await;
+    let c = app
+        .campaign(json!({"gold_rate": 0.0, "quota": 1, "completion_code": "GO",
+            "completion_url": "https://app.prolific.com/submissions/complete?cc=GO", "completion_redirect_seconds": 5}))
+        .await;
+    app.import_clips(c, 2).await;
+    let token = app.annotator(c, "p").await;
+    let (_, me) = app.get("/api/v1/me", &token).await;
+    assert_eq!(me["redirect_seconds"], Value::Null, "{me}");
+    rate_clips(&app, &token, 1).await;
+    let (_, me) = app.get("/api/v1/me", &token).await;
+    assert_eq!(
+        (me["completion_code"].as_str(), me["redirect_seconds"].as_i64()),
+        (Some("GO"), Some(5)),
+        "{me}"
+    );
+    let (status, body) = app
+        .post(
+            "/api/v1/campaigns",
+            ADMIN,
+            json!({"name": "x", "completion_redirect_seconds": 5}),
+        )
+        .await;
+    assert_eq!(status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert!(
+        body["error"]["message"]
+            .as_str()
+            .unwrap()
+            .starts_with("completion_redirect_seconds:"),
+        "{body}"
+    );
+}
+
+#[tokio::test]
 async fn a_study_with_nothing_left_finishes_the_participant() {
     let (app, c) = study(2, 10).await;
     let token = app.annotator(c, "p").await;
