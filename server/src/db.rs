@@ -16,6 +16,16 @@ const SCHEMA_V2: &str = include_str!("../migrations/0002_ledger_version.sql");
 const SCHEMA_V3: &str = include_str!("../migrations/0003_revocation.sql");
 /// The reveal's answers, watched time, full-play campaigns; `{{ID_PRIMARY_KEY}}` as in V1.
 const SCHEMA_V4: &str = include_str!("../migrations/0004_answers.sql");
+/// Crowd-platform participant ids.
+const SCHEMA_V5: &str = include_str!("../migrations/0005_participants.sql");
+/// Quotas, completion codes and URLs.
+const SCHEMA_V6: &str = include_str!("../migrations/0006_quota.sql");
+/// Consent.
+const SCHEMA_V7: &str = include_str!("../migrations/0007_consent.sql");
+/// Attention checks.
+const SCHEMA_V8: &str = include_str!("../migrations/0008_attention.sql");
+/// The automatic redirect to the completion URL.
+const SCHEMA_V9: &str = include_str!("../migrations/0009_redirect.sql");
 
 /// Which database the pool talks to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -127,6 +137,41 @@ async fn migrate(db: &Db) -> Result<(), sqlx::Error> {
             Cow::Borrowed("answers"),
             MigrationType::Simple,
             Cow::Owned(SCHEMA_V4.replace("{{ID_PRIMARY_KEY}}", id)),
+            false,
+        ),
+        Migration::new(
+            5,
+            Cow::Borrowed("participants"),
+            MigrationType::Simple,
+            Cow::Owned(SCHEMA_V5.replace("{{ID_PRIMARY_KEY}}", id)),
+            false,
+        ),
+        Migration::new(
+            6,
+            Cow::Borrowed("quota"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V6),
+            false,
+        ),
+        Migration::new(
+            7,
+            Cow::Borrowed("consent"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V7),
+            false,
+        ),
+        Migration::new(
+            8,
+            Cow::Borrowed("attention"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V8),
+            false,
+        ),
+        Migration::new(
+            9,
+            Cow::Borrowed("redirect"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V9),
             false,
         ),
     ];

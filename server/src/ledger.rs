@@ -32,6 +32,9 @@ pub fn seeded_rank(seed: i64, key: &str) -> u64 {
 /// went to others (the app shows it as "given to someone else" and drops it from its outbox).
 pub const LEASE_REASSIGNED: &str = "lease_reassigned";
 
+/// The error code of `next` before the annotator accepted the campaign's consent text.
+pub const CONSENT_REQUIRED: &str = "consent_required";
+
 /// Leases an annotator may hold at once (current clip + the prefetched one).
 pub const MAX_OPEN_LEASES: usize = 2;
 
@@ -66,6 +69,12 @@ pub struct AnnotatorState {
     pub seed: i64,
     /// Paused for a low gold score.
     pub paused: bool,
+    /// When it joined (ms since the epoch; the campaign's time limit counts from it).
+    pub started_at: i64,
+    /// Whether it accepted the campaign's consent text.
+    pub consented: bool,
+    /// Whether it declined it (the study ended for it).
+    pub declined: bool,
     /// Assignments by clip index.
     pub assigned: HashMap<usize, Assignment>,
     /// The annotator's seeded rank of every clip, by clip index: computed on the annotator's first
@@ -167,13 +176,26 @@ impl Ledger {
     }
 
     /// After a committed join: a loaded campaign gains the annotator (no reload).
-    pub fn add_annotator(&mut self, campaign_id: i64, annotator: i64, seed: i64) {
+    pub fn add_annotator(&mut self, campaign_id: i64, annotator: i64, seed: i64, started_at: i64) {
         if let Some(state) = self.campaigns.get_mut(&campaign_id) {
             let fresh = AnnotatorState {
                 seed,
+                started_at,
                 ..AnnotatorState::default()
             };
             state.annotators.insert(annotator, fresh);
+        }
+    }
+
+    /// After a committed consent answer: a loaded campaign's annotator has accepted or declined.
+    pub fn set_consent(&mut self, campaign_id: i64, annotator: i64, accepted: bool) {
+        if let Some(a) = self
+            .campaigns
+            .get_mut(&campaign_id)
+            .and_then(|c| c.annotators.get_mut(&annotator))
+        {
+            a.consented = accepted;
+            a.declined = !accepted;
         }
     }
 
@@ -288,15 +310,20 @@ impl CampaignState {
             index,
             annotators: HashMap::new(),
         };
-        for row in sqlx::query("SELECT id, seed, paused FROM annotators WHERE campaign_id = $1")
-            .bind(id)
-            .fetch_all(pool)
-            .await?
+        for row in sqlx::query(
+            "SELECT id, seed, paused, created_at, consented_at, declined_at FROM annotators WHERE campaign_id = $1",
+        )
+        .bind(id)
+        .fetch_all(pool)
+        .await?
         {
             let (seed, paused): (i64, i64) = (row.try_get(1)?, row.try_get(2)?);
             let annotator = AnnotatorState {
                 seed,
                 paused: paused != 0,
+                started_at: row.try_get(3)?,
+                consented: row.try_get::<Option<i64>, _>(4)?.is_some(),
+                declined: row.try_get::<Option<i64>, _>(5)?.is_some(),
                 assigned: HashMap::new(),
                 ranks: Vec::new(),
             };
@@ -341,6 +368,27 @@ impl CampaignState {
             ));
         }
         Ok(())
+    }
+
+    /// A 403 `consent_required` while the campaign has consent text the annotator has not
+    /// accepted (a declined annotator gets no clips either).
+    pub fn refuse_without_consent(&self, annotator: i64) -> ApiResult<()> {
+        if self.campaign.consent_text.is_none() {
+            return Ok(());
+        }
+        match self.annotators.get(&annotator) {
+            Some(a) if a.consented => Ok(()),
+            Some(a) if a.declined => Err(ApiError::new(
+                axum::http::StatusCode::FORBIDDEN,
+                CONSENT_REQUIRED,
+                "you declined the consent for this study, so it has ended for you",
+            )),
+            _ => Err(ApiError::new(
+                axum::http::StatusCode::FORBIDDEN,
+                CONSENT_REQUIRED,
+                "accept the study's consent first (POST /api/v1/consent)",
+            )),
+        }
     }
 
     /// Adds an assignment to the clip and annotator views.
@@ -412,6 +460,14 @@ impl CampaignState {
         }
     }
 
+    /// Whether the campaign's time limit for the annotator has passed at `now`.
+    pub fn time_is_up(&self, annotator: i64, now: i64) -> bool {
+        let started = self.annotators.get(&annotator).map_or(now, |a| a.started_at);
+        self.campaign
+            .time_limit_minutes
+            .is_some_and(|minutes| now >= started.saturating_add(minutes.saturating_mul(60_000)))
+    }
+
     /// Picks the annotator's next clip (rules in `assign`'s module docs).
     pub fn choose(&self, annotator: i64, now: i64, skip: &[&str]) -> Choice {
         let Some(me) = self.annotators.get(&annotator) else {
@@ -429,6 +485,15 @@ impl CampaignState {
             .find(|(_, c, _)| !skip.contains(&self.clips[*c].clip_id.as_str()))
         {
             return Choice::Existing(clip, expires);
+        }
+        let rated = me.assigned.values().filter(|a| a.completed).count();
+        if self
+            .campaign
+            .quota
+            .is_some_and(|quota| (rated + open.len()) as i64 >= quota)
+        {
+            // Its quota is rated or held: nothing more (held leases were handed out above).
+            return Choice::Done;
         }
         if open.len() >= MAX_OPEN_LEASES {
             return Choice::TooManyLeases;
@@ -463,144 +528,4 @@ impl CampaignState {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    const NOW: i64 = 1_000_000;
-    const ME: i64 = 7;
-
-    /// A campaign of `clips` plain clips (`gold` of them gold, first) with overlap `k` and one annotator.
-    fn campaign(clips: usize, gold: usize, k: i64) -> CampaignState {
-        let clips: Vec<ClipState> = (0..clips)
-            .map(|i| ClipState {
-                clip_id: format!("c{i}"),
-                gold: i < gold,
-                done: 0,
-                leases: Vec::new(),
-            })
-            .collect();
-        let index = clips.iter().enumerate().map(|(i, c)| (c.clip_id.clone(), i)).collect();
-        let mut state = CampaignState {
-            campaign: Campaign {
-                id: 1,
-                name: "t".into(),
-                instructions: String::new(),
-                overlap: k,
-                gold_rate: 0.0,
-                gold_pause_below: None,
-                label_rule: "gt0".into(),
-                lease_seconds: 600,
-                model_file: None,
-                require_full_play: false,
-            },
-            clips,
-            index,
-            annotators: HashMap::new(),
-        };
-        state.annotators.insert(
-            ME,
-            AnnotatorState {
-                seed: 42,
-                ..AnnotatorState::default()
-            },
-        );
-        state
-    }
-
-    fn lease(state: &mut CampaignState, annotator: i64, clip: usize, seq: i64, expires_at: i64) {
-        let assignment = Assignment {
-            seq,
-            expires_at,
-            completed: false,
-        };
-        state.record_assignment(annotator, clip, assignment);
-    }
-
-    #[test]
-    fn an_open_lease_is_handed_out_again_unless_the_client_holds_it() {
-        let mut state = campaign(4, 0, 3);
-        lease(&mut state, ME, 2, 0, NOW + 10);
-        assert_eq!(state.choose(ME, NOW, &[]), Choice::Existing(2, NOW + 10));
-        assert!(matches!(state.choose(ME, NOW, &["c2"]), Choice::New(c) if c != 2));
-    }
-
-    #[test]
-    fn two_open_leases_are_the_most_an_annotator_holds() {
-        let mut state = campaign(4, 0, 3);
-        lease(&mut state, ME, 0, 0, NOW + 10);
-        lease(&mut state, ME, 1, 1, NOW + 10);
-        assert_eq!(state.choose(ME, NOW, &["c0", "c1"]), Choice::TooManyLeases);
-    }
-
-    #[test]
-    fn the_first_three_assignments_are_gold_clips() {
-        let state = campaign(6, 2, 3);
-        assert!(matches!(state.choose(ME, NOW, &[]), Choice::New(c) if c < 2));
-    }
-
-    #[test]
-    fn open_leases_of_others_count_toward_k_until_they_expire() {
-        let mut state = campaign(1, 0, 2);
-        lease(&mut state, 1, 0, 0, NOW + 10);
-        lease(&mut state, 2, 0, 0, NOW + 10);
-        assert_eq!(state.choose(ME, NOW, &[]), Choice::Done, "k reached by open leases");
-        assert_eq!(
-            state.choose(ME, NOW + 10, &[]),
-            Choice::New(0),
-            "expired leases free the slot"
-        );
-    }
-
-    #[test]
-    fn a_late_rating_is_refused_once_others_hold_the_free_slots() {
-        let mut state = campaign(1, 0, 2);
-        lease(&mut state, ME, 0, 0, NOW - 1);
-        assert!(state.refuse_late_rating(ME, 0, NOW).is_ok(), "nobody took the slot");
-        lease(&mut state, 1, 0, 0, NOW + 10);
-        assert!(state.refuse_late_rating(ME, 0, NOW).is_ok(), "one slot is still free");
-        lease(&mut state, 2, 0, 0, NOW + 10);
-        let err = state.refuse_late_rating(ME, 0, NOW).unwrap_err();
-        assert_eq!((err.status.as_u16(), err.code), (409, LEASE_REASSIGNED));
-        assert!(
-            state.refuse_late_rating(ME, 0, NOW + 10).is_ok(),
-            "their leases expired too: the slot is free again"
-        );
-    }
-
-    #[test]
-    fn the_clip_closest_to_completion_comes_first() {
-        let mut state = campaign(5, 0, 3);
-        state.clips[3].done = 2;
-        state.clips[1].done = 1;
-        assert_eq!(state.choose(ME, NOW, &[]), Choice::New(3));
-    }
-
-    #[test]
-    fn completing_moves_a_lease_to_done() {
-        let mut state = campaign(2, 0, 3);
-        lease(&mut state, ME, 1, 0, NOW + 10);
-        assert!(state.first_plain_rating(ME, "c1"));
-        state.complete(ME, 1);
-        assert_eq!((state.clips[1].done, state.clips[1].leases.len()), (1, 0));
-        assert!(
-            !state.first_plain_rating(ME, "c1"),
-            "a second blind rating is not a first one"
-        );
-    }
-
-    #[test]
-    fn a_shared_ledger_forgets_a_campaign_whose_version_moved() {
-        let mut ledger = Ledger::new(true);
-        ledger.campaigns.insert(1, campaign(1, 0, 1));
-        ledger.sync(1, 5);
-        assert!(ledger.campaigns.is_empty(), "first sight: reloaded");
-        ledger.campaigns.insert(1, campaign(1, 0, 1));
-        ledger.sync(1, 5);
-        assert!(ledger.campaigns.contains_key(&1), "unchanged: kept");
-        ledger.committed(1);
-        ledger.sync(1, 6);
-        assert!(ledger.campaigns.contains_key(&1), "its own commit: kept");
-        ledger.sync(1, 8);
-        assert!(ledger.campaigns.is_empty(), "another server committed: reloaded");
-    }
-}
+mod tests;

@@ -15,7 +15,10 @@ pub mod db;
 pub mod error;
 pub mod gold;
 pub mod invites;
+pub mod join;
 pub mod ledger;
+pub mod participant;
+pub mod payments;
 pub mod precompress;
 pub mod ratings;
 pub mod report_cache;
@@ -239,6 +242,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .route("/campaigns/{id}/ratings", get(reports::get_ratings))
         .route("/campaigns/{id}/agreement", get(reports::get_agreement))
         .route("/campaigns/{id}/annotators", get(reports::get_annotators))
+        .route("/campaigns/{id}/participants", get(payments::get_participants))
         .route(
             "/campaigns/{id}/annotators/{annotator_id}/revoke",
             post(auth::revoke_annotator),
@@ -246,9 +250,10 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .route("/campaigns/{id}/export/clips.jsonl", get(reports::export_clips))
         .route("/campaigns/{id}/export/labels.txt", get(reports::export_label_txt))
         .route("/admin/rotate-token", post(auth::rotate_admin_token))
-        .route("/join", post(campaigns::join).layer(limited(PUBLIC_BODY_LIMIT)))
+        .route("/join", post(join::join).layer(limited(PUBLIC_BODY_LIMIT)))
         .route("/invites/check", post(invites::check).layer(limited(PUBLIC_BODY_LIMIT)))
         .route("/me", get(campaigns::me))
+        .route("/consent", post(participant::consent))
         .route("/next", get(annotate::next))
         .route("/ratings", post(annotate::submit))
         .route("/answers", post(annotate::answer))
