@@ -341,11 +341,20 @@ fn the_whole_clip_shading_keeps_the_attended_vehicle_marked_in_every_frame() {
             assert_eq!(scale.of(f, &top), Some(1.0), "frame {f}");
         }
     }
-    let per_frame = Scale::new(&r, &clip, Shading::PerFrame).unwrap();
-    let dim = (0..clip.frames.len())
-        .filter(|&f| per_frame.of(f, &top).is_some_and(|t| t < 0.2))
-        .count();
-    assert!(dim > 0, "per frame, the same vehicle fades in some frames");
+    // A frame the model gives no weight: per frame it shows nothing, the whole clip keeps the mark.
+    let mut quiet = r.clone();
+    let shown = (0..clip.frames.len())
+        .find(|&f| quiet.weight(f, &top).is_some())
+        .expect("the asked vehicle is kept in some frame");
+    quiet.frames[shown].beta = 0.0;
+    let per_frame = Scale::new(&quiet, &clip, Shading::PerFrame).unwrap();
+    let whole = Scale::new(&quiet, &clip, Shading::WholeClip).unwrap();
+    assert_eq!(per_frame.of(shown, &top), Some(0.0), "frame {shown}: pale per frame");
+    assert_eq!(
+        whole.of(shown, &top),
+        Some(1.0),
+        "frame {shown}: still marked over the clip"
+    );
 }
 
 fn document() -> web_sys::Document {
