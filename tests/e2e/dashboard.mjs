@@ -45,7 +45,7 @@ page.on('request', (r) => { if (isReport(r)) reportLoads++; });
 await page.addInitScript(() => {
   const plain = window.fetch.bind(window);
   const inFlight = new Map();
-  window.__reportLoads = { most: 0, log: [] };
+  window.__reportLoads = { most: 0, log: [], open: inFlight };
   window.fetch = (input, init) => {
     const url = new URL(typeof input === 'string' ? input : input.url, location.href).pathname;
     if (!/\/api\/v1\/campaigns\/\d+\/aggregates$/.test(url)) return plain(input, init);
@@ -112,7 +112,7 @@ log('created campaign', campaign.id, JSON.stringify(campaign));
 // "Require one full play": sent only when ticked; a server without the setting refuses it by name.
 // (Before a campaign is left, its report load is let finish: one left while its load runs and
 // opened again at once would overlap with itself, which the in-flight check below counts.)
-const settled = async () => { while ([...inFlight.values()].some((n) => n > 0)) await page.waitForTimeout(50); };
+const settled = async () => page.waitForFunction(() => [...window.__reportLoads.open.values()].every((n) => n === 0));
 await settled();
 await field('New campaign name').fill('dashboard e2e full play');
 await field('Require one full play before rating').check();
