@@ -38,8 +38,8 @@ pub struct Watch {
     pub watched_ms: RwSignal<f64>,
     /// Whether playback went through every frame in order, from the first, at least once.
     pub played_through: RwSignal<bool>,
-    /// Frames played in order since the first (`None` after a jump); the frame count of a full play.
-    pub run: RwSignal<(Option<usize>, usize)>,
+    /// Frame advances played in order since the first frame (`None` after a jump).
+    run: StoredValue<Option<usize>>,
 }
 
 impl Watch {
@@ -48,21 +48,24 @@ impl Watch {
         Self {
             watched_ms: RwSignal::new(0.0),
             played_through: RwSignal::new(false),
-            run: RwSignal::new((Some(0), 0)),
+            run: StoredValue::new(Some(0)),
         }
     }
 
-    fn reset(&self, frames: usize) {
+    fn reset(&self) {
         self.watched_ms.set(0.0);
         self.played_through.set(false);
-        self.run.set((Some(0), frames));
+        self.run.set_value(Some(0));
     }
 
-    /// Playback moved on one frame, to `to` (0 after the last: the loop).
-    fn advanced(&self, to: usize) {
-        let (run, frames) = self.run.get_untracked();
-        let run = if to == 0 { Some(0) } else { run.map(|r| r + 1) };
-        self.run.set((run, frames));
+    /// Playback moved on one frame, to `to` (0 after the last: the loop) of `frames`.
+    fn advanced(&self, to: usize, frames: usize) {
+        let run = if to == 0 {
+            Some(0)
+        } else {
+            self.run.get_value().map(|r| r + 1)
+        };
+        self.run.set_value(run);
         if run.is_some_and(|r| r + 1 >= frames) {
             self.played_through.set(true);
         }
@@ -70,7 +73,7 @@ impl Watch {
 
     /// The viewer jumped to frame `to` (a step or the slider): a full play starts again at frame 1.
     fn jumped(&self, to: usize) {
-        self.run.update(|(run, _)| *run = (to == 0).then_some(0));
+        self.run.set_value((to == 0).then_some(0));
     }
 }
 
@@ -142,7 +145,7 @@ pub fn Player(
             playing.set(true);
             acc.set_value(0.0);
             frame.set(0);
-            watch.reset(frames());
+            watch.reset();
         }
         now
     });
@@ -184,7 +187,7 @@ pub fn Player(
                     return;
                 }
                 step(1);
-                watch.advanced(frame.get_untracked());
+                watch.advanced(frame.get_untracked(), frames());
             }
         },
         Duration::from_millis(TICK_MS as u64),

@@ -2,12 +2,13 @@
 //! group-commit batch: idempotent by client submission id, only after the clip's blind rating.
 
 use axum::http::StatusCode;
-use sqlx::Row;
+use sqlx::{Any, Row, Transaction};
 
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiResult};
-use crate::ratings::{Writes, current_rating};
+use crate::ratings::current_rating;
 use crate::wire::{Answer, StoredAnswer};
+use crate::writes::Deferred;
 use scenerisk_core::wire::Phase;
 
 /// Columns selected for [`answer_from_row`].
@@ -24,15 +25,16 @@ fn answer_from_row(row: &sqlx::any::AnyRow) -> Result<StoredAnswer, sqlx::Error>
     })
 }
 
-/// Checks and stores one answer in the batch's transaction: 201 with the new row, or 200 with the
+/// Checks and stores one answer in the batch's transaction `tx` (after flushing the batch's
+/// late writes, `deferred`): 201 with the new row, or 200 with the
 /// stored one when the submission id was seen before.
 pub async fn record(
-    writes: Writes<'_>,
+    tx: &mut Transaction<'static, Any>,
+    deferred: &mut Deferred,
     annotator: i64,
     campaign_id: i64,
     answer: Answer,
 ) -> ApiResult<(StatusCode, StoredAnswer)> {
-    let Writes { tx, deferred, .. } = writes;
     // The blind rating it follows may be a late write of this very batch.
     deferred.flush(tx).await?;
     let submission_id = answer.submission_id.hyphenated().to_string();

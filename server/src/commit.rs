@@ -293,12 +293,7 @@ async fn process(state: &AppState, ledger: &mut Ledger, batch: Vec<Job>) {
                 answer,
                 reply,
             } => {
-                let writes = ratings::Writes {
-                    tx: &mut tx,
-                    deferred: &mut deferred,
-                    job: replies.ratings.len(),
-                };
-                let stored = answers::record(writes, annotator, campaign_id, answer).await;
+                let stored = answers::record(&mut tx, &mut deferred, annotator, campaign_id, answer).await;
                 replies.answers.push((reply, stored));
             }
         }

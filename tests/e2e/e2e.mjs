@@ -271,7 +271,7 @@ assert.equal(csv.trim().split('\n').length, ratings.length + 1, 'csv export has 
 // (listed with its joins; it admits nobody afterwards).
 const extra = await api('POST', '/api/v1/join', { invite_token: invite.invite_token, name: 'e2e-extra' });
 await page.getByRole('button', { name: 'Refresh the reports' }).click();
-const extraRow = page.locator('tr', { hasText: `e2e-extra (#${extra.annotator_id})` });
+const extraRow = page.getByTestId('annotators').locator('tr', { hasText: `e2e-extra (#${extra.annotator_id})` });
 await extraRow.getByRole('button', { name: `Revoke annotator ${extra.annotator_id}` }).click();
 await extraRow.filter({ hasText: 'revoked' }).waitFor();
 const locked = await fetch(BASE + '/api/v1/me', { headers: { Authorization: `Bearer ${extra.token}` } });
