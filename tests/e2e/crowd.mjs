@@ -5,28 +5,14 @@
 // automatic redirect's countdown (and stays); then
 // opens the same link again on another device and is told they have finished (the same
 // annotator, resumed by id). Env: BASE_URL, ADMIN_TOKEN, ARTIFACTS (screenshot dir).
-import { chromium } from 'playwright-core';
+import { ADMIN, ART, BASE, api, launch } from './common.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
 import assert from 'node:assert/strict';
 
-const BASE = process.env.BASE_URL ?? 'http://127.0.0.1:8080';
-const ADMIN = process.env.ADMIN_TOKEN ?? 'e2e-admin-token';
-const ART = process.env.ARTIFACTS ?? 'test-artifacts';
 const here = path.dirname(new URL(import.meta.url).pathname);
-fs.mkdirSync(ART, { recursive: true });
 const log = (...a) => console.log('[crowd]', ...a);
 
-async function api(method, url, body, type = 'application/json') {
-  const res = await fetch(BASE + url, {
-    method,
-    headers: { Authorization: `Bearer ${ADMIN}`, ...(body ? { 'Content-Type': type } : {}) },
-    body: body === undefined ? undefined : typeof body === 'string' ? body : JSON.stringify(body),
-  });
-  const text = await res.text();
-  assert.ok(res.ok, `${method} ${url}: ${res.status} ${text}`);
-  return JSON.parse(text);
-}
 
 const QUOTA = 2;
 const CODE = 'E2E-C0DE';
@@ -40,11 +26,7 @@ await api('POST', `/api/v1/campaigns/${campaign.id}/clips`, fs.readFileSync(path
 const invite = await api('POST', `/api/v1/campaigns/${campaign.id}/invites`, {});
 const link = `${BASE}${new URL(invite.url).pathname}?PROLIFIC_PID=5f0e2e000000000000000001&STUDY_ID=study-e2e&SESSION_ID=session-e2e`;
 
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
-    '--disable-component-update', '--disable-sync'],
-});
+const browser = await launch();
 const errors = [];
 const phoneContext = () => browser.newContext({ viewport: { width: 390, height: 844 }, deviceScaleFactor: 3, isMobile: true, hasTouch: true });
 const open = async (context) => {

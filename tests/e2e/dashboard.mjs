@@ -2,34 +2,16 @@
 // system Chromium through playwright-core: the new-campaign form with every setting, the import's
 // all-or-nothing default and "skip bad lines", the reports reloading by themselves, and annotators
 // of one name told apart by id. Env: BASE_URL, ADMIN_TOKEN, ARTIFACTS (screenshot dir).
-import { chromium } from 'playwright-core';
+import { ADMIN, ART, BASE, api, launch } from './common.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
 import assert from 'node:assert/strict';
 
-const BASE = process.env.BASE_URL ?? 'http://127.0.0.1:8080';
-const ADMIN = process.env.ADMIN_TOKEN ?? 'e2e-admin-token';
-const ART = process.env.ARTIFACTS ?? 'test-artifacts';
 const here = path.dirname(new URL(import.meta.url).pathname);
-fs.mkdirSync(ART, { recursive: true });
 const log = (...a) => console.log('[dashboard]', ...a);
 
-async function api(method, url, body, type = 'application/json') {
-  const res = await fetch(BASE + url, {
-    method,
-    headers: { Authorization: `Bearer ${ADMIN}`, ...(body ? { 'Content-Type': type } : {}) },
-    body: body === undefined ? undefined : typeof body === 'string' ? body : JSON.stringify(body),
-  });
-  const text = await res.text();
-  assert.ok(res.ok, `${method} ${url}: ${res.status} ${text}`);
-  return JSON.parse(text);
-}
 
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
-    '--disable-component-update', '--disable-sync'],
-});
+const browser = await launch();
 const context = await browser.newContext({ viewport: { width: 1000, height: 1100 } });
 const page = await context.newPage();
 const errors = [];

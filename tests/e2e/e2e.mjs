@@ -1,30 +1,16 @@
 // End-to-end test of the SceneRisk web app against a running `scenerisk serve`, in headless
 // system Chromium through playwright-core. Env: BASE_URL, ADMIN_TOKEN, ARTIFACTS (screenshot dir).
-import { chromium } from 'playwright-core';
+import { ADMIN, ART, BASE, api, launch } from './common.mjs';
 import fs from 'node:fs';
 import path from 'node:path';
 import assert from 'node:assert/strict';
 import { execFileSync } from 'node:child_process';
 import os from 'node:os';
 
-const BASE = process.env.BASE_URL ?? 'http://127.0.0.1:8080';
-const ADMIN = process.env.ADMIN_TOKEN ?? 'e2e-admin-token';
-const ART = process.env.ARTIFACTS ?? 'test-artifacts';
 const here = path.dirname(new URL(import.meta.url).pathname);
-fs.mkdirSync(ART, { recursive: true });
 const results = {};
 const log = (...a) => console.log('[e2e]', ...a);
 
-async function api(method, url, body, type = 'application/json') {
-  const res = await fetch(BASE + url, {
-    method,
-    headers: { Authorization: `Bearer ${ADMIN}`, ...(body ? { 'Content-Type': type } : {}) },
-    body: body === undefined ? undefined : typeof body === 'string' ? body : JSON.stringify(body),
-  });
-  const text = await res.text();
-  assert.ok(res.ok, `${method} ${url}: ${res.status} ${text}`);
-  return JSON.parse(text);
-}
 
 // Campaign, clips and invite through the API.
 const ownerNotes = 'Watch the car behind the ego in the target lane.';
@@ -37,11 +23,7 @@ assert.equal(imported.imported, clips.trim().split('\n').length);
 const invite = await api('POST', `/api/v1/campaigns/${campaign.id}/invites`, {});
 log('campaign', campaign.id, 'clips', imported.imported, 'invite', invite.url);
 
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
-    '--disable-component-update', '--disable-sync'],
-});
+const browser = await launch();
 const context = await browser.newContext({ viewport: { width: 1000, height: 1100 } });
 const page = await context.newPage();
 const errors = [];
