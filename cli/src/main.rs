@@ -28,6 +28,7 @@ fn keep_freed_memory() {
 mod admin_cmd;
 mod calibrate_cmd;
 mod campaign_cmd;
+mod crowd_sim;
 mod data;
 mod demo;
 mod eval_cmd;
@@ -71,6 +72,9 @@ enum Command {
     Serve(serve_cmd::Args),
     /// Create campaigns, import clips and make invite links on a running server.
     Campaign(campaign_cmd::Args),
+    /// Simulated crowds rate on a real server under each assignment policy: ratings spent
+    /// against label accuracy (and the test AUC of models trained on the labels).
+    CrowdSim(crowd_sim::Args),
     /// Operate a server's database: rotate the admin token.
     Admin(admin_cmd::Args),
     /// Generate lane-change clips with the built-in traffic simulator.
@@ -106,6 +110,7 @@ fn main() -> ExitCode {
         Command::Graph(args) => graph_cmd::run(&args),
         Command::Serve(args) => serve_cmd::run(&args),
         Command::Campaign(args) => campaign_cmd::run(&args),
+        Command::CrowdSim(args) => crowd_sim::run(&args),
         Command::Admin(args) => admin_cmd::run(&args),
         Command::Simulate(args) => simulate_cmd::run(&args),
         Command::Render(args) => render_cmd::run(&args),

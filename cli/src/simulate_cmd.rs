@@ -60,6 +60,13 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     config.radius_m = args.radius;
     config.raters = args.raters;
     config.label_rule = args.label_rule.parse::<LabelRule>()?;
+    if config.label_rule.debiased() {
+        return Err(
+            "--label-rule: gt0-debiased is a campaign rule (it estimates the crowd's biases); \
+                    the simulator's panel labels with gt0, ge0 or top:Q"
+                .into(),
+        );
+    }
     config.check().map_err(|e| e.to_string())?;
     let total = config.target.total() as u64;
     let bar = if args.quiet {

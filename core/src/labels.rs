@@ -16,6 +16,9 @@ pub enum LabelRule {
     MeanAtLeastZero,
     /// The `q` percent of clips with the highest means are risky (`top:q`), as the DeepTL baseline.
     TopPercent(f64),
+    /// score > 0 → risky, where the score is the clip's rating with each rater's estimated bias
+    /// removed (`gt0-debiased`, see `crate::consensus`).
+    DebiasedAboveZero,
 }
 
 impl fmt::Display for LabelRule {
@@ -24,6 +27,7 @@ impl fmt::Display for LabelRule {
             Self::MeanAboveZero => write!(f, "gt0"),
             Self::MeanAtLeastZero => write!(f, "ge0"),
             Self::TopPercent(q) => write!(f, "top:{q}"),
+            Self::DebiasedAboveZero => write!(f, "gt0-debiased"),
         }
     }
 }
@@ -35,12 +39,13 @@ impl FromStr for LabelRule {
         match text {
             "gt0" => Ok(Self::MeanAboveZero),
             "ge0" => Ok(Self::MeanAtLeastZero),
+            "gt0-debiased" => Ok(Self::DebiasedAboveZero),
             _ => {
                 let q = text.strip_prefix("top:").and_then(|q| q.parse::<f64>().ok());
                 match q {
                     Some(q) if q > 0.0 && q < 100.0 => Ok(Self::TopPercent(q)),
                     _ => Err(format!(
-                        "unknown label rule {text:?}; expected gt0, ge0 or top:Q with 0 < Q < 100"
+                        "unknown label rule {text:?}; expected gt0, ge0, gt0-debiased or top:Q with 0 < Q < 100"
                     )),
                 }
             }
@@ -68,13 +73,22 @@ impl LabelRule {
             Self::MeanAboveZero => "risky if mean rating > 0".into(),
             Self::MeanAtLeastZero => "risky if mean rating >= 0".into(),
             Self::TopPercent(q) => format!("risky if the mean rating is in the top {q}% of clips"),
+            Self::DebiasedAboveZero => {
+                "risky if the clip's score with each rater's estimated bias removed is > 0".into()
+            }
         }
     }
 
-    /// The label of one clip for the per-clip rules; `None` for `top:q`, which needs every clip.
+    /// Whether the rule reads the debiased score (`crate::consensus`) rather than the mean.
+    pub fn debiased(&self) -> bool {
+        matches!(self, Self::DebiasedAboveZero)
+    }
+
+    /// The label of one clip for the per-clip rules, from its mean (its debiased score for
+    /// `gt0-debiased`); `None` for `top:q`, which needs every clip.
     pub fn label(&self, mean: f64) -> Option<u8> {
         match self {
-            Self::MeanAboveZero => Some(u8::from(mean > 0.0)),
+            Self::MeanAboveZero | Self::DebiasedAboveZero => Some(u8::from(mean > 0.0)),
             Self::MeanAtLeastZero => Some(u8::from(mean >= 0.0)),
             Self::TopPercent(_) => None,
         }
@@ -84,7 +98,9 @@ impl LabelRule {
     /// means are risky; ties at the cut are broken by position (earlier clip first).
     pub fn apply(&self, means: &[f64]) -> Vec<u8> {
         match *self {
-            Self::MeanAboveZero | Self::MeanAtLeastZero => means.iter().filter_map(|&m| self.label(m)).collect(),
+            Self::MeanAboveZero | Self::MeanAtLeastZero | Self::DebiasedAboveZero => {
+                means.iter().filter_map(|&m| self.label(m)).collect()
+            }
             Self::TopPercent(q) => {
                 let risky = ((q / 100.0) * means.len() as f64).ceil() as usize;
                 let mut order: Vec<usize> = (0..means.len()).collect();
@@ -139,7 +155,7 @@ mod tests {
 
     #[test]
     fn rules_parse_print_and_apply() {
-        for text in ["gt0", "ge0", "top:5"] {
+        for text in ["gt0", "ge0", "top:5", "gt0-debiased"] {
             assert_eq!(text.parse::<LabelRule>().unwrap().to_string(), text);
         }
         assert!("top:0".parse::<LabelRule>().is_err());

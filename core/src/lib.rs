@@ -6,6 +6,7 @@ pub mod agreement;
 pub mod baseline;
 pub mod clip;
 pub mod config;
+pub mod consensus;
 pub mod graph;
 pub mod image;
 pub mod import;

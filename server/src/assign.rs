@@ -12,6 +12,11 @@
 //! 4. Otherwise the candidates are non-gold clips the annotator never had whose completed blind
 //!    ratings plus open leases are below the overlap k; the clip closest to completion wins, ties
 //!    in the annotator's seeded random order.
+//! 5. Under dynamic overlap k is its `max`, and a clip is a candidate only while it is unsettled
+//!    (`settle`), with at most `min` ratings plus leases at once and, beyond `min`, one open
+//!    lease at a time.
+//! 6. With model-aware order, all but `ledger::RANDOM_ORDER_SHARE` of the assignments (a seeded
+//!    coin per assignment) go to the candidate whose stored model risk is nearest 0.5.
 
 use crate::AppState;
 use crate::db::now_ms;
@@ -33,6 +38,7 @@ pub async fn lease(
     campaign.refuse_paused(annotator)?;
     campaign.refuse_without_consent(annotator)?;
     campaign.rank_clips(annotator);
+    campaign.refresh_consensus();
     let now = now_ms();
     if campaign.time_is_up(annotator, now) {
         return Ok(None);

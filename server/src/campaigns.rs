@@ -4,6 +4,7 @@ use axum::Json;
 use axum::extract::State;
 
 use axum::http::StatusCode;
+use scenerisk_core::consensus::DynamicOverlap;
 use scenerisk_core::labels::LabelRule;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -22,8 +23,12 @@ pub struct NewCampaign {
     name: String,
     #[serde(default)]
     instructions: String,
-    #[serde(default = "default_overlap")]
-    overlap: i64,
+    #[serde(default)]
+    overlap: Option<i64>,
+    #[serde(default)]
+    dynamic_overlap: Option<DynamicOverlap>,
+    #[serde(default)]
+    model_aware_order: bool,
     #[serde(default = "default_gold_rate")]
     gold_rate: f64,
     #[serde(default)]
@@ -115,7 +120,12 @@ impl NewCampaign {
                  (newlines and tabs are fine)"
             )));
         }
-        check_range("overlap", self.overlap, 1..=50)?;
+        if let Some(overlap) = self.overlap {
+            check_range("overlap", overlap, 1..=MAX_OVERLAP)?;
+        }
+        if let Some(rule) = &self.dynamic_overlap {
+            self.check_dynamic(rule)?;
+        }
         check_range("gold_rate", self.gold_rate, 0.0..=1.0)?;
         if let Some(threshold) = self.gold_pause_below {
             check_range("gold_pause_below", threshold, 0.0..=1.0)?;
@@ -170,6 +180,35 @@ impl NewCampaign {
     }
 }
 
+impl NewCampaign {
+    /// Dynamic overlap's bounds, and a rule whose label is a side of 0.
+    fn check_dynamic(&self, rule: &DynamicOverlap) -> ApiResult<()> {
+        if self.overlap.is_some() {
+            return Err(ApiError::invalid(
+                "overlap: leave it out with dynamic_overlap (its max is the campaign's overlap k)",
+            ));
+        }
+        check_range("dynamic_overlap.min", rule.min, 1..=MAX_OVERLAP as usize)?;
+        check_range("dynamic_overlap.max", rule.max, rule.min..=MAX_OVERLAP as usize)?;
+        check_range("dynamic_overlap.confidence", rule.confidence, 0.5..=0.999)?;
+        if matches!(self.label_rule, LabelRule::TopPercent(_)) {
+            return Err(ApiError::invalid(
+                "label_rule: dynamic_overlap settles a clip on a side of 0, so it needs gt0, ge0 or gt0-debiased",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The overlap k stored: dynamic overlap's max, the given overlap, or the default.
+    fn k(&self) -> i64 {
+        self.dynamic_overlap
+            .map_or(self.overlap.unwrap_or_else(default_overlap), |rule| rule.max as i64)
+    }
+}
+
+/// Most blind ratings a campaign may ask per clip.
+const MAX_OVERLAP: i64 = 50;
+
 /// A campaign as stored.
 #[derive(Debug, Clone, Serialize)]
 pub struct Campaign {
@@ -179,8 +218,12 @@ pub struct Campaign {
     pub name: String,
     /// Instructions shown to annotators.
     pub instructions: String,
-    /// Completed blind ratings wanted per (non-gold) clip.
+    /// Completed blind ratings wanted per (non-gold) clip: k (under dynamic overlap its `max`).
     pub overlap: i64,
+    /// Fewer ratings where the label is settled early: `{min, max, confidence}` (`max` = `overlap`).
+    pub dynamic_overlap: Option<DynamicOverlap>,
+    /// Whether clips whose stored model risk is nearest 0.5 are handed out first.
+    pub model_aware_order: bool,
     /// Fraction of assignments after the first three that are gold clips.
     pub gold_rate: f64,
     /// Pause annotators whose gold score falls below this (after 3 gold ratings).
@@ -235,6 +278,17 @@ impl Campaign {
             name: row.try_get("name")?,
             instructions: row.try_get("instructions")?,
             overlap: row.try_get("overlap")?,
+            dynamic_overlap: match row.try_get::<Option<i64>, _>("dynamic_min")? {
+                Some(min) => Some(DynamicOverlap {
+                    min: min as usize,
+                    max: row.try_get::<i64, _>("overlap")? as usize,
+                    confidence: row
+                        .try_get::<Option<f64>, _>("dynamic_confidence")?
+                        .unwrap_or(scenerisk_core::consensus::DEFAULT_CONFIDENCE),
+                }),
+                None => None,
+            },
+            model_aware_order: row.try_get::<i64, _>("model_aware_order")? != 0,
             gold_rate: row.try_get("gold_rate")?,
             gold_pause_below: row.try_get("gold_pause_below")?,
             label_rule: row.try_get("label_rule")?,
@@ -256,7 +310,8 @@ impl Campaign {
 
 const CAMPAIGN_COLUMNS: &str = "id, name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, \
      model_file, require_full_play, quota, time_limit_minutes, completion_code, completion_url, screened_out_message, \
-     consent_text, returned_url, attention_fail_limit, completion_redirect_seconds";
+     consent_text, returned_url, attention_fail_limit, completion_redirect_seconds, dynamic_min, dynamic_confidence, \
+     model_aware_order";
 
 /// Loads campaign `id`, or 404.
 pub async fn load(state: &AppState, id: i64) -> ApiResult<Campaign> {
@@ -322,12 +377,13 @@ pub async fn create(
     let row = sqlx::query(&format!(
         "INSERT INTO campaigns (name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, model_file, require_full_play, created_at, \
          quota, time_limit_minutes, completion_code, completion_url, screened_out_message, consent_text, returned_url, \
-         attention_fail_limit, completion_redirect_seconds) \
-         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19) RETURNING {CAMPAIGN_COLUMNS}"
+         attention_fail_limit, completion_redirect_seconds, dynamic_min, dynamic_confidence, model_aware_order) \
+         VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19, $20, $21, $22) \
+         RETURNING {CAMPAIGN_COLUMNS}"
     ))
     .bind(new.name.trim().to_owned())
-    .bind(new.instructions)
-    .bind(new.overlap)
+    .bind(new.instructions.clone())
+    .bind(new.k())
     .bind(new.gold_rate)
     .bind(new.gold_pause_below)
     .bind(new.label_rule.to_string())
@@ -344,6 +400,9 @@ pub async fn create(
     .bind(new.returned_url)
     .bind(new.attention_fail_limit)
     .bind(new.completion_redirect_seconds)
+    .bind(new.dynamic_overlap.map(|rule| rule.min as i64))
+    .bind(new.dynamic_overlap.map(|rule| rule.confidence))
+    .bind(i64::from(new.model_aware_order))
     .fetch_one(&state.db().pool)
     .await?;
     Ok((StatusCode::CREATED, Json(Campaign::from_row(&row)?)))
@@ -375,6 +434,40 @@ pub async fn get(
     ApiPath(id): ApiPath<i64>,
 ) -> ApiResult<Json<Campaign>> {
     Ok(Json(load_for(&state, caller, id).await?))
+}
+
+/// What `PATCH /campaigns/{id}` may change: the model file the next annotators' browsers load.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignChange {
+    model_file: Option<String>,
+}
+
+/// `PATCH /api/v1/campaigns/{id}` (admin): `{"model_file": "/models/new.srm"}` (or `null` for
+/// none); clips already handed out keep the reveal they were shown.
+pub async fn update(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(change): ApiJson<CampaignChange>,
+) -> ApiResult<Json<Campaign>> {
+    caller.require_admin()?;
+    load(&state, id).await?;
+    if let Some(url) = &change.model_file {
+        check_model_file(url)?;
+    }
+    let mut ledger = state.write_lock().await;
+    let mut tx = state.db().pool.begin().await?;
+    ledger.changing(&mut tx, id).await?;
+    sqlx::query("UPDATE campaigns SET model_file = $1 WHERE id = $2")
+        .bind(change.model_file)
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
+    tx.commit().await?;
+    ledger.forget(id);
+    drop(ledger);
+    Ok(Json(load(&state, id).await?))
 }
 
 /// Options of a new invite link (`?max_uses=N`).

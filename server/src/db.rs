@@ -26,6 +26,8 @@ const SCHEMA_V7: &str = include_str!("../migrations/0007_consent.sql");
 const SCHEMA_V8: &str = include_str!("../migrations/0008_attention.sql");
 /// The automatic redirect to the completion URL.
 const SCHEMA_V9: &str = include_str!("../migrations/0009_redirect.sql");
+/// Dynamic overlap and model-aware order.
+const SCHEMA_V10: &str = include_str!("../migrations/0010_dynamic_overlap.sql");
 
 /// Which database the pool talks to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -172,6 +174,13 @@ async fn migrate(db: &Db) -> Result<(), sqlx::Error> {
             Cow::Borrowed("redirect"),
             MigrationType::Simple,
             Cow::Borrowed(SCHEMA_V9),
+            false,
+        ),
+        Migration::new(
+            10,
+            Cow::Borrowed("dynamic overlap"),
+            MigrationType::Simple,
+            Cow::Borrowed(SCHEMA_V10),
             false,
         ),
     ];

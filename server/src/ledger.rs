@@ -16,6 +16,7 @@ use sqlx::{AnyPool, Row};
 
 use crate::campaigns::{self, Campaign};
 use crate::error::{ApiError, ApiResult};
+use crate::settle::{ClipRatings, Consensus};
 
 /// A stable 64-bit mix of the annotator's seed and a key (FNV-1a then SplitMix64 finaliser).
 pub fn seeded_rank(seed: i64, key: &str) -> u64 {
@@ -38,6 +39,10 @@ pub const CONSENT_REQUIRED: &str = "consent_required";
 /// Leases an annotator may hold at once (current clip + the prefetched one).
 pub const MAX_OPEN_LEASES: usize = 2;
 
+/// With model-aware order: the share of assignments that keep the plain order (a seeded coin
+/// per assignment), so every clip keeps a chance and the ratings stay a fair sample.
+pub const RANDOM_ORDER_SHARE: f64 = 0.25;
+
 /// One clip's progress.
 #[derive(Debug, Clone)]
 pub struct ClipState {
@@ -49,6 +54,12 @@ pub struct ClipState {
     pub done: i64,
     /// Uncompleted assignments: (annotator, lease expiry in ms).
     pub leases: Vec<(i64, i64)>,
+    /// Under dynamic overlap: the current blind ratings, (annotator, value) (empty otherwise).
+    pub ratings: Vec<(i64, i8)>,
+    /// Under dynamic overlap: the gold value that anchors the rater model (gold, no attention check).
+    pub anchor: Option<i64>,
+    /// With model-aware order: the stored prediction's risk.
+    pub model_risk: Option<f64>,
 }
 
 /// One assignment of a clip to an annotator.
@@ -93,6 +104,8 @@ pub struct CampaignState {
     pub index: HashMap<String, usize>,
     /// Annotators by id.
     pub annotators: HashMap<i64, AnnotatorState>,
+    /// Under dynamic overlap: the rater model, refitted as ratings come in ([`Self::refresh_consensus`]).
+    pub consensus: Option<Consensus>,
 }
 
 /// What `next` should hand out.
@@ -289,18 +302,30 @@ impl CampaignState {
     /// Loads the campaign's clips, annotators and assignments.
     async fn load(pool: &AnyPool, id: i64) -> ApiResult<Self> {
         let campaign = campaigns::load_from(pool, id).await?;
-        let rows = sqlx::query("SELECT clip_id, gold_value FROM clips WHERE campaign_id = $1 ORDER BY clip_id")
-            .bind(id)
-            .fetch_all(pool)
-            .await?;
+        let model_aware = campaign.model_aware_order;
+        let rows = sqlx::query(
+            "SELECT clip_id, gold_value, attention, CASE WHEN $2 = 1 THEN prediction_json END FROM clips \
+             WHERE campaign_id = $1 ORDER BY clip_id",
+        )
+        .bind(id)
+        .bind(i64::from(model_aware))
+        .fetch_all(pool)
+        .await?;
         let mut clips = Vec::with_capacity(rows.len());
         for row in rows {
             let gold: Option<i64> = row.try_get(1)?;
+            let attention: i64 = row.try_get(2)?;
+            let prediction: Option<String> = row.try_get(3)?;
             clips.push(ClipState {
                 clip_id: row.try_get(0)?,
                 gold: gold.is_some(),
                 done: 0,
                 leases: Vec::new(),
+                ratings: Vec::new(),
+                anchor: gold.filter(|_| attention == 0),
+                model_risk: prediction
+                    .and_then(|json| serde_json::from_str::<scenerisk_core::wire::Prediction>(&json).ok())
+                    .map(|p| f64::from(p.risk)),
             });
         }
         let index = clips.iter().enumerate().map(|(i, c)| (c.clip_id.clone(), i)).collect();
@@ -309,6 +334,7 @@ impl CampaignState {
             clips,
             index,
             annotators: HashMap::new(),
+            consensus: None,
         };
         for row in sqlx::query(
             "SELECT id, seed, paused, created_at, consented_at, declined_at FROM annotators WHERE campaign_id = $1",
@@ -347,7 +373,58 @@ impl CampaignState {
                 state.record_assignment(row.try_get(0)?, clip, assignment);
             }
         }
+        if state.campaign.dynamic_overlap.is_some() {
+            state.load_ratings(pool).await?;
+        }
         Ok(state)
+    }
+
+    /// Under dynamic overlap: reads every clip's current blind ratings.
+    async fn load_ratings(&mut self, pool: &AnyPool) -> ApiResult<()> {
+        let rows = sqlx::query(
+            "SELECT r.clip_id, r.annotator_id, r.value FROM ratings r WHERE r.campaign_id = $1 AND r.phase = 'blind' \
+             AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id) ORDER BY r.id",
+        )
+        .bind(self.campaign.id)
+        .fetch_all(pool)
+        .await?;
+        for row in rows {
+            let clip_id: String = row.try_get(0)?;
+            let (annotator, value): (i64, i64) = (row.try_get(1)?, row.try_get(2)?);
+            if let Some(&clip) = self.index.get(&clip_id) {
+                self.clips[clip].ratings.push((annotator, value as i8));
+            }
+        }
+        Ok(())
+    }
+
+    /// Under dynamic overlap: refits the rater model when it is missing or stale.
+    pub fn refresh_consensus(&mut self) {
+        if self.campaign.dynamic_overlap.is_none() {
+            return;
+        }
+        let ratings: usize = self.clips.iter().map(|c| c.ratings.len()).sum();
+        if self.consensus.as_ref().is_some_and(|c| !c.stale(ratings)) {
+            return;
+        }
+        let clips: Vec<ClipRatings<'_>> = self
+            .clips
+            .iter()
+            .map(|c| ClipRatings {
+                ratings: &c.ratings,
+                anchor: c.anchor,
+            })
+            .collect();
+        self.consensus = Some(Consensus::fit(&clips, self.campaign.rule().debiased()));
+    }
+
+    /// Under dynamic overlap: whether the clip needs no more ratings (always false otherwise:
+    /// fixed overlap counts slots instead).
+    pub fn settled(&self, clip: usize) -> bool {
+        match (&self.campaign.dynamic_overlap, &self.consensus) {
+            (Some(rule), Some(consensus)) => consensus.settling(rule, &self.clips[clip].ratings).settled,
+            _ => false,
+        }
     }
 
     /// Computes the annotator's seeded clip ranks if it has none yet (before its first `choose`).
@@ -443,8 +520,8 @@ impl CampaignState {
         ))
     }
 
-    /// Marks the annotator's assignment of `clip` completed.
-    pub fn complete(&mut self, annotator: i64, clip: usize) {
+    /// Marks the annotator's assignment of `clip` completed with blind rating `value`.
+    pub fn complete(&mut self, annotator: i64, clip: usize, value: i8) {
         let Some(a) = self
             .annotators
             .get_mut(&annotator)
@@ -457,6 +534,16 @@ impl CampaignState {
             let state = &mut self.clips[clip];
             state.done += 1;
             state.leases.retain(|&(holder, _)| holder != annotator);
+            if self.campaign.dynamic_overlap.is_some() {
+                state.ratings.push((annotator, value));
+            }
+        }
+    }
+
+    /// Under dynamic overlap: the annotator's blind rating of `clip` is now `value` (a correction).
+    pub fn correct(&mut self, annotator: i64, clip: usize, value: i8) {
+        if let Some(rating) = self.clips[clip].ratings.iter_mut().find(|(a, _)| *a == annotator) {
+            rating.1 = value;
         }
     }
 
@@ -518,11 +605,35 @@ impl CampaignState {
             return Choice::New(clip);
         }
         let open_leases = |c: &ClipState| c.leases.iter().filter(|&&(_, e)| e > now).count() as i64;
+        let wanted = |c: &usize| {
+            let (clip, leases) = (&self.clips[*c], open_leases(&self.clips[*c]));
+            match self.campaign.dynamic_overlap {
+                None => clip.done + leases < self.campaign.overlap,
+                // Up to `min` at once; beyond it, one more at a time while the clip is unsettled.
+                Some(rule) => {
+                    clip.done + leases < self.campaign.overlap
+                        && (clip.done + leases < rule.min as i64 || leases == 0)
+                        && !self.settled(*c)
+                }
+            }
+        };
+        // With model-aware order, all but a seeded share of the turns go to the clip the model is
+        // least sure of; clips without a stored prediction come after those with one.
+        let model_turn = self.campaign.model_aware_order
+            && (seeded_rank(me.seed, &format!("model-turn-{seq}")) % 10_000) as f64 >= RANDOM_ORDER_SHARE * 10_000.0;
+        let doubt = |c: usize| {
+            if !model_turn {
+                return 0;
+            }
+            self.clips[c]
+                .model_risk
+                .map_or(u32::MAX, |r| ((r - 0.5).abs() * 1e6) as u32)
+        };
         (0..self.clips.len())
             .filter(|&c| !self.clips[c].gold)
             .filter(unseen)
-            .filter(|&c| self.clips[c].done + open_leases(&self.clips[c]) < self.campaign.overlap)
-            .min_by_key(|&c| (-self.clips[c].done, rank(c)))
+            .filter(wanted)
+            .min_by_key(|&c| (doubt(c), -self.clips[c].done, rank(c)))
             .map_or(Choice::Done, Choice::New)
     }
 }

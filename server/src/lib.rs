@@ -24,6 +24,7 @@ pub mod ratings;
 pub mod report_cache;
 pub mod reports;
 pub mod serve;
+pub mod settle;
 pub mod web;
 pub mod wire;
 pub mod writes;
@@ -226,7 +227,7 @@ pub fn router(state: AppState, dist: Option<PathBuf>) -> Router {
         .layer(middleware::from_fn_with_state(state.clone(), access::import_budget));
     let api = Router::new()
         .route("/campaigns", get(campaigns::list).post(campaigns::create))
-        .route("/campaigns/{id}", get(campaigns::get))
+        .route("/campaigns/{id}", get(campaigns::get).patch(campaigns::update))
         .route(
             "/campaigns/{id}/invites",
             get(invites::list).post(campaigns::create_invite),

@@ -116,7 +116,7 @@ pub async fn record(
                 received_at: now,
             },
         );
-        campaign.complete(annotator, clip);
+        campaign.complete(annotator, clip, sub.value as i8);
         ledger.note_submission(sub.submission_id);
         return Ok(None);
     }
@@ -148,7 +148,9 @@ pub async fn record(
         .bind(&sub.clip_id)
         .execute(&mut **tx)
         .await?;
-        campaign.complete(annotator, clip);
+        campaign.complete(annotator, clip, sub.value as i8);
+    } else if sub.phase == Phase::Blind {
+        campaign.correct(annotator, clip, sub.value as i8);
     }
     if campaign.clips[clip].gold && crate::gold::should_pause(tx, &campaign.campaign, annotator).await? {
         sqlx::query("UPDATE annotators SET paused = 1 WHERE id = $1")

@@ -20,6 +20,7 @@ use crate::campaigns::{Campaign, load};
 use crate::error::{ApiError, ApiPath, ApiQuery, ApiResult};
 use crate::gold;
 use crate::report_cache::{Report, blocking, cached};
+use crate::settle::{ClipRatings, Consensus};
 use crate::wire::{EXPORTED_RATING_COLUMNS, Rating, rating_from_row};
 
 /// Output format of a report.
@@ -41,23 +42,51 @@ pub struct FormatQuery {
     pub format: Format,
 }
 
-/// Current blind ratings of a campaign: clip id → [(annotator, value)] (every clip present), and
-/// clip id → whether it is a gold clip.
-type CampaignRatings = (BTreeMap<String, Vec<(i64, i8)>>, BTreeMap<String, bool>);
+/// Current blind ratings of a campaign, every clip present.
+pub(crate) struct CampaignRatings {
+    /// Clip id → [(annotator, value)].
+    by_clip: BTreeMap<String, Vec<(i64, i8)>>,
+    /// Clip id → whether it is a gold clip.
+    gold: BTreeMap<String, bool>,
+    /// Clip id → gold value, for the gold clips that are no attention checks (the rater model's anchors).
+    anchors: BTreeMap<String, i64>,
+}
 
-/// Current blind ratings of a campaign: clip id → [(annotator, value)], every clip present.
+impl CampaignRatings {
+    /// The rater model fitted to these ratings (`debiased`: with each annotator's bias).
+    fn consensus(&self, debiased: bool) -> Consensus {
+        let clips: Vec<ClipRatings<'_>> = self
+            .by_clip
+            .iter()
+            .map(|(clip, ratings)| ClipRatings {
+                ratings,
+                anchor: self.anchors.get(clip).copied(),
+            })
+            .collect();
+        Consensus::fit(&clips, debiased)
+    }
+}
+
+/// Current blind ratings of a campaign.
 async fn blind_ratings(state: &AppState, campaign_id: i64) -> ApiResult<CampaignRatings> {
     let pool = &state.db().pool;
-    let mut by_clip = BTreeMap::new();
-    let mut gold = BTreeMap::new();
-    for row in sqlx::query("SELECT clip_id, gold_value FROM clips WHERE campaign_id = $1")
+    let mut ratings = CampaignRatings {
+        by_clip: BTreeMap::new(),
+        gold: BTreeMap::new(),
+        anchors: BTreeMap::new(),
+    };
+    for row in sqlx::query("SELECT clip_id, gold_value, attention FROM clips WHERE campaign_id = $1")
         .bind(campaign_id)
         .fetch_all(pool)
         .await?
     {
         let clip_id: String = row.try_get(0)?;
-        gold.insert(clip_id.clone(), row.try_get::<Option<i64>, _>(1)?.is_some());
-        by_clip.insert(clip_id, Vec::new());
+        let (gold, attention): (Option<i64>, i64) = (row.try_get(1)?, row.try_get(2)?);
+        ratings.gold.insert(clip_id.clone(), gold.is_some());
+        if let Some(value) = gold.filter(|_| attention == 0) {
+            ratings.anchors.insert(clip_id.clone(), value);
+        }
+        ratings.by_clip.insert(clip_id, Vec::new());
     }
     let rows = sqlx::query(
         "SELECT r.clip_id, r.annotator_id, r.value FROM ratings r WHERE r.campaign_id = $1 AND r.phase = 'blind' \
@@ -68,9 +97,13 @@ async fn blind_ratings(state: &AppState, campaign_id: i64) -> ApiResult<Campaign
     .await?;
     for row in rows {
         let (clip_id, annotator, value): (String, i64, i64) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
-        by_clip.entry(clip_id).or_default().push((annotator, value as i8));
+        ratings
+            .by_clip
+            .entry(clip_id)
+            .or_default()
+            .push((annotator, value as i8));
     }
-    Ok((by_clip, gold))
+    Ok(ratings)
 }
 
 /// Open leases per clip id, and when the first of them expires (ms since the epoch).
@@ -135,36 +168,52 @@ impl AggregateInputs {
 
 /// Aggregates of every clip of the campaign, in clip-id order.
 fn summarise(campaign: &Campaign, inputs: &AggregateInputs) -> Vec<Aggregate> {
-    let (by_clip, gold) = &inputs.ratings;
+    let ratings = &inputs.ratings;
     let risks: BTreeMap<&str, f64> = inputs
         .predictions
         .iter()
         .filter_map(|(clip, json)| Some((clip.as_str(), serde_json::from_str::<Prediction>(json).ok()?.risk)))
         .collect();
-    let summaries: Vec<(String, Option<RatingSummary>)> = by_clip
+    let rule = campaign.rule();
+    let plain = ratings.consensus(false);
+    let debiased = ratings.consensus(true);
+    let consensus = if rule.debiased() { &debiased } else { &plain };
+    let summaries: Vec<(String, Option<RatingSummary>, Option<f64>)> = ratings
+        .by_clip
         .iter()
-        .map(|(clip, ratings)| {
-            (
-                clip.clone(),
-                RatingSummary::of(&ratings.iter().map(|&(_, v)| v).collect::<Vec<_>>()),
-            )
+        .map(|(clip, r)| {
+            let summary = RatingSummary::of(&r.iter().map(|&(_, v)| v).collect::<Vec<_>>());
+            (clip.clone(), summary, debiased.debiased_score(r))
         })
         .collect();
-    let rated_means: Vec<f64> = summaries.iter().filter_map(|(_, s)| s.map(|s| s.mean)).collect();
-    let mut labels = campaign.rule().apply(&rated_means).into_iter();
+    let label_scores: Vec<f64> = summaries
+        .iter()
+        .filter_map(|(_, s, score)| if rule.debiased() { *score } else { s.map(|s| s.mean) })
+        .collect();
+    let mut labels = rule.apply(&label_scores).into_iter();
     summaries
         .into_iter()
-        .map(|(clip_id, s)| Aggregate {
-            gold: gold.get(&clip_id).copied().unwrap_or(false),
-            n: s.map_or(0, |s| s.n),
-            mean: s.map(|s| s.mean),
-            median: s.map(|s| s.median),
-            sd: s.and_then(|s| s.sd),
-            label: s.and_then(|_| labels.next()),
-            label_rule: campaign.label_rule.clone(),
-            open_leases: inputs.leases.by_clip.get(&clip_id).copied().unwrap_or(0),
-            model_risk: risks.get(clip_id.as_str()).copied(),
-            clip_id,
+        .map(|(clip_id, s, debiased_score)| {
+            let gold = ratings.gold.get(&clip_id).copied().unwrap_or(false);
+            let settling = campaign
+                .dynamic_overlap
+                .filter(|_| !gold)
+                .map(|rule| consensus.settling(&rule, &ratings.by_clip[&clip_id]));
+            Aggregate {
+                gold,
+                n: s.map_or(0, |s| s.n),
+                mean: s.map(|s| s.mean),
+                median: s.map(|s| s.median),
+                sd: s.and_then(|s| s.sd),
+                debiased_score,
+                label: s.and_then(|_| labels.next()),
+                label_rule: campaign.label_rule.clone(),
+                settled: settling.map(|s| s.settled),
+                expected_more: settling.map(|s| s.expected_more),
+                open_leases: inputs.leases.by_clip.get(&clip_id).copied().unwrap_or(0),
+                model_risk: risks.get(clip_id.as_str()).copied(),
+                clip_id,
+            }
         })
         .collect()
 }
@@ -303,12 +352,12 @@ pub async fn get_agreement(
 ) -> ApiResult<Response> {
     admin_campaign(&state, caller, id).await?;
     cached(&state, id, "agreement", async || {
-        let (by_clip, gold) = blind_ratings(&state, id).await?;
+        let ratings = blind_ratings(&state, id).await?;
         blocking(move || {
             Ok(Report::new(
                 "application/json",
                 None,
-                agreement(&by_clip, &gold).to_string(),
+                agreement(&ratings.by_clip, &ratings.gold).to_string(),
             ))
         })
         .await
@@ -316,7 +365,8 @@ pub async fn get_agreement(
     .await
 }
 
-/// `GET /api/v1/campaigns/{id}/annotators` (admin): counts, gold scores, time on task.
+/// `GET /api/v1/campaigns/{id}/annotators` (admin): counts, gold scores, time on task and the
+/// rater model's estimate of each annotator's bias (`null` before its first blind rating).
 pub async fn get_annotators(
     State(state): State<AppState>,
     caller: Caller,
@@ -355,7 +405,9 @@ pub async fn get_annotators(
             let (a, t): (i64, Option<i64>) = (row.try_get(0)?, row.try_get(1)?);
             by_annotator.entry(a).or_default().extend(t);
         }
+        let ratings = blind_ratings(&state, id).await?;
         blocking(move || {
+            let consensus = ratings.consensus(true);
             let mut out = Vec::with_capacity(people.len());
             for (a, name, paused, revoked_at, external_id) in people {
                 let mut t = by_annotator.remove(&a).unwrap_or_default();
@@ -367,6 +419,7 @@ pub async fn get_annotators(
                     "blind_ratings": t.len(),
                     "median_time_on_task_ms": t.get(t.len() / 2), "gold_rated": score.rated,
                     "gold_passed": score.passed, "gold_score": score.fraction(),
+                    "bias": consensus.bias(a),
                 }));
             }
             Ok(Report::new("application/json", None, Value::Array(out).to_string()))
@@ -403,12 +456,13 @@ pub async fn export_clips(
                 else {
                     continue;
                 };
-                clip.ratings = Some(inputs.ratings.0[&agg.clip_id].iter().map(|&(_, v)| v).collect());
+                clip.ratings = Some(inputs.ratings.by_clip[&agg.clip_id].iter().map(|&(_, v)| v).collect());
                 clip.risk_score = agg.mean;
                 clip.label = agg.label;
                 let metrics = clip.metrics.get_or_insert_with(Default::default);
                 metrics.insert("crowd_label_rule".into(), json!(campaign.label_rule));
                 metrics.insert("crowd_label_rule_text".into(), json!(campaign.rule().describe()));
+                metrics.insert("crowd_debiased_score".into(), json!(agg.debiased_score));
                 out.push_str(&clip.to_json_line());
                 out.push('\n');
             }

@@ -12,6 +12,7 @@ mod auth;
 mod bad_input;
 mod batching;
 mod consent;
+mod dynamic;
 mod imports;
 mod invites;
 mod operators;

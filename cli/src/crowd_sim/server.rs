@@ -1,0 +1,152 @@
+//! The real annotation server `crowd-sim` drives: started as a `scenerisk serve` child process
+//! on a free port (or given by URL), and talked to over HTTP as the web app and an owner do.
+
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use reqwest::{Method, StatusCode};
+use serde_json::Value;
+
+use crate::input::CliError;
+
+/// How long a started server may take to answer.
+const START_TIMEOUT: Duration = Duration::from_secs(120);
+
+/// A server and its admin token.
+pub struct Server {
+    base: String,
+    admin: String,
+    client: reqwest::Client,
+    child: Option<Child>,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Some(child) = &mut self.child {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+impl Server {
+    /// Starts `scenerisk serve` with a fresh SQLite database in `dir`, trusting
+    /// `X-Forwarded-For` (each simulated annotator sends its own address, as behind a proxy).
+    pub async fn start(dir: &Path) -> Result<Self, CliError> {
+        let exe = std::env::current_exe().map_err(|e| format!("cannot find this program: {e}"))?;
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .map_err(|e| format!("cannot find a free port: {e}"))?
+            .port();
+        let dist = dir.join("no-web-app");
+        std::fs::create_dir_all(&dist).map_err(|e| format!("{}: {e}", dist.display()))?;
+        let admin = format!("crowd-sim-{port}-{}", std::process::id());
+        let log = std::fs::File::create(dir.join("server.log")).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let child = Command::new(exe)
+            .args(["serve", "--trust-forwarded-for", "--addr", &format!("127.0.0.1:{port}")])
+            .arg("--data-dir")
+            .arg(dir.join("db"))
+            .arg("--dist")
+            .arg(&dist)
+            .env("SCENERISK_ADMIN_TOKEN", &admin)
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .map_err(|e| format!("cannot start `scenerisk serve`: {e}"))?;
+        let server = Self {
+            base: format!("http://127.0.0.1:{port}/api/v1"),
+            admin,
+            client: reqwest::Client::new(),
+            child: Some(child),
+        };
+        let started = Instant::now();
+        while server.admin_call(Method::GET, "/campaigns", None).await.is_err() {
+            if started.elapsed() > START_TIMEOUT {
+                return Err(format!(
+                    "`scenerisk serve` did not answer within {} s (its log: {})",
+                    START_TIMEOUT.as_secs(),
+                    dir.join("server.log").display()
+                ));
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        Ok(server)
+    }
+
+    /// A running server at `url` (its base URL, such as `http://127.0.0.1:8080`).
+    pub fn at(url: &str, admin: String) -> Self {
+        Self {
+            base: format!("{}/api/v1", url.trim_end_matches('/')),
+            admin,
+            client: reqwest::Client::new(),
+            child: None,
+        }
+    }
+
+    /// One request; the answer's status and JSON body (`null` for an empty one).
+    pub async fn call(
+        &self,
+        method: Method,
+        path: &str,
+        token: &str,
+        body: Option<Body>,
+        client_address: Option<&str>,
+    ) -> Result<(StatusCode, Value), CliError> {
+        let mut request = self
+            .client
+            .request(method, format!("{}{path}", self.base))
+            .bearer_auth(token);
+        if let Some(address) = client_address {
+            request = request.header("X-Forwarded-For", address);
+        }
+        request = match body {
+            Some(Body::Json(json)) => request.json(&json),
+            Some(Body::Text(text)) => request.body(text),
+            None => request,
+        };
+        let response = request.send().await.map_err(|e| format!("{path}: {e}"))?;
+        let status = response.status();
+        let text = response.text().await.map_err(|e| format!("{path}: {e}"))?;
+        let value = if text.trim().is_empty() {
+            Value::Null
+        } else {
+            serde_json::from_str(&text).unwrap_or(Value::String(text))
+        };
+        Ok((status, value))
+    }
+
+    /// An admin request that must succeed: its JSON body.
+    pub async fn admin_call(&self, method: Method, path: &str, body: Option<Body>) -> Result<Value, CliError> {
+        let (status, value) = self.call(method.clone(), path, &self.admin, body, None).await?;
+        if !status.is_success() {
+            return Err(format!("{method} {path}: {status}: {value}"));
+        }
+        Ok(value)
+    }
+
+    /// An admin GET of a text export.
+    pub async fn admin_text(&self, path: &str) -> Result<String, CliError> {
+        let response = self
+            .client
+            .get(format!("{}{path}", self.base))
+            .bearer_auth(&self.admin)
+            .send()
+            .await
+            .map_err(|e| format!("{path}: {e}"))?;
+        let status = response.status();
+        let text = response.text().await.map_err(|e| format!("{path}: {e}"))?;
+        if !status.is_success() {
+            return Err(format!("GET {path}: {status}: {text}"));
+        }
+        Ok(text)
+    }
+}
+
+/// A request body.
+pub enum Body {
+    /// JSON.
+    Json(Value),
+    /// Text (JSON Lines imports).
+    Text(String),
+}
