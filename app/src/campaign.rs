@@ -7,6 +7,7 @@ use serde::Deserialize;
 use serde_json::{Map, Value, json};
 
 use crate::api;
+use crate::budget::{BudgetDraft, BudgetFields};
 
 /// A campaign as the server lists it.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -60,6 +61,12 @@ pub struct Campaign {
     /// Crowd study: seconds before the end page goes to the completion URL by itself.
     #[serde(default)]
     pub completion_redirect_seconds: Option<i64>,
+    /// Dynamic overlap, if the campaign uses it (`overlap` is then its max).
+    #[serde(default)]
+    pub dynamic_overlap: Option<scenerisk_core::consensus::DynamicOverlap>,
+    /// Whether the clips the model is least sure of go first.
+    #[serde(default)]
+    pub model_aware_order: bool,
 }
 
 /// Largest overlap the server accepts.
@@ -92,6 +99,8 @@ pub struct Draft {
     pub require_full_play: bool,
     /// The crowd-study settings, as typed (each empty for none).
     pub study: StudyDraft,
+    /// Dynamic overlap and model-aware order, as typed.
+    pub budget: BudgetDraft,
 }
 
 /// The crowd-study settings of the new-campaign form, as typed; empty means unset.
@@ -169,6 +178,7 @@ impl Default for Draft {
             model_file: String::new(),
             require_full_play: false,
             study: StudyDraft::default(),
+            budget: BudgetDraft::default(),
         }
     }
 }
@@ -213,6 +223,7 @@ impl Draft {
             body.insert("require_full_play".into(), json!(true));
         }
         self.study.add_to(&mut body)?;
+        self.budget.add_to(&mut body)?;
         Ok(Value::Object(body))
     }
 }
@@ -233,6 +244,7 @@ pub fn settings(c: &Campaign) -> Vec<(&'static str, String)> {
             c.model_file.clone().unwrap_or_else(|| "the app's default".to_owned()),
         ),
     ];
+    rows.extend(crate::budget::settings(c.dynamic_overlap, c.model_aware_order));
     if let Some(full) = c.require_full_play {
         rows.push((
             "full play before rating",
@@ -303,6 +315,7 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
     let model_file = RwSignal::new(d.model_file);
     let full_play = RwSignal::new(false);
     let study = RwSignal::new(StudyDraft::default());
+    let budget = RwSignal::new(BudgetDraft::default());
     let error = RwSignal::new(String::new());
     let busy = RwSignal::new(false);
     let draft = move || Draft {
@@ -317,6 +330,7 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
         model_file: model_file.get_untracked(),
         require_full_play: full_play.get_untracked(),
         study: study.get_untracked(),
+        budget: budget.get_untracked(),
     };
     let create = move || {
         let body = match draft().body() {
@@ -340,6 +354,7 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
                     model_file.set(d.model_file);
                     full_play.set(d.require_full_play);
                     study.set(d.study);
+                    budget.set(d.budget);
                     on_created.run(c);
                 }
                 Err(e) if e.status == 401 || e.status == 403 => on_rejected.run(e),
@@ -364,6 +379,7 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
                     <select aria-label="Label rule" on:change=move |ev| rule.set(event_target_value(&ev))>
                         <option value="gt0" selected=move || rule.get() == "gt0">"risky if mean > 0 (gt0)"</option>
                         <option value="ge0" selected=move || rule.get() == "ge0">"risky if mean ≥ 0 (ge0)"</option>
+                        <option value="gt0-debiased" selected=move || rule.get() == "gt0-debiased">"risky if the score without each rater's bias > 0 (gt0-debiased)"</option>
                         <option value="top" selected=move || rule.get() == "top">"the top Q% of clips (top:Q)"</option>
                     </select>
                 </label>
@@ -371,6 +387,7 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
                 <label>"Lease (seconds) " <input type="number" min="1" max=MAX_LEASE_SECONDS.to_string() step="1" required=true bind:value=lease_seconds aria-label="Lease seconds" /></label>
                 <label class="wide">"Model file " <input type="text" maxlength="2048" placeholder="/models/default.srm (the app's default)" bind:value=model_file aria-label="Model file URL" /></label>
                 <label class="wide"><input type="checkbox" bind:checked=full_play aria-label="Require one full play before rating" />" require one full play before rating"</label>
+                <BudgetFields budget=budget />
                 <StudyFields study=study />
                 <p class="wide"><button type="submit" disabled=move || busy.get() || name.get().trim().is_empty() aria-label="Create campaign">"Create"</button>
                     " " <span class="error" role="alert" data-testid="campaign-error">{move || error.get()}</span></p>
@@ -451,6 +468,7 @@ mod tests {
             model_file: "/models/x.srm".into(),
             require_full_play: true,
             study: StudyDraft::default(),
+            budget: BudgetDraft::default(),
         };
         assert_eq!(
             d.body().unwrap(),
@@ -491,6 +509,23 @@ mod tests {
     }
 
     #[wasm_bindgen_test]
+    fn dynamic_overlap_replaces_the_overlap_and_model_aware_order_is_sent_when_ticked() {
+        let d = Draft {
+            name: "budget".into(),
+            budget: BudgetDraft {
+                min: "3".into(),
+                model_aware_order: true,
+                ..BudgetDraft::default()
+            },
+            ..Draft::default()
+        };
+        let body = d.body().unwrap();
+        assert!(body.get("overlap").is_none(), "{body}");
+        assert_eq!(body["dynamic_overlap"], json!({"min": 3, "max": 9, "confidence": 0.8}));
+        assert_eq!(body["model_aware_order"], true);
+    }
+
+    #[wasm_bindgen_test]
     fn a_number_that_is_not_one_names_its_field() {
         let d = Draft {
             overlap: "2.5".into(),
@@ -519,6 +554,8 @@ mod tests {
             consent_text: None,
             attention_fail_limit: None,
             completion_redirect_seconds: None,
+            dynamic_overlap: None,
+            model_aware_order: false,
         };
         let rows = settings(&c);
         assert!(rows.contains(&("overlap", "3 ratings per clip".into())));

@@ -3,6 +3,7 @@
 
 pub mod admin;
 pub mod api;
+pub mod budget;
 pub mod calibrate;
 pub mod campaign;
 pub mod demo;

@@ -176,7 +176,8 @@ pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64
             <tr>
                 <td>{a.clip_id.clone()}{if a.gold { " (gold)" } else { "" }}</td>
                 <td><progress max=overlap.get().to_string() value=a.n.to_string() aria-label=format!("{} ratings", a.n)></progress>" "{a.n}</td>
-                <td>{num(a.mean)}</td><td>{num(a.sd)}</td><td>{a.open_leases}</td>
+                <td>{num(a.mean)}</td><td>{num(a.debiased_score)}</td><td>{num(a.sd)}</td><td>{a.open_leases}</td>
+                <td>{match a.settled { Some(true) => "settled", Some(false) => "open", None => "—" }}</td>
             </tr>
         }).collect_view()
     };
@@ -221,6 +222,7 @@ pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64
                     <td>{p["blind_ratings"].to_string()}</td>
                     <td>{format!("{} / {}", p["gold_passed"], p["gold_rated"])}</td>
                     <td>{num(alpha)}</td>
+                    <td>{num(p["bias"].as_f64())}</td>
                     <td>{p["median_time_on_task_ms"].as_f64().map_or("—".into(), |t| format!("{:.1} s", t / 1000.0))}</td>
                     <td>{state}" "<Show when=move || !revoked>
                         <button on:click=move |_| revoke(annotator) aria-label=format!("Revoke annotator {annotator} ({label})")>{format!("Revoke #{annotator}")}</button>
@@ -239,9 +241,10 @@ pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64
                 format!("Krippendorff's α: interval {} · ordinal {} over {} clips",
                     num(a["alpha_interval"].as_f64()), num(a["alpha_ordinal"].as_f64()), a["clips"])
             }}</p>
+            <p data-testid="settling">{move || aggregates.with(|a| settling_line(a))}</p>
             <table data-testid="progress">
                 <caption>"Blind ratings per clip"</caption>
-                <thead><tr><th scope="col">"clip"</th><th scope="col">"ratings"</th><th scope="col">"mean"</th><th scope="col">"sd"</th><th scope="col">"open leases"</th></tr></thead>
+                <thead><tr><th scope="col">"clip"</th><th scope="col">"ratings"</th><th scope="col">"mean"</th><th scope="col">"debiased"</th><th scope="col">"sd"</th><th scope="col">"open leases"</th><th scope="col">"settled"</th></tr></thead>
                 <tbody>{progress}</tbody>
             </table>
             <h2>"Highest disagreement"</h2>
@@ -250,7 +253,7 @@ pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64
             <RocChart aggregates=aggregates.into() />
             <h2>"Annotators"</h2>
             <table data-testid="annotators">
-                <thead><tr><th scope="col">"name"</th><th scope="col">"blind ratings"</th><th scope="col">"gold passed"</th><th scope="col">"α vs others"</th><th scope="col">"median time"</th><th scope="col">"state"</th></tr></thead>
+                <thead><tr><th scope="col">"name"</th><th scope="col">"blind ratings"</th><th scope="col">"gold passed"</th><th scope="col">"α vs others"</th><th scope="col">"bias"</th><th scope="col">"median time"</th><th scope="col">"state"</th></tr></thead>
                 <tbody>{people}</tbody>
             </table>
             <h2>"Participants and payment"</h2>
@@ -278,4 +281,18 @@ mod tests {
         assert!(note("clips.jsonl").contains("leaves out gold clips"));
         assert!(note("labels.txt").contains("gold clips included"));
     }
+}
+
+/// Under dynamic overlap: "S settled · U open · about E more ratings expected" (empty otherwise).
+pub fn settling_line(aggregates: &[Aggregate]) -> String {
+    let dynamic: Vec<&Aggregate> = aggregates.iter().filter(|a| a.settled.is_some()).collect();
+    if dynamic.is_empty() {
+        return String::new();
+    }
+    let settled = dynamic.iter().filter(|a| a.settled == Some(true)).count();
+    let more: f64 = dynamic.iter().filter_map(|a| a.expected_more).sum();
+    format!(
+        "Dynamic overlap: {settled} clips settled · {} open · about {more:.0} more ratings expected",
+        dynamic.len() - settled
+    )
 }

@@ -288,8 +288,11 @@ fn simulate(preset: &str, clips: usize, seed: u64) -> Result<Vec<Clip>, CliError
     scenerisk_core::sim::simulate(&config, seed).map_err(|e| e.to_string())
 }
 
+/// Fresh test clips and their reference labels.
+type TestSet = (Vec<Clip>, Vec<u8>);
+
 /// With `--test-clips`: the fresh test clips and their reference labels.
-fn test_set(args: &Args) -> Result<Option<(Vec<Clip>, Vec<u8>)>, CliError> {
+fn test_set(args: &Args) -> Result<Option<TestSet>, CliError> {
     if args.test_clips == 0 {
         return Ok(None);
     }

@@ -149,8 +149,9 @@ pub struct DynamicOverlap {
     pub confidence: f64,
 }
 
-/// The confidence a campaign gets unless it sets one.
-pub const DEFAULT_CONFIDENCE: f64 = 0.9;
+/// The confidence a campaign gets unless it sets one: chosen with `scenerisk crowd-sim` on the
+/// validation seeds 11 and 12 (0.75, 0.8, 0.85 tried), never on the seeds the docs report.
+pub const DEFAULT_CONFIDENCE: f64 = 0.8;
 
 fn default_confidence() -> f64 {
     DEFAULT_CONFIDENCE
@@ -182,17 +183,32 @@ impl DynamicOverlap {
         let expected_more = if settled {
             0.0
         } else {
-            // Ratings at which the posterior mean's distance from 0 reaches the confidence's z.
-            let z = inverse_normal_cdf(self.confidence);
-            let distance = mean.abs().max(1e-6);
-            let needed = (z * z * fit.noise_var / (distance * distance)).ceil();
-            needed.clamp((n + 1).max(self.min) as f64, self.max as f64) - n as f64
+            self.expected_total(n, mean, precision.sqrt().recip(), fit.noise_var) - n as f64
         };
         Settling {
             settled,
             p_above_zero,
             expected_more,
         }
+    }
+}
+
+impl DynamicOverlap {
+    /// The ratings an unsettled clip with `n` of them is expected to end with: the count at
+    /// which a clip of score s would reach the confidence's z (z²σ²/s², between `n + 1` or `min`
+    /// and `max`), averaged over the clip's posterior N(`mean`, `sd`²) on a 61-point grid.
+    fn expected_total(&self, n: usize, mean: f64, sd: f64, noise_var: f64) -> f64 {
+        let z = inverse_normal_cdf(self.confidence);
+        let (low, high) = ((n + 1).max(self.min) as f64, self.max as f64);
+        let (mut total, mut weights) = (0.0, 0.0);
+        for k in -30..=30 {
+            let x = f64::from(k) / 10.0;
+            let weight = (-0.5 * x * x).exp();
+            let s = (mean + sd * x).abs().max(1e-6);
+            total += weight * (z * z * noise_var / (s * s)).ceil().clamp(low, high);
+            weights += weight;
+        }
+        total / weights
     }
 }
 

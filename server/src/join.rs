@@ -17,6 +17,11 @@ use crate::db::now_ms;
 use crate::error::{ApiError, ApiJson, ApiResult};
 use crate::ledger::Ledger;
 
+/// The seed of annotator `id`'s random clip order in campaign `campaign_id` (63 bits).
+pub fn order_seed(campaign_id: i64, id: i64) -> i64 {
+    (crate::ledger::seeded_rank(campaign_id, &format!("annotator-{id}")) >> 1) as i64
+}
+
 /// Longest platform id (external, study or session id), in characters.
 pub const MAX_PLATFORM_ID_CHARS: usize = 128;
 
@@ -186,7 +191,6 @@ async fn join_once(
         }
     }
     crate::invites::refuse_unusable(uses, max_uses, None)?;
-    let seed = i64::from_str_radix(&token[..15], 16).unwrap_or(0);
     let name = name
         .map(str::to_owned)
         .or_else(|| ids.external_id.clone())
@@ -197,7 +201,7 @@ async fn join_once(
     )
     .bind(campaign_id)
     .bind(&name)
-    .bind(seed)
+    .bind(0_i64)
     .bind(now)
     .bind(&ids.external_id)
     .bind(&ids.study_id)
@@ -209,6 +213,14 @@ async fn join_once(
         Err(sqlx::Error::Database(err)) if err.is_unique_violation() => return Err(Attempt::Lost),
         Err(err) => return Err(Attempt::Failed(err.into())),
     };
+    // The seed of its clip order follows from its id, so the same requests give the same
+    // assignments (a simulated crowd is reproducible); the order is no secret, the token is.
+    let seed = order_seed(campaign_id, id);
+    sqlx::query("UPDATE annotators SET seed = $1 WHERE id = $2")
+        .bind(seed)
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
     insert_token(&mut tx, &token, id, now).await?;
     // Conditional, so servers sharing the database can never use an invite beyond max_uses.
     let counted = sqlx::query(

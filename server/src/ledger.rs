@@ -325,7 +325,7 @@ impl CampaignState {
                 anchor: gold.filter(|_| attention == 0),
                 model_risk: prediction
                     .and_then(|json| serde_json::from_str::<scenerisk_core::wire::Prediction>(&json).ok())
-                    .map(|p| f64::from(p.risk)),
+                    .map(|p| p.risk),
             });
         }
         let index = clips.iter().enumerate().map(|(i, c)| (c.clip_id.clone(), i)).collect();

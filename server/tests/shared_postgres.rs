@@ -58,6 +58,45 @@ async fn three_servers_never_fill_a_clip_beyond_k() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn three_servers_keep_dynamic_overlap_between_min_and_max() {
+    let Some(servers) = three_servers().await else { return };
+    let c = servers[0]
+        .campaign(json!({"dynamic_overlap": {"min": 2, "max": 4}, "gold_rate": 0.0}))
+        .await;
+    let clips = servers[0].import_clips(c, 6).await;
+    let mut tokens = Vec::new();
+    for i in 0..10 {
+        tokens.push(servers[i % 3].annotator(c, &format!("ann-{i}")).await);
+    }
+    // Clips 0..3 split their raters (+2 / −2 by annotator) and need more than min; 3..6 agree.
+    let work = tokens.iter().enumerate().map(|(i, token)| {
+        let (servers, clips) = (&servers, &clips);
+        async move {
+            for round in 0..12 {
+                let Some(clip) = servers[(i + round) % 3].next(token).await else {
+                    break;
+                };
+                let split = clips.iter().position(|c| *c == clip).unwrap() < 3;
+                let value = if split && i % 2 == 1 { -2 } else { 2 };
+                let (status, body) = servers[(i + round + 1) % 3].rate(token, &clip, value).await;
+                assert_eq!(status, StatusCode::CREATED, "{body}");
+            }
+        }
+    });
+    futures::future::join_all(work).await;
+    let rows = sqlx::query("SELECT clip_id, COUNT(*) FROM ratings GROUP BY clip_id ORDER BY clip_id")
+        .fetch_all(&servers[0].state.db().pool)
+        .await
+        .unwrap();
+    let per_clip: Vec<i64> = rows.iter().map(|r| r.get(1)).collect();
+    assert_eq!(per_clip.len(), 6, "{per_clip:?}");
+    assert!(
+        per_clip.iter().all(|n| (2..=4).contains(n)),
+        "min 2, max 4: {per_clip:?}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn late_ratings_on_expired_leases_never_push_a_clip_beyond_k_across_servers() {
     let Some(servers) = three_servers().await else { return };
     let c = servers[0]

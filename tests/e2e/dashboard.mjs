@@ -83,7 +83,8 @@ assert.deepEqual(
     label_rule: 'top:20', lease_seconds: 120, model_file: '/models/default.srm?dash=1', require_full_play: undefined,
     // The crowd-study settings, left empty, are unset (the completion code is not listed then).
     quota: null, time_limit_minutes: null, completion_url: null, screened_out_message: null, consent_text: null,
-    returned_url: null, attention_fail_limit: null, completion_redirect_seconds: null },
+    returned_url: null, attention_fail_limit: null, completion_redirect_seconds: null,
+    dynamic_overlap: null, model_aware_order: false },
 );
 if ('require_full_play' in campaign) assert.equal(campaign.require_full_play, false, 'unticked: not required');
 for (const text of ['120 s', 'top:20', '0.4', '/models/default.srm?dash=1', 'Rate the merge']) {
@@ -133,6 +134,28 @@ assert.equal(await field('Quota (blind ratings per participant)').inputValue(), 
 await page.getByLabel('Campaign', { exact: true }).selectOption({ label: `#${campaign.id} dashboard e2e (overlap 2)` });
 await settings.filter({ hasText: '2 ratings per clip' }).waitFor();
 log('crowd study campaign', study.id, 'created through the form');
+
+// Dynamic overlap through the form: stored with the server's confidence, and the progress line
+// counts settled and open clips and the ratings still expected.
+await settled();
+await field('New campaign name').fill('dashboard e2e dynamic');
+await field('Dynamic overlap: least ratings').fill('3');
+await field('Label rule').selectOption('gt0-debiased');
+await page.getByRole('button', { name: 'Create campaign' }).click();
+await settings.filter({ hasText: '3 to 9 ratings per clip, settled at 80 % confidence' }).waitFor();
+const [dynamicCampaign] = await named('dashboard e2e dynamic');
+assert.deepEqual([dynamicCampaign.overlap, dynamicCampaign.dynamic_overlap, dynamicCampaign.label_rule],
+  [9, { min: 3, max: 9, confidence: 0.8 }, 'gt0-debiased']);
+const sample = fs.readFileSync(path.join(here, '../../core/samples/lane-change.jsonl'), 'utf8').trim();
+await api('POST', `/api/v1/campaigns/${dynamicCampaign.id}/clips`,
+  ['dyn-a', 'dyn-b'].map((id) => sample.replace('"sample-0001"', JSON.stringify(id))).join('\n') + '\n', 'application/x-ndjson');
+await page.getByRole('button', { name: 'Refresh the reports' }).click();
+await page.getByTestId('settling').filter({ hasText: /^Dynamic overlap: 0 clips settled · 2 open · about \d+ more ratings expected$/ }).waitFor();
+await shot('dash-03b-dynamic');
+await settled();
+await page.getByLabel('Campaign', { exact: true }).selectOption({ label: `#${campaign.id} dashboard e2e (overlap 2)` });
+await settings.filter({ hasText: '2 ratings per clip' }).waitFor();
+log('dynamic campaign', dynamicCampaign.id, 'created through the form');
 
 // An import with three bad lines: all or nothing by default, every bad line listed in the file.
 const good = fs.readFileSync(path.join(here, 'clips.jsonl'), 'utf8').trim().split('\n').slice(0, 4);

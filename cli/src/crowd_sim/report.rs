@@ -203,7 +203,7 @@ fn plot(outcomes: &[Outcome], fixed_ratings: usize) -> String {
                 sy(y)
             );
         }
-        let ly = top + 10.0 + 16.0 * i as f64;
+        let ly = height - bottom - 16.0 * (curves.len() - i) as f64;
         let _ = writeln!(
             svg,
             "<line x1=\"{}\" y1=\"{ly}\" x2=\"{}\" y2=\"{ly}\" stroke=\"{colour}\" stroke-width=\"2\"/><text x=\"{}\" y=\"{}\">{}</text>",

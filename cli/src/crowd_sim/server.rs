@@ -1,8 +1,9 @@
 //! The real annotation server `crowd-sim` drives: started as a `scenerisk serve` child process
 //! on a free port (or given by URL), and talked to over HTTP as the web app and an owner do.
 
+use std::io::{BufRead, BufReader};
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use reqwest::{Method, StatusCode};
@@ -19,14 +20,13 @@ pub struct Server {
     admin: String,
     client: reqwest::Client,
     child: Option<Child>,
+    /// The started server's stdout, kept open (the server ends when its stdout reader goes).
+    _stdout: Option<BufReader<ChildStdout>>,
 }
 
 impl Drop for Server {
     fn drop(&mut self) {
-        if let Some(child) = &mut self.child {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
+        self.stop();
     }
 }
 
@@ -35,31 +35,41 @@ impl Server {
     /// `X-Forwarded-For` (each simulated annotator sends its own address, as behind a proxy).
     pub async fn start(dir: &Path) -> Result<Self, CliError> {
         let exe = std::env::current_exe().map_err(|e| format!("cannot find this program: {e}"))?;
-        let port = std::net::TcpListener::bind("127.0.0.1:0")
-            .and_then(|l| l.local_addr())
-            .map_err(|e| format!("cannot find a free port: {e}"))?
-            .port();
         let dist = dir.join("no-web-app");
         std::fs::create_dir_all(&dist).map_err(|e| format!("{}: {e}", dist.display()))?;
-        let admin = format!("crowd-sim-{port}-{}", std::process::id());
+        let admin = format!("crowd-sim-{}", std::process::id());
         let log = std::fs::File::create(dir.join("server.log")).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let child = Command::new(exe)
-            .args(["serve", "--trust-forwarded-for", "--addr", &format!("127.0.0.1:{port}")])
-            .arg("--data-dir")
+        let mut child = Command::new(exe)
+            .args(["serve", "--trust-forwarded-for", "--addr", "127.0.0.1:0", "--data-dir"])
             .arg(dir.join("db"))
             .arg("--dist")
             .arg(&dist)
             .env("SCENERISK_ADMIN_TOKEN", &admin)
-            .stdout(Stdio::null())
+            .stdout(Stdio::piped())
             .stderr(log)
             .spawn()
             .map_err(|e| format!("cannot start `scenerisk serve`: {e}"))?;
-        let server = Self {
-            base: format!("http://127.0.0.1:{port}/api/v1"),
+        // Its first line names the address it listens on.
+        let mut line = String::new();
+        let mut stdout = BufReader::new(child.stdout.take().ok_or("`scenerisk serve` has no stdout")?);
+        stdout
+            .read_line(&mut line)
+            .map_err(|e| format!("`scenerisk serve`: {e}"))?;
+        let url = line.trim().rsplit(' ').next().unwrap_or_default().to_owned();
+        let mut server = Self {
+            base: format!("{url}/api/v1"),
             admin,
             client: reqwest::Client::new(),
             child: Some(child),
+            _stdout: Some(stdout),
         };
+        if !url.starts_with("http://") {
+            server.stop();
+            return Err(format!(
+                "`scenerisk serve` did not start (its log: {}): {line:?}",
+                dir.join("server.log").display()
+            ));
+        }
         let started = Instant::now();
         while server.admin_call(Method::GET, "/campaigns", None).await.is_err() {
             if started.elapsed() > START_TIMEOUT {
@@ -74,6 +84,14 @@ impl Server {
         Ok(server)
     }
 
+    /// Stops a started server.
+    fn stop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+
     /// A running server at `url` (its base URL, such as `http://127.0.0.1:8080`).
     pub fn at(url: &str, admin: String) -> Self {
         Self {
@@ -81,6 +99,7 @@ impl Server {
             admin,
             client: reqwest::Client::new(),
             child: None,
+            _stdout: None,
         }
     }
 

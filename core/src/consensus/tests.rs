@@ -133,8 +133,20 @@ fn three_clear_ratings_settle_a_clip() {
 fn split_ratings_do_not_settle_and_ask_for_more() {
     let s = RULE.settling(&[2.0, -2.0, 1.0], Some(1.0 / 3.0), &campaign_fit());
     assert!(!s.settled, "{s:?}");
-    // Posterior mean 0.304 (prior weight 0.0741 against 6): (1.645² · 0.5 / 0.304²) = 14.6 → max.
-    assert_eq!(s.expected_more, 6.0);
+    // The posterior N(0.304, 0.394²) puts most of its weight where a clip needs max (9).
+    assert!(s.expected_more > 3.0 && s.expected_more <= 6.0, "{s:?}");
+}
+
+#[test]
+fn a_clear_lean_is_expected_to_need_fewer_ratings_than_a_split() {
+    let lean = RULE.settling(&[1.0, 0.0, 1.0], Some(2.0 / 3.0), &campaign_fit());
+    let split = RULE.settling(&[2.0, -2.0, 0.0], Some(0.0), &campaign_fit());
+    assert!(!lean.settled && !split.settled);
+    assert!(lean.expected_more < split.expected_more, "{lean:?} {split:?}");
+    assert!(
+        lean.expected_more >= 1.0,
+        "an open clip needs at least one more: {lean:?}"
+    );
 }
 
 #[test]

@@ -18,24 +18,24 @@ pub struct Aggregate {
     pub median: Option<f64>,
     /// Sample standard deviation.
     pub sd: Option<f64>,
-    /// The clip's score with each annotator's estimated bias removed (`gt0-debiased` labels by it).
-    #[serde(default)]
-    pub debiased_score: Option<f64>,
     /// Label under the campaign's rule (only for rated clips).
     #[serde(default)]
     pub label: Option<u8>,
     /// The rule's name, e.g. `gt0`.
     #[serde(default)]
     pub label_rule: String,
+    /// Open leases right now.
+    pub open_leases: i64,
+    /// The stored model prediction's `risk` (POST predictions), if any.
+    #[serde(default)]
+    pub model_risk: Option<f64>,
+    /// The clip's score with each annotator's estimated bias removed (`gt0-debiased` labels by it).
+    #[serde(default)]
+    pub debiased_score: Option<f64>,
     /// Under dynamic overlap: whether the clip needs no more ratings (`None` for fixed overlap and gold clips).
     #[serde(default)]
     pub settled: Option<bool>,
     /// Under dynamic overlap: the expected further ratings before the clip settles.
     #[serde(default)]
     pub expected_more: Option<f64>,
-    /// Open leases right now.
-    pub open_leases: i64,
-    /// The stored model prediction's `risk` (POST predictions), if any.
-    #[serde(default)]
-    pub model_risk: Option<f64>,
 }

@@ -105,7 +105,7 @@ async fn a_clip_whose_first_three_ratings_agree_is_settled_and_handed_out_no_mor
 #[tokio::test]
 async fn a_split_clip_gets_ratings_up_to_max_and_then_none() {
     let (app, c) = dynamic(1, 5, json!({})).await;
-    let values = [("a", 2), ("b", -2), ("c", 2), ("d", -2), ("e", 0), ("f", 2)];
+    let values = [("a", 2), ("b", -2), ("c", 0), ("d", 1), ("e", -1), ("f", 2)];
     let got = rate_in_turn(&app, c, &values).await;
     assert_eq!(got.iter().filter(|g| g.is_some()).count(), 5, "{got:?}");
     let agg = &aggregates(&app, c).await[0];

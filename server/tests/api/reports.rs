@@ -48,14 +48,14 @@ async fn aggregates_put_the_stored_model_risk_next_to_the_crowd_label() {
 }
 
 #[tokio::test]
-async fn the_aggregates_csv_ends_each_row_with_the_model_risk_or_nothing() {
+async fn the_aggregates_csv_has_the_model_risk_after_the_open_leases_or_nothing() {
     let (app, c) = rated_with_predictions().await;
     let (_, csv) = app
         .get(&format!("/api/v1/campaigns/{c}/aggregates?format=csv"), ADMIN)
         .await;
     let csv = csv.as_str().unwrap();
-    assert!(csv.lines().nth(1).unwrap().ends_with(",0.25"), "{csv}");
-    assert!(csv.lines().nth(2).unwrap().ends_with(",gt0,0,"), "{csv}");
+    assert!(csv.lines().nth(1).unwrap().contains(",gt0,0,0.25,"), "{csv}");
+    assert!(csv.lines().nth(2).unwrap().contains(",gt0,0,,"), "{csv}");
 }
 
 /// Two clips rated by three annotators under the `ge0` rule: means 1/3 (risky) and −4/3 (safe).
@@ -98,7 +98,7 @@ async fn the_aggregates_csv_has_a_header_and_one_row_per_clip() {
     assert_eq!(status, StatusCode::OK);
     let csv = csv.as_str().unwrap();
     assert!(
-        csv.starts_with("clip_id,gold,n,mean,median,sd,label,label_rule,open_leases,model_risk\nclip-000,false,3,"),
+        csv.starts_with("clip_id,gold,n,mean,median,sd,label,label_rule,open_leases,model_risk,debiased_score,settled,expected_more\nclip-000,false,3,"),
         "{csv}"
     );
     assert_eq!(csv.lines().count(), 3, "{csv}");
