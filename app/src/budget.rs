@@ -1,7 +1,7 @@
-//! The new-campaign form's rating-budget settings: dynamic overlap (fewer ratings where the
-//! label is settled early) and model-aware order (see docs/api.md, "Dynamic overlap").
+//! The new-campaign form's rating-budget settings as typed and sent: dynamic overlap (fewer
+//! ratings where the label is settled early) and model-aware order (see docs/api.md, "Dynamic
+//! overlap"), and how the dashboard lists them.
 
-use leptos::prelude::*;
 use scenerisk_core::consensus::{DEFAULT_CONFIDENCE, DynamicOverlap};
 use serde_json::{Map, Value, json};
 
@@ -73,30 +73,4 @@ pub fn settings(dynamic: Option<DynamicOverlap>, model_aware_order: bool) -> Vec
         rows.push(("order", "the clips the model is least sure of first".into()));
     }
     rows
-}
-
-/// The budget fieldset of the new-campaign form.
-#[component]
-pub fn BudgetFields(budget: RwSignal<BudgetDraft>) -> impl IntoView {
-    let input = move |label: &'static str, placeholder: &'static str, field: fn(&mut BudgetDraft) -> &mut String| {
-        view! {
-            <label>{label}" "
-                <input type="number" step="any" placeholder=placeholder aria-label=label
-                    prop:value=move || budget.with(|b| field(&mut b.clone()).clone())
-                    on:input=move |ev| budget.update(|b| *field(b) = event_target_value(&ev)) />
-            </label>
-        }
-    };
-    view! {
-        <fieldset class="wide study">
-            <legend>"Rating budget (optional)"</legend>
-            {input("Dynamic overlap: least ratings", "fixed overlap", |b| &mut b.min)}
-            {input("Dynamic overlap: most ratings", "9", |b| &mut b.max)}
-            {input("Dynamic overlap: confidence", "0.8", |b| &mut b.confidence)}
-            <label class="wide"><input type="checkbox" aria-label="Model-aware order"
-                prop:checked=move || budget.with(|b| b.model_aware_order)
-                on:change=move |ev| budget.update(|b| b.model_aware_order = event_target_checked(&ev)) />
-                " hand out the clips the model is least sure of first (needs stored predictions)"</label>
-        </fieldset>
-    }
 }

@@ -7,7 +7,7 @@ use serde::Deserialize;
 use serde_json::{Map, Value, json};
 
 use crate::api;
-use crate::budget::{BudgetDraft, BudgetFields};
+use crate::budget::BudgetDraft;
 
 /// A campaign as the server lists it.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -231,7 +231,13 @@ impl Draft {
 /// The settings of `c` as (label, value) rows, for the dashboard.
 pub fn settings(c: &Campaign) -> Vec<(&'static str, String)> {
     let mut rows = vec![
-        ("overlap", format!("{} ratings per clip", c.overlap)),
+        (
+            "overlap",
+            match c.dynamic_overlap {
+                Some(_) => format!("at most {} ratings per clip", c.overlap),
+                None => format!("{} ratings per clip", c.overlap),
+            },
+        ),
         ("gold rate", format!("{}", c.gold_rate)),
         (
             "pause below gold score",
@@ -315,7 +321,10 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
     let model_file = RwSignal::new(d.model_file);
     let full_play = RwSignal::new(false);
     let study = RwSignal::new(StudyDraft::default());
-    let budget = RwSignal::new(BudgetDraft::default());
+    let b = BudgetDraft::default();
+    let (dynamic_min, dynamic_max, confidence) =
+        (RwSignal::new(b.min), RwSignal::new(b.max), RwSignal::new(b.confidence));
+    let model_aware = RwSignal::new(false);
     let error = RwSignal::new(String::new());
     let busy = RwSignal::new(false);
     let draft = move || Draft {
@@ -330,7 +339,12 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
         model_file: model_file.get_untracked(),
         require_full_play: full_play.get_untracked(),
         study: study.get_untracked(),
-        budget: budget.get_untracked(),
+        budget: BudgetDraft {
+            min: dynamic_min.get_untracked(),
+            max: dynamic_max.get_untracked(),
+            confidence: confidence.get_untracked(),
+            model_aware_order: model_aware.get_untracked(),
+        },
     };
     let create = move || {
         let body = match draft().body() {
@@ -354,7 +368,10 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
                     model_file.set(d.model_file);
                     full_play.set(d.require_full_play);
                     study.set(d.study);
-                    budget.set(d.budget);
+                    dynamic_min.set(d.budget.min);
+                    dynamic_max.set(d.budget.max);
+                    confidence.set(d.budget.confidence);
+                    model_aware.set(d.budget.model_aware_order);
                     on_created.run(c);
                 }
                 Err(e) if e.status == 401 || e.status == 403 => on_rejected.run(e),
@@ -387,7 +404,13 @@ pub fn NewCampaign(token: String, on_created: Callback<Campaign>, on_rejected: C
                 <label>"Lease (seconds) " <input type="number" min="1" max=MAX_LEASE_SECONDS.to_string() step="1" required=true bind:value=lease_seconds aria-label="Lease seconds" /></label>
                 <label class="wide">"Model file " <input type="text" maxlength="2048" placeholder="/models/default.srm (the app's default)" bind:value=model_file aria-label="Model file URL" /></label>
                 <label class="wide"><input type="checkbox" bind:checked=full_play aria-label="Require one full play before rating" />" require one full play before rating"</label>
-                <BudgetFields budget=budget />
+                <fieldset class="wide study">
+                    <legend>"Rating budget (optional)"</legend>
+                    <label>"Dynamic overlap: least ratings " <input type="number" min="1" step="1" placeholder="fixed overlap" bind:value=dynamic_min aria-label="Dynamic overlap: least ratings" /></label>
+                    <label>"most ratings " <input type="number" min="1" step="1" bind:value=dynamic_max aria-label="Dynamic overlap: most ratings" /></label>
+                    <label>"confidence " <input type="number" min="0.5" max="0.999" step="any" bind:value=confidence aria-label="Dynamic overlap: confidence" /></label>
+                    <label class="wide"><input type="checkbox" bind:checked=model_aware aria-label="Model-aware order" />" hand out the clips the model is least sure of first (needs stored predictions)"</label>
+                </fieldset>
                 <StudyFields study=study />
                 <p class="wide"><button type="submit" disabled=move || busy.get() || name.get().trim().is_empty() aria-label="Create campaign">"Create"</button>
                     " " <span class="error" role="alert" data-testid="campaign-error">{move || error.get()}</span></p>
