@@ -221,15 +221,7 @@ pub fn blind_rating(clip: &str, value: i64) -> Value {
 
 /// A random UUID v4 string.
 pub fn uuid() -> String {
-    let hex = auth::new_token();
-    format!(
-        "{}-{}-4{}-8{}-{}",
-        &hex[0..8],
-        &hex[8..12],
-        &hex[13..16],
-        &hex[17..20],
-        &hex[20..32]
-    )
+    uuid::Uuid::new_v4().hyphenated().to_string()
 }
 
 /// The bundled sample clip as one JSON line, with `clip_id` replaced.
