@@ -5,9 +5,10 @@ use std::sync::Arc;
 
 use axum::Json;
 use axum::extract::State;
-use axum::http::{StatusCode, header};
+use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
+use serde_json::value::RawValue;
 use serde_json::{Value, json};
 use sqlx::Row;
 
@@ -46,12 +47,27 @@ pub async fn next(
         return Ok(Json(json!({"done": true, "state": study, "message": message})).into_response());
     };
     let view = clip_view(&state, campaign_id, clip_id).await?;
-    // The stored annotator view is spliced in as is (it was written by `Clip::to_json_line`).
-    let head = json!({"done": false, "clip_id": view.clip_id, "media_url": view.media_url,
-        "has_prediction": view.has_prediction, "lease_expires_at": expires_at})
-    .to_string();
-    let body = format!("{},\"clip\":{}}}", &head[..head.len() - 1], view.public_json);
-    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
+    let body = NextClip {
+        done: false,
+        clip_id: &view.clip_id,
+        media_url: view.media_url.as_deref(),
+        has_prediction: view.has_prediction,
+        lease_expires_at: expires_at,
+        clip: &view.public_json,
+    };
+    Ok(Json(body).into_response())
+}
+
+/// `next`'s answer with a clip: the stored annotator view goes out as it was written by
+/// `Clip::to_json_line` at import (checked as JSON once, when it entered the cache).
+#[derive(Serialize)]
+struct NextClip<'a> {
+    done: bool,
+    clip_id: &'a str,
+    media_url: Option<&'a str>,
+    has_prediction: bool,
+    lease_expires_at: i64,
+    clip: &'a RawValue,
 }
 
 /// What `next` sends of a clip: the annotator view stored at import, the media URL and whether
@@ -59,7 +75,7 @@ pub async fn next(
 #[derive(Clone)]
 pub struct ClipView {
     clip_id: Arc<str>,
-    public_json: Arc<str>,
+    public_json: Arc<RawValue>,
     media_url: Option<Arc<str>>,
     has_prediction: bool,
 }
@@ -80,7 +96,9 @@ async fn clip_view(state: &AppState, campaign_id: i64, clip_id: String) -> ApiRe
     .await?;
     let view = ClipView {
         clip_id: key.1.as_str().into(),
-        public_json: row.try_get::<String, _>(0)?.into(),
+        public_json: RawValue::from_string(row.try_get::<String, _>(0)?)
+            .map_err(|e| sqlx::Error::Decode(format!("clips.public_json of {:?}: {e}", key.1).into()))?
+            .into(),
         media_url: row.try_get::<Option<String>, _>(1)?.map(Into::into),
         has_prediction: row.try_get::<i64, _>(2)? != 0,
     };
