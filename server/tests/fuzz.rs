@@ -80,6 +80,8 @@ const CAMPAIGN_FIELDS: &[&str] = &[
     "label_rule",
     "lease_seconds",
     "model_file",
+    "dynamic_overlap",
+    "model_aware_order",
 ];
 const RATING_FIELDS: &[&str] = &[
     "submission_id",
