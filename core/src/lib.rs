@@ -11,6 +11,7 @@ pub mod image;
 pub mod import;
 pub mod labels;
 pub mod parse;
+pub mod raster;
 pub mod render;
 pub mod sim;
 pub mod stats;
