@@ -394,6 +394,50 @@ impl ModuleVisitor for Initialise {
     }
 }
 
+/// Model selection with early stopping, as [`train`] selects (and the pixel baseline,
+/// `baseline::pixel`): the epoch with the lowest loss on a selection set, or the last epoch
+/// without one; training stops `patience` epochs after the best.
+#[derive(Debug, Clone)]
+pub struct Selection {
+    patience: Option<usize>,
+    selecting: bool,
+    best_score: f64,
+    best_epoch: usize,
+}
+
+impl Selection {
+    /// Nothing selected yet; `selecting` when there is a selection set.
+    pub fn new(patience: Option<usize>, selecting: bool) -> Self {
+        Self {
+            patience,
+            selecting,
+            best_score: f64::INFINITY,
+            best_epoch: 0,
+        }
+    }
+
+    /// Records `epoch`'s selection loss (`None` without a selection set); whether that epoch's
+    /// model becomes the selected one.
+    pub fn observe(&mut self, epoch: usize, select_loss: Option<f64>) -> bool {
+        let score = select_loss.unwrap_or(-(epoch as f64));
+        let selected = score < self.best_score;
+        if selected {
+            (self.best_score, self.best_epoch) = (score, epoch);
+        }
+        selected
+    }
+
+    /// The selected epoch (0 before any).
+    pub fn best_epoch(&self) -> usize {
+        self.best_epoch
+    }
+
+    /// Whether training stops after `epoch`: `patience` epochs without a better selection loss.
+    pub fn stop(&self, epoch: usize) -> bool {
+        self.selecting && self.patience.is_some_and(|p| epoch - self.best_epoch >= p)
+    }
+}
+
 /// Trains on `train`, selecting the epoch with the lowest loss on `select` (the last epoch when
 /// `select` is `None`) and stopping early after `patience` epochs without a better one;
 /// `on_epoch` sees every epoch's losses.
@@ -420,7 +464,8 @@ pub fn train(
     // Its own stream, so that the shuffle is the same with and without `mirror`.
     let mut mirror_rng = Rng::new(config.seed ^ 0x3141_5926);
     let mut order: Vec<usize> = (0..train.len()).collect();
-    let (mut best, mut best_loss, mut best_epoch) = (trainer.model.valid(), f64::INFINITY, 0);
+    let mut best = trainer.model.valid();
+    let mut selection = Selection::new(config.patience, select.is_some());
     let mut history = Vec::with_capacity(config.epochs);
     let select = select.map(|s| Batches::new(s, config.batch_size, config.soft_labels));
     for epoch in 1..=config.epochs {
@@ -439,10 +484,9 @@ pub fn train(
         }
         let current = trainer.model.valid();
         let select_loss = select.as_ref().map(|s| s.loss(&current, weights));
-        let score = select_loss.unwrap_or(-(epoch as f64));
-        let selected = score < best_loss;
+        let selected = selection.observe(epoch, select_loss);
         if selected {
-            (best, best_loss, best_epoch) = (current, score, epoch);
+            best = current;
         }
         let stats = EpochStats {
             epoch,
@@ -452,13 +496,13 @@ pub fn train(
         };
         on_epoch(&stats);
         history.push(stats);
-        if select.is_some() && config.patience.is_some_and(|p| epoch - best_epoch >= p) {
+        if selection.stop(epoch) {
             break;
         }
     }
     Trained {
         model: best,
-        best_epoch,
+        best_epoch: selection.best_epoch(),
         history,
         class_weights: weights,
     }
