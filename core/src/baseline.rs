@@ -9,6 +9,8 @@
 //! and the same on a summary of the raw frames' kinematics ([`kinematic`]: gaps, closing speeds,
 //! time-to-collision), what it gets out of the frames themselves; and gradient-boosted trees
 //! ([`boosted`], with the `train` feature) on the kinematic summary, a stronger learner on it.
+//! And one from pixels ([`pixel`], with the `train` feature): a DeepTL-style CNN + LSTM on
+//! bird's-eye rasters of the frames, the kind of model the paper compares against.
 
 use crate::clip::Clip;
 use crate::config::GraphConfig;
@@ -20,6 +22,8 @@ use crate::vocab::{NodeType, Relation};
 pub mod boosted;
 pub mod kinematic;
 pub mod logistic;
+#[cfg(feature = "train")]
+pub mod pixel;
 pub mod summary;
 
 /// Half-width of the ego's lane corridor, in lane widths: a vehicle whose centre is laterally
