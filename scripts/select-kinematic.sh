@@ -126,8 +126,9 @@ echo "|---|---|---|---|---|---|---|"
 for name in "${names[@]}"; do
   read -r graph opts <<< "${candidates[$name]}"
   start=$(date +%s)
+  # --no-pixel: only the model row is read, and the pixel baseline would train once per split.
   # shellcheck disable=SC2086
-  "$bin" eval --data data/selection-seed11.jsonl --splits 3 --jobs 2 --graph-config "$out/$graph.toml" $opts \
+  "$bin" eval --data data/selection-seed11.jsonl --splits 3 --jobs 2 --no-pixel --graph-config "$out/$graph.toml" $opts \
     --faithfulness --summary "$out/$name.json" > "$out/$name.txt" 2> "$out/$name.err"
   seconds=$(( $(date +%s) - start ))
   python3 - "$out/$name.json" "$name" "$graph ${opts:-}" "$seconds" <<'PY'

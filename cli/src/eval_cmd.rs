@@ -4,24 +4,26 @@ use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use scenerisk_core::baseline::boosted::{BoostedTrees, DEPTH, ROUNDS};
 use scenerisk_core::baseline::kinematic::kinematic_summary;
-use scenerisk_core::baseline::logistic::Logistic;
 use scenerisk_core::baseline::summary::graph_summary;
-use scenerisk_core::baseline::{GapThreshold, SUMMARY_L2, Vehicles, closest_relation_m, min_corridor_gap_m};
+use scenerisk_core::baseline::{Vehicles, closest_relation_m, min_corridor_gap_m};
 use scenerisk_core::metrics::{Metrics, ReliabilityBin, expected_calibration_error, mean_sd, reliability};
 use scenerisk_core::model::faithfulness::{Faithfulness, RemovalDrop};
 use scenerisk_core::model::train::{Dataset, TrainConfig};
 use scenerisk_core::model::{ModelConfig, device};
 use scenerisk_core::split::{Rng, stratified_split};
 use scenerisk_core::{Clip, GraphConfig, GraphTensors};
-use serde::Serialize;
 
 use crate::data::{labelled, require_both_classes};
+use crate::eval_rows::{
+    BASELINES, LEARNED_BASELINES, RowResult, baseline_row, boosted_baseline_row, cell, empty_row, learned_baseline_row,
+    print_split,
+};
 use crate::fit::fit;
 use crate::input::CliError;
 use crate::opts::GraphArgs;
 use crate::opts::{ModelArgs, TrainArgs};
+use crate::pixel_row::{pixel_config, pixel_row};
 use crate::reliability::{BINS, print_table, svg, svg_path};
 use crate::workers::{RunResult, run_in_workers, runs_of, write_worker_results};
 
@@ -63,6 +65,10 @@ pub struct Args {
     /// drops.
     #[arg(long)]
     faithfulness: bool,
+    /// Leave out the pixel baseline's row (a CNN + LSTM on bird's-eye rasters, trained once per
+    /// split: the slowest baseline).
+    #[arg(long)]
+    no_pixel: bool,
     /// Also write every table's reliability diagram of the model rows as SVG here (with several
     /// `--test-on` sets, one file each, numbered from 1 before the extension).
     #[arg(long, value_name = "PATH")]
@@ -88,61 +94,17 @@ pub struct Args {
     train: TrainArgs,
 }
 
-/// The results of one configuration (or of the baseline) over every split.
-#[derive(Serialize)]
-struct RowResult {
-    name: String,
-    /// `None` for the baseline.
-    model: Option<ModelConfig>,
-    splits: Vec<Metrics>,
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    best_epochs: Vec<usize>,
-    /// A baseline's fitted threshold (m) per split.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    gap_thresholds_m: Vec<f64>,
-    /// The learned baseline's L2 penalty.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    l2: Option<f64>,
-    /// With `--faithfulness`: the removal test over every split's risky test clips.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    faithfulness: Option<Faithfulness>,
-    /// A model row's expected calibration error ([`BINS`] bins) per split.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    ece: Vec<f64>,
-    /// A model row's reliability diagram over every split's test clips pooled.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    reliability: Vec<ReliabilityBin>,
-}
-
-/// Names of the baseline rows, in [`Labelled::baselines`] order.
-const BASELINES: [&str; 2] = [
-    "baseline: min corridor gap (no learning)",
-    "baseline: closest distance relation in the ego's lanes, from the graphs (no learning)",
-];
-
-/// Names of the learned baselines' rows, printed after the [`BASELINES`]: on the graph summaries
-/// and on the kinematic summaries of the frames, in [`Labelled::summaries`] order.
-const LEARNED_BASELINES: [&str; 2] = [
-    "baseline: logistic regression on per-clip summaries of the graphs (learned)",
-    "baseline: logistic regression on per-clip kinematic summaries of the frames (learned)",
-];
-
-/// Name of the gradient-boosted trees' row, printed after the [`LEARNED_BASELINES`] (on the
-/// kinematic summaries, as the second of them).
-const BOOSTED_BASELINE: &str =
-    "baseline: gradient-boosted trees on per-clip kinematic summaries of the frames (learned)";
-
 /// What `--data` must allow: the stratified split keeps one clip of each class on either side
 /// once the class has two.
 const SPLITS: &str = "splitting into training and test clips with both classes on either side";
 
 /// Labelled clips as a dataset, with each clip's value of every threshold baseline and its
 /// graph and kinematic summaries for the learned ones.
-struct Labelled {
-    clips: Vec<Clip>,
-    data: Dataset,
-    baselines: [Vec<f64>; 2],
-    summaries: [Vec<Vec<f64>>; 2],
+pub(crate) struct Labelled {
+    pub clips: Vec<Clip>,
+    pub data: Dataset,
+    pub baselines: [Vec<f64>; 2],
+    pub summaries: [Vec<Vec<f64>>; 2],
 }
 
 impl Labelled {
@@ -225,7 +187,7 @@ impl Labelled {
 
     /// What `values_of` gives for these clips (one value per clip), and their labels, at
     /// `indices`.
-    fn pick<T: Clone>(&self, values_of: impl Fn(&Self) -> &[T], indices: &[usize]) -> (Vec<T>, Vec<u8>) {
+    pub(crate) fn pick<T: Clone>(&self, values_of: impl Fn(&Self) -> &[T], indices: &[usize]) -> (Vec<T>, Vec<u8>) {
         let values = values_of(self);
         indices
             .iter()
@@ -242,6 +204,8 @@ struct Report<'a> {
     splits: &'a [(Vec<usize>, Vec<usize>)],
     train_set: &'a Labelled,
     test_set: &'a Labelled,
+    /// The pixel baseline's settings (with the first split's seed), unless `--no-pixel`; its runs follow the rows'.
+    pixel: Option<scenerisk_core::baseline::pixel::PixelConfig>,
 }
 
 impl Report<'_> {
@@ -256,6 +220,14 @@ impl Report<'_> {
             results.push(learned_baseline_row(b, splits, train_set, test_set));
         }
         results.push(boosted_baseline_row(splits, train_set, test_set));
+        if let Some(config) = &self.pixel {
+            let tests: Vec<Vec<u8>> = splits
+                .iter()
+                .map(|(_, t)| test_set.pick(|s| &s.data.labels, t).0)
+                .collect();
+            let first = self.rows.len() * splits.len();
+            results.push(pixel_row(&outcomes[first..], &tests, range.start, config.clone()));
+        }
         for (r, (name, config)) in self.rows.iter().enumerate() {
             let mut row = empty_row(name, Some(config.clone()));
             let mut drops = Vec::new();
@@ -320,84 +292,6 @@ impl Report<'_> {
     }
 }
 
-/// An empty row named `name`, for `model`'s results (`None` for a baseline).
-fn empty_row(name: &str, model: Option<ModelConfig>) -> RowResult {
-    RowResult {
-        name: name.into(),
-        model,
-        splits: vec![],
-        best_epochs: vec![],
-        gap_thresholds_m: vec![],
-        l2: None,
-        faithfulness: None,
-        ece: vec![],
-        reliability: vec![],
-    }
-}
-
-/// Baseline `b` on every split: a threshold fitted on the training clips, scored on the test clips.
-fn baseline_row(b: usize, splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
-    let name = BASELINES[b];
-    let mut row = empty_row(name, None);
-    for (split, (train, test)) in splits.iter().enumerate() {
-        let ((train_values, train_labels), (test_values, test_labels)) = (
-            train_set.pick(|s| &s.baselines[b], train),
-            test_set.pick(|s| &s.baselines[b], test),
-        );
-        let threshold = GapThreshold::fit(&train_values, &train_labels);
-        let risk: Vec<f32> = test_values.iter().map(|&v| threshold.risk(v)).collect();
-        let m = Metrics::of(&test_labels, &risk);
-        print_split(name, split, &m, &format!("threshold {:.2} m", threshold.metres));
-        row.splits.push(m);
-        row.gap_thresholds_m.push(threshold.metres);
-    }
-    row
-}
-
-/// Learned baseline `b` on every split: fitted on the training clips' summaries, scored on the
-/// test clips'.
-fn learned_baseline_row(
-    b: usize,
-    splits: &[(Vec<usize>, Vec<usize>)],
-    train_set: &Labelled,
-    test_set: &Labelled,
-) -> RowResult {
-    let name = LEARNED_BASELINES[b];
-    let mut row = RowResult {
-        l2: Some(SUMMARY_L2),
-        ..empty_row(name, None)
-    };
-    for (split, (train, test)) in splits.iter().enumerate() {
-        let ((train_rows, train_labels), (test_rows, test_labels)) = (
-            train_set.pick(|s| &s.summaries[b], train),
-            test_set.pick(|s| &s.summaries[b], test),
-        );
-        let model = Logistic::fit(&train_rows, &train_labels, SUMMARY_L2);
-        let risk: Vec<f32> = test_rows.iter().map(|r| model.risk(r)).collect();
-        let m = Metrics::of(&test_labels, &risk);
-        print_split(name, split, &m, &format!("l2 {SUMMARY_L2}"));
-        row.splits.push(m);
-    }
-    row
-}
-
-/// The gradient-boosted trees on every split: fitted on the training clips' kinematic summaries,
-/// scored on the test clips'.
-fn boosted_baseline_row(splits: &[(Vec<usize>, Vec<usize>)], train_set: &Labelled, test_set: &Labelled) -> RowResult {
-    let mut row = empty_row(BOOSTED_BASELINE, None);
-    for (split, (train, test)) in splits.iter().enumerate() {
-        let ((train_rows, train_labels), (test_rows, test_labels)) = (
-            train_set.pick(|s| &s.summaries[1], train),
-            test_set.pick(|s| &s.summaries[1], test),
-        );
-        let risk = BoostedTrees::fit(&train_rows, &train_labels).risks(&test_rows);
-        let m = Metrics::of(&test_labels, &risk);
-        print_split(BOOSTED_BASELINE, split, &m, &format!("{ROUNDS} trees of depth {DEPTH}"));
-        row.splits.push(m);
-    }
-    row
-}
-
 /// Trains on `train` and predicts `test` (whose clips are `test_clips`, for `--faithfulness`); a
 /// worker process reports the run on stderr as it ends.
 fn train_and_predict(
@@ -445,29 +339,6 @@ fn train_and_predict(
     })
 }
 
-/// `mean±sd` of one metric over the splits.
-fn cell(splits: &[Metrics], metric: impl Fn(&Metrics) -> f64) -> String {
-    let (mean, sd) = mean_sd(&splits.iter().map(metric).collect::<Vec<_>>());
-    format!("{mean:.3}±{sd:.3}")
-}
-
-/// Prints one split's scores.
-fn print_split(name: &str, split: usize, m: &Metrics, note: &str) {
-    outln!(
-        "{name} | split {:>2}: acc {:.3} auc {:.3} f1 {:.3} mcc {:.3} bacc {:.3} tp {} fp {} tn {} fn {} ({note})",
-        split + 1,
-        m.accuracy,
-        m.auc,
-        m.f1,
-        m.mcc,
-        m.balanced_accuracy,
-        m.confusion.tp,
-        m.confusion.fp,
-        m.confusion.tn,
-        m.confusion.fn_
-    );
-}
-
 /// Runs the baseline and every requested configuration and prints per-split lines and the summary.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let configs = args.graph.configs(&args.model, &args.train)?;
@@ -508,20 +379,31 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         .collect();
     let test_set = transfer.as_ref().map_or(&train_set, |(t, _)| t);
     let test_data = &test_set.data;
-    // Every training run: model row `r` on split `split` is run `r * splits + split`.
-    let runs: Vec<(usize, usize)> = (0..rows.len())
+    // Every training run: model row `r` on split `split` is run `r * splits + split`; then the
+    // pixel baseline's, as row `rows.len()`.
+    let pixel = !args.no_pixel;
+    let runs: Vec<(usize, usize)> = (0..rows.len() + usize::from(pixel))
         .flat_map(|r| (0..args.splits).map(move |split| (r, split)))
         .collect();
     let run = |i: usize| {
         let (r, split) = runs[i];
-        let (name, config) = &rows[r];
         let (train, test) = &splits[split];
+        let seed = args.train.seed + split as u64;
+        let test_clips: Vec<&Clip> = test.iter().map(|&i| &test_set.clips[i]).collect();
+        let Some((name, config)) = rows.get(r) else {
+            let label = format!("pixel baseline split {}/{}", split + 1, args.splits);
+            let (train_clips, labels) = train_set.pick(|s| &s.clips, train);
+            let train_clips: Vec<&Clip> = train_clips.iter().collect();
+            let test_labels = test_set.pick(|s| &s.data.labels, test).0;
+            let config = (&pixel_config(&train_config, seed), &args.train);
+            let sets = ((&train_clips[..], &labels[..]), (&test_clips[..], &test_labels[..]));
+            return Ok(crate::pixel_row::train_and_predict(sets.0, sets.1, config, &label));
+        };
         let label = format!("{name} split {}/{}", split + 1, args.splits);
         let seeded = TrainConfig {
-            seed: args.train.seed + split as u64,
+            seed,
             ..train_config.clone()
         };
-        let test_clips: Vec<&Clip> = test.iter().map(|&i| &test_set.clips[i]).collect();
         let sets = (&data.subset(train), &test_data.subset(test));
         train_and_predict((config, &graph), args, &seeded, sets, &test_clips, &label)
     };
@@ -562,6 +444,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             splits: &part_splits,
             train_set: &train_set,
             test_set,
+            pixel: pixel.then(|| pixel_config(&train_config, args.train.seed)),
         };
         let rows = report.table(&outcomes, range.clone());
         if let Some(path) = &args.reliability_svg {

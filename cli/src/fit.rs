@@ -161,6 +161,13 @@ impl Run {
     }
 }
 
+/// The (training, validation) indices of a run with `seed` on clips with `labels`: the
+/// stratified `val_frac` share held out for model selection (the pixel baseline's runs carve
+/// theirs the same way).
+pub fn validation_split(labels: &[u8], val_frac: f64, seed: u64) -> (Vec<usize>, Vec<usize>) {
+    stratified_split(labels, val_frac, &mut Rng::new(seed ^ 0xA11))
+}
+
 /// One training run of [`fit`].
 fn fit_one(
     model: &ModelConfig,
@@ -174,7 +181,7 @@ fn fit_one(
     let (train_set, select) = if args.paper_selection {
         (data.clone(), test.cloned())
     } else if args.val_frac > 0.0 {
-        let (rest, val) = stratified_split(&data.labels, args.val_frac, &mut Rng::new(config.seed ^ 0xA11));
+        let (rest, val) = validation_split(&data.labels, args.val_frac, config.seed);
         (data.subset(&rest), Some(data.subset(&val)))
     } else {
         (data.clone(), None)

@@ -164,7 +164,8 @@ fn eval_command(data: &str, summary: &str, extra: &[&str]) -> Command {
 
 #[test]
 fn eval_reports_the_baselines_next_to_the_model() {
-    let summary = scratch("eval-summary.json");
+    let summary_path = scratch("eval-summary.json");
+    let summary = summary_path.clone();
     let out = eval_samples(&summary, &["--epochs", "3", "--patience", "1"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let table = String::from_utf8(out.stdout).unwrap();
@@ -179,9 +180,13 @@ fn eval_reports_the_baselines_next_to_the_model() {
         "{table}"
     );
     assert!(table.contains("| model |"), "{table}");
+    assert!(
+        table.contains("| baseline: pixel CNN+LSTM (DeepTL-style) on bird's-eye rasters of the frames (learned) | "),
+        "{table}"
+    );
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     let rows = summary["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 6);
+    assert_eq!(rows.len(), 7);
     for baseline in &rows[..2] {
         assert_eq!(
             baseline["gap_thresholds_m"].as_array().unwrap().len(),
@@ -226,9 +231,27 @@ fn eval_reports_the_baselines_next_to_the_model() {
         aucs.len() == 2 && aucs.iter().all(|a| (0.0..=1.0).contains(a)),
         "{boosted}"
     );
-    for epoch in rows[5]["best_epochs"].as_array().unwrap() {
-        assert!((1..=3).contains(&epoch.as_u64().unwrap()), "{epoch}");
+    // The pixel baseline: trained per split, at most `--epochs`, its settings recorded.
+    let pixel = &rows[5];
+    assert!(pixel["name"].as_str().unwrap().contains("DeepTL-style"), "{pixel}");
+    assert!(pixel["model"].is_null());
+    assert_eq!(pixel["pixel"]["epochs"], 3, "{pixel}");
+    assert_eq!(pixel["pixel"]["patience"], 1, "{pixel}");
+    for split in pixel["splits"].as_array().unwrap() {
+        let auc = split["auc"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&auc), "{split}");
     }
+    for row in [pixel, &rows[6]] {
+        let epochs = row["best_epochs"].as_array().unwrap();
+        assert_eq!(epochs.len(), 2);
+        for epoch in epochs {
+            assert!((1..=3).contains(&epoch.as_u64().unwrap()), "{epoch}");
+        }
+    }
+    // Left out on request.
+    let out = eval_samples(&summary_path, &["--epochs", "1", "--no-pixel"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(!String::from_utf8(out.stdout).unwrap().contains("pixel CNN+LSTM"));
     assert_eq!(summary["train"]["patience"], 1);
 }
 
@@ -241,7 +264,7 @@ fn rule_labels_relabel_the_clips_by_the_graph_rule() {
     std::fs::write(&twice, format!("{samples}{samples}")).unwrap();
     let summary = scratch("rule-summary.json");
     let eval = |data: &str, rule: &[&str]| {
-        let extra = [&["--epochs", "1"], rule].concat();
+        let extra = [&["--epochs", "1", "--no-pixel"], rule].concat();
         eval_command(data, &summary, &extra).output().expect("the binary runs")
     };
     let out = eval(&twice, &["--rule-labels", "7"]);
@@ -308,7 +331,7 @@ fn one_class_and_empty_batches_are_refused() {
 }
 
 /// Training runs in worker processes give the same output and summary as in one process, for
-/// the ablation's nine rows too (18 runs over 3 workers).
+/// the ablation's nine rows and the pixel baseline too (20 runs over 3 workers).
 #[test]
 fn eval_in_worker_processes_matches_one_process() {
     let run = |jobs: &str| {
@@ -321,10 +344,12 @@ fn eval_in_worker_processes_matches_one_process() {
     };
     let ((alone, _), (workers, stderr)) = (run("1"), run("3"));
     assert!(
-        stderr.contains("eval: 18 training runs in 3 worker processes"),
+        stderr.contains("eval: 20 training runs in 3 worker processes"),
         "{stderr}"
     );
-    assert_eq!(stderr.matches(": done, epoch ").count(), 18, "a line per run: {stderr}");
+    // The 18 model runs and the pixel baseline's 2.
+    assert_eq!(stderr.matches(": done, epoch ").count(), 20, "a line per run: {stderr}");
+    assert!(stderr.contains("pixel baseline split 2/2: done, epoch "), "{stderr}");
     assert!(stderr.contains("best config split 2/2: done, epoch "), "{stderr}");
     // A worker's line carries the run's test scores: those of its line on stdout.
     let line = alone
@@ -509,12 +534,16 @@ fn one_trained_model_is_tested_on_every_test_set_with_its_faithfulness() {
     let text = String::from_utf8(out.stdout).unwrap();
     assert_eq!(text.matches("## tested on ").count(), 2, "{text}");
     assert_eq!(text.matches("| model |").count(), 2, "{text}");
+    assert_eq!(text.matches("| baseline: pixel CNN+LSTM").count(), 2, "{text}");
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
     let sets = summary["test_sets"].as_array().unwrap();
     assert_eq!(sets.len(), 2);
-    let once = &sets[0]["rows"][5];
-    let doubled = &sets[1]["rows"][5];
+    let once = &sets[0]["rows"][6];
+    let doubled = &sets[1]["rows"][6];
     assert_eq!(once["name"], "model");
+    // One pixel network per training seed, scored on each set: the same AUC on the doubled set.
+    let (pixel_once, pixel_doubled) = (&sets[0]["rows"][5], &sets[1]["rows"][5]);
+    assert_eq!(pixel_once["splits"][0]["auc"], pixel_doubled["splits"][0]["auc"]);
     // The same model on the same clips twice: the same AUC, twice the risky clips checked.
     assert_eq!(once["splits"][0]["auc"], doubled["splits"][0]["auc"]);
     let (a, b) = (&once["faithfulness"], &doubled["faithfulness"]);
