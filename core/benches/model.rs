@@ -5,7 +5,10 @@
 //! the `scenerisk` binary's allocator (mimalloc, with its training commands' purge delay). The
 //! `kinematic` group times the same for the `kinematic` preset's model and graphs. The `stages`
 //! group times the parts of the paper model's forward pass and a few single Flex ops, to show
-//! where the time goes.
+//! where the time goes. The `pixel` group times the pixel baseline (`baseline::pixel`, default
+//! settings: 8 rasters of 64 × 64 per clip): the rasters of one clip, the forward pass of one
+//! clip at batch 1 from its rasters (and with them drawn inside the loop), and a training step
+//! at batch 16, reported per clip.
 
 #[path = "../tests/common/synthetic_clips.rs"]
 mod synthetic;
@@ -31,8 +34,10 @@ use burn::module::Module;
 use burn::prelude::*;
 use burn::tensor::activation::sigmoid;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use scenerisk_core::baseline::pixel::{PixelConfig, PixelData, PixelTrainer};
 use scenerisk_core::model::train::{TrainConfig, Trainer};
 use scenerisk_core::model::{GraphBatch, ModelConfig, device, pool};
+use scenerisk_core::raster::clip_codes;
 use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
 
 /// The frame graphs of a 36-frame synthetic clip with 5 other cars (10 nodes per frame).
@@ -145,6 +150,44 @@ fn forward(c: &mut Criterion) {
     group.finish();
 }
 
+/// The pixel baseline on 36-frame synthetic clips with 5 other cars (see the module comment).
+fn pixel(c: &mut Criterion) {
+    keep_freed_memory();
+    let config = PixelConfig::new();
+    let clips: Vec<scenerisk_core::Clip> = (0..16)
+        .map(|i| synthetic::clip("bench", i % 2 == 0, 36, 5, i))
+        .collect();
+    let refs: Vec<&scenerisk_core::Clip> = clips.iter().collect();
+    let labels: Vec<u8> = (0..16).map(|i| u8::from(i % 2 == 0)).collect();
+    let data = PixelData::of(&refs, &labels, &config);
+    let one = data.subset(&[0]);
+    let device = device::inference_device();
+    let model = config.init(&device::seeded(device.clone(), 0)).valid();
+    eprintln!("the pixel network: {} parameters", model.num_params());
+    let mut group = c.benchmark_group("pixel");
+    group.throughput(Throughput::Elements(1));
+    group.bench_function("rasters_1_clip_8_frames", |b| {
+        b.iter(|| black_box(clip_codes(black_box(&clips[0]), config.frames, &config.raster)))
+    });
+    group.bench_function("forward_1_clip_8_frames", |b| {
+        b.iter(|| black_box(model.risks(black_box(&one), 1, &device)))
+    });
+    group.bench_function("forward_1_clip_8_frames_with_rasters", |b| {
+        b.iter(|| {
+            let drawn = PixelData::of(&refs[..1], &labels[..1], &config);
+            black_box(model.risks(&drawn, 1, &device))
+        })
+    });
+    let mut trainer = PixelTrainer::new(&config, [1.0, 1.0]);
+    let all: Vec<usize> = (0..16).collect();
+    group.throughput(Throughput::Elements(16));
+    group.sample_size(20);
+    group.bench_function("train_step_batch_16", |b| {
+        b.iter(|| black_box(trainer.step(&data, &all)))
+    });
+    group.finish();
+}
+
 /// The forward pass of [`forward`] stage by stage (every frame encoded), and single ops at the
 /// LSTM step's sizes.
 fn stages(c: &mut Criterion) {
@@ -194,5 +237,5 @@ fn stages(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, forward, kinematic, stages);
+criterion_group!(benches, forward, kinematic, stages, pixel);
 criterion_main!(benches);
