@@ -62,10 +62,11 @@ def row(rows, start):
     return next(r for r in rows if r["name"].startswith(start))
 
 def cell(r):
-    acc = [s["accuracy"] for s in r["splits"]]
-    auc = [s["auc"] for s in r["splits"]]
-    sd = lambda v: statistics.stdev(v) if len(v) > 1 else 0.0
-    return f"{statistics.mean(acc):.3f}±{sd(acc):.3f} / {statistics.mean(auc):.3f}±{sd(auc):.3f}"
+    def stat(metric):
+        v = [s[metric] for s in r["splits"]]
+        sd = f"±{statistics.stdev(v):.3f}" if len(v) > 1 else ""
+        return f"{statistics.mean(v):.3f}{sd}"
+    return f"{stat('accuracy')} / {stat('auc')}"
 
 def line(name, paper_rows, kinematic_rows):
     pixel = row(paper_rows, "baseline: pixel")
