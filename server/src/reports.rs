@@ -175,9 +175,10 @@ fn summarise(campaign: &Campaign, inputs: &AggregateInputs) -> Vec<Aggregate> {
         .filter_map(|(clip, json)| Some((clip.as_str(), serde_json::from_str::<Prediction>(json).ok()?.risk)))
         .collect();
     let rule = campaign.rule();
-    let plain = ratings.consensus(false);
     let debiased = ratings.consensus(true);
-    let consensus = if rule.debiased() { &debiased } else { &plain };
+    // Dynamic overlap under a mean rule settles clips on the plain means (as assignment does).
+    let plain = (campaign.dynamic_overlap.is_some() && !rule.debiased()).then(|| ratings.consensus(false));
+    let consensus = plain.as_ref().unwrap_or(&debiased);
     let summaries: Vec<(String, Option<RatingSummary>, Option<f64>)> = ratings
         .by_clip
         .iter()
