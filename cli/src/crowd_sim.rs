@@ -240,11 +240,8 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             let clips = simulate(&args.preset, args.clips, seed)?;
             let crowd = Crowd::new(args, seed);
             let predicted = predict(&predictor, &clips)?;
-            let guesses: BTreeMap<String, f64> = clips
-                .iter()
-                .zip(&predicted)
-                .map(|(c, p)| (c.clip_id.clone(), p.risk))
-                .collect();
+            let guesses: Vec<f64> = predicted.iter().map(|p| p.risk).collect();
+            let references: Vec<u8> = clips.iter().map(|c| crowd.reference_label(c)).collect();
             let predictions: String = predicted.iter().map(|p| p.to_json_line() + "\n").collect();
             for &policy in &args.policies {
                 bar.set_message(format!("seed {seed} {}", policy.name()));
@@ -254,6 +251,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                     clips: &clips,
                     crowd: &crowd,
                     guesses: &guesses,
+                    references: &references,
                 };
                 let mut outcome = campaign.run(&server, args, &predictions, &bar).await?;
                 if let Some((test_clips, labels)) = &test {
@@ -308,8 +306,10 @@ struct Campaign<'a> {
     seed: u64,
     clips: &'a [Clip],
     crowd: &'a Crowd,
-    /// The model's risk of every clip, by id.
-    guesses: &'a BTreeMap<String, f64>,
+    /// The model's risk of every clip, in clip order.
+    guesses: &'a [f64],
+    /// Every clip's reference label, in clip order.
+    references: &'a [u8],
 }
 
 impl Campaign<'_> {
@@ -456,15 +456,13 @@ impl Campaign<'_> {
             .iter()
             .filter_map(|a| Some((a.clip_id.as_str(), a.label?)))
             .collect();
-        let right = self
-            .clips
-            .iter()
-            .filter(|c| {
+        let right = (0..self.clips.len())
+            .filter(|&i| {
                 let label = labels
-                    .get(c.clip_id.as_str())
+                    .get(self.clips[i].clip_id.as_str())
                     .copied()
-                    .or_else(|| fill.then(|| u8::from(self.guesses.get(&c.clip_id).is_some_and(|&r| r > 0.5))));
-                label == Some(self.crowd.reference_label(c))
+                    .or_else(|| fill.then(|| u8::from(self.guesses[i] > 0.5)));
+                label == Some(self.references[i])
             })
             .count();
         right as f64 / self.clips.len() as f64

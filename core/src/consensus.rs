@@ -173,13 +173,9 @@ impl DynamicOverlap {
     /// read from (the plain mean or the debiased score), `fit` the campaign's rater model.
     pub fn settling(&self, debiased: &[f64], label_score: Option<f64>, fit: &RaterFit) -> Settling {
         let n = debiased.len();
-        let (prior_mean, prior_var) = fit.score_prior;
-        let precision = 1.0 / prior_var + n as f64 / fit.noise_var;
-        let mean = (prior_mean / prior_var + debiased.iter().sum::<f64>() / fit.noise_var) / precision;
+        let (mean, precision) = posterior(debiased, fit);
         let p_above_zero = normal_cdf(mean * precision.sqrt());
-        let sure = p_above_zero.max(1.0 - p_above_zero) >= self.confidence;
-        let agrees = label_score.is_some_and(|s| (s > 0.0) == (mean > 0.0) && s != 0.0);
-        let settled = n >= self.max || (n >= self.min && sure && agrees);
+        let settled = self.decided(n, mean, p_above_zero, label_score);
         let expected_more = if settled {
             0.0
         } else {
@@ -191,6 +187,28 @@ impl DynamicOverlap {
             expected_more,
         }
     }
+
+    /// Whether the clip is settled ([`Self::settling`]'s `settled`, without the expected count
+    /// that assignment does not need).
+    pub fn settled(&self, debiased: &[f64], label_score: Option<f64>, fit: &RaterFit) -> bool {
+        let (mean, precision) = posterior(debiased, fit);
+        self.decided(debiased.len(), mean, normal_cdf(mean * precision.sqrt()), label_score)
+    }
+
+    /// The settling rule on a clip's `n` ratings, posterior mean and P(score > 0).
+    fn decided(&self, n: usize, mean: f64, p_above_zero: f64, label_score: Option<f64>) -> bool {
+        let sure = p_above_zero.max(1.0 - p_above_zero) >= self.confidence;
+        let agrees = label_score.is_some_and(|s| (s > 0.0) == (mean > 0.0) && s != 0.0);
+        n >= self.max || (n >= self.min && sure && agrees)
+    }
+}
+
+/// The clip score's posterior given its debiased ratings: (mean, precision).
+fn posterior(debiased: &[f64], fit: &RaterFit) -> (f64, f64) {
+    let (prior_mean, prior_var) = fit.score_prior;
+    let precision = 1.0 / prior_var + debiased.len() as f64 / fit.noise_var;
+    let mean = (prior_mean / prior_var + debiased.iter().sum::<f64>() / fit.noise_var) / precision;
+    (mean, precision)
 }
 
 impl DynamicOverlap {

@@ -422,7 +422,7 @@ impl CampaignState {
     /// fixed overlap counts slots instead).
     pub fn settled(&self, clip: usize) -> bool {
         match (&self.campaign.dynamic_overlap, &self.consensus) {
-            (Some(rule), Some(consensus)) => consensus.settling(rule, &self.clips[clip].ratings).settled,
+            (Some(rule), Some(consensus)) => consensus.settled(rule, &self.clips[clip].ratings),
             _ => false,
         }
     }

@@ -91,6 +91,11 @@ impl Consensus {
         rule.settling(&self.debiased(ratings), self.label_score(ratings), &self.fit)
     }
 
+    /// Whether a clip with these ratings is settled (what assignment asks, per candidate clip).
+    pub fn settled(&self, rule: &DynamicOverlap, ratings: &[(i64, i8)]) -> bool {
+        rule.settled(&self.debiased(ratings), self.label_score(ratings), &self.fit)
+    }
+
     /// Whether the fit is stale: the campaign now has `ratings` blind ratings, and a fit is
     /// redone after 5 % more of them (at least 5), so assignment's cost per rating stays flat.
     pub fn stale(&self, ratings: usize) -> bool {

@@ -173,3 +173,22 @@ fn noisier_campaigns_need_more_ratings() {
     assert!(RULE.settling(&ratings, Some(1.0), &campaign_fit()).settled);
     assert!(!RULE.settling(&ratings, Some(1.0), &noisy).settled);
 }
+
+#[test]
+fn settled_alone_agrees_with_the_full_settling() {
+    let cases: [(&[f64], Option<f64>); 5] = [
+        (&[-2.0, -2.0, -1.0], Some(-5.0 / 3.0)),
+        (&[2.0, -2.0, 1.0], Some(1.0 / 3.0)),
+        (&[2.0, 2.0], Some(2.0)),
+        (&[-2.0, -2.0, -1.0], Some(0.0)),
+        (&[1.0, 0.0, 1.0], Some(2.0 / 3.0)),
+    ];
+    for (ratings, label) in cases {
+        let full = RULE.settling(ratings, label, &campaign_fit());
+        assert_eq!(
+            RULE.settled(ratings, label, &campaign_fit()),
+            full.settled,
+            "{ratings:?}"
+        );
+    }
+}
