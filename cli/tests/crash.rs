@@ -1,32 +1,14 @@
 //! Crash safety: `scenerisk serve` is SIGKILLed under load; after a restart on the same data dir
 //! every acknowledged rating is present and the SQLite file passes an integrity check.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
 use serde_json::{Value, json};
 
-const ADMIN: &str = "crash-test-admin";
+mod common;
 
-/// Starts `scenerisk serve` on a free port; returns the child and its base URL.
-fn start_server(data_dir: &std::path::Path) -> (Child, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--data-dir"])
-        .arg(data_dir)
-        .env("SCENERISK_ADMIN_TOKEN", ADMIN)
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("the server starts");
-    let mut line = String::new();
-    BufReader::new(child.stdout.take().unwrap())
-        .read_line(&mut line)
-        .unwrap();
-    let url = line.trim().rsplit(' ').next().unwrap().to_owned();
-    assert!(url.starts_with("http://127.0.0.1:"), "unexpected first line {line:?}");
-    (child, url)
-}
+const ADMIN: &str = "crash-test-admin";
 
 /// Sends a request; (status, JSON body or null).
 async fn call(req: reqwest::RequestBuilder) -> Result<(u16, Value), reqwest::Error> {
@@ -38,7 +20,11 @@ async fn call(req: reqwest::RequestBuilder) -> Result<(u16, Value), reqwest::Err
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn acknowledged_ratings_survive_a_sigkill() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut server, base) = start_server(dir.path());
+    let common::Served {
+        child: mut server,
+        _stdout,
+        base,
+    } = common::start_server(dir.path(), ADMIN);
     let api = format!("{base}/api/v1");
     let client = reqwest::Client::new();
     let (_, campaign) = call(
@@ -106,7 +92,11 @@ async fn acknowledged_ratings_survive_a_sigkill() {
         acknowledged.len()
     );
 
-    let (mut server, base) = start_server(dir.path());
+    let common::Served {
+        child: mut server,
+        _stdout,
+        base,
+    } = common::start_server(dir.path(), ADMIN);
     let (status, ratings) = call(
         client
             .get(format!("{base}/api/v1/campaigns/{id}/ratings"))

@@ -2,11 +2,12 @@
 //! simulated annotators and repeats itself byte for byte; a campaign's export trains the model
 //! the next annotators load (`campaign export`, `train`, `campaign set-model`).
 
-use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output};
 
 use serde_json::{Value, json};
+
+mod common;
 
 const MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../public/models/default.srm");
 const ADMIN: &str = "crowd-test-admin";
@@ -79,22 +80,6 @@ fn crowd_sim_spends_fewer_ratings_under_dynamic_overlap_and_repeats_itself() {
     assert!(table.contains("| dynamic | "), "{table}");
 }
 
-/// Starts `scenerisk serve` on a free port; the child (with its stdout kept open) and base URL.
-fn start_server(data_dir: &Path) -> (Child, BufReader<std::process::ChildStdout>, String) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_scenerisk"))
-        .args(["serve", "--addr", "127.0.0.1:0", "--data-dir"])
-        .arg(data_dir)
-        .env("SCENERISK_ADMIN_TOKEN", ADMIN)
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("the server starts");
-    let mut stdout = BufReader::new(child.stdout.take().unwrap());
-    let mut line = String::new();
-    stdout.read_line(&mut line).unwrap();
-    let url = line.trim().rsplit(' ').next().unwrap().to_owned();
-    (child, stdout, url)
-}
-
 /// Rates every clip of the campaign: annotator `i` rates clip `c` +2 when `c` is even, −2 when odd.
 async fn rate_all(api: &str, campaign: i64, annotators: usize) {
     let client = reqwest::Client::new();
@@ -151,7 +136,11 @@ async fn rate_all(api: &str, campaign: i64, annotators: usize) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_campaigns_export_trains_the_model_its_next_annotators_load() {
     let dir = tempfile::tempdir().unwrap();
-    let (mut server, _stdout, base) = start_server(&dir.path().join("db"));
+    let common::Served {
+        child: mut server,
+        _stdout,
+        base,
+    } = common::start_server(&dir.path().join("db"), ADMIN);
     let api = format!("{base}/api/v1");
     let clips = dir.path().join("clips.jsonl");
     let simulated = scenerisk(&[
