@@ -18,6 +18,7 @@ as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
 install_tools() {
   ensure_app_tools
+  ensure_wasm_pack
   if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
     step "apt-get install chromium chromium-driver"
     as_root apt-get update -qq
@@ -75,20 +76,13 @@ step "one server on SQLite with 1 s leases and raters who stay away past them (k
 cargo run --release -q -p scenerisk-server --example loadtest -- --annotators 20 --submissions 2000 \
   --overlap 2 --lease-seconds 1 --away 0.05
 
-step "WebAssembly tests in headless Chromium"
-CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=120 \
-  CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
-  cargo test -p scenerisk-core --target wasm32-unknown-unknown --test wasm
-
-step "risk model in headless Chromium (default model vs the native golden risk)"
-CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=180 \
-  CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
-  cargo test --release -p scenerisk-core --features model --target wasm32-unknown-unknown --test wasm_model
-
-step "risk model on WebGPU in headless Chromium (SwiftShader, a software GPU: WebGPU vs CPU risk)"
+# The README's command: every browser test of core in one release build (its wasm32 dev-dependency on
+# itself turns on `wgpu`): scene graphs, the default model against the native golden risk, and the
+# model on WebGPU (SwiftShader, a software GPU) against the CPU. `--mode no-install` uses the
+# wasm-bindgen-cli installed above instead of downloading one.
+step "core in headless Chromium: scene graphs, the default model vs the native golden risk, WebGPU (SwiftShader) vs CPU"
 CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=300 \
-  CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
-  cargo test --release -p scenerisk-core --features wgpu --target wasm32-unknown-unknown --test wasm_webgpu
+  wasm-pack test --headless --chrome --chromedriver /usr/bin/chromedriver --release --mode no-install core
 
 step "web app: playwright-core via npm ci"
 (cd tests/e2e && npm ci --no-audit --no-fund)

@@ -8,9 +8,12 @@
 #                         has `offline = true`, so trunk never downloads it itself)
 #   ensure_trunk          trunk $TRUNK_VERSION
 #   ensure_app_tools      all three: what `trunk build --release` needs
+#   ensure_wasm_pack      wasm-pack $WASM_PACK_VERSION (the core crate's browser tests; not the run command)
 
 # The trunk release the project is built and tested with.
 TRUNK_VERSION=0.21.14
+# The wasm-pack release `wasm-pack test --headless --chrome --release core` is run with.
+WASM_PACK_VERSION=0.15.1
 
 # Tools `cargo install` put in $CARGO_HOME/bin come first; rustup's cargo may live in ~/.cargo/bin.
 export PATH="${CARGO_HOME:-$HOME/.cargo}/bin:$HOME/.cargo/bin:$PATH"
@@ -68,4 +71,13 @@ ensure_app_tools() {
   ensure_wasm_target
   ensure_wasm_bindgen
   ensure_trunk
+}
+
+ensure_wasm_pack() {
+  if [ "$(wasm-pack --version 2>/dev/null | awk '{print $2}')" = "$WASM_PACK_VERSION" ]; then
+    echo "wasm-pack $WASM_PACK_VERSION: installed"
+  else
+    step "cargo install --locked wasm-pack@$WASM_PACK_VERSION (a few minutes, once)"
+    cargo install --locked "wasm-pack@$WASM_PACK_VERSION"
+  fi
 }

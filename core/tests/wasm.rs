@@ -1,7 +1,7 @@
 //! The same scene-graph extraction, compiled to WebAssembly and run in headless Chromium.
 //!
-//! Run with `tests/run.sh` (or `cargo test -p scenerisk-core --target wasm32-unknown-unknown --test
-//! wasm` with `wasm-bindgen-test-runner` as the runner).
+//! Run with `wasm-pack test --headless --chrome --release core` (as `tests/run.sh` does; the
+//! core crate's wasm32 dev-dependency on itself turns on the features these tests need).
 
 #![cfg(target_arch = "wasm32")]
 

@@ -1,8 +1,8 @@
 //! The default model compiled to WebAssembly and run in headless Chromium gives the sample clip
 //! the native risk (golden file written by `model_golden.rs`).
 //!
-//! Run with `tests/run.sh` (or `cargo test -p scenerisk-core --features model --target
-//! wasm32-unknown-unknown --test wasm_model` with `wasm-bindgen-test-runner` as the runner).
+//! Run with `wasm-pack test --headless --chrome --release core` (as `tests/run.sh` does; the
+//! core crate's wasm32 dev-dependency on itself turns on the features these tests need).
 
 #![cfg(all(target_arch = "wasm32", feature = "model"))]
 

@@ -2,8 +2,8 @@
 //! offered only with `--enable-unsafe-webgpu`: see core/webdriver.json) gives every sample clip the
 //! CPU backend's risk within 1e-3, and the same node and frame attention.
 //!
-//! Run with `tests/run.sh` (or `cargo test --release -p scenerisk-core --features wgpu --target
-//! wasm32-unknown-unknown --test wasm_webgpu` with `wasm-bindgen-test-runner` as the runner).
+//! Run with `wasm-pack test --headless --chrome --release core` (as `tests/run.sh` does; the
+//! core crate's wasm32 dev-dependency on itself turns on the features these tests need).
 
 #![cfg(all(target_arch = "wasm32", feature = "wgpu"))]
 
