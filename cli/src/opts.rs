@@ -136,16 +136,16 @@ pub struct ModelArgs {
     #[arg(long)]
     pub hidden: Option<usize>,
     /// Node pooling: none, topk, sagpool or attention [paper: sagpool, kinematic: attention].
-    #[arg(long, value_parser = parse_pooling)]
+    #[arg(long, hide_possible_values = true)]
     pub pooling: Option<Pooling>,
     /// Fraction of nodes topk and sagpool keep [0.5].
     #[arg(long)]
     pub pool_ratio: Option<f64>,
     /// Frame readout: sum, mean or max [sum].
-    #[arg(long, value_parser = parse_readout)]
+    #[arg(long, hide_possible_values = true)]
     pub readout: Option<Readout>,
     /// Temporal model: mean, lstm-last or lstm-attn [lstm-attn].
-    #[arg(long, value_parser = parse_temporal)]
+    #[arg(long, hide_possible_values = true)]
     pub temporal: Option<Temporal>,
     /// LSTM width [paper: 100, kinematic: 64].
     #[arg(long)]
@@ -162,11 +162,11 @@ pub struct ModelArgs {
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub attributes: Option<bool>,
     /// How each relational layer combines a relation's sources: mean (the paper) or sum [mean].
-    #[arg(long, value_parser = parse_aggregation)]
+    #[arg(long, hide_possible_values = true)]
     pub aggregation: Option<Aggregation>,
     /// Relational layer: mr-gcn (the paper) or edge (edge-conditioned messages) [paper: mr-gcn,
     /// kinematic: edge].
-    #[arg(long, value_parser = parse_conv)]
+    #[arg(long, hide_possible_values = true)]
     pub conv: Option<Conv>,
     /// Hybrid readout: the classifier also reads the clip's kinematic summary (needs graphs with
     /// attributes; `--clip-summary` alone means true) [paper: false, kinematic: true].
@@ -249,21 +249,12 @@ pub struct TrainArgs {
     /// How to calibrate the trained model's risk on the clips `--calibration-frac` sets aside
     /// (not in the paper): `platt` (σ(a · margin + b)), `temperature` (σ(a · margin)) or `none`
     /// (no clip set aside, the risk as trained) [platt].
-    #[arg(long, default_value = "platt", value_parser = parse_calibration)]
+    #[arg(long, default_value = "platt", hide_possible_values = true)]
     pub calibration: CalibrationKind,
     /// Fraction of the training clips set aside (stratified, before anything is trained) to
     /// calibrate the risk on, in [0, 1) (0: no calibration) [paper: 0, kinematic: 0.15].
     #[arg(long, value_parser = fraction_below_one)]
     pub calibration_frac: Option<f64>,
-}
-
-fn parse_calibration(s: &str) -> Result<CalibrationKind, String> {
-    match s {
-        "none" => Ok(CalibrationKind::None),
-        "temperature" => Ok(CalibrationKind::Temperature),
-        "platt" => Ok(CalibrationKind::Platt),
-        _ => Err("expected platt, temperature or none".into()),
-    }
 }
 
 /// A count of at least 1.
@@ -307,50 +298,6 @@ fn fraction_below_one(s: &str) -> Result<f64, String> {
 /// A fraction strictly between 0 and 1.
 pub fn open_fraction(s: &str) -> Result<f64, String> {
     number_where(s, |x: &f64| *x > 0.0 && *x < 1.0, "a fraction strictly between 0 and 1")
-}
-
-fn parse_pooling(s: &str) -> Result<Pooling, String> {
-    match s {
-        "none" => Ok(Pooling::None),
-        "topk" => Ok(Pooling::TopK),
-        "sagpool" => Ok(Pooling::SagPool),
-        "attention" => Ok(Pooling::Attention),
-        _ => Err("expected none, topk, sagpool or attention".into()),
-    }
-}
-
-fn parse_conv(s: &str) -> Result<Conv, String> {
-    match s {
-        "mr-gcn" => Ok(Conv::MrGcn),
-        "edge" => Ok(Conv::Edge),
-        _ => Err("expected mr-gcn or edge".into()),
-    }
-}
-
-fn parse_aggregation(s: &str) -> Result<Aggregation, String> {
-    match s {
-        "mean" => Ok(Aggregation::Mean),
-        "sum" => Ok(Aggregation::Sum),
-        _ => Err("expected mean or sum".into()),
-    }
-}
-
-fn parse_readout(s: &str) -> Result<Readout, String> {
-    match s {
-        "sum" => Ok(Readout::Sum),
-        "mean" => Ok(Readout::Mean),
-        "max" => Ok(Readout::Max),
-        _ => Err("expected sum, mean or max".into()),
-    }
-}
-
-fn parse_temporal(s: &str) -> Result<Temporal, String> {
-    match s {
-        "mean" => Ok(Temporal::Mean),
-        "lstm-last" => Ok(Temporal::LstmLast),
-        "lstm-attn" => Ok(Temporal::LstmAttn),
-        _ => Err("expected mean, lstm-last or lstm-attn".into()),
-    }
 }
 
 impl ModelArgs {

@@ -13,6 +13,7 @@ const TOLERANCE: f64 = 1e-12;
 
 /// Which map to fit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum CalibrationKind {
     /// No map: the margin as trained.

@@ -4,6 +4,7 @@ use burn::prelude::*;
 
 /// How nodes are selected before the readout.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum), value(rename_all = "lower"))]
 pub enum Pooling {
     /// Keep every node.
     None,
@@ -19,6 +20,7 @@ pub enum Pooling {
 
 /// How a frame's kept nodes are summarised into one vector.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Readout {
     /// Sum of the node embeddings.
     Sum,
@@ -30,6 +32,7 @@ pub enum Readout {
 
 /// How an MR-GCN layer combines the sources of one (node, relation) pair.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Aggregation {
     /// Their mean, as in the paper (`1 / |N_r(v)|`).
     Mean,
@@ -40,6 +43,7 @@ pub enum Aggregation {
 
 /// Which relational layer embeds the nodes.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Conv {
     /// The paper's MR-GCN: one matrix per relation, messages from the source's embedding only.
     MrGcn,
@@ -50,6 +54,7 @@ pub enum Conv {
 
 /// How the sequence of frame embeddings becomes one clip embedding.
 #[derive(Config, Debug, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum Temporal {
     /// Mean over the clip's frames.
     Mean,
