@@ -7,24 +7,30 @@ use axum::body::Body;
 use axum::http::StatusCode;
 use common::{ADMIN, TestApp, sample_clip};
 use proptest::prelude::*;
-use proptest::strategy::ValueTree;
-use proptest::test_runner::{Config, RngSeed, TestRunner};
+use proptest::test_runner::{Config, RngSeed, TestCaseResult, TestRunner};
 use serde_json::{Map, Value, json};
+use tokio::runtime::Runtime;
 
 /// Cases per body kind.
-const CASES: usize = 300;
+const CASES: u32 = 300;
 
-/// `n` values of `strategy`, the same ones on every run.
-fn cases<T: std::fmt::Debug>(strategy: impl Strategy<Value = T>, n: usize, seed: u64) -> Vec<T> {
+/// Runs `test` on `CASES` values of `strategy`, the same ones on every run, with proptest's
+/// runner: a failing value is shrunk to a minimal one before the test fails.
+fn check_cases<T: std::fmt::Debug>(strategy: impl Strategy<Value = T>, seed: u64, test: impl Fn(T) -> TestCaseResult) {
     let config = Config {
+        cases: CASES,
         rng_seed: RngSeed::Fixed(seed),
         failure_persistence: None,
         ..Config::default()
     };
-    let mut runner = TestRunner::new(config);
-    (0..n)
-        .map(|_| strategy.new_tree(&mut runner).expect("a value").current())
-        .collect()
+    if let Err(failure) = TestRunner::new(config).run(&strategy, test) {
+        panic!("{failure}");
+    }
+}
+
+/// A runtime for the app: proptest's runner is synchronous, so each case blocks on its request.
+fn runtime() -> Runtime {
+    Runtime::new().expect("a tokio runtime")
 }
 
 /// Any JSON value, with the numbers and strings that break careless code made likely.
@@ -106,7 +112,7 @@ const CLIP_FIELDS: &[&str] = &[
 ];
 
 /// Sends `body` and fails on any 5xx.
-async fn assert_below_500(app: &TestApp, path: &str, token: &str, body: String) {
+async fn below_500(app: &TestApp, path: &str, token: &str, body: String) -> TestCaseResult {
     let (status, answer) = app
         .send(
             "POST",
@@ -116,62 +122,62 @@ async fn assert_below_500(app: &TestApp, path: &str, token: &str, body: String) 
             "application/json",
         )
         .await;
-    assert!(
+    prop_assert!(
         !status.is_server_error(),
         "{path} answered {status} to {body}: {answer}"
     );
+    Ok(())
 }
 
-#[tokio::test]
-async fn campaign_bodies_never_get_a_5xx() {
-    let app = TestApp::new().await;
+#[test]
+fn campaign_bodies_never_get_a_5xx() {
+    let rt = runtime();
+    let app = rt.block_on(TestApp::new());
     let good = json!({"name": "fuzz", "overlap": 3, "gold_rate": 0.2, "lease_seconds": 60});
-    let bodies = cases(
-        prop_oneof![body_with(CAMPAIGN_FIELDS), mutated(good, CAMPAIGN_FIELDS)],
-        CASES,
-        1,
-    );
-    for body in bodies {
-        assert_below_500(&app, "/api/v1/campaigns", ADMIN, body.to_string()).await;
-    }
+    let bodies = prop_oneof![body_with(CAMPAIGN_FIELDS), mutated(good, CAMPAIGN_FIELDS)];
+    check_cases(bodies, 1, |body| {
+        rt.block_on(below_500(&app, "/api/v1/campaigns", ADMIN, body.to_string()))
+    });
 }
 
-#[tokio::test]
-async fn rating_bodies_never_get_a_5xx() {
-    let app = TestApp::new().await;
-    let c = app.campaign(json!({"gold_rate": 0.0, "overlap": 50})).await;
-    app.import_clips(c, 4).await;
-    let token = app.annotator(c, "fuzzer").await;
-    let clip = app.next(&token).await.unwrap();
+#[test]
+fn rating_bodies_never_get_a_5xx() {
+    let rt = runtime();
+    let (app, token, clip) = rt.block_on(async {
+        let app = TestApp::new().await;
+        let c = app.campaign(json!({"gold_rate": 0.0, "overlap": 50})).await;
+        app.import_clips(c, 4).await;
+        let token = app.annotator(c, "fuzzer").await;
+        let clip = app.next(&token).await.unwrap();
+        (app, token, clip)
+    });
     let good = json!({"submission_id": common::uuid(), "clip_id": clip, "value": 1, "phase": "blind"});
-    let bodies = cases(
-        prop_oneof![body_with(RATING_FIELDS), mutated(good, RATING_FIELDS)],
-        CASES,
-        2,
-    );
-    for body in bodies {
-        assert_below_500(&app, "/api/v1/ratings", &token, body.to_string()).await;
-    }
+    let bodies = prop_oneof![body_with(RATING_FIELDS), mutated(good, RATING_FIELDS)];
+    check_cases(bodies, 2, |body| {
+        rt.block_on(below_500(&app, "/api/v1/ratings", &token, body.to_string()))
+    });
 }
 
-#[tokio::test]
-async fn import_lines_never_get_a_5xx_and_only_valid_clips_are_stored() {
-    let app = TestApp::new().await;
-    let c = app.campaign(json!({})).await;
+#[test]
+fn import_lines_never_get_a_5xx_and_only_valid_clips_are_stored() {
+    let rt = runtime();
+    let app = rt.block_on(TestApp::new());
+    let c = rt.block_on(app.campaign(json!({})));
     let sample: Value = serde_json::from_str(&sample_clip("fuzz")).unwrap();
-    let lines = cases(mutated(sample, CLIP_FIELDS), CASES, 3);
-    for (i, mut line) in lines.into_iter().enumerate() {
+    let path = format!("/api/v1/campaigns/{c}/clips?mode=skip");
+    // Every case (shrinking's too) gets a clip id of its own, so no line is a duplicate.
+    let case = std::cell::Cell::new(0);
+    check_cases(mutated(sample, CLIP_FIELDS), 3, |mut line| {
+        case.set(case.get() + 1);
         if line.is_object() && line["clip_id"].is_string() {
-            line["clip_id"] = json!(format!("fuzz-{i}-{}", line["clip_id"].as_str().unwrap()));
+            line["clip_id"] = json!(format!("fuzz-{}-{}", case.get(), line["clip_id"].as_str().unwrap()));
         }
-        let path = format!("/api/v1/campaigns/{c}/clips?mode=skip");
-        assert_below_500(&app, &path, ADMIN, line.to_string()).await;
-    }
-    let (status, export) = app.get(&format!("/api/v1/campaigns/{c}/aggregates"), ADMIN).await;
+        rt.block_on(below_500(&app, &path, ADMIN, line.to_string()))
+    });
+    let (status, export) = rt.block_on(app.get(&format!("/api/v1/campaigns/{c}/aggregates"), ADMIN));
     assert_eq!(status, StatusCode::OK);
-    let stored = sqlx::query_scalar::<_, String>("SELECT clip_json FROM clips")
-        .fetch_all(&app.state.db().pool)
-        .await
+    let stored = rt
+        .block_on(sqlx::query_scalar::<_, String>("SELECT clip_json FROM clips").fetch_all(&app.state.db().pool))
         .unwrap();
     assert_eq!(stored.len(), export.as_array().unwrap().len());
     assert!(
