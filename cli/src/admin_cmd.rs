@@ -5,10 +5,11 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::{Context, bail};
 use clap::Subcommand;
 use scenerisk_server::{auth, db};
 
-use crate::input::CliError;
+use crate::input::message_only;
 
 /// Arguments of `scenerisk admin`.
 #[derive(clap::Args)]
@@ -32,25 +33,26 @@ enum Action {
 }
 
 /// Runs the admin action.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let url = match &args.database_url {
         Some(url) => url.clone(),
         None if args.data_dir.join("scenerisk.db").exists() => db::sqlite_url(&args.data_dir),
         None => {
-            return Err(format!(
+            bail!(
                 "no database in {} (give the server's --data-dir or --database-url)",
                 args.data_dir.display()
-            ));
+            );
         }
     };
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
     let token = runtime.block_on(async {
-        let db = db::connect(&url).await.map_err(|e| format!("database: {e}"))?;
+        let db = db::connect(&url).await.map_err(message_only).context("database")?;
         let token = auth::new_token();
         auth::replace_admin_token(&db, &token)
             .await
-            .map_err(|e| format!("database: {e}"))?;
-        Ok::<_, String>(token)
+            .map_err(message_only)
+            .context("database")?;
+        anyhow::Ok(token)
     })?;
     let mut out = std::io::stdout();
     let _ = writeln!(

@@ -4,9 +4,10 @@ use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::{anyhow, bail};
 use scenerisk_core::image::{Camera, Pinhole};
 
-use crate::input::CliError;
+use crate::input::message_only;
 use crate::output::write_atomic;
 
 /// Arguments of `scenerisk calibrate`.
@@ -42,26 +43,23 @@ pub struct Args {
 }
 
 /// Parses eight comma-separated numbers into four points.
-fn points(flag: &str, text: &str) -> Result<[[f64; 2]; 4], CliError> {
+fn points(flag: &str, text: &str) -> anyhow::Result<[[f64; 2]; 4]> {
     let values: Vec<f64> = text
         .split(',')
         .map(|s| {
             s.trim()
                 .parse::<f64>()
-                .map_err(|_| format!("--{flag}: not a number: {s:?}"))
+                .map_err(|_| anyhow!("--{flag}: not a number: {s:?}"))
         })
         .collect::<Result<_, _>>()?;
     if values.len() != 8 {
-        return Err(format!(
-            "--{flag}: expected 8 numbers (four x,y pairs), got {}",
-            values.len()
-        ));
+        bail!("--{flag}: expected 8 numbers (four x,y pairs), got {}", values.len());
     }
     Ok(std::array::from_fn(|i| [values[2 * i], values[2 * i + 1]]))
 }
 
 /// Writes the camera file.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let camera = if args.pinhole {
         let pinhole = Pinhole {
             focal_px: args.focal_px.unwrap_or_default(),
@@ -71,12 +69,12 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             pitch_deg: args.pitch_deg,
         };
         let camera = Camera::Pinhole(pinhole);
-        camera.projector().map_err(|e| e.to_string())?;
+        camera.projector().map_err(message_only)?;
         camera
     } else {
         let image = points("image-points", args.image_points.as_deref().unwrap_or_default())?;
         let ground = points("ground-points", args.ground_points.as_deref().unwrap_or_default())?;
-        Camera::from_points(image, ground).map_err(|e| e.to_string())?
+        Camera::from_points(image, ground).map_err(message_only)?
     };
     write_atomic(&args.out, &camera.to_toml_string())?;
     outln!("wrote {}", args.out.display());

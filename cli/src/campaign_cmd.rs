@@ -4,10 +4,9 @@ use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::{Context, bail};
 use clap::Subcommand;
 use serde_json::Value;
-
-use crate::input::CliError;
 
 /// Arguments of `scenerisk campaign`.
 #[derive(clap::Args)]
@@ -86,11 +85,11 @@ enum Action {
 }
 
 /// Runs the action against the server.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let token = args
         .token
         .clone()
-        .ok_or("no admin token: pass --token or set SCENERISK_ADMIN_TOKEN")?;
+        .context("no admin token: pass --token or set SCENERISK_ADMIN_TOKEN")?;
     let base = format!("{}/api/v1", args.server.trim_end_matches('/'));
     let client = reqwest::Client::new();
     let request = match &args.action {
@@ -123,7 +122,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             skip_bad,
             file,
         } => {
-            let text = std::fs::read_to_string(file).map_err(|e| format!("{}: cannot read: {e}", file.display()))?;
+            let text = std::fs::read_to_string(file).with_context(|| format!("{}: cannot read", file.display()))?;
             let mode = if *skip_bad { "skip" } else { "atomic" };
             client
                 .post(format!("{base}/campaigns/{campaign}/clips?mode={mode}"))
@@ -142,16 +141,16 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             .patch(format!("{base}/campaigns/{campaign}"))
             .json(&serde_json::json!({"model_file": model_file})),
     };
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
     let (status, body) = runtime.block_on(async {
         let response = request
             .bearer_auth(token)
             .send()
             .await
-            .map_err(|e| format!("{}: {e}", args.server))?;
+            .with_context(|| args.server.clone())?;
         let status = response.status();
-        let body: Value = response.json().await.map_err(|e| format!("unreadable answer: {e}"))?;
-        Ok::<_, CliError>((status, body))
+        let body: Value = response.json().await.context("unreadable answer")?;
+        anyhow::Ok((status, body))
     })?;
     outln!("{}", serde_json::to_string_pretty(&body).unwrap_or_default());
     Ok(if status.is_success() {
@@ -162,21 +161,21 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
 }
 
 /// Downloads an export to `out` (written whole or not at all).
-fn export(client: &reqwest::Client, url: &str, token: &str, out: &std::path::Path) -> Result<ExitCode, CliError> {
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
+fn export(client: &reqwest::Client, url: &str, token: &str, out: &std::path::Path) -> anyhow::Result<ExitCode> {
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
     let text = runtime.block_on(async {
         let response = client
             .get(url)
             .bearer_auth(token)
             .send()
             .await
-            .map_err(|e| format!("{url}: {e}"))?;
+            .with_context(|| url.to_owned())?;
         let status = response.status();
-        let text = response.text().await.map_err(|e| format!("{url}: {e}"))?;
+        let text = response.text().await.with_context(|| url.to_owned())?;
         if !status.is_success() {
-            return Err(format!("{url}: {status}: {text}"));
+            bail!("{url}: {status}: {text}");
         }
-        Ok::<_, CliError>(text)
+        anyhow::Ok(text)
     })?;
     crate::output::write_atomic(out, &text)?;
     outln!("wrote {} clips to {}", text.lines().count(), out.display());

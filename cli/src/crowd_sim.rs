@@ -15,6 +15,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use reqwest::{Method, StatusCode};
 use scenerisk_core::Clip;
@@ -27,7 +28,6 @@ use scenerisk_core::wire::{Aggregate, Prediction};
 use serde::Serialize;
 use serde_json::json;
 
-use crate::input::CliError;
 use crate::output::outln;
 use server::{Body, Server};
 
@@ -204,21 +204,21 @@ pub struct Outcome {
 }
 
 /// Runs every policy on every seed and writes the report.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     if args.min > args.max {
-        return Err(format!("--min {} is above --max {}", args.min, args.max));
+        bail!("--min {} is above --max {}", args.min, args.max);
     }
-    std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out).with_context(|| args.out.display().to_string())?;
     let predictor = crate::predict_cmd::load_model(&args.model)?;
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
         ProgressBar::new((args.seeds.len() * args.policies.len()) as u64)
     };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} campaigns {elapsed} {msg}").map_err(|e| e.to_string())?,
-    );
+    bar.set_style(ProgressStyle::with_template(
+        "{bar:30} {pos}/{len} campaigns {elapsed} {msg}",
+    )?);
     let test = test_set(args)?;
     let outcomes = runtime.block_on(async {
         let scratch = args.out.join("server");
@@ -227,11 +227,11 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                 url,
                 args.token
                     .clone()
-                    .ok_or("--server needs an admin token: --token or SCENERISK_ADMIN_TOKEN")?,
+                    .context("--server needs an admin token: --token or SCENERISK_ADMIN_TOKEN")?,
             ),
             None => {
                 let _ = std::fs::remove_dir_all(&scratch);
-                std::fs::create_dir_all(&scratch).map_err(|e| format!("{}: {e}", scratch.display()))?;
+                std::fs::create_dir_all(&scratch).with_context(|| scratch.display().to_string())?;
                 Server::start(&scratch).await?
             }
         };
@@ -261,7 +261,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                 bar.inc(1);
             }
         }
-        Ok::<_, CliError>(outcomes)
+        anyhow::Ok(outcomes)
     })?;
     bar.finish_and_clear();
     let table = report::table(args, &outcomes);
@@ -271,26 +271,26 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
 }
 
 /// The model's predictions of the clips, 16 at a time (as `scenerisk predict`).
-fn predict(predictor: &Predictor, clips: &[Clip]) -> Result<Vec<Prediction>, CliError> {
+fn predict(predictor: &Predictor, clips: &[Clip]) -> anyhow::Result<Vec<Prediction>> {
     let mut out = Vec::with_capacity(clips.len());
     for chunk in clips.chunks(16) {
-        out.extend(predictor.predict_batch(chunk).map_err(|e| e.to_string())?);
+        out.extend(predictor.predict_batch(chunk)?);
     }
     Ok(out)
 }
 
 /// The preset's first `clips` clips of `seed`.
-fn simulate(preset: &str, clips: usize, seed: u64) -> Result<Vec<Clip>, CliError> {
-    let mut config = SimConfig::preset(preset).map_err(|e| e.to_string())?;
+fn simulate(preset: &str, clips: usize, seed: u64) -> anyhow::Result<Vec<Clip>> {
+    let mut config = SimConfig::preset(preset)?;
     config.target = Target::Count(clips);
-    scenerisk_core::sim::simulate(&config, seed).map_err(|e| e.to_string())
+    Ok(scenerisk_core::sim::simulate(&config, seed)?)
 }
 
 /// Fresh test clips and their reference labels.
 type TestSet = (Vec<Clip>, Vec<u8>);
 
 /// With `--test-clips`: the fresh test clips and their reference labels.
-fn test_set(args: &Args) -> Result<Option<TestSet>, CliError> {
+fn test_set(args: &Args) -> anyhow::Result<Option<TestSet>> {
     if args.test_clips == 0 {
         return Ok(None);
     }
@@ -334,17 +334,13 @@ impl Campaign<'_> {
     }
 
     /// Creates the campaign, lets the crowd rate until nothing is handed out, and scores it.
-    async fn run(
-        &self,
-        server: &Server,
-        args: &Args,
-        predictions: &str,
-        bar: &ProgressBar,
-    ) -> Result<Outcome, CliError> {
+    async fn run(&self, server: &Server, args: &Args, predictions: &str, bar: &ProgressBar) -> anyhow::Result<Outcome> {
         let campaign = server
             .admin_call(Method::POST, "/campaigns", Some(Body::Json(self.settings(args))))
             .await?;
-        let id = campaign["id"].as_i64().ok_or("POST /campaigns: no id in the answer")?;
+        let id = campaign["id"]
+            .as_i64()
+            .context("POST /campaigns: no id in the answer")?;
         let lines: String = self.clips.iter().map(|c| c.to_json_line() + "\n").collect();
         server
             .admin_call(
@@ -370,7 +366,7 @@ impl Campaign<'_> {
                     .call(Method::GET, "/next", token, None, Some(&address(j)))
                     .await?;
                 if !status.is_success() {
-                    return Err(format!("GET /next: {status}: {next}"));
+                    bail!("GET /next: {status}: {next}");
                 }
                 if let Some(clip) = next["clip_id"].as_str() {
                     held.push((j, clip.to_owned()));
@@ -382,7 +378,7 @@ impl Campaign<'_> {
             for (j, clip_id) in held {
                 let clip = by_id
                     .get(clip_id.as_str())
-                    .ok_or_else(|| format!("the server handed out an unknown clip {clip_id:?}"))?;
+                    .with_context(|| format!("the server handed out an unknown clip {clip_id:?}"))?;
                 let submission = json!({
                     "submission_id": submission_id(self.seed, self.policy, j, &clip_id),
                     "clip_id": clip_id, "phase": "blind", "value": self.crowd.rating(j, clip),
@@ -397,7 +393,7 @@ impl Campaign<'_> {
                     )
                     .await?;
                 if status != StatusCode::CREATED {
-                    return Err(format!("POST /ratings: {status}: {body}"));
+                    bail!("POST /ratings: {status}: {body}");
                 }
                 spent += 1;
                 if spent % step == 0 {
@@ -413,7 +409,7 @@ impl Campaign<'_> {
             .admin_text(&format!("/campaigns/{id}/export/clips.jsonl"))
             .await?;
         let path = export_path(&args.out, self.seed, self.policy);
-        std::fs::write(&path, export).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::write(&path, export).with_context(|| path.display().to_string())?;
         Ok(Outcome {
             policy: self.policy,
             seed: self.seed,
@@ -425,13 +421,13 @@ impl Campaign<'_> {
     }
 
     /// Joins the crowd through one invite, each annotator from its own address.
-    async fn join(&self, server: &Server, id: i64, annotators: usize) -> Result<Vec<String>, CliError> {
+    async fn join(&self, server: &Server, id: i64, annotators: usize) -> anyhow::Result<Vec<String>> {
         let invite = server
             .admin_call(Method::POST, &format!("/campaigns/{id}/invites"), None)
             .await?;
         let invite = invite["invite_token"]
             .as_str()
-            .ok_or("POST invites: no invite_token")?
+            .context("POST invites: no invite_token")?
             .to_owned();
         let mut tokens = Vec::with_capacity(annotators);
         for j in 0..annotators {
@@ -442,7 +438,7 @@ impl Campaign<'_> {
             let token = joined["token"].as_str().filter(|_| status.is_success());
             tokens.push(
                 token
-                    .ok_or_else(|| format!("POST /join: {status}: {joined}"))?
+                    .with_context(|| format!("POST /join: {status}: {joined}"))?
                     .to_owned(),
             );
         }
@@ -497,11 +493,11 @@ fn uuid_text(value: u128) -> String {
 }
 
 /// The campaign's aggregates now.
-async fn aggregates(server: &Server, id: i64) -> Result<Vec<Aggregate>, CliError> {
+async fn aggregates(server: &Server, id: i64) -> anyhow::Result<Vec<Aggregate>> {
     let value = server
         .admin_call(Method::GET, &format!("/campaigns/{id}/aggregates"), None)
         .await?;
-    serde_json::from_value(value).map_err(|e| format!("GET aggregates: unexpected answer: {e}"))
+    serde_json::from_value(value).context("GET aggregates: unexpected answer")
 }
 
 /// Where a campaign's clips.jsonl export is written.
@@ -511,10 +507,10 @@ fn export_path(out: &Path, seed: u64, policy: Policy) -> PathBuf {
 
 /// Trains `scenerisk train --preset kinematic` on the campaign's export and scores the model on
 /// the test clips.
-fn test_auc(args: &Args, outcome: &Outcome, clips: &[Clip], labels: &[u8]) -> Result<f64, CliError> {
+fn test_auc(args: &Args, outcome: &Outcome, clips: &[Clip], labels: &[u8]) -> anyhow::Result<f64> {
     let data = export_path(&args.out, outcome.seed, outcome.policy);
     let model = data.with_extension("srm");
-    let exe = std::env::current_exe().map_err(|e| format!("cannot find this program: {e}"))?;
+    let exe = std::env::current_exe().context("cannot find this program")?;
     let status = std::process::Command::new(exe)
         .args(["train", "--preset", "kinematic", "--data"])
         .arg(&data)
@@ -523,9 +519,9 @@ fn test_auc(args: &Args, outcome: &Outcome, clips: &[Clip], labels: &[u8]) -> Re
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .status()
-        .map_err(|e| format!("cannot run `scenerisk train`: {e}"))?;
+        .context("cannot run `scenerisk train`")?;
     if !status.success() {
-        return Err(format!("`scenerisk train --data {}` failed ({status})", data.display()));
+        bail!("`scenerisk train --data {}` failed ({status})", data.display());
     }
     let predictor = crate::predict_cmd::load_model(&model)?;
     let risks: Vec<f32> = predict(&predictor, clips)?.iter().map(|p| p.risk as f32).collect();

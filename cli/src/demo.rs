@@ -5,26 +5,25 @@ use crate::output::outln;
 use std::net::SocketAddr;
 use std::path::Path;
 
+use anyhow::{Context, bail};
 use serde_json::{Value, json};
-
-use crate::input::CliError;
 
 /// Name of the seeded campaign (reused on later starts with the same data dir).
 const DEMO_NAME: &str = "Demo campaign";
 
-async fn call(request: reqwest::RequestBuilder) -> Result<Value, CliError> {
-    let response = request.send().await.map_err(|e| format!("demo seeding: {e}"))?;
+async fn call(request: reqwest::RequestBuilder) -> anyhow::Result<Value> {
+    let response = request.send().await.context("demo seeding")?;
     let status = response.status();
-    let body: Value = response.json().await.map_err(|e| format!("demo seeding: {e}"))?;
+    let body: Value = response.json().await.context("demo seeding")?;
     if !status.is_success() {
-        return Err(format!("demo seeding: {status}: {body}"));
+        bail!("demo seeding: {status}: {body}");
     }
     Ok(body)
 }
 
 /// Creates (or reuses) the demo campaign with the clips of `clips`, and prints the URLs; the
 /// dashboard line says `dashboard_hint` (which admin token to sign in with) after its URL.
-pub async fn seed(addr: SocketAddr, admin_token: &str, dashboard_hint: &str, clips: &Path) -> Result<(), CliError> {
+pub async fn seed(addr: SocketAddr, admin_token: &str, dashboard_hint: &str, clips: &Path) -> anyhow::Result<()> {
     let base = format!("http://{addr}");
     let api = format!("{base}/api/v1");
     let client = reqwest::Client::new();
@@ -40,8 +39,8 @@ pub async fn seed(addr: SocketAddr, admin_token: &str, dashboard_hint: &str, cli
             let body = json!({"name": DEMO_NAME, "overlap": 3, "gold_rate": 0.0,
                 "instructions": "Rate how risky the ego's lane change is."});
             let created = call(auth(client.post(format!("{api}/campaigns"))).json(&body)).await?;
-            let id = created["id"].as_i64().ok_or("demo seeding: no campaign id")?;
-            let text = std::fs::read_to_string(clips).map_err(|e| format!("{}: cannot read: {e}", clips.display()))?;
+            let id = created["id"].as_i64().context("demo seeding: no campaign id")?;
+            let text = std::fs::read_to_string(clips).with_context(|| format!("{}: cannot read", clips.display()))?;
             let url = format!("{api}/campaigns/{id}/clips?mode=skip");
             let imported = call(auth(client.post(url)).body(text)).await?;
             outln!("demo: imported {} clips from {}", imported["imported"], clips.display());

@@ -4,6 +4,7 @@ use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::{Context, bail};
 use scenerisk_core::baseline::kinematic::kinematic_summary;
 use scenerisk_core::baseline::summary::graph_summary;
 use scenerisk_core::baseline::{Vehicles, closest_relation_m, min_corridor_gap_m};
@@ -20,7 +21,6 @@ use crate::eval_rows::{
     print_split,
 };
 use crate::fit::fit;
-use crate::input::CliError;
 use crate::opts::GraphArgs;
 use crate::opts::{ModelArgs, TrainArgs};
 use crate::pixel_row::{pixel_config, pixel_row};
@@ -144,7 +144,7 @@ impl Labelled {
         (graph, mirror): (&GraphConfig, bool),
         args: &Args,
         (min, purpose): (usize, &str),
-    ) -> Result<Self, CliError> {
+    ) -> anyhow::Result<Self> {
         let (clips, mut data) = labelled(path, graph, mirror)?;
         let gaps = clips.iter().map(min_corridor_gap_m).collect();
         let closest = |vehicles| -> Vec<f64> {
@@ -301,7 +301,7 @@ fn train_and_predict(
     (train, test): (&Dataset, &Dataset),
     test_clips: &[&Clip],
     label: &str,
-) -> Result<RunResult, CliError> {
+) -> anyhow::Result<RunResult> {
     let show_bar = args.worker.is_none();
     let (trained, _, _) = fit(config, train_config, &args.train, train, Some(test), label, show_bar);
     let clips: Vec<&[GraphTensors]> = test.clips.iter().map(Vec::as_slice).collect();
@@ -329,7 +329,7 @@ fn train_and_predict(
             let seed = train_config.seed ^ (k as u64).wrapping_mul(0x9E37_79B9);
             let device = device::inference_device();
             let drop = trained.model.removal_drop(clip, graph, seed, &device);
-            drops.extend(drop.map_err(|e| e.to_string())?.map(|d| (k, d)));
+            drops.extend(drop?.map(|d| (k, d)));
         }
     }
     Ok(RunResult {
@@ -340,7 +340,7 @@ fn train_and_predict(
 }
 
 /// Runs the baseline and every requested configuration and prints per-split lines and the summary.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let configs = args.graph.configs(&args.model, &args.train)?;
     let (graph, best, train_config) = (configs.graph, configs.model, configs.train);
     let loading = (&graph, train_config.mirror);
@@ -363,7 +363,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                 Some(Labelled::concat(tests)),
             )
         }
-        _ => return Err("give --data, or --train-on and --test-on".into()),
+        _ => bail!("give --data, or --train-on and --test-on"),
     };
     let data = &train_set.data;
     // Every split's (train, test) indices (transfer: every training clip, every test clip).
@@ -411,7 +411,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     if let (Some(worker), Some(out)) = (args.worker, &args.worker_out) {
         let mine = runs_of(worker as usize, jobs, runs.len())
             .map(run)
-            .collect::<Result<Vec<RunResult>, CliError>>()?;
+            .collect::<anyhow::Result<Vec<RunResult>>>()?;
         write_worker_results(out, &mine)?;
         return Ok(ExitCode::SUCCESS);
     }
@@ -472,7 +472,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "train": train_config,
     });
     if tables.len() == 1 {
-        summary["rows"] = serde_json::to_value(tables.remove(0)).map_err(|e| e.to_string())?;
+        summary["rows"] = serde_json::to_value(tables.remove(0))?;
     } else {
         let sets: Vec<_> = args
             .test_on
@@ -482,7 +482,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             .collect();
         summary["test_sets"] = sets.into();
     }
-    let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
-    std::fs::write(&args.summary, text).map_err(|e| format!("{}: {e}", args.summary.display()))?;
+    let text = serde_json::to_string_pretty(&summary)?;
+    std::fs::write(&args.summary, text).with_context(|| args.summary.display().to_string())?;
     Ok(ExitCode::SUCCESS)
 }

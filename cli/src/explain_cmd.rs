@@ -6,10 +6,10 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context;
 use scenerisk_core::model::explain::Explanation;
 use scenerisk_core::{Clip, SceneGraph};
 
-use crate::input::CliError;
 use crate::opts::ClipChoice;
 use crate::predict_cmd::load_model;
 
@@ -44,16 +44,15 @@ fn mix(a: (u8, u8, u8), b: (u8, u8, u8), t: f64) -> String {
 }
 
 /// Writes the figure.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let predictor = load_model(&args.model)?;
     let clip = args.chosen.load()?;
     let explained = predictor
-        .explain(std::slice::from_ref(&clip))
-        .map_err(|e| e.to_string())?
+        .explain(std::slice::from_ref(&clip))?
         .pop()
-        .ok_or("no explanation")?;
+        .context("no explanation")?;
     std::fs::write(&args.out, figure(&clip, &explained.graphs, &explained.explanation))
-        .map_err(|e| format!("{}: {e}", args.out.display()))?;
+        .with_context(|| args.out.display().to_string())?;
     outln!("wrote {}", args.out.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -6,7 +6,6 @@ use std::process::ExitCode;
 
 use scenerisk_core::SceneGraph;
 
-use crate::input::CliError;
 use crate::opts::ClipChoice;
 use crate::opts::graph_config;
 
@@ -40,7 +39,7 @@ pub struct Args {
 }
 
 /// Prints the requested graphs to stdout.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let config = graph_config(&args.preset, args.config.as_deref())?;
     let clip = args.chosen.load()?;
     let frames = match args.frame {
@@ -48,10 +47,10 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         None => 0..clip.frames.len(),
     };
     for frame in frames {
-        let graph = SceneGraph::of_frame(&clip, frame, &config).map_err(|e| e.to_string())?;
+        let graph = SceneGraph::of_frame(&clip, frame, &config)?;
         match args.format {
             Format::Json => {
-                let json = serde_json::to_string(&graph.view(&clip.clip_id, frame)).map_err(|e| e.to_string())?;
+                let json = serde_json::to_string(&graph.view(&clip.clip_id, frame))?;
                 outln!("{json}");
             }
             Format::Dot => out!("{}", graph.to_dot(&format!("{} frame {frame}", clip.clip_id))),

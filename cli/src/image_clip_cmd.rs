@@ -4,14 +4,14 @@ use crate::output::outln;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use anyhow::{Context, bail};
 use scenerisk_core::image::Camera;
 use scenerisk_core::image::detections::{FrameIndex, parse_coco, parse_yolo};
 use scenerisk_core::image::pipeline::{ClassMap, ImageClipConfig, build_clip};
 use scenerisk_core::image::tracking::TrackerConfig;
 use scenerisk_core::import::Rows;
 
-use crate::input::CliError;
-use crate::input::read_text;
+use crate::input::{message_only, read_text};
 use crate::opts::OnErrorArg;
 use crate::output::{report_skipped, write_clips};
 
@@ -73,8 +73,8 @@ pub struct Args {
 }
 
 /// The frame files of `dir`, sorted by name.
-fn list_frames(dir: &Path) -> Result<Vec<PathBuf>, CliError> {
-    let entries = std::fs::read_dir(dir).map_err(|e| format!("{}: cannot list: {e}", dir.display()))?;
+fn list_frames(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(dir).with_context(|| format!("{}: cannot list", dir.display()))?;
     let mut frames: Vec<PathBuf> = entries
         .filter_map(Result::ok)
         .map(|e| e.path())
@@ -85,18 +85,21 @@ fn list_frames(dir: &Path) -> Result<Vec<PathBuf>, CliError> {
         .collect();
     frames.sort();
     if frames.is_empty() {
-        return Err(format!("{}: no .jpg/.jpeg/.png frames", dir.display()));
+        bail!("{}: no .jpg/.jpeg/.png frames", dir.display());
     }
     Ok(frames)
 }
 
 /// Builds and writes the clip.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let camera_text = read_text(&args.camera)?;
-    let camera = Camera::from_toml_str(&camera_text).map_err(|e| format!("{}: {e}", args.camera.display()))?;
+    let camera = Camera::from_toml_str(&camera_text)
+        .map_err(message_only)
+        .with_context(|| args.camera.display().to_string())?;
     let projector = camera
         .projector()
-        .map_err(|e| format!("{}: {e}", args.camera.display()))?;
+        .map_err(message_only)
+        .with_context(|| args.camera.display().to_string())?;
     let frames = list_frames(&args.frames)?;
     let names: Vec<String> = frames
         .iter()
@@ -111,8 +114,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                 &text,
                 &FrameIndex::new(&names),
                 &mut rows,
-            )
-            .map_err(|e| e.to_string())?
+            )?
         }
         Format::Yolo => {
             let mut all = Vec::new();
@@ -123,19 +125,17 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                     continue;
                 }
                 let size = imagesize::size(frame)
-                    .map_err(|e| format!("{}: cannot read the image size: {e}", frame.display()))?;
+                    .with_context(|| format!("{}: cannot read the image size", frame.display()))?;
                 let text = read_text(&label)?;
                 let wh = [size.width as f64, size.height as f64];
-                all.extend(
-                    parse_yolo(&label.display().to_string(), &text, i, wh, &mut rows).map_err(|e| e.to_string())?,
-                );
+                all.extend(parse_yolo(&label.display().to_string(), &text, i, wh, &mut rows)?);
             }
             all
         }
     };
     report_skipped(&rows.skipped);
     let class_map = match &args.class_map {
-        Some(text) => ClassMap::parse(text)?,
+        Some(text) => ClassMap::parse(text).map_err(anyhow::Error::msg)?,
         None => ClassMap::default(),
     };
     let folder_name = args.frames.file_name().map(|n| n.to_string_lossy().into_owned());
@@ -166,7 +166,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             .unwrap_or_default(),
         ..ImageClipConfig::default()
     };
-    let (clip, stats) = build_clip(frames.len(), &detections, &projector, &config)?;
+    let (clip, stats) = build_clip(frames.len(), &detections, &projector, &config).map_err(anyhow::Error::msg)?;
     write_clips(&args.out, &[clip])?;
     outln!(
         "{} frames, {} detections: {} kept in {} tracks; dropped {} low score, {} unmapped class, {} off road, {} duplicate; wrote {}",

@@ -4,11 +4,11 @@ use crate::output::outln;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use anyhow::Context;
 use scenerisk_core::import::Rows;
 use scenerisk_core::import::carla::{CarlaConfig, CarlaFolder, import_folder};
 use scenerisk_core::import::highd::{HighdConfig, HighdInput, import, parse_markings};
 
-use crate::input::CliError;
 use crate::input::read_text;
 use crate::opts::OnErrorArg;
 use crate::output::{report_skipped, write_clips};
@@ -71,7 +71,7 @@ enum Source {
 }
 
 /// Runs the import.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     match &args.source {
         Source::Carla {
             dirs,
@@ -99,11 +99,11 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                     label: texts.label.as_ref().map(|(f, t)| (f.clone(), t.as_str())),
                     ignore: texts.ignore.as_deref(),
                 };
-                let result = import_folder(&folder, &config, &mut rows).map_err(|e| e.to_string());
-                match result {
-                    Ok(c) if c.ignored && !keep_ignored => eprintln!("{}: ignore.txt says 1: left out", dir.display()),
-                    Ok(c) => clips.push(c.clip),
-                    Err(e) => return Err(e),
+                let imported = import_folder(&folder, &config, &mut rows)?;
+                if imported.ignored && !keep_ignored {
+                    eprintln!("{}: ignore.txt says 1: left out", dir.display());
+                } else {
+                    clips.push(imported.clip);
                 }
             }
             finish(out, &clips, &rows)
@@ -120,8 +120,9 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         } => {
             let markings = match lane_markings {
                 Some(text) => {
-                    let (upper, lower) = text.split_once('/').ok_or("--lane-markings: expected UPPER/LOWER")?;
-                    Some((parse_markings(upper)?, parse_markings(lower)?))
+                    let (upper, lower) = text.split_once('/').context("--lane-markings: expected UPPER/LOWER")?;
+                    let markings = |text| parse_markings(text).map_err(anyhow::Error::msg);
+                    Some((markings(upper)?, markings(lower)?))
                 }
                 None => None,
             };
@@ -144,7 +145,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                 recording_meta: r_name.as_deref().zip(r.as_deref()),
             };
             let mut rows = Rows::new((*on_error).into());
-            let imported = import(&input, &config, &mut rows).map_err(|e| e.to_string())?;
+            let imported = import(&input, &config, &mut rows)?;
             if imported.too_short > 0 {
                 eprintln!(
                     "{} lane changes too close to their track's start or end for a whole clip: left out",
@@ -157,7 +158,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
 }
 
 /// Reports skipped rows, writes the clips and prints a summary.
-fn finish(out: &Path, clips: &[scenerisk_core::Clip], rows: &Rows) -> Result<ExitCode, CliError> {
+fn finish(out: &Path, clips: &[scenerisk_core::Clip], rows: &Rows) -> anyhow::Result<ExitCode> {
     report_skipped(&rows.skipped);
     write_clips(out, clips)?;
     outln!(
@@ -177,9 +178,9 @@ struct CarlaTexts {
 }
 
 /// Reads `scene_raw/*.json` (sorted), `label.txt` and `ignore.txt` of `dir`.
-fn carla_texts(dir: &Path) -> Result<CarlaTexts, CliError> {
+fn carla_texts(dir: &Path) -> anyhow::Result<CarlaTexts> {
     let raw = dir.join("scene_raw");
-    let entries = std::fs::read_dir(&raw).map_err(|e| format!("{}: cannot list: {e}", raw.display()))?;
+    let entries = std::fs::read_dir(&raw).with_context(|| format!("{}: cannot list", raw.display()))?;
     let mut files: Vec<PathBuf> = entries
         .filter_map(Result::ok)
         .map(|e| e.path())
@@ -189,7 +190,7 @@ fn carla_texts(dir: &Path) -> Result<CarlaTexts, CliError> {
     let scene_raw = files
         .iter()
         .map(|p| Ok((p.display().to_string(), read_text(p)?)))
-        .collect::<Result<_, CliError>>()?;
+        .collect::<anyhow::Result<_>>()?;
     let optional = |name: &str| {
         let path = dir.join(name);
         path.exists()

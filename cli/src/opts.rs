@@ -3,13 +3,14 @@
 
 use std::path::{Path, PathBuf};
 
+use anyhow::{Context, bail};
 use scenerisk_core::import::OnError;
 use scenerisk_core::model::calibration::CalibrationKind;
 use scenerisk_core::model::train::TrainConfig;
 use scenerisk_core::model::{Aggregation, Conv, ModelConfig, Pooling, Readout, Temporal};
 use scenerisk_core::{Clip, GraphConfig};
 
-use crate::input::{CliError, find, read_text};
+use crate::input::{find, read_text};
 
 /// One clip of a clip file, as `render`, `graph` and `explain` take it.
 #[derive(clap::Args)]
@@ -23,7 +24,7 @@ pub struct ClipChoice {
 
 impl ClipChoice {
     /// The chosen clip (see [`find`]).
-    pub fn load(&self) -> Result<Clip, CliError> {
+    pub fn load(&self) -> anyhow::Result<Clip> {
         find(&self.file, &self.clip)
     }
 }
@@ -45,7 +46,7 @@ pub struct GraphArgs {
 
 impl GraphArgs {
     /// The graph configuration these arguments name.
-    pub fn config(&self) -> Result<GraphConfig, CliError> {
+    pub fn config(&self) -> anyhow::Result<GraphConfig> {
         graph_config(&self.preset, self.graph_config.as_deref())
     }
 
@@ -60,21 +61,19 @@ impl GraphArgs {
 
     /// The graph, model and training configurations of these arguments and `model` and `train`'s
     /// (with `--seed` as the seed).
-    pub fn configs(&self, model: &ModelArgs, train: &TrainArgs) -> Result<Configs, CliError> {
+    pub fn configs(&self, model: &ModelArgs, train: &TrainArgs) -> anyhow::Result<Configs> {
         let graph = self.config()?;
         let (model_base, train_base) = Self::defaults(&graph);
         let model = model.config(&model_base)?;
         if model.attributes && graph.attributes.is_none() {
-            return Err(
+            bail!(
                 "--attributes needs graphs with attributes (`--preset kinematic`, or `[attributes]` in --graph-config)"
-                    .into(),
             );
         }
         let train_config = train.config(&train_base);
         if train_config.independent_members > 1 && model.members > 1 {
-            return Err(
+            bail!(
                 "--independent-members averages models of one member each: with --members, add --independent-members 1"
-                    .into(),
             );
         }
         Ok(Configs {
@@ -97,13 +96,13 @@ pub struct Configs {
 }
 
 /// The graph configuration of the TOML file `path`, or else of the preset named `preset`.
-pub fn graph_config(preset: &str, path: Option<&Path>) -> Result<GraphConfig, CliError> {
+pub fn graph_config(preset: &str, path: Option<&Path>) -> anyhow::Result<GraphConfig> {
     match path {
         Some(path) => {
             let text = read_text(path)?;
-            GraphConfig::from_toml_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+            GraphConfig::from_toml_str(&text).with_context(|| path.display().to_string())
         }
-        None => GraphConfig::preset(preset).map_err(|e| e.to_string()),
+        None => Ok(GraphConfig::preset(preset)?),
     }
 }
 
@@ -302,7 +301,7 @@ pub fn open_fraction(s: &str) -> Result<f64, String> {
 
 impl ModelArgs {
     /// `base` with these arguments' options in place of its own, checked.
-    pub fn config(&self, base: &ModelConfig) -> Result<ModelConfig, CliError> {
+    pub fn config(&self, base: &ModelConfig) -> anyhow::Result<ModelConfig> {
         let config = ModelConfig {
             layers: self.layers.unwrap_or(base.layers),
             hidden: self.hidden.unwrap_or(base.hidden),
@@ -326,7 +325,7 @@ impl ModelArgs {
             calibration_scale: base.calibration_scale,
             calibration_shift: base.calibration_shift,
         };
-        config.validate()?;
+        config.validate().map_err(anyhow::Error::msg)?;
         Ok(config)
     }
 }

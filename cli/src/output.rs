@@ -3,11 +3,10 @@
 
 use std::path::Path;
 
+use anyhow::{Context, bail};
 use scenerisk_core::Clip;
 use scenerisk_core::import::RowError;
 use scenerisk_core::validate::validate_clip;
-
-use crate::input::CliError;
 
 /// `print!` for command output, through [`write_stdout`].
 macro_rules! out {
@@ -40,29 +39,29 @@ pub fn write_stdout(args: std::fmt::Arguments) {
 }
 
 /// Writes `text` to `path` atomically, creating parent folders.
-pub fn write_atomic(path: &Path, text: &str) -> Result<(), CliError> {
-    let fail = |e: std::io::Error| format!("{}: cannot write: {e}", path.display());
+pub fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
+    let fail = || format!("{}: cannot write", path.display());
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(fail)?;
+        std::fs::create_dir_all(dir).with_context(fail)?;
     }
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let temp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    std::fs::write(&temp, text).map_err(fail)?;
-    std::fs::rename(&temp, path).map_err(|e| {
+    std::fs::write(&temp, text).with_context(fail)?;
+    std::fs::rename(&temp, path).with_context(|| {
         let _ = std::fs::remove_file(&temp);
-        fail(e)
+        fail()
     })
 }
 
 /// Writes clips as JSON Lines, refusing any invalid clip.
-pub fn write_clips(path: &Path, clips: &[Clip]) -> Result<(), CliError> {
+pub fn write_clips(path: &Path, clips: &[Clip]) -> anyhow::Result<()> {
     let mut text = String::new();
     for clip in clips {
         if let Some(problem) = validate_clip(clip).first() {
-            return Err(format!("clip {}: produced an invalid clip: {problem}", clip.clip_id));
+            bail!("clip {}: produced an invalid clip: {problem}", clip.clip_id);
         }
         text.push_str(&clip.to_json_line());
         text.push('\n');

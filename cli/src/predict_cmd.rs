@@ -4,10 +4,10 @@ use crate::output::outln;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use anyhow::Context;
 use scenerisk_core::model::device;
 use scenerisk_core::model::predict::Predictor;
 
-use crate::input::CliError;
 use crate::input::read_clips;
 
 /// Arguments of `scenerisk predict`.
@@ -24,17 +24,17 @@ pub struct Args {
 }
 
 /// Reads a model file onto the inference device.
-pub fn load_model(path: &Path) -> Result<Predictor, CliError> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    Predictor::from_bytes(&bytes, device::inference_device()).map_err(|e| format!("{}: {e}", path.display()))
+pub fn load_model(path: &Path) -> anyhow::Result<Predictor> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    Predictor::from_bytes(&bytes, device::inference_device()).with_context(|| path.display().to_string())
 }
 
 /// Prints one JSON line per clip.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let predictor = load_model(&args.model)?;
     let clips = read_clips(&args.file)?;
     for chunk in clips.chunks(args.batch_size) {
-        for prediction in predictor.predict_batch(chunk).map_err(|e| e.to_string())? {
+        for prediction in predictor.predict_batch(chunk)? {
             outln!("{}", prediction.to_json_line());
         }
     }

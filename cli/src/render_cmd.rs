@@ -3,9 +3,9 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context;
 use scenerisk_core::render::render_svg;
 
-use crate::input::CliError;
 use crate::opts::ClipChoice;
 
 /// Arguments of `scenerisk render`.
@@ -25,9 +25,9 @@ pub struct Args {
 }
 
 /// Writes the SVG.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let clip = args.chosen.load()?;
     let svg = render_svg(&clip, args.every, args.span);
-    std::fs::write(&args.out, svg).map_err(|e| format!("{}: cannot write: {e}", args.out.display()))?;
+    std::fs::write(&args.out, svg).with_context(|| format!("{}: cannot write", args.out.display()))?;
     Ok(ExitCode::SUCCESS)
 }

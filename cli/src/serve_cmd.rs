@@ -6,11 +6,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+use anyhow::Context;
 use scenerisk_server::auth::{AdminToken, process_admin_token};
 use scenerisk_server::precompress;
 use scenerisk_server::serve::{ConnectionLimits, ServeConfig, Server};
 
-use crate::input::CliError;
+use crate::input::message_only;
 
 /// Arguments of `scenerisk serve`.
 #[derive(clap::Args)]
@@ -163,7 +164,7 @@ fn admin_token_lines(token: &AdminToken, store: &str) -> (String, &'static str) 
 }
 
 /// Starts the server and serves until Ctrl-C.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     init_logging(args.log_format);
     let dist = args
         .dist
@@ -195,9 +196,9 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             max_requests_per_client: args.max_requests_per_client.max(1),
         },
     };
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| format!("cannot start the async runtime: {e}"))?;
+    let runtime = tokio::runtime::Runtime::new().context("cannot start the async runtime")?;
     runtime.block_on(async {
-        let server = Server::bind(config).await.map_err(|e| e.to_string())?;
+        let server = Server::bind(config).await.map_err(message_only)?;
         // A closed stdout (e.g. a supervisor that stopped reading) must not take the server down.
         let mut out = std::io::stdout();
         let _ = writeln!(out, "SceneRisk server listening on http://{}", server.addr);
@@ -215,10 +216,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         if args.demo {
             crate::demo::seed(addr, &demo_token, dashboard_hint, &args.demo_clips).await?;
         }
-        running
-            .await
-            .map_err(|e| format!("server stopped: {e}"))?
-            .map_err(|e| format!("server stopped: {e}"))
+        running.await.context("server stopped")?.context("server stopped")
     })?;
     Ok(ExitCode::SUCCESS)
 }

@@ -4,10 +4,9 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use scenerisk_core::sim::{LabelRule, SimConfig, Target, simulate_with_progress};
-
-use crate::input::CliError;
 
 /// Arguments of `scenerisk simulate`.
 #[derive(clap::Args)]
@@ -47,9 +46,9 @@ pub struct Args {
 }
 
 /// Simulates and writes the clips.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let mut config = match &args.preset {
-        Some(name) => SimConfig::preset(name).map_err(|e| e.to_string())?,
+        Some(name) => SimConfig::preset(name)?,
         None => SimConfig::new("custom", Target::Count(0)),
     };
     if let Some(n) = args.clips {
@@ -59,26 +58,24 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     config.fps = args.fps.unwrap_or(config.fps);
     config.radius_m = args.radius;
     config.raters = args.raters;
-    config.label_rule = args.label_rule.parse::<LabelRule>()?;
+    config.label_rule = args.label_rule.parse::<LabelRule>().map_err(anyhow::Error::msg)?;
     if config.label_rule.debiased() {
-        return Err(
+        bail!(
             "--label-rule: gt0-debiased is a campaign rule (it estimates the crowd's biases); \
                     the simulator's panel labels with gt0, ge0 or top:Q"
-                .into(),
         );
     }
-    config.check().map_err(|e| e.to_string())?;
+    config.check()?;
     let total = config.target.total() as u64;
     let bar = if args.quiet {
         ProgressBar::hidden()
     } else {
         ProgressBar::new(total)
     };
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} clips {elapsed} eta {eta}").map_err(|e| e.to_string())?,
-    );
-    let clips = simulate_with_progress(&config, args.seed, |done, _| bar.set_position(done as u64))
-        .map_err(|e| e.to_string())?;
+    bar.set_style(ProgressStyle::with_template(
+        "{bar:40} {pos}/{len} clips {elapsed} eta {eta}",
+    )?);
+    let clips = simulate_with_progress(&config, args.seed, |done, _| bar.set_position(done as u64))?;
     bar.finish_and_clear();
     let mut text = String::new();
     for clip in &clips {
@@ -97,10 +94,10 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
 }
 
 /// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
-fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> Result<(), CliError> {
+fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> anyhow::Result<()> {
     let shown = path.display();
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: cannot create: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     }
     let mut tmp = path.as_os_str().to_owned();
     tmp.push(format!(".tmp{}", std::process::id()));
@@ -108,8 +105,8 @@ fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> Result<(), CliError
     let result = std::fs::File::create(&tmp)
         .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
         .and_then(|()| std::fs::rename(&tmp, path));
-    result.map_err(|e| {
+    result.with_context(|| {
         let _ = std::fs::remove_file(&tmp);
-        format!("{shown}: cannot write: {e}")
+        format!("{shown}: cannot write")
     })
 }

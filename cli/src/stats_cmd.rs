@@ -6,7 +6,7 @@ use std::process::ExitCode;
 
 use scenerisk_core::stats::ClipStats;
 
-use crate::input::{CliError, open};
+use crate::input::open;
 
 /// Arguments of `scenerisk stats`.
 #[derive(clap::Args)]
@@ -16,7 +16,7 @@ pub struct Args {
 }
 
 /// Prints the summary; bad lines are reported and skipped.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let mut stats = ClipStats::default();
     let mut bad = 0usize;
     for item in open(&args.file)? {

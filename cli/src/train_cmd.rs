@@ -4,11 +4,11 @@ use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::{Context, bail};
 use scenerisk_core::model::file::{ModelHeader, to_bytes};
 
 use crate::data::{labelled, require_both_classes};
 use crate::fit::fit;
-use crate::input::CliError;
 use crate::opts::GraphArgs;
 use crate::opts::{ModelArgs, TrainArgs};
 
@@ -36,14 +36,14 @@ pub struct Args {
 }
 
 /// Trains, writes the model file and the summary.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let configs = args.graph.configs(&args.model, &args.train)?;
     let (graph, model, train) = (configs.graph, configs.model, configs.train);
     let (_, data) = labelled(&args.data, &graph, train.mirror)?;
     require_both_classes(&args.data, &data.labels, 1, "training")?;
     let test = match (&args.test, args.train.paper_selection) {
         (Some(path), _) => Some(labelled(path, &graph, false)?.1),
-        (None, true) => return Err("--paper-selection needs --test".into()),
+        (None, true) => bail!("--paper-selection needs --test"),
         (None, false) => None,
     };
     let started = std::time::Instant::now();
@@ -88,15 +88,15 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     summary["clips_per_second"] = ((trained_on * epochs_run) as f64 / seconds).into();
     // The trained model's own config: with independent members it holds them all.
     let header = ModelHeader::new(trained.model.config.clone(), graph, metadata);
-    let bytes = to_bytes(&trained.model, &header).map_err(|e| e.to_string())?;
-    std::fs::write(&args.out, bytes).map_err(|e| format!("{}: {e}", args.out.display()))?;
+    let bytes = to_bytes(&trained.model, &header)?;
+    std::fs::write(&args.out, bytes).with_context(|| args.out.display().to_string())?;
     let summary_path = args.summary.clone().unwrap_or_else(|| {
         let mut p = args.out.clone().into_os_string();
         p.push(".json");
         p.into()
     });
-    let text = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
-    std::fs::write(&summary_path, text).map_err(|e| format!("{}: {e}", summary_path.display()))?;
+    let text = serde_json::to_string_pretty(&summary)?;
+    std::fs::write(&summary_path, text).with_context(|| summary_path.display().to_string())?;
     outln!(
         "trained on {trained_on} clips ({} set aside for the calibration) in {seconds:.1} s; selected epoch {}; wrote {} and {}",
         data.len() - trained_on,

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use scenerisk_core::ReadError;
 
-use crate::input::{CliError, open};
+use crate::input::{message_only, open};
 
 /// Arguments of `scenerisk validate`.
 #[derive(clap::Args)]
@@ -18,7 +18,7 @@ pub struct Args {
 }
 
 /// Validates every file; prints problems to stderr and a summary to stdout.
-pub fn run(args: &Args) -> Result<ExitCode, CliError> {
+pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let (mut good, mut bad) = (0usize, 0usize);
     for path in &args.files {
         let mut first_line_of: HashMap<String, usize> = HashMap::new();
@@ -40,7 +40,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
                         first_line_of.insert(clip.clip_id, line);
                     }
                 },
-                Err(err @ ReadError::Io { .. }) => return Err(err.to_string()),
+                Err(err @ ReadError::Io { .. }) => return Err(message_only(err)),
                 Err(ReadError::Clip(err)) => {
                     bad += 1;
                     eprintln!("{err}");

@@ -5,10 +5,9 @@
 use std::path::Path;
 use std::process::{Command, Stdio};
 
+use anyhow::{Context, anyhow};
 use scenerisk_core::model::faithfulness::RemovalDrop;
 use serde::{Deserialize, Serialize};
-
-use crate::input::CliError;
 
 /// What one training run gives: the test clips' risks and the selected epoch.
 #[derive(Serialize, Deserialize)]
@@ -30,8 +29,8 @@ pub fn runs_of(worker: usize, jobs: usize, runs: usize) -> impl Iterator<Item = 
 
 /// Runs the training runs `0..runs` in `jobs` worker processes of this binary (worker `k` trains
 /// [`runs_of`] `k`, as `eval --worker k`); their results in run order.
-pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliError> {
-    let exe = std::env::current_exe().map_err(|e| format!("cannot find the scenerisk binary: {e}"))?;
+pub fn run_in_workers(jobs: usize, runs: usize) -> anyhow::Result<Vec<RunResult>> {
+    let exe = std::env::current_exe().context("cannot find the scenerisk binary")?;
     let out = |k: usize| std::env::temp_dir().join(format!("scenerisk-eval-{}-{k}.json", std::process::id()));
     eprintln!(
         "eval: {runs} training runs in {jobs} worker processes; each reports the runs it ends, the results print when all are done"
@@ -47,7 +46,7 @@ pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliErr
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .spawn()
-            .map_err(|e| format!("cannot start eval worker {k}: {e}"))?;
+            .with_context(|| format!("cannot start eval worker {k}"))?;
         children.push(child);
     }
     // Poll rather than wait in order, so the first worker to fail stops the others at once.
@@ -60,8 +59,8 @@ pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliErr
             let outcome = match child.try_wait() {
                 Ok(None) => continue,
                 Ok(Some(status)) if status.success() => read_worker_results(&out(k)),
-                Ok(Some(status)) => Err(format!("eval worker {k} failed ({status}); its messages are above")),
-                Err(e) => Err(format!("eval worker {k}: {e}")),
+                Ok(Some(status)) => Err(anyhow!("eval worker {k} failed ({status}); its messages are above")),
+                Err(e) => Err(anyhow::Error::new(e).context(format!("eval worker {k}"))),
             };
             match outcome {
                 Ok(results) => finished[k] = Some(results),
@@ -86,19 +85,19 @@ pub fn run_in_workers(jobs: usize, runs: usize) -> Result<Vec<RunResult>, CliErr
     by_run
         .into_iter()
         .enumerate()
-        .map(|(i, r)| r.ok_or_else(|| format!("eval worker {} returned too few runs", i % jobs)))
+        .map(|(i, r)| r.with_context(|| format!("eval worker {} returned too few runs", i % jobs)))
         .collect()
 }
 
 /// A worker's results, read from `path` and the file removed.
-fn read_worker_results(path: &Path) -> Result<Vec<RunResult>, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    std::fs::remove_file(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+fn read_worker_results(path: &Path) -> anyhow::Result<Vec<RunResult>> {
+    let text = std::fs::read_to_string(path).with_context(|| path.display().to_string())?;
+    std::fs::remove_file(path).with_context(|| path.display().to_string())?;
+    serde_json::from_str(&text).with_context(|| path.display().to_string())
 }
 
 /// Writes a worker's results to `path`.
-pub fn write_worker_results(path: &Path, results: &[RunResult]) -> Result<(), CliError> {
-    let text = serde_json::to_string(results).map_err(|e| e.to_string())?;
-    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+pub fn write_worker_results(path: &Path, results: &[RunResult]) -> anyhow::Result<()> {
+    let text = serde_json::to_string(results)?;
+    std::fs::write(path, text).with_context(|| path.display().to_string())
 }

@@ -4,8 +4,9 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
+use anyhow::Context;
+
 use super::{Args, Outcome, Policy};
-use crate::input::CliError;
 
 /// Mean and sample sd.
 fn mean_sd(values: &[f64]) -> (f64, f64) {
@@ -85,15 +86,15 @@ pub fn table(args: &Args, outcomes: &[Outcome]) -> String {
 }
 
 /// Writes crowd-sim.md, crowd-sim.json and crowd-sim.svg into `dir`.
-pub fn write(dir: &Path, table: &str, outcomes: &[Outcome], fixed_ratings: usize) -> Result<(), CliError> {
-    let json = serde_json::to_string_pretty(outcomes).map_err(|e| e.to_string())? + "\n";
+pub fn write(dir: &Path, table: &str, outcomes: &[Outcome], fixed_ratings: usize) -> anyhow::Result<()> {
+    let json = serde_json::to_string_pretty(outcomes)? + "\n";
     for (name, text) in [
         ("crowd-sim.md", table.to_owned()),
         ("crowd-sim.json", json),
         ("crowd-sim.svg", plot(outcomes, fixed_ratings)),
     ] {
         let path = dir.join(name);
-        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+        std::fs::write(&path, text).with_context(|| path.display().to_string())?;
     }
     Ok(())
 }

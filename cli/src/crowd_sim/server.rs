@@ -6,10 +6,9 @@ use std::path::Path;
 use std::process::{Child, ChildStdout, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use anyhow::{Context, bail};
 use reqwest::{Method, StatusCode};
 use serde_json::Value;
-
-use crate::input::CliError;
 
 /// How long a started server may take to answer.
 const START_TIMEOUT: Duration = Duration::from_secs(120);
@@ -33,12 +32,12 @@ impl Drop for Server {
 impl Server {
     /// Starts `scenerisk serve` with a fresh SQLite database in `dir`, trusting
     /// `X-Forwarded-For` (each simulated annotator sends its own address, as behind a proxy).
-    pub async fn start(dir: &Path) -> Result<Self, CliError> {
-        let exe = std::env::current_exe().map_err(|e| format!("cannot find this program: {e}"))?;
+    pub async fn start(dir: &Path) -> anyhow::Result<Self> {
+        let exe = std::env::current_exe().context("cannot find this program")?;
         let dist = dir.join("no-web-app");
-        std::fs::create_dir_all(&dist).map_err(|e| format!("{}: {e}", dist.display()))?;
+        std::fs::create_dir_all(&dist).with_context(|| dist.display().to_string())?;
         let admin = format!("crowd-sim-{}", std::process::id());
-        let log = std::fs::File::create(dir.join("server.log")).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let log = std::fs::File::create(dir.join("server.log")).with_context(|| dir.display().to_string())?;
         let mut child = Command::new(exe)
             .args(["serve", "--trust-forwarded-for", "--addr", "127.0.0.1:0", "--data-dir"])
             .arg(dir.join("db"))
@@ -48,13 +47,11 @@ impl Server {
             .stdout(Stdio::piped())
             .stderr(log)
             .spawn()
-            .map_err(|e| format!("cannot start `scenerisk serve`: {e}"))?;
+            .context("cannot start `scenerisk serve`")?;
         // Its first line names the address it listens on.
         let mut line = String::new();
-        let mut stdout = BufReader::new(child.stdout.take().ok_or("`scenerisk serve` has no stdout")?);
-        stdout
-            .read_line(&mut line)
-            .map_err(|e| format!("`scenerisk serve`: {e}"))?;
+        let mut stdout = BufReader::new(child.stdout.take().context("`scenerisk serve` has no stdout")?);
+        stdout.read_line(&mut line).context("`scenerisk serve`")?;
         let url = line.trim().rsplit(' ').next().unwrap_or_default().to_owned();
         let mut server = Self {
             base: format!("{url}/api/v1"),
@@ -65,19 +62,19 @@ impl Server {
         };
         if !url.starts_with("http://") {
             server.stop();
-            return Err(format!(
+            bail!(
                 "`scenerisk serve` did not start (its log: {}): {line:?}",
                 dir.join("server.log").display()
-            ));
+            );
         }
         let started = Instant::now();
         while server.admin_call(Method::GET, "/campaigns", None).await.is_err() {
             if started.elapsed() > START_TIMEOUT {
-                return Err(format!(
+                bail!(
                     "`scenerisk serve` did not answer within {} s (its log: {})",
                     START_TIMEOUT.as_secs(),
                     dir.join("server.log").display()
-                ));
+                );
             }
             tokio::time::sleep(Duration::from_millis(100)).await;
         }
@@ -111,7 +108,7 @@ impl Server {
         token: &str,
         body: Option<Body>,
         client_address: Option<&str>,
-    ) -> Result<(StatusCode, Value), CliError> {
+    ) -> anyhow::Result<(StatusCode, Value)> {
         let mut request = self
             .client
             .request(method, format!("{}{path}", self.base))
@@ -124,9 +121,9 @@ impl Server {
             Some(Body::Text(text)) => request.body(text),
             None => request,
         };
-        let response = request.send().await.map_err(|e| format!("{path}: {e}"))?;
+        let response = request.send().await.with_context(|| path.to_owned())?;
         let status = response.status();
-        let text = response.text().await.map_err(|e| format!("{path}: {e}"))?;
+        let text = response.text().await.with_context(|| path.to_owned())?;
         let value = if text.trim().is_empty() {
             Value::Null
         } else {
@@ -136,27 +133,27 @@ impl Server {
     }
 
     /// An admin request that must succeed: its JSON body.
-    pub async fn admin_call(&self, method: Method, path: &str, body: Option<Body>) -> Result<Value, CliError> {
+    pub async fn admin_call(&self, method: Method, path: &str, body: Option<Body>) -> anyhow::Result<Value> {
         let (status, value) = self.call(method.clone(), path, &self.admin, body, None).await?;
         if !status.is_success() {
-            return Err(format!("{method} {path}: {status}: {value}"));
+            bail!("{method} {path}: {status}: {value}");
         }
         Ok(value)
     }
 
     /// An admin GET of a text export.
-    pub async fn admin_text(&self, path: &str) -> Result<String, CliError> {
+    pub async fn admin_text(&self, path: &str) -> anyhow::Result<String> {
         let response = self
             .client
             .get(format!("{}{path}", self.base))
             .bearer_auth(&self.admin)
             .send()
             .await
-            .map_err(|e| format!("{path}: {e}"))?;
+            .with_context(|| path.to_owned())?;
         let status = response.status();
-        let text = response.text().await.map_err(|e| format!("{path}: {e}"))?;
+        let text = response.text().await.with_context(|| path.to_owned())?;
         if !status.is_success() {
-            return Err(format!("GET {path}: {status}: {text}"));
+            bail!("GET {path}: {status}: {text}");
         }
         Ok(text)
     }
