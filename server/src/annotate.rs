@@ -10,7 +10,6 @@ use axum::response::{IntoResponse, Response};
 use serde::{Deserialize, Serialize};
 use serde_json::value::RawValue;
 use serde_json::{Value, json};
-use sqlx::Row;
 
 use crate::auth::Caller;
 use crate::campaigns::check_text;
@@ -86,7 +85,7 @@ async fn clip_view(state: &AppState, campaign_id: i64, clip_id: String) -> ApiRe
     if let Some(view) = state.clip_views().get(&key) {
         return Ok(view.clone());
     }
-    let row = sqlx::query(
+    let (public_json, media_url, has_prediction): (String, Option<String>, i64) = sqlx::query_as(
         "SELECT public_json, media_url, CASE WHEN prediction_json IS NULL THEN 0 ELSE 1 END \
          FROM clips WHERE campaign_id = $1 AND clip_id = $2",
     )
@@ -96,11 +95,11 @@ async fn clip_view(state: &AppState, campaign_id: i64, clip_id: String) -> ApiRe
     .await?;
     let view = ClipView {
         clip_id: key.1.as_str().into(),
-        public_json: RawValue::from_string(row.try_get::<String, _>(0)?)
+        public_json: RawValue::from_string(public_json)
             .map_err(|e| sqlx::Error::Decode(format!("clips.public_json of {:?}: {e}", key.1).into()))?
             .into(),
-        media_url: row.try_get::<Option<String>, _>(1)?.map(Into::into),
-        has_prediction: row.try_get::<i64, _>(2)? != 0,
+        media_url: media_url.map(Into::into),
+        has_prediction: has_prediction != 0,
     };
     state.clip_views().put(key, view.clone());
     Ok(view)
@@ -174,13 +173,13 @@ pub async fn prediction(
             "rate the clip first: the prediction is revealed after your blind rating",
         ));
     }
-    let row = sqlx::query("SELECT prediction_json FROM clips WHERE campaign_id = $1 AND clip_id = $2")
-        .bind(campaign_id)
-        .bind(&clip_id)
-        .fetch_optional(&state.db().pool)
-        .await?
-        .ok_or_else(|| ApiError::not_found(format!("no clip {clip_id:?}")))?;
-    let json: Option<String> = row.try_get(0)?;
+    let json: Option<String> =
+        sqlx::query_scalar("SELECT prediction_json FROM clips WHERE campaign_id = $1 AND clip_id = $2")
+            .bind(campaign_id)
+            .bind(&clip_id)
+            .fetch_optional(&state.db().pool)
+            .await?
+            .ok_or_else(|| ApiError::not_found(format!("no clip {clip_id:?}")))?;
     let json = json.ok_or_else(|| ApiError::not_found("no model prediction for this clip yet"))?;
     Ok(Json(serde_json::from_str(&json).unwrap_or(Value::Null)))
 }

@@ -151,10 +151,9 @@ pub async fn ensure_admin_token(db: &Db, given: Option<&str>) -> Result<AdminTok
         replace_admin_token(db, token).await?;
         return Ok(AdminToken::Given);
     }
-    let existing: i64 = sqlx::query("SELECT COUNT(*) FROM tokens WHERE role = 'admin'")
+    let existing: i64 = sqlx::query_scalar("SELECT COUNT(*) FROM tokens WHERE role = 'admin'")
         .fetch_one(&db.pool)
-        .await?
-        .try_get(0)?;
+        .await?;
     if existing > 0 {
         return Ok(AdminToken::Stored);
     }

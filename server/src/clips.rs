@@ -10,7 +10,6 @@ use scenerisk_core::wire::Prediction;
 use scenerisk_core::{Clip, parse_clip_line};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
-use sqlx::Row;
 
 use crate::AppState;
 use crate::auth::Caller;
@@ -168,13 +167,12 @@ pub async fn import(
             )
         })??;
     let mut ledger = state.write_lock().await;
-    let existing: HashSet<String> = sqlx::query("SELECT clip_id FROM clips WHERE campaign_id = $1")
+    let existing: HashSet<String> = sqlx::query_scalar("SELECT clip_id FROM clips WHERE campaign_id = $1")
         .bind(id)
         .fetch_all(&state.db().pool)
         .await?
-        .iter()
-        .map(|r| r.try_get(0))
-        .collect::<Result<_, _>>()?;
+        .into_iter()
+        .collect();
     let mut seen = HashSet::new();
     let mut good = Vec::with_capacity(parsed.len());
     for (line, row) in parsed {

@@ -6,7 +6,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use sqlx::any::{AnyPoolOptions, install_default_drivers};
 use sqlx::migrate::{Migration, MigrationType, Migrator};
-use sqlx::{AnyPool, Executor, Row};
+use sqlx::{AnyPool, Executor};
 
 /// The schema; `{{ID_PRIMARY_KEY}}` is replaced per database.
 const SCHEMA_V1: &str = include_str!("../migrations/0001_init.sql");
@@ -202,11 +202,10 @@ pub async fn lock_campaign(tx: &mut sqlx::Transaction<'static, sqlx::Any>, id: i
         .bind(id)
         .execute(&mut **tx)
         .await?;
-    sqlx::query("SELECT ledger_version FROM campaigns WHERE id = $1")
+    sqlx::query_scalar("SELECT ledger_version FROM campaigns WHERE id = $1")
         .bind(id)
         .fetch_one(&mut **tx)
-        .await?
-        .try_get(0)
+        .await
 }
 
 /// Tells the other servers on the database that campaign `id`'s assignments, clips or annotators

@@ -3,8 +3,6 @@
 
 use std::collections::BTreeMap;
 
-use sqlx::Row;
-
 use crate::campaigns::Campaign;
 use crate::error::ApiResult;
 
@@ -50,7 +48,7 @@ async fn scores_of<'e>(
     campaign_id: i64,
     attention: bool,
 ) -> ApiResult<BTreeMap<i64, GoldScore>> {
-    let rows = sqlx::query(
+    let rows: Vec<(i64, i64, i64, i64)> = sqlx::query_as(
         "SELECT r.annotator_id, r.value, c.gold_value, c.gold_tolerance FROM ratings r \
          JOIN clips c ON c.campaign_id = r.campaign_id AND c.clip_id = r.clip_id \
          WHERE r.campaign_id = $1 AND r.phase = 'blind' AND c.gold_value IS NOT NULL AND c.attention = $2 \
@@ -61,9 +59,7 @@ async fn scores_of<'e>(
     .fetch_all(exec)
     .await?;
     let mut scores: BTreeMap<i64, GoldScore> = BTreeMap::new();
-    for row in rows {
-        let (annotator, value, gold, tolerance): (i64, i64, i64, i64) =
-            (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?, row.try_get(3)?);
+    for (annotator, value, gold, tolerance) in rows {
         let score = scores.entry(annotator).or_default();
         score.rated += 1;
         score.passed += usize::from((value - gold).abs() <= tolerance);

@@ -7,7 +7,6 @@ use axum::extract::State;
 use axum::http::{Extensions, HeaderMap};
 use serde::Deserialize;
 use serde_json::{Value, json};
-use sqlx::Row;
 
 use crate::AppState;
 use crate::auth::{Caller, hash_token, request_client};
@@ -50,42 +49,51 @@ pub async fn check(
     // Limited like joins: an unknown token is a failed try, from the same budget.
     let client = request_client(&state, &extensions, &headers);
     state.join_limiter().check(&client)?;
-    let row = sqlx::query(
+    let row: Option<(String, i64, Option<i64>, Option<i64>)> = sqlx::query_as(
         "SELECT c.name, i.uses, i.max_uses, i.revoked_at FROM invites i JOIN campaigns c ON c.id = i.campaign_id \
          WHERE i.hash = $1",
     )
     .bind(hash_token(check.invite_token.trim()))
     .fetch_optional(&state.db().pool)
     .await?;
-    let Some(row) = row else {
+    let Some((name, uses, max_uses, revoked_at)) = row else {
         return Err(state.join_limiter().failed_join(&client));
     };
-    let (name, uses, max_uses): (String, i64, Option<i64>) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
-    refuse_unusable(uses, max_uses, row.try_get(3)?)?;
+    refuse_unusable(uses, max_uses, revoked_at)?;
     Ok(Json(
         json!({"campaign": name, "uses_left": max_uses.map(|max| max - uses)}),
     ))
+}
+
+/// An invite as [`list`] reads it.
+#[derive(sqlx::FromRow)]
+struct InviteRow {
+    hash: String,
+    uses: i64,
+    max_uses: Option<i64>,
+    created_at: i64,
+    revoked_at: Option<i64>,
 }
 
 /// `GET /api/v1/campaigns/{id}/invites` (admin): every invite of the campaign with its joins.
 pub async fn list(State(state): State<AppState>, caller: Caller, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Value>> {
     caller.require_admin()?;
     crate::campaigns::load(&state, id).await?;
-    let rows = sqlx::query(
+    let rows: Vec<InviteRow> = sqlx::query_as(
         "SELECT hash, uses, max_uses, created_at, revoked_at FROM invites WHERE campaign_id = $1 ORDER BY created_at, hash",
     )
     .bind(id)
     .fetch_all(&state.db().pool)
     .await?;
     let mut invites = Vec::with_capacity(rows.len());
-    for row in rows {
-        let (hash, joins, max_uses, created_at, revoked_at): (String, i64, Option<i64>, i64, Option<i64>) = (
-            row.try_get(0)?,
-            row.try_get(1)?,
-            row.try_get(2)?,
-            row.try_get(3)?,
-            row.try_get(4)?,
-        );
+    for InviteRow {
+        hash,
+        uses: joins,
+        max_uses,
+        created_at,
+        revoked_at,
+    } in rows
+    {
         invites.push(
             json!({"invite_id": invite_id(&hash), "joins": joins, "max_uses": max_uses,
             "created_at": created_at, "revoked_at": revoked_at}),

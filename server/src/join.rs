@@ -8,7 +8,6 @@ use axum::extract::State;
 use axum::http::{Extensions, HeaderMap, StatusCode};
 use scenerisk_core::wire::JoinRequest;
 use serde_json::{Value, json};
-use sqlx::Row;
 
 use crate::AppState;
 use crate::auth::{hash_token, new_token, request_client};
@@ -143,28 +142,25 @@ async fn join_once(
     ids: &PlatformIds,
 ) -> Result<Joined, Attempt> {
     let mut tx = state.db().pool.begin().await?;
-    let invite = sqlx::query("SELECT campaign_id, uses, max_uses, revoked_at FROM invites WHERE hash = $1")
-        .bind(invite_hash)
-        .fetch_optional(&mut *tx)
-        .await?
-        .ok_or(Attempt::UnknownInvite)?;
-    let (campaign_id, uses, max_uses): (i64, i64, Option<i64>) =
-        (invite.try_get(0)?, invite.try_get(1)?, invite.try_get(2)?);
-    let revoked: Option<i64> = invite.try_get(3)?;
+    let (campaign_id, uses, max_uses, revoked): (i64, i64, Option<i64>, Option<i64>) =
+        sqlx::query_as("SELECT campaign_id, uses, max_uses, revoked_at FROM invites WHERE hash = $1")
+            .bind(invite_hash)
+            .fetch_optional(&mut *tx)
+            .await?
+            .ok_or(Attempt::UnknownInvite)?;
     crate::invites::refuse_unusable(0, None, revoked)?;
     ledger.changing(&mut tx, campaign_id).await?;
     let token = new_token();
     let now = now_ms();
     if let Some(external_id) = &ids.external_id {
-        let known =
-            sqlx::query("SELECT id, name, revoked_at FROM annotators WHERE campaign_id = $1 AND external_id = $2")
+        let known: Option<(i64, String, Option<i64>)> =
+            sqlx::query_as("SELECT id, name, revoked_at FROM annotators WHERE campaign_id = $1 AND external_id = $2")
                 .bind(campaign_id)
                 .bind(external_id)
                 .fetch_optional(&mut *tx)
                 .await?;
-        if let Some(row) = known {
-            let (id, name): (i64, String) = (row.try_get(0)?, row.try_get(1)?);
-            if row.try_get::<Option<i64>, _>(2)?.is_some() {
+        if let Some((id, name, revoked_at)) = known {
+            if revoked_at.is_some() {
                 return Err(Attempt::Failed(ApiError::forbidden(
                     "your access to this campaign was revoked by its owner",
                 )));
@@ -195,7 +191,7 @@ async fn join_once(
         .map(str::to_owned)
         .or_else(|| ids.external_id.clone())
         .unwrap_or_else(|| format!("annotator-{}", &token[..6]));
-    let inserted = sqlx::query(
+    let inserted = sqlx::query_scalar(
         "INSERT INTO annotators (campaign_id, name, seed, created_at, external_id, study_id, session_id) \
          VALUES ($1, $2, $3, $4, $5, $6, $7) RETURNING id",
     )
@@ -209,7 +205,7 @@ async fn join_once(
     .fetch_one(&mut *tx)
     .await;
     let id: i64 = match inserted {
-        Ok(row) => row.try_get(0)?,
+        Ok(id) => id,
         Err(sqlx::Error::Database(err)) if err.is_unique_violation() => return Err(Attempt::Lost),
         Err(err) => return Err(Attempt::Failed(err.into())),
     };

@@ -12,7 +12,7 @@
 
 use std::collections::{HashMap, HashSet};
 
-use sqlx::{AnyPool, Row};
+use sqlx::AnyPool;
 
 use crate::campaigns::{self, Campaign};
 use crate::error::{ApiError, ApiResult};
@@ -249,8 +249,10 @@ impl Ledger {
             return Ok(());
         }
         let mut known = HashSet::new();
-        for row in sqlx::query("SELECT submission_id FROM ratings").fetch_all(pool).await? {
-            let text: String = row.try_get(0)?;
+        let stored: Vec<String> = sqlx::query_scalar("SELECT submission_id FROM ratings")
+            .fetch_all(pool)
+            .await?;
+        for text in stored {
             let id = uuid::Uuid::parse_str(&text)
                 .map_err(|e| sqlx::Error::Decode(format!("ratings.submission_id {text:?}: {e}").into()))?;
             known.insert(id);
@@ -277,12 +279,12 @@ impl Ledger {
             "SELECT submission_id FROM ratings WHERE submission_id IN ({})",
             placeholders.join(", ")
         );
-        let mut query = sqlx::query(&sql);
+        let mut query = sqlx::query_scalar(&sql);
         for id in &unknown {
             query = query.bind(id);
         }
-        for row in query.fetch_all(pool).await? {
-            let text: String = row.try_get(0)?;
+        let stored: Vec<String> = query.fetch_all(pool).await?;
+        for text in stored {
             if let Ok(id) = uuid::Uuid::parse_str(&text) {
                 known.insert(id);
             }
@@ -298,12 +300,23 @@ impl Ledger {
     }
 }
 
+/// An annotator's columns that [`CampaignState::load`] reads.
+#[derive(sqlx::FromRow)]
+struct AnnotatorRow {
+    id: i64,
+    seed: i64,
+    paused: i64,
+    created_at: i64,
+    consented_at: Option<i64>,
+    declined_at: Option<i64>,
+}
+
 impl CampaignState {
     /// Loads the campaign's clips, annotators and assignments.
     async fn load(pool: &AnyPool, id: i64) -> ApiResult<Self> {
         let campaign = campaigns::load_from(pool, id).await?;
         let model_aware = campaign.model_aware_order;
-        let rows = sqlx::query(
+        let rows: Vec<(String, Option<i64>, i64, Option<String>)> = sqlx::query_as(
             "SELECT clip_id, gold_value, attention, CASE WHEN $2 = 1 THEN prediction_json END FROM clips \
              WHERE campaign_id = $1 ORDER BY clip_id",
         )
@@ -312,12 +325,9 @@ impl CampaignState {
         .fetch_all(pool)
         .await?;
         let mut clips = Vec::with_capacity(rows.len());
-        for row in rows {
-            let gold: Option<i64> = row.try_get(1)?;
-            let attention: i64 = row.try_get(2)?;
-            let prediction: Option<String> = row.try_get(3)?;
+        for (clip_id, gold, attention, prediction) in rows {
             clips.push(ClipState {
-                clip_id: row.try_get(0)?,
+                clip_id,
                 gold: gold.is_some(),
                 done: 0,
                 leases: Vec::new(),
@@ -336,41 +346,38 @@ impl CampaignState {
             annotators: HashMap::new(),
             consensus: None,
         };
-        for row in sqlx::query(
+        let annotators: Vec<AnnotatorRow> = sqlx::query_as(
             "SELECT id, seed, paused, created_at, consented_at, declined_at FROM annotators WHERE campaign_id = $1",
         )
         .bind(id)
         .fetch_all(pool)
-        .await?
-        {
-            let (seed, paused): (i64, i64) = (row.try_get(1)?, row.try_get(2)?);
+        .await?;
+        for row in annotators {
             let annotator = AnnotatorState {
-                seed,
-                paused: paused != 0,
-                started_at: row.try_get(3)?,
-                consented: row.try_get::<Option<i64>, _>(4)?.is_some(),
-                declined: row.try_get::<Option<i64>, _>(5)?.is_some(),
+                seed: row.seed,
+                paused: row.paused != 0,
+                started_at: row.created_at,
+                consented: row.consented_at.is_some(),
+                declined: row.declined_at.is_some(),
                 assigned: HashMap::new(),
                 ranks: Vec::new(),
             };
-            state.annotators.insert(row.try_get(0)?, annotator);
+            state.annotators.insert(row.id, annotator);
         }
-        let rows = sqlx::query(
+        let rows: Vec<(i64, String, i64, i64, Option<i64>)> = sqlx::query_as(
             "SELECT annotator_id, clip_id, seq, expires_at, completed_at FROM assignments WHERE campaign_id = $1",
         )
         .bind(id)
         .fetch_all(pool)
         .await?;
-        for row in rows {
-            let clip_id: String = row.try_get(1)?;
-            let completed_at: Option<i64> = row.try_get(4)?;
+        for (annotator_id, clip_id, seq, expires_at, completed_at) in rows {
             let assignment = Assignment {
-                seq: row.try_get(2)?,
-                expires_at: row.try_get(3)?,
+                seq,
+                expires_at,
                 completed: completed_at.is_some(),
             };
             if let Some(&clip) = state.index.get(&clip_id) {
-                state.record_assignment(row.try_get(0)?, clip, assignment);
+                state.record_assignment(annotator_id, clip, assignment);
             }
         }
         if state.campaign.dynamic_overlap.is_some() {
@@ -381,16 +388,14 @@ impl CampaignState {
 
     /// Under dynamic overlap: reads every clip's current blind ratings.
     async fn load_ratings(&mut self, pool: &AnyPool) -> ApiResult<()> {
-        let rows = sqlx::query(
+        let rows: Vec<(String, i64, i64)> = sqlx::query_as(
             "SELECT r.clip_id, r.annotator_id, r.value FROM ratings r WHERE r.campaign_id = $1 AND r.phase = 'blind' \
              AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id) ORDER BY r.id",
         )
         .bind(self.campaign.id)
         .fetch_all(pool)
         .await?;
-        for row in rows {
-            let clip_id: String = row.try_get(0)?;
-            let (annotator, value): (i64, i64) = (row.try_get(1)?, row.try_get(2)?);
+        for (clip_id, annotator, value) in rows {
             if let Some(&clip) = self.index.get(&clip_id) {
                 self.clips[clip].ratings.push((annotator, value as i8));
             }

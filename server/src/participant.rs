@@ -38,7 +38,7 @@ async fn standing(state: &AppState, annotator: i64, now: i64) -> ApiResult<Stand
     .bind(annotator)
     .fetch_one(pool)
     .await?;
-    let counts = sqlx::query(
+    let (rated, open_leases): (i64, i64) = sqlx::query_as(
         "SELECT COALESCE(SUM(CASE WHEN completed_at IS NOT NULL THEN 1 ELSE 0 END), 0), \
          COALESCE(SUM(CASE WHEN completed_at IS NULL AND expires_at > $2 THEN 1 ELSE 0 END), 0) \
          FROM assignments WHERE annotator_id = $1",
@@ -56,8 +56,8 @@ async fn standing(state: &AppState, annotator: i64, now: i64) -> ApiResult<Stand
         code_shown_at: row.try_get(5)?,
         consented_at: row.try_get(6)?,
         declined_at: row.try_get(7)?,
-        rated: counts.try_get(0)?,
-        open_leases: counts.try_get(1)?,
+        rated,
+        open_leases,
     })
 }
 

@@ -167,7 +167,7 @@ pub async fn get_participants(
             });
         }
         let mut ratings: BTreeMap<i64, Vec<BlindRating>> = BTreeMap::new();
-        for r in sqlx::query(
+        let blind: Vec<(i64, i64, Option<i64>, i64)> = sqlx::query_as(
             "SELECT r.annotator_id, r.value, r.time_on_task_ms, CASE WHEN c.gold_value IS NULL THEN 0 ELSE 1 END \
              FROM ratings r JOIN clips c ON c.campaign_id = r.campaign_id AND c.clip_id = r.clip_id \
              WHERE r.campaign_id = $1 AND r.phase = 'blind' \
@@ -175,12 +175,12 @@ pub async fn get_participants(
         )
         .bind(id)
         .fetch_all(pool)
-        .await?
-        {
-            ratings.entry(r.try_get(0)?).or_default().push(BlindRating {
-                value: r.try_get(1)?,
-                time_on_task_ms: r.try_get(2)?,
-                gold: r.try_get::<i64, _>(3)? != 0,
+        .await?;
+        for (annotator, value, time_on_task_ms, gold) in blind {
+            ratings.entry(annotator).or_default().push(BlindRating {
+                value,
+                time_on_task_ms,
+                gold: gold != 0,
             });
         }
         blocking(move || {

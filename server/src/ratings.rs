@@ -2,7 +2,6 @@
 //! blind before revealed, corrections by `supersedes`, gold auto-pause).
 
 use axum::http::StatusCode;
-use sqlx::Row;
 use sqlx::{Any, Transaction};
 
 use crate::AppState;
@@ -174,7 +173,7 @@ pub(crate) async fn current_rating<'e>(
     clip_id: &str,
     phase: Phase,
 ) -> ApiResult<Option<i64>> {
-    let row = sqlx::query(
+    Ok(sqlx::query_scalar(
         "SELECT r.id FROM ratings r WHERE r.annotator_id = $1 AND r.campaign_id = $2 AND r.clip_id = $3 AND r.phase = $4 \
          AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id)",
     )
@@ -183,6 +182,5 @@ pub(crate) async fn current_rating<'e>(
     .bind(clip_id)
     .bind(phase.as_str())
     .fetch_optional(exec)
-    .await?;
-    Ok(row.map(|r| r.try_get(0)).transpose()?)
+    .await?)
 }

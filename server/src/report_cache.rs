@@ -12,7 +12,6 @@ use std::sync::{Arc, Mutex};
 use axum::body::Bytes;
 use axum::http::{HeaderName, StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use sqlx::Row;
 
 use crate::AppState;
 use crate::db::now_ms;
@@ -96,12 +95,11 @@ impl ReportCache {
 
 /// The campaign's current `ledger_version`, or 404.
 async fn campaign_version(state: &AppState, id: i64) -> ApiResult<i64> {
-    let row = sqlx::query("SELECT ledger_version FROM campaigns WHERE id = $1")
+    sqlx::query_scalar("SELECT ledger_version FROM campaigns WHERE id = $1")
         .bind(id)
         .fetch_optional(&state.db().pool)
         .await?
-        .ok_or_else(|| ApiError::not_found(format!("no campaign {id}")))?;
-    Ok(row.try_get(0)?)
+        .ok_or_else(|| ApiError::not_found(format!("no campaign {id}")))
 }
 
 /// Answers report `kind` of campaign `id` from the cache, or builds it (one build at a time) and

@@ -12,7 +12,6 @@ use scenerisk_core::labels::RatingSummary;
 use scenerisk_core::wire::{Aggregate, Prediction};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
-use sqlx::Row;
 
 use crate::AppState;
 use crate::auth::Caller;
@@ -75,28 +74,26 @@ async fn blind_ratings(state: &AppState, campaign_id: i64) -> ApiResult<Campaign
         gold: BTreeMap::new(),
         anchors: BTreeMap::new(),
     };
-    for row in sqlx::query("SELECT clip_id, gold_value, attention FROM clips WHERE campaign_id = $1")
-        .bind(campaign_id)
-        .fetch_all(pool)
-        .await?
-    {
-        let clip_id: String = row.try_get(0)?;
-        let (gold, attention): (Option<i64>, i64) = (row.try_get(1)?, row.try_get(2)?);
+    let clips: Vec<(String, Option<i64>, i64)> =
+        sqlx::query_as("SELECT clip_id, gold_value, attention FROM clips WHERE campaign_id = $1")
+            .bind(campaign_id)
+            .fetch_all(pool)
+            .await?;
+    for (clip_id, gold, attention) in clips {
         ratings.gold.insert(clip_id.clone(), gold.is_some());
         if let Some(value) = gold.filter(|_| attention == 0) {
             ratings.anchors.insert(clip_id.clone(), value);
         }
         ratings.by_clip.insert(clip_id, Vec::new());
     }
-    let rows = sqlx::query(
+    let rows: Vec<(String, i64, i64)> = sqlx::query_as(
         "SELECT r.clip_id, r.annotator_id, r.value FROM ratings r WHERE r.campaign_id = $1 AND r.phase = 'blind' \
          AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id) ORDER BY r.id",
     )
     .bind(campaign_id)
     .fetch_all(pool)
     .await?;
-    for row in rows {
-        let (clip_id, annotator, value): (String, i64, i64) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
+    for (clip_id, annotator, value) in rows {
         ratings
             .by_clip
             .entry(clip_id)
@@ -115,7 +112,7 @@ struct OpenLeases {
 
 /// The campaign's open leases now.
 async fn open_leases(state: &AppState, campaign_id: i64) -> ApiResult<OpenLeases> {
-    let rows = sqlx::query(
+    let rows: Vec<(String, i64, i64)> = sqlx::query_as(
         "SELECT clip_id, COUNT(*), MIN(expires_at) FROM assignments WHERE campaign_id = $1 AND completed_at IS NULL \
          AND expires_at > $2 GROUP BY clip_id",
     )
@@ -124,8 +121,7 @@ async fn open_leases(state: &AppState, campaign_id: i64) -> ApiResult<OpenLeases
     .fetch_all(&state.db().pool)
     .await?;
     let mut leases = OpenLeases::default();
-    for row in rows {
-        let (clip_id, count, first): (String, i64, i64) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
+    for (clip_id, count, first) in rows {
         leases.by_clip.insert(clip_id, count);
         leases.next_expiry = Some(leases.next_expiry.map_or(first, |e| e.min(first)));
     }
@@ -143,16 +139,12 @@ struct AggregateInputs {
 impl AggregateInputs {
     /// Reads the inputs (the open leases only when the report shows them).
     async fn load(state: &AppState, campaign_id: i64, with_leases: bool) -> ApiResult<Self> {
-        let rows = sqlx::query(
+        let predictions = sqlx::query_as(
             "SELECT clip_id, prediction_json FROM clips WHERE campaign_id = $1 AND prediction_json IS NOT NULL",
         )
         .bind(campaign_id)
         .fetch_all(&state.db().pool)
         .await?;
-        let predictions = rows
-            .iter()
-            .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
-            .collect::<Result<_, sqlx::Error>>()?;
         let leases = if with_leases {
             open_leases(state, campaign_id).await?
         } else {
@@ -366,6 +358,16 @@ pub async fn get_agreement(
     .await
 }
 
+/// An annotator as [`get_annotators`] lists it.
+#[derive(sqlx::FromRow)]
+struct AnnotatorListRow {
+    id: i64,
+    name: String,
+    paused: i64,
+    revoked_at: Option<i64>,
+    external_id: Option<String>,
+}
+
 /// `GET /api/v1/campaigns/{id}/annotators` (admin): counts, gold scores, time on task and the
 /// rater model's estimate of each annotator's bias (`null` before its first blind rating).
 pub async fn get_annotators(
@@ -377,40 +379,34 @@ pub async fn get_annotators(
     cached(&state, id, "annotators", async || {
         let pool = &state.db().pool;
         let gold = gold::scores(pool, id).await?;
-        let people = sqlx::query(
+        let people: Vec<AnnotatorListRow> = sqlx::query_as(
             "SELECT id, name, paused, revoked_at, external_id FROM annotators WHERE campaign_id = $1 ORDER BY id",
         )
         .bind(id)
         .fetch_all(pool)
         .await?;
-        type Person = (i64, String, i64, Option<i64>, Option<String>);
-        let people: Vec<Person> = people
-            .iter()
-            .map(|r| {
-                Ok((
-                    r.try_get(0)?,
-                    r.try_get(1)?,
-                    r.try_get(2)?,
-                    r.try_get(3)?,
-                    r.try_get(4)?,
-                ))
-            })
-            .collect::<Result<_, sqlx::Error>>()?;
-        let times =
-            sqlx::query("SELECT annotator_id, time_on_task_ms FROM ratings WHERE campaign_id = $1 AND phase = 'blind'")
-                .bind(id)
-                .fetch_all(pool)
-                .await?;
+        let times: Vec<(i64, Option<i64>)> = sqlx::query_as(
+            "SELECT annotator_id, time_on_task_ms FROM ratings WHERE campaign_id = $1 AND phase = 'blind'",
+        )
+        .bind(id)
+        .fetch_all(pool)
+        .await?;
         let mut by_annotator: BTreeMap<i64, Vec<i64>> = BTreeMap::new();
-        for row in times {
-            let (a, t): (i64, Option<i64>) = (row.try_get(0)?, row.try_get(1)?);
+        for (a, t) in times {
             by_annotator.entry(a).or_default().extend(t);
         }
         let ratings = blind_ratings(&state, id).await?;
         blocking(move || {
             let consensus = ratings.consensus(true);
             let mut out = Vec::with_capacity(people.len());
-            for (a, name, paused, revoked_at, external_id) in people {
+            for AnnotatorListRow {
+                id: a,
+                name,
+                paused,
+                revoked_at,
+                external_id,
+            } in people
+            {
                 let mut t = by_annotator.remove(&a).unwrap_or_default();
                 t.sort_unstable();
                 let score = gold.get(&a).copied().unwrap_or_default();
@@ -440,14 +436,13 @@ pub async fn export_clips(
     let campaign = admin_campaign(&state, caller, id).await?;
     cached(&state, id, "clips.jsonl", async || {
         let inputs = AggregateInputs::load(&state, id, false).await?;
-        let rows = sqlx::query("SELECT clip_id, clip_json FROM clips WHERE campaign_id = $1")
-            .bind(id)
-            .fetch_all(&state.db().pool)
-            .await?;
-        let clips: BTreeMap<String, String> = rows
-            .iter()
-            .map(|r| Ok((r.try_get(0)?, r.try_get(1)?)))
-            .collect::<Result<_, sqlx::Error>>()?;
+        let clips: BTreeMap<String, String> =
+            sqlx::query_as("SELECT clip_id, clip_json FROM clips WHERE campaign_id = $1")
+                .bind(id)
+                .fetch_all(&state.db().pool)
+                .await?
+                .into_iter()
+                .collect();
         blocking(move || {
             let mut out = String::new();
             for agg in summarise(&campaign, &inputs).iter().filter(|a| a.n > 0 && !a.gold) {
