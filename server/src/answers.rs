@@ -2,7 +2,7 @@
 //! group-commit batch: idempotent by client submission id, only after the clip's blind rating.
 
 use axum::http::StatusCode;
-use sqlx::{Any, Row, Transaction};
+use sqlx::{Any, Transaction};
 
 use crate::db::now_ms;
 use crate::error::{ApiError, ApiResult};
@@ -11,19 +11,8 @@ use crate::wire::{Answer, StoredAnswer};
 use crate::writes::Deferred;
 use scenerisk_core::wire::Phase;
 
-/// Columns selected for [`answer_from_row`].
+/// Columns selected for a [`StoredAnswer`].
 const ANSWER_COLUMNS: &str = "id, submission_id, annotator_id, clip_id, explains_risk, received_at";
-
-fn answer_from_row(row: &sqlx::any::AnyRow) -> Result<StoredAnswer, sqlx::Error> {
-    Ok(StoredAnswer {
-        id: row.try_get(0)?,
-        submission_id: row.try_get(1)?,
-        annotator_id: row.try_get(2)?,
-        clip_id: row.try_get(3)?,
-        explains_risk: row.try_get::<i64, _>(4)? != 0,
-        received_at: row.try_get(5)?,
-    })
-}
 
 /// Checks and stores one answer in the batch's transaction `tx` (after flushing the batch's
 /// late writes, `deferred`): 201 with the new row, or 200 with the
@@ -39,12 +28,11 @@ pub async fn record(
     deferred.flush(tx).await?;
     let submission_id = answer.submission_id.hyphenated().to_string();
     let select = format!("SELECT {ANSWER_COLUMNS} FROM answers WHERE submission_id = $1");
-    if let Some(row) = sqlx::query(&select)
+    if let Some(stored) = sqlx::query_as::<_, StoredAnswer>(&select)
         .bind(&submission_id)
         .fetch_optional(&mut **tx)
         .await?
     {
-        let stored = answer_from_row(&row)?;
         if stored.annotator_id != annotator {
             return Err(ApiError::conflict("submission_id: already used by another annotator"));
         }
@@ -58,7 +46,7 @@ pub async fn record(
             "rate the clip blind before answering the question of its reveal",
         ));
     }
-    let row = sqlx::query(&format!(
+    let stored = sqlx::query_as(&format!(
         "INSERT INTO answers (submission_id, annotator_id, campaign_id, clip_id, explains_risk, received_at) \
          VALUES ($1, $2, $3, $4, $5, $6) RETURNING {ANSWER_COLUMNS}"
     ))
@@ -70,5 +58,5 @@ pub async fn record(
     .bind(now_ms())
     .fetch_one(&mut **tx)
     .await?;
-    Ok((StatusCode::CREATED, answer_from_row(&row)?))
+    Ok((StatusCode::CREATED, stored))
 }

@@ -218,6 +218,30 @@ pub async fn bump_ledger_version(tx: &mut sqlx::Transaction<'static, sqlx::Any>,
     Ok(())
 }
 
+/// A 0/1 `INTEGER` flag column read as a bool, for a derived `FromRow` field
+/// (`#[sqlx(try_from = "IntFlag")]`): the schema stores flags as integers on both databases.
+#[derive(sqlx::Type)]
+#[sqlx(transparent)]
+pub struct IntFlag(i64);
+
+impl From<IntFlag> for bool {
+    fn from(flag: IntFlag) -> Self {
+        flag.0 != 0
+    }
+}
+
+/// A nullable timestamp column read as whether it is set (`revoked_at` as "revoked"), for a
+/// derived `FromRow` field (`#[sqlx(try_from = "IsSet")]`).
+#[derive(sqlx::Type)]
+#[sqlx(transparent)]
+pub struct IsSet(Option<i64>);
+
+impl From<IsSet> for bool {
+    fn from(set: IsSet) -> Self {
+        set.0.is_some()
+    }
+}
+
 /// Milliseconds since the Unix epoch.
 pub fn now_ms() -> i64 {
     SystemTime::now()

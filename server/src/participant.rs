@@ -6,32 +6,38 @@
 use axum::Json;
 use axum::extract::State;
 use scenerisk_core::wire::{ConsentAnswer, Me, StudyState};
-use sqlx::Row;
 
 use crate::AppState;
 use crate::auth::Caller;
 use crate::campaigns::{self, Campaign};
-use crate::db::now_ms;
+use crate::db::{IntFlag, now_ms};
 use crate::error::{ApiError, ApiJson, ApiResult};
 
 /// What the database says of one annotator's progress.
+#[derive(sqlx::FromRow)]
 struct Standing {
     name: String,
+    #[sqlx(try_from = "IntFlag")]
     paused: bool,
     external_id: Option<String>,
+    #[sqlx(rename = "created_at")]
     started_at: i64,
     completed_at: Option<i64>,
     code_shown_at: Option<i64>,
     consented_at: Option<i64>,
     declined_at: Option<i64>,
+    /// From the annotator's assignments (a second query).
+    #[sqlx(skip)]
     rated: i64,
+    /// From the annotator's assignments (a second query).
+    #[sqlx(skip)]
     open_leases: i64,
 }
 
 /// Reads the annotator's progress.
 async fn standing(state: &AppState, annotator: i64, now: i64) -> ApiResult<Standing> {
     let pool = &state.db().pool;
-    let row = sqlx::query(
+    let standing: Standing = sqlx::query_as(
         "SELECT name, paused, external_id, created_at, completed_at, code_shown_at, consented_at, declined_at \
          FROM annotators WHERE id = $1",
     )
@@ -48,16 +54,9 @@ async fn standing(state: &AppState, annotator: i64, now: i64) -> ApiResult<Stand
     .fetch_one(pool)
     .await?;
     Ok(Standing {
-        name: row.try_get(0)?,
-        paused: row.try_get::<i64, _>(1)? != 0,
-        external_id: row.try_get(2)?,
-        started_at: row.try_get(3)?,
-        completed_at: row.try_get(4)?,
-        code_shown_at: row.try_get(5)?,
-        consented_at: row.try_get(6)?,
-        declined_at: row.try_get(7)?,
         rated,
         open_leases,
+        ..standing
     })
 }
 

@@ -6,10 +6,10 @@ use std::collections::BTreeMap;
 use axum::extract::State;
 use axum::response::Response;
 use scenerisk_core::wire::{PaymentRow, Suggestion};
-use sqlx::Row;
 
 use crate::AppState;
 use crate::auth::Caller;
+use crate::db::{IntFlag, IsSet};
 use crate::error::{ApiPath, ApiQuery, ApiResult};
 use crate::gold::{self, GoldScore};
 use crate::report_cache::{blocking, cached};
@@ -34,7 +34,7 @@ pub struct BlindRating {
 }
 
 /// An annotator row as stored.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, sqlx::FromRow)]
 pub struct Person {
     /// Annotator id.
     pub id: i64,
@@ -49,16 +49,20 @@ pub struct Person {
     /// When it accepted the consent text.
     pub consented_at: Option<i64>,
     /// Whether it declined the consent text.
+    #[sqlx(rename = "declined_at", try_from = "IsSet")]
     pub declined: bool,
     /// When it joined.
+    #[sqlx(rename = "created_at")]
     pub started_at: i64,
     /// When it finished.
     pub completed_at: Option<i64>,
     /// When the code was first shown.
     pub code_shown_at: Option<i64>,
     /// Paused for its gold score.
+    #[sqlx(try_from = "IntFlag")]
     pub paused: bool,
     /// Revoked by the owner.
+    #[sqlx(rename = "revoked_at", try_from = "IsSet")]
     pub revoked: bool,
 }
 
@@ -142,30 +146,13 @@ pub async fn get_participants(
         let pool = &state.db().pool;
         let scores = gold::scores(pool, id).await?;
         let checks = gold::attention(pool, id).await?;
-        let mut people = Vec::new();
-        for r in sqlx::query(
+        let people: Vec<Person> = sqlx::query_as(
             "SELECT id, name, external_id, study_id, session_id, created_at, completed_at, code_shown_at, paused, \
              revoked_at, consented_at, declined_at FROM annotators WHERE campaign_id = $1 ORDER BY id",
         )
         .bind(id)
         .fetch_all(pool)
-        .await?
-        {
-            people.push(Person {
-                id: r.try_get(0)?,
-                name: r.try_get(1)?,
-                external_id: r.try_get(2)?,
-                study_id: r.try_get(3)?,
-                session_id: r.try_get(4)?,
-                started_at: r.try_get(5)?,
-                completed_at: r.try_get(6)?,
-                code_shown_at: r.try_get(7)?,
-                paused: r.try_get::<i64, _>(8)? != 0,
-                revoked: r.try_get::<Option<i64>, _>(9)?.is_some(),
-                consented_at: r.try_get(10)?,
-                declined: r.try_get::<Option<i64>, _>(11)?.is_some(),
-            });
-        }
+        .await?;
         let mut ratings: BTreeMap<i64, Vec<BlindRating>> = BTreeMap::new();
         let blind: Vec<(i64, i64, Option<i64>, i64)> = sqlx::query_as(
             "SELECT r.annotator_id, r.value, r.time_on_task_ms, CASE WHEN c.gold_value IS NULL THEN 0 ELSE 1 END \

@@ -36,7 +36,7 @@ pub fn rating_from_row(row: &AnyRow) -> Result<Rating, sqlx::Error> {
 }
 
 /// A stored answer, as `POST /api/v1/answers` returns it.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, sqlx::FromRow)]
 pub struct StoredAnswer {
     /// Server id.
     pub id: i64,
@@ -47,6 +47,7 @@ pub struct StoredAnswer {
     /// Clip id.
     pub clip_id: String,
     /// The answer.
+    #[sqlx(try_from = "crate::db::IntFlag")]
     pub explains_risk: bool,
     /// Server receive time (ms since the epoch).
     pub received_at: i64,
