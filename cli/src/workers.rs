@@ -60,7 +60,7 @@ pub fn run_in_workers(jobs: usize, runs: usize) -> anyhow::Result<Vec<RunResult>
                 Ok(None) => continue,
                 Ok(Some(status)) if status.success() => read_worker_results(&out(k)),
                 Ok(Some(status)) => Err(anyhow!("eval worker {k} failed ({status}); its messages are above")),
-                Err(e) => Err(anyhow::Error::new(e).context(format!("eval worker {k}"))),
+                Err(e) => Err(e).with_context(|| format!("eval worker {k}")),
             };
             match outcome {
                 Ok(results) => finished[k] = Some(results),
