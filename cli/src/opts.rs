@@ -3,13 +3,14 @@
 
 use std::path::{Path, PathBuf};
 
+use anyhow::{Context, bail};
 use scenerisk_core::import::OnError;
 use scenerisk_core::model::calibration::CalibrationKind;
 use scenerisk_core::model::train::TrainConfig;
 use scenerisk_core::model::{Aggregation, Conv, ModelConfig, Pooling, Readout, Temporal};
 use scenerisk_core::{Clip, GraphConfig};
 
-use crate::input::{CliError, find, read_text};
+use crate::input::{find, read_text};
 
 /// One clip of a clip file, as `render`, `graph` and `explain` take it.
 #[derive(clap::Args)]
@@ -23,7 +24,7 @@ pub struct ClipChoice {
 
 impl ClipChoice {
     /// The chosen clip (see [`find`]).
-    pub fn load(&self) -> Result<Clip, CliError> {
+    pub fn load(&self) -> anyhow::Result<Clip> {
         find(&self.file, &self.clip)
     }
 }
@@ -45,7 +46,7 @@ pub struct GraphArgs {
 
 impl GraphArgs {
     /// The graph configuration these arguments name.
-    pub fn config(&self) -> Result<GraphConfig, CliError> {
+    pub fn config(&self) -> anyhow::Result<GraphConfig> {
         graph_config(&self.preset, self.graph_config.as_deref())
     }
 
@@ -60,21 +61,19 @@ impl GraphArgs {
 
     /// The graph, model and training configurations of these arguments and `model` and `train`'s
     /// (with `--seed` as the seed).
-    pub fn configs(&self, model: &ModelArgs, train: &TrainArgs) -> Result<Configs, CliError> {
+    pub fn configs(&self, model: &ModelArgs, train: &TrainArgs) -> anyhow::Result<Configs> {
         let graph = self.config()?;
         let (model_base, train_base) = Self::defaults(&graph);
         let model = model.config(&model_base)?;
         if model.attributes && graph.attributes.is_none() {
-            return Err(
+            bail!(
                 "--attributes needs graphs with attributes (`--preset kinematic`, or `[attributes]` in --graph-config)"
-                    .into(),
             );
         }
         let train_config = train.config(&train_base);
         if train_config.independent_members > 1 && model.members > 1 {
-            return Err(
+            bail!(
                 "--independent-members averages models of one member each: with --members, add --independent-members 1"
-                    .into(),
             );
         }
         Ok(Configs {
@@ -97,13 +96,13 @@ pub struct Configs {
 }
 
 /// The graph configuration of the TOML file `path`, or else of the preset named `preset`.
-pub fn graph_config(preset: &str, path: Option<&Path>) -> Result<GraphConfig, CliError> {
+pub fn graph_config(preset: &str, path: Option<&Path>) -> anyhow::Result<GraphConfig> {
     match path {
         Some(path) => {
             let text = read_text(path)?;
-            GraphConfig::from_toml_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+            GraphConfig::from_toml_str(&text).with_context(|| path.display().to_string())
         }
-        None => GraphConfig::preset(preset).map_err(|e| e.to_string()),
+        None => Ok(GraphConfig::preset(preset)?),
     }
 }
 
@@ -136,16 +135,16 @@ pub struct ModelArgs {
     #[arg(long)]
     pub hidden: Option<usize>,
     /// Node pooling: none, topk, sagpool or attention [paper: sagpool, kinematic: attention].
-    #[arg(long, value_parser = parse_pooling)]
+    #[arg(long, hide_possible_values = true)]
     pub pooling: Option<Pooling>,
     /// Fraction of nodes topk and sagpool keep [0.5].
     #[arg(long)]
     pub pool_ratio: Option<f64>,
     /// Frame readout: sum, mean or max [sum].
-    #[arg(long, value_parser = parse_readout)]
+    #[arg(long, hide_possible_values = true)]
     pub readout: Option<Readout>,
     /// Temporal model: mean, lstm-last or lstm-attn [lstm-attn].
-    #[arg(long, value_parser = parse_temporal)]
+    #[arg(long, hide_possible_values = true)]
     pub temporal: Option<Temporal>,
     /// LSTM width [paper: 100, kinematic: 64].
     #[arg(long)]
@@ -162,11 +161,11 @@ pub struct ModelArgs {
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub attributes: Option<bool>,
     /// How each relational layer combines a relation's sources: mean (the paper) or sum [mean].
-    #[arg(long, value_parser = parse_aggregation)]
+    #[arg(long, hide_possible_values = true)]
     pub aggregation: Option<Aggregation>,
     /// Relational layer: mr-gcn (the paper) or edge (edge-conditioned messages) [paper: mr-gcn,
     /// kinematic: edge].
-    #[arg(long, value_parser = parse_conv)]
+    #[arg(long, hide_possible_values = true)]
     pub conv: Option<Conv>,
     /// Hybrid readout: the classifier also reads the clip's kinematic summary (needs graphs with
     /// attributes; `--clip-summary` alone means true) [paper: false, kinematic: true].
@@ -249,21 +248,12 @@ pub struct TrainArgs {
     /// How to calibrate the trained model's risk on the clips `--calibration-frac` sets aside
     /// (not in the paper): `platt` (σ(a · margin + b)), `temperature` (σ(a · margin)) or `none`
     /// (no clip set aside, the risk as trained) [platt].
-    #[arg(long, default_value = "platt", value_parser = parse_calibration)]
+    #[arg(long, default_value = "platt", hide_possible_values = true)]
     pub calibration: CalibrationKind,
     /// Fraction of the training clips set aside (stratified, before anything is trained) to
     /// calibrate the risk on, in [0, 1) (0: no calibration) [paper: 0, kinematic: 0.15].
     #[arg(long, value_parser = fraction_below_one)]
     pub calibration_frac: Option<f64>,
-}
-
-fn parse_calibration(s: &str) -> Result<CalibrationKind, String> {
-    match s {
-        "none" => Ok(CalibrationKind::None),
-        "temperature" => Ok(CalibrationKind::Temperature),
-        "platt" => Ok(CalibrationKind::Platt),
-        _ => Err("expected platt, temperature or none".into()),
-    }
 }
 
 /// A count of at least 1.
@@ -309,53 +299,9 @@ pub fn open_fraction(s: &str) -> Result<f64, String> {
     number_where(s, |x: &f64| *x > 0.0 && *x < 1.0, "a fraction strictly between 0 and 1")
 }
 
-fn parse_pooling(s: &str) -> Result<Pooling, String> {
-    match s {
-        "none" => Ok(Pooling::None),
-        "topk" => Ok(Pooling::TopK),
-        "sagpool" => Ok(Pooling::SagPool),
-        "attention" => Ok(Pooling::Attention),
-        _ => Err("expected none, topk, sagpool or attention".into()),
-    }
-}
-
-fn parse_conv(s: &str) -> Result<Conv, String> {
-    match s {
-        "mr-gcn" => Ok(Conv::MrGcn),
-        "edge" => Ok(Conv::Edge),
-        _ => Err("expected mr-gcn or edge".into()),
-    }
-}
-
-fn parse_aggregation(s: &str) -> Result<Aggregation, String> {
-    match s {
-        "mean" => Ok(Aggregation::Mean),
-        "sum" => Ok(Aggregation::Sum),
-        _ => Err("expected mean or sum".into()),
-    }
-}
-
-fn parse_readout(s: &str) -> Result<Readout, String> {
-    match s {
-        "sum" => Ok(Readout::Sum),
-        "mean" => Ok(Readout::Mean),
-        "max" => Ok(Readout::Max),
-        _ => Err("expected sum, mean or max".into()),
-    }
-}
-
-fn parse_temporal(s: &str) -> Result<Temporal, String> {
-    match s {
-        "mean" => Ok(Temporal::Mean),
-        "lstm-last" => Ok(Temporal::LstmLast),
-        "lstm-attn" => Ok(Temporal::LstmAttn),
-        _ => Err("expected mean, lstm-last or lstm-attn".into()),
-    }
-}
-
 impl ModelArgs {
     /// `base` with these arguments' options in place of its own, checked.
-    pub fn config(&self, base: &ModelConfig) -> Result<ModelConfig, CliError> {
+    pub fn config(&self, base: &ModelConfig) -> anyhow::Result<ModelConfig> {
         let config = ModelConfig {
             layers: self.layers.unwrap_or(base.layers),
             hidden: self.hidden.unwrap_or(base.hidden),
@@ -379,7 +325,7 @@ impl ModelArgs {
             calibration_scale: base.calibration_scale,
             calibration_shift: base.calibration_shift,
         };
-        config.validate()?;
+        config.validate().map_err(anyhow::Error::msg)?;
         Ok(config)
     }
 }

@@ -6,7 +6,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 
 use sqlx::any::{AnyPoolOptions, install_default_drivers};
 use sqlx::migrate::{Migration, MigrationType, Migrator};
-use sqlx::{AnyPool, Executor, Row};
+use sqlx::{AnyPool, Executor};
 
 /// The schema; `{{ID_PRIMARY_KEY}}` is replaced per database.
 const SCHEMA_V1: &str = include_str!("../migrations/0001_init.sql");
@@ -202,11 +202,10 @@ pub async fn lock_campaign(tx: &mut sqlx::Transaction<'static, sqlx::Any>, id: i
         .bind(id)
         .execute(&mut **tx)
         .await?;
-    sqlx::query("SELECT ledger_version FROM campaigns WHERE id = $1")
+    sqlx::query_scalar("SELECT ledger_version FROM campaigns WHERE id = $1")
         .bind(id)
         .fetch_one(&mut **tx)
-        .await?
-        .try_get(0)
+        .await
 }
 
 /// Tells the other servers on the database that campaign `id`'s assignments, clips or annotators
@@ -217,6 +216,30 @@ pub async fn bump_ledger_version(tx: &mut sqlx::Transaction<'static, sqlx::Any>,
         .execute(&mut **tx)
         .await?;
     Ok(())
+}
+
+/// A 0/1 `INTEGER` flag column read as a bool, for a derived `FromRow` field
+/// (`#[sqlx(try_from = "IntFlag")]`): the schema stores flags as integers on both databases.
+#[derive(sqlx::Type)]
+#[sqlx(transparent)]
+pub struct IntFlag(i64);
+
+impl From<IntFlag> for bool {
+    fn from(flag: IntFlag) -> Self {
+        flag.0 != 0
+    }
+}
+
+/// A nullable timestamp column read as whether it is set (`revoked_at` as "revoked"), for a
+/// derived `FromRow` field (`#[sqlx(try_from = "IsSet")]`).
+#[derive(sqlx::Type)]
+#[sqlx(transparent)]
+pub struct IsSet(Option<i64>);
+
+impl From<IsSet> for bool {
+    fn from(set: IsSet) -> Self {
+        set.0.is_some()
+    }
 }
 
 /// Milliseconds since the Unix epoch.
