@@ -1,6 +1,7 @@
 //! Writing outputs: command output to stdout, files atomically (temp file beside the target,
 //! then rename), skipped rows to stderr.
 
+use std::io::Write as _;
 use std::path::Path;
 
 use anyhow::{Context, bail};
@@ -28,7 +29,6 @@ pub(crate) use {out, outln};
 /// process ends quietly with success, as the reader has what it wanted; any other failure ends
 /// it with a message and status 1. (`println!` panics on both.)
 pub fn write_stdout(args: std::fmt::Arguments) {
-    use std::io::Write;
     if let Err(e) = std::io::stdout().lock().write_fmt(args) {
         if e.kind() == std::io::ErrorKind::BrokenPipe {
             std::process::exit(0);
@@ -38,19 +38,22 @@ pub fn write_stdout(args: std::fmt::Arguments) {
     }
 }
 
-/// Writes `text` to `path` atomically, creating parent folders.
+/// Writes `text` to `path` atomically (a synced temporary file renamed over it), creating parent
+/// folders.
 pub fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
     let fail = || format!("{}: cannot write", path.display());
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(fail)?;
+        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
     }
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let temp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    std::fs::write(&temp, text).with_context(fail)?;
-    std::fs::rename(&temp, path).with_context(|| {
+    let written = std::fs::File::create(&temp)
+        .and_then(|mut file| file.write_all(text.as_bytes()).and_then(|()| file.sync_all()))
+        .and_then(|()| std::fs::rename(&temp, path));
+    written.with_context(|| {
         let _ = std::fs::remove_file(&temp);
         fail()
     })

@@ -1,10 +1,9 @@
 //! `scenerisk simulate`: generate lane-change clips with the built-in traffic simulator.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, bail};
+use anyhow::bail;
 use indicatif::{ProgressBar, ProgressStyle};
 use scenerisk_core::sim::{LabelRule, SimConfig, Target, simulate_with_progress};
 
@@ -82,7 +81,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         text.push_str(&clip.to_json_line());
         text.push('\n');
     }
-    write_atomically(&args.out, text.as_bytes())?;
+    crate::output::write_atomic(&args.out, &text)?;
     let risky = clips.iter().filter(|c| c.label == Some(1)).count();
     eprintln!(
         "wrote {} clips ({} safe, {risky} risky) to {}",
@@ -91,22 +90,4 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
         args.out.display()
     );
     Ok(ExitCode::SUCCESS)
-}
-
-/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
-fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let shown = path.display();
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create", dir.display()))?;
-    }
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(format!(".tmp{}", std::process::id()));
-    let tmp = PathBuf::from(tmp);
-    let result = std::fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
-        .and_then(|()| std::fs::rename(&tmp, path));
-    result.with_context(|| {
-        let _ = std::fs::remove_file(&tmp);
-        format!("{shown}: cannot write")
-    })
 }
