@@ -16,7 +16,7 @@ use sqlx::AnyPool;
 
 use crate::campaigns::{self, Campaign};
 use crate::error::{ApiError, ApiResult};
-use crate::settle::{ClipRatings, Consensus};
+use crate::settle::{ClipRatings, Consensus, current_blind_ratings};
 
 /// A stable 64-bit mix of the annotator's seed and a key (FNV-1a then SplitMix64 finaliser).
 pub fn seeded_rank(seed: i64, key: &str) -> u64 {
@@ -388,13 +388,7 @@ impl CampaignState {
 
     /// Under dynamic overlap: reads every clip's current blind ratings.
     async fn load_ratings(&mut self, pool: &AnyPool) -> ApiResult<()> {
-        let rows: Vec<(String, i64, i64)> = sqlx::query_as(
-            "SELECT r.clip_id, r.annotator_id, r.value FROM ratings r WHERE r.campaign_id = $1 AND r.phase = 'blind' \
-             AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id) ORDER BY r.id",
-        )
-        .bind(self.campaign.id)
-        .fetch_all(pool)
-        .await?;
+        let rows = current_blind_ratings(pool, self.campaign.id).await?;
         for (clip_id, annotator, value) in rows {
             if let Some(&clip) = self.index.get(&clip_id) {
                 self.clips[clip].ratings.push((annotator, value as i8));

@@ -19,7 +19,7 @@ use crate::campaigns::{Campaign, load};
 use crate::error::{ApiError, ApiPath, ApiQuery, ApiResult};
 use crate::gold;
 use crate::report_cache::{Report, blocking, cached};
-use crate::settle::{ClipRatings, Consensus};
+use crate::settle::{ClipRatings, Consensus, current_blind_ratings};
 use crate::wire::{EXPORTED_RATING_COLUMNS, Rating, rating_from_row};
 
 /// Output format of a report.
@@ -86,13 +86,7 @@ async fn blind_ratings(state: &AppState, campaign_id: i64) -> ApiResult<Campaign
         }
         ratings.by_clip.insert(clip_id, Vec::new());
     }
-    let rows: Vec<(String, i64, i64)> = sqlx::query_as(
-        "SELECT r.clip_id, r.annotator_id, r.value FROM ratings r WHERE r.campaign_id = $1 AND r.phase = 'blind' \
-         AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id) ORDER BY r.id",
-    )
-    .bind(campaign_id)
-    .fetch_all(pool)
-    .await?;
+    let rows = current_blind_ratings(pool, campaign_id).await?;
     for (clip_id, annotator, value) in rows {
         ratings
             .by_clip

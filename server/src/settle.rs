@@ -5,6 +5,19 @@
 use std::collections::BTreeMap;
 
 use scenerisk_core::consensus::{self, DynamicOverlap, RaterFit, Settling};
+use sqlx::AnyPool;
+
+/// Every current blind rating of a campaign (superseded ones left out), oldest first, as
+/// (clip id, annotator id, value): what the rater model is fitted to.
+pub async fn current_blind_ratings(pool: &AnyPool, campaign_id: i64) -> Result<Vec<(String, i64, i64)>, sqlx::Error> {
+    sqlx::query_as(
+        "SELECT r.clip_id, r.annotator_id, r.value FROM ratings r WHERE r.campaign_id = $1 AND r.phase = 'blind' \
+         AND NOT EXISTS (SELECT 1 FROM ratings s WHERE s.supersedes = r.id) ORDER BY r.id",
+    )
+    .bind(campaign_id)
+    .fetch_all(pool)
+    .await
+}
 
 /// One clip's current blind ratings and, for a gold clip that is no attention check, its gold value.
 #[derive(Debug, Clone, Copy)]
