@@ -4,35 +4,32 @@
 //! - from the scene graphs (what the model sees): the closest distance relation between the ego
 //!   and a vehicle that shares one of its lanes.
 //!
-//! Three are learned: a logistic regression ([`logistic`]) on a fixed-length summary of the clip's
-//! scene graphs ([`summary`]), a yardstick for what a simple learner gets out of the same graphs,
-//! and the same on a summary of the raw frames' kinematics ([`kinematic`]: gaps, closing speeds,
-//! time-to-collision), what it gets out of the frames themselves; and gradient-boosted trees
-//! ([`boosted`], with the `train` feature) on the kinematic summary, a stronger learner on it.
+//! Three are learned: a logistic regression ([`logistic`]) on a fixed-length profile of the
+//! distance relations in the clip's scene graphs ([`relation_profile`]), a yardstick for what a
+//! simple learner gets out of the same graphs, and the same on the clip's kinematic statistics
+//! ([`crate::kinematics`]: gaps, closing speeds, time-to-collision), what it gets out of the
+//! frames themselves; and gradient-boosted trees ([`boosted`], with the `train` feature) on the
+//! kinematic statistics, a stronger learner on them (which also fits the model's own trees).
 //! And one from pixels ([`pixel`], with the `train` feature): a DeepTL-style CNN + LSTM on
 //! bird's-eye rasters of the frames, the kind of model the paper compares against.
 
 use crate::clip::Clip;
 use crate::config::GraphConfig;
 use crate::graph::GraphTensors;
+use crate::kinematics::CORRIDOR_LANE_WIDTHS;
 use crate::metrics::Confusion;
 use crate::vocab::{NodeType, Relation};
 
 #[cfg(feature = "train")]
 pub mod boosted;
-pub mod kinematic;
 pub mod logistic;
 #[cfg(feature = "train")]
 pub mod pixel;
-pub mod summary;
+pub mod relation_profile;
 
-/// Half-width of the ego's lane corridor, in lane widths: a vehicle whose centre is laterally
-/// closer than this counts as ahead of or behind the ego (so target-lane vehicles count during the
-/// change). Picked once, from three tried (0.9 lane widths, touching widths, touching + 0.5 m).
-pub const CORRIDOR_LANE_WIDTHS: f64 = 0.9;
-/// Strength of the learned baseline's L2 penalty on the standardised summary's weights: picked
+/// Strength of the logistic baselines' L2 penalty on the standardised inputs' weights: picked
 /// from four tried (0.003, 0.01, 0.03, 0.1) on `1043-syn`'s splits (AUC 0.822–0.833).
-pub const SUMMARY_L2: f64 = 0.03;
+pub const LOGISTIC_L2: f64 = 0.03;
 /// Metres over which the baseline's risk falls from about 0.73 to 0.27 around the threshold.
 const SOFTNESS_M: f64 = 1.0;
 

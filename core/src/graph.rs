@@ -10,9 +10,9 @@ mod attributes;
 
 use attributes::{Motion, Vehicle, node_attributes, pair_attributes, wrap_angle};
 
-use crate::baseline::kinematic::{FrameKinematics, frame_kinematics};
 use crate::clip::{Clip, Object};
 use crate::config::{GraphConfig, LaneMode, PairMode};
+use crate::kinematics::{FrameKinematics, frame_kinematics};
 use crate::vocab::{NodeType, Relation};
 
 /// Names of the three lane nodes, left to right, relative to the ego's lane.
@@ -95,7 +95,7 @@ pub struct SceneGraph {
     pub node_attributes: Vec<[f32; NODE_ATTRIBUTES]>,
     /// [`EDGE_ATTRIBUTES`] of every edge in insertion order; empty without attributes.
     pub edge_attributes: Vec<[f32; EDGE_ATTRIBUTES]>,
-    /// What the frame says about the ego's surroundings, for a clip summary; `None` without
+    /// What the frame says about the ego's surroundings, for the clip's kinematic statistics; `None` without
     /// attributes.
     pub frame: Option<FrameKinematics>,
 }

@@ -10,6 +10,7 @@ pub mod consensus;
 pub mod graph;
 pub mod image;
 pub mod import;
+pub mod kinematics;
 pub mod labels;
 pub mod parse;
 pub mod raster;

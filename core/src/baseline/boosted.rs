@@ -1,19 +1,24 @@
 //! Gradient-boosted decision trees (the `gbdt` crate) with class-balanced weights: the stronger
-//! learned baseline of `scenerisk eval`, on the same kinematic summaries as the regression.
-//! Every tree sees every clip and every feature (no sampling), so a fit is deterministic.
+//! learned baseline of `scenerisk eval`, on the same kinematic statistics as the regression, and
+//! the fitting of the model's own trees ([`kinematic_trees`]), which the model then scores as
+//! tensors. Every tree sees every clip and every feature (no sampling), so a fit is
+//! deterministic.
 
 use gbdt::config::Config;
 use gbdt::decision_tree::{Data, DataVec};
 use gbdt::gradient_boost::GBDT;
 
-use crate::model::train::class_weights;
-use crate::model::trees::Tree;
+use burn::prelude::Device;
+
+use crate::model::batch::kinematic_statistics;
+use crate::model::train::{Dataset, class_weights};
+use crate::model::trees::{KinematicTrees, Tree};
 
 /// Boosting rounds, chosen with the other settings on validation data (`1043-syn --seed 11`, see
 /// `docs/evaluation.md`): 24 settings of rounds, depth, shrinkage and leaf size scored within
 /// 0.002 ROC AUC of one another, and the cheapest of the best was kept.
 pub const ROUNDS: usize = 100;
-/// Depth of every tree: pairs of summary values, no more.
+/// Depth of every tree: pairs of statistics, no more.
 pub const DEPTH: u32 = 2;
 /// Shrinkage (learning rate) of every tree's output.
 pub const SHRINKAGE: f32 = 0.1;
@@ -159,6 +164,18 @@ impl StoredTree {
     }
 }
 
+/// The model's `rounds` trees ([`KinematicTrees`]) on `device`, fitted to the scaled kinematic
+/// statistics ([`kinematic_statistics`]) and labels of `data`, both classes weighing the same.
+pub fn kinematic_trees(data: &Dataset, rounds: usize, device: &Device) -> KinematicTrees {
+    let rows: Vec<Vec<f64>> = data
+        .clips
+        .iter()
+        .map(|c| kinematic_statistics(c).into_iter().map(f64::from).collect())
+        .collect();
+    let (trees, bias) = BoostedTrees::fit_rounds(&rows, &data.labels, rounds).tables();
+    KinematicTrees::new(&trees, bias, crate::kinematics::STATISTICS_LEN, device)
+}
+
 /// A row as the trees read it.
 fn features(row: &[f64]) -> Vec<f32> {
     row.iter().map(|&v| v as f32).collect()
@@ -200,14 +217,14 @@ mod tests {
 
     #[test]
     fn the_tables_as_tensors_give_the_risks_of_the_trees() {
-        use crate::model::trees::SummaryTrees;
+        use crate::model::trees::KinematicTrees;
         use burn::prelude::*;
         let (rows, labels) = interaction(300, 3);
         let fitted = BoostedTrees::fit_rounds(&rows, &labels, 40);
         let (tables, bias) = fitted.tables();
         assert_eq!(tables.len(), 40);
         let device = crate::model::device::inference_device();
-        let trees = SummaryTrees::new(&tables, bias, 3, &device);
+        let trees = KinematicTrees::new(&tables, bias, 3, &device);
         let values: Vec<f32> = rows.iter().flat_map(|r| features(r)).collect();
         let margins = trees.forward(Tensor::from_data(TensorData::new(values, [rows.len(), 3]), &device));
         let margins = margins.into_data().try_to_vec::<f32>().unwrap();

@@ -15,8 +15,8 @@ use std::ops::Range;
 
 use burn::prelude::*;
 
-use crate::baseline::kinematic::{KINEMATIC_SUMMARY_LEN, scaled_summary};
 use crate::graph::{EDGE_ATTRIBUTES, GraphTensors, KINEMATIC_FEATURES, NODE_ATTRIBUTES};
+use crate::kinematics::{STATISTICS_LEN, scaled_statistics};
 use crate::vocab::{NodeType, Relation};
 
 /// Host-side layout of a batch: what the tensors in [`GraphBatch`] were built from.
@@ -102,10 +102,9 @@ pub struct GraphBatch {
     pub slot_empty: Tensor<2, Bool>,
     /// 1 for real frames, 0 for padding, `[B, T_max]`.
     pub frame_mask: Tensor<2>,
-    /// Every clip's scaled kinematic summary of its frames
-    /// ([`crate::baseline::kinematic::scaled_summary`]), `[B, KINEMATIC_SUMMARY_LEN]`; zeros
-    /// for a clip whose graphs lack [`GraphTensors::frame`].
-    pub clip_summary: Tensor<2>,
+    /// Every clip's scaled kinematic statistics ([`kinematic_statistics`]),
+    /// `[B, STATISTICS_LEN]`; zeros for a clip whose graphs lack [`GraphTensors::frame`].
+    pub kinematic_statistics: Tensor<2>,
     /// Index of every clip's last frame, `[B]`.
     pub last_frame: Tensor<1, Int>,
     /// `layout.frame_graph` as a tensor, `[B * T_max]`; `None` where every slot has its own graph.
@@ -212,7 +211,7 @@ impl GraphBatch {
             .flat_map(|&len| (0..t_max).map(move |t| if t < len { 1.0 } else { 0.0 }))
             .collect();
         let last: Vec<i64> = lengths.iter().map(|&len| len as i64 - 1).collect();
-        let summaries: Vec<f32> = clips.iter().flat_map(|c| clip_summary(c)).collect();
+        let statistics: Vec<f32> = clips.iter().flat_map(|c| kinematic_statistics(c)).collect();
         let ints = |v: Vec<i64>, len: usize| Tensor::<1, Int>::from_data(TensorData::new(v, [len]), device);
         let layout = BatchLayout {
             clips: clips.len(),
@@ -246,7 +245,7 @@ impl GraphBatch {
             slot_empty: Tensor::from_data(TensorData::new(slot_empty, [graphs, n_max]), device),
             frame_mask: Tensor::from_data(TensorData::new(frame_mask, [clips.len(), t_max]), device),
             last_frame: ints(last, clips.len()),
-            clip_summary: Tensor::from_data(TensorData::new(summaries, [clips.len(), KINEMATIC_SUMMARY_LEN]), device),
+            kinematic_statistics: Tensor::from_data(TensorData::new(statistics, [clips.len(), STATISTICS_LEN]), device),
             frame_graph: (!own_graphs).then(|| {
                 let slots = layout.frame_graph.len();
                 ints(layout.frame_graph.iter().map(|&g| g as i64).collect(), slots)
@@ -418,12 +417,12 @@ struct EdgeBlocks {
     block_size: usize,
 }
 
-/// The scaled kinematic summary of a clip's frames; zeros unless every frame carries its
-/// [`GraphTensors::frame`].
-pub fn clip_summary(frames: &[GraphTensors]) -> Vec<f32> {
+/// The scaled kinematic statistics of a clip's frames ([`scaled_statistics`]); zeros unless
+/// every frame carries its [`GraphTensors::frame`].
+pub fn kinematic_statistics(frames: &[GraphTensors]) -> Vec<f32> {
     match frames.iter().map(|g| g.frame).collect::<Option<Vec<_>>>() {
-        Some(frames) => scaled_summary(&frames),
-        None => vec![0.0; KINEMATIC_SUMMARY_LEN],
+        Some(frames) => scaled_statistics(&frames),
+        None => vec![0.0; STATISTICS_LEN],
     }
 }
 

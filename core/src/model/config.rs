@@ -59,7 +59,7 @@ pub enum Temporal {
     LstmAttn,
 }
 
-/// The risk model's configuration; `ModelConfig::new()` is the paper's best configuration.
+/// The network's configuration; `ModelConfig::new()` is the paper's best configuration.
 #[derive(Config, Debug, PartialEq)]
 pub struct ModelConfig {
     /// Number of MR-GCN layers (0 = the paper's "No MR-GCN": one dense layer on node features).
@@ -106,37 +106,15 @@ pub struct ModelConfig {
     /// The relational layer.
     #[config(default = "Conv::MrGcn")]
     pub conv: Conv,
-    /// Hybrid readout (not in the paper): the classifier also reads the clip's kinematic summary
-    /// (`baseline::kinematic::scaled_summary`, from graphs built with attributes) beside the
-    /// temporal model's clip embedding (off: the clip embedding alone).
+    /// Hybrid readout (not in the paper): the classifier also reads the clip's kinematic
+    /// statistics ([`crate::kinematics::scaled_statistics`], from graphs built with attributes)
+    /// beside the temporal model's clip embedding (off: the clip embedding alone).
     #[config(default = false)]
     pub clip_summary: bool,
-    /// Probability of hiding a clip's whole summary from the classifier in a training step
+    /// Probability of hiding a clip's kinematic statistics from the classifier in a training step
     /// (`clip_summary` only; inverted dropout per clip), so the graph path must carry the risk too.
     #[config(default = 0.0)]
     pub summary_dropout: f64,
-    /// Scale a summary the classifier is shown in a training step by `1 / (1 - summary_dropout)`,
-    /// as inverted dropout does (on, as before this option): off, it trains on the summary at the
-    /// scale inference shows it.
-    #[config(default = true)]
-    pub rescale_shown_summary: bool,
-    /// Ensemble size (not in the paper): this many models of this configuration, initialised and
-    /// trained apart (each on its own loss) in one file; their logits, α and β are averaged.
-    #[config(default = 1)]
-    pub members: usize,
-    /// Gradient-boosted trees of depth 2 on the clip summary (not in the paper; `clip_summary`
-    /// only): this many, fitted on the training clips once the network is trained, their risk
-    /// margin averaged with the network's (0: none).
-    #[config(default = 0)]
-    pub summary_trees: usize,
-    /// Calibration of the final risk margin (not in the paper): the risk is
-    /// σ(`calibration_scale` · margin + `calibration_shift`), fitted on held-out clips once the
-    /// model is trained (`model::calibration`; 1 and 0: the margin as trained).
-    #[config(default = 1.0)]
-    pub calibration_scale: f64,
-    /// The shift of the calibration's affine map (see `calibration_scale`).
-    #[config(default = 0.0)]
-    pub calibration_shift: f64,
 }
 
 impl ModelConfig {
@@ -157,10 +135,9 @@ impl ModelConfig {
 
     /// Beyond the paper, for graphs of [`crate::GraphConfig::kinematic`]: the node and edge
     /// attributes read by two edge-conditioned layers of 32 units, attention over the nodes and
-    /// attention over the frames, a classifier that also reads the clip's kinematic summary,
-    /// hidden from it in half the training steps so that α stays faithful, and 100
-    /// gradient-boosted trees on that summary whose risk margin is averaged with the network's
-    /// (chosen on validation data: see `docs/model-card.md`).
+    /// attention over the frames, and a classifier that also reads the clip's kinematic
+    /// statistics, hidden from it in half the training steps so that α stays faithful (chosen on
+    /// validation data: see `docs/model-card.md`).
     pub fn kinematic() -> Self {
         Self {
             hidden: 32,
@@ -171,7 +148,6 @@ impl ModelConfig {
             conv: Conv::Edge,
             clip_summary: true,
             summary_dropout: 0.5,
-            summary_trees: 100,
             ..Self::new()
         }
     }
@@ -202,10 +178,10 @@ impl ModelConfig {
         ]
     }
 
-    /// Width of the classifier's input beyond the clip embedding: the clip summary, if read.
-    pub fn summary_dim(&self) -> usize {
+    /// Width of the classifier's input beyond the clip embedding: the kinematic statistics, if read.
+    pub fn statistics_dim(&self) -> usize {
         if self.clip_summary {
-            crate::baseline::kinematic::KINEMATIC_SUMMARY_LEN
+            crate::kinematics::STATISTICS_LEN
         } else {
             0
         }
@@ -234,25 +210,10 @@ impl ModelConfig {
                 self.relations
             ));
         }
-        if !(1..=8).contains(&self.members) {
-            return Err(format!("members must be 1..=8, got {}", self.members));
-        }
         if !(0.0..1.0).contains(&self.summary_dropout) {
             return Err(format!(
                 "summary_dropout must be in [0, 1), got {}",
                 self.summary_dropout
-            ));
-        }
-        if self.summary_trees > 1000 || (self.summary_trees > 0 && !self.clip_summary) {
-            return Err(format!(
-                "summary_trees must be 0..=1000 and needs clip_summary, got {} (clip_summary {})",
-                self.summary_trees, self.clip_summary
-            ));
-        }
-        if !(self.calibration_scale.is_finite() && self.calibration_scale > 0.0 && self.calibration_shift.is_finite()) {
-            return Err(format!(
-                "calibration_scale must be finite and above 0 and calibration_shift finite, got {} and {}",
-                self.calibration_scale, self.calibration_shift
             ));
         }
         if !(0.0..1.0).contains(&self.dropout) {

@@ -1,4 +1,4 @@
-//! Per-clip predictions with the attention that explains them, split out of a batch's tensors.
+//! Per-clip risks with the attention that explains them, read back from a batch's tensors.
 
 use std::collections::BTreeMap;
 
@@ -6,12 +6,12 @@ use burn::prelude::*;
 use serde::Serialize;
 
 use super::batch::BatchLayout;
-use super::{GraphBatch, RiskModel};
+use super::Ensemble;
 use crate::clip::Clip;
 use crate::graph::{GraphTensors, SceneGraph};
 use crate::wire::{FrameAttention, Prediction};
 
-/// One clip's prediction and attention.
+/// One clip's risk and attention, by node index.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Explanation {
     /// Probability that the clip is risky.
@@ -54,7 +54,8 @@ impl Explanation {
     }
 
     /// The prediction of `clip`, whose scene graphs are `graphs`: what every caller of the
-    /// model hands on, from [`RiskModel::explain`] and [`RiskModel::explain_async`] alike.
+    /// model hands on, from [`Ensemble::explanations`] and [`Ensemble::explanations_async`]
+    /// alike.
     pub fn prediction(&self, clip: &Clip, graphs: &[SceneGraph]) -> Prediction {
         Prediction {
             clip_id: Some(clip.clip_id.clone()),
@@ -115,15 +116,9 @@ impl HostOutput {
     }
 }
 
-impl RiskModel {
-    /// The inference batch of `clips` on `device`: repeated frames share their graph
-    /// ([`GraphBatch::sharing_repeats`], comparing kinematics where the model reads them).
-    pub fn batch(&self, clips: &[&[GraphTensors]], device: &Device) -> GraphBatch {
-        GraphBatch::sharing_repeats(clips, self.config.kinematic || self.config.attributes, device)
-    }
-
+impl Ensemble {
     /// The risk of every clip, in batches of `batch_size`, on `device`.
-    pub fn predict(&self, clips: &[&[GraphTensors]], batch_size: usize, device: &Device) -> Vec<f32> {
+    pub fn risks(&self, clips: &[&[GraphTensors]], batch_size: usize, device: &Device) -> Vec<f32> {
         clips
             .chunks(batch_size.max(1))
             .flat_map(|chunk| host(self.forward(&self.batch(chunk, device)).risk))
@@ -144,8 +139,8 @@ impl RiskModel {
             .collect()
     }
 
-    /// The prediction and attention of every clip of one batch, on `device`.
-    pub fn explain(&self, clips: &[&[GraphTensors]], device: &Device) -> Vec<Explanation> {
+    /// The risk and attention of every clip of one batch, on `device`.
+    pub fn explanations(&self, clips: &[&[GraphTensors]], device: &Device) -> Vec<Explanation> {
         let batch = self.batch(clips, device);
         let out = self.forward(&batch);
         let host_output = HostOutput {
@@ -157,8 +152,9 @@ impl RiskModel {
         host_output.split(&batch.layout)
     }
 
-    /// [`Self::explain`] reading the results back without blocking, as WebGPU in a browser needs.
-    pub async fn explain_async(&self, clips: &[&[GraphTensors]], device: &Device) -> Result<Vec<Explanation>, String> {
+    /// [`Self::explanations`] reading the results back without blocking, as WebGPU in a browser
+    /// needs.
+    pub async fn explanations_async(&self, clips: &[&[GraphTensors]], device: &Device) -> Result<Vec<Explanation>, String> {
         let batch = self.batch(clips, device);
         let out = self.forward(&batch);
         let scores = match out.node_scores {

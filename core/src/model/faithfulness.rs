@@ -5,7 +5,7 @@
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::RiskModel;
+use super::Ensemble;
 use crate::clip::Clip;
 use crate::config::GraphConfig;
 use crate::graph::{GraphError, GraphTensors, SceneGraph};
@@ -34,7 +34,7 @@ fn tensors(clip: &Clip, graph: &GraphConfig) -> Result<Vec<GraphTensors>, GraphE
         .collect())
 }
 
-impl RiskModel {
+impl Ensemble {
     /// The risk drops of removing `clip`'s top-α vehicle and a random kept one (drawn with
     /// `seed`), on graphs built with `graph`; `None` when the model attends to no vehicle or kept
     /// no second one to compare with.
@@ -47,7 +47,7 @@ impl RiskModel {
     ) -> Result<Option<RemovalDrop>, GraphError> {
         let graphs = SceneGraph::of_clip(clip, graph)?;
         let frames: Vec<GraphTensors> = graphs.iter().map(SceneGraph::tensors).collect();
-        let Some(explanation) = self.explain(&[frames.as_slice()], device).pop() else {
+        let Some(explanation) = self.explanations(&[frames.as_slice()], device).pop() else {
             return Ok(None);
         };
         let prediction = explanation.prediction(clip, &graphs);
@@ -68,7 +68,7 @@ impl RiskModel {
         let random = others[Rng::new(seed).below(others.len())].clone();
         let without = |id: &str| -> Result<Vec<GraphTensors>, GraphError> { tensors(&clip.without_object(id), graph) };
         let (no_top, no_random) = (without(&top)?, without(&random)?);
-        let risks = self.predict(&[no_top.as_slice(), no_random.as_slice()], 2, device);
+        let risks = self.risks(&[no_top.as_slice(), no_random.as_slice()], 2, device);
         Ok(Some(RemovalDrop {
             clip_id: clip.clip_id.clone(),
             top,

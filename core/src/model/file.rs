@@ -2,11 +2,18 @@
 //! config, free-form metadata), then burn's burnpack record of the parameters.
 
 use burn::module::{Module, Param, ParamId};
+use burn::nn::Linear;
 use burn::prelude::*;
 use burn::store::ModuleRecord;
 use serde::{Deserialize, Serialize};
 
-use super::{ModelConfig, RiskModel, device};
+use super::dropout::Dropout;
+use super::edge::EdgeLayer;
+use super::mrgcn::MrGcnLayer;
+use super::pool::Pool;
+use super::temporal::TemporalModel;
+use super::trees::KinematicTrees;
+use super::{Ensemble, EnsembleConfig, ModelConfig, RiskModel, device};
 use crate::config::GraphConfig;
 use crate::vocab::{NodeType, Relation};
 
@@ -34,7 +41,7 @@ const ADDED_OPTIONS: &[&str] = &[
 /// Adds the [`ADDED_OPTIONS`] a header's model config lacks, with their default values, and the
 /// relation count, which files from before it was an option take from their relation vocabulary.
 fn fill_added_options(header: &mut serde_json::Value) {
-    let defaults = serde_json::to_value(ModelConfig::new()).unwrap_or_default();
+    let defaults = serde_json::to_value(EnsembleConfig::single(ModelConfig::new())).unwrap_or_default();
     let relations = header.get("relations").and_then(|r| r.as_array()).map(Vec::len);
     let Some(model) = header.get_mut("model").and_then(|m| m.as_object_mut()) else {
         return;
@@ -54,8 +61,8 @@ fn fill_added_options(header: &mut serde_json::Value) {
 pub struct ModelHeader {
     /// [`FORMAT_VERSION`] of the writer.
     pub format_version: u32,
-    /// The model's hyper-parameters.
-    pub model: ModelConfig,
+    /// The model's shape: its networks' hyper-parameters, members, trees and calibration.
+    pub model: EnsembleConfig,
     /// The node-type names in one-hot order.
     pub node_types: Vec<String>,
     /// The relation names in id order.
@@ -105,9 +112,10 @@ fn relation_names() -> Vec<String> {
 }
 
 impl ModelHeader {
-    /// A header for `model` with this build's vocabularies (the first `model.relations` relations).
-    pub fn new(model: ModelConfig, graph: GraphConfig, metadata: serde_json::Value) -> Self {
-        let known_relations = model.relations;
+    /// A header for `model` with this build's vocabularies (the first `model.network.relations`
+    /// relations).
+    pub fn new(model: EnsembleConfig, graph: GraphConfig, metadata: serde_json::Value) -> Self {
+        let known_relations = model.network.relations;
         Self {
             format_version: FORMAT_VERSION,
             model,
@@ -135,7 +143,7 @@ impl ModelHeader {
             return Err(mismatch("node type", &self.node_types, node_types));
         }
         // Relations are only ever appended: a file may know the first `model.relations` of them.
-        let known = self.relations.len() == self.model.relations && all_relations.starts_with(&self.relations);
+        let known = self.relations.len() == self.model.network.relations && all_relations.starts_with(&self.relations);
         if !known {
             return Err(mismatch("relation", &self.relations, all_relations));
         }
@@ -143,11 +151,67 @@ impl ModelHeader {
     }
 }
 
+/// The parameters as format version 1 lays them out: the first member's network at the root
+/// (the fields of [`RiskModel`], in its order), the other members under `members`, the trees
+/// under `trees`. A record's keys are these paths and its ids their order, so this layout is the
+/// file's.
+#[derive(Module, Debug)]
+struct StoredParams {
+    layers: Vec<MrGcnLayer>,
+    edge_layers: Vec<EdgeLayer>,
+    node_mlp: Option<Linear>,
+    pool: Pool,
+    temporal: TemporalModel,
+    head: Linear,
+    out: Linear,
+    members: Vec<RiskModel>,
+    trees: Option<KinematicTrees>,
+}
+
+impl From<Ensemble> for StoredParams {
+    fn from(ensemble: Ensemble) -> Self {
+        let mut members = ensemble.members.into_iter();
+        let first = members.next().expect("an ensemble has at least one member");
+        Self {
+            layers: first.layers,
+            edge_layers: first.edge_layers,
+            node_mlp: first.node_mlp,
+            pool: first.pool,
+            temporal: first.temporal,
+            head: first.head,
+            out: first.out,
+            members: members.collect(),
+            trees: ensemble.trees,
+        }
+    }
+}
+
+impl StoredParams {
+    /// The ensemble of `config` these parameters belong to.
+    fn into_ensemble(self, config: &EnsembleConfig) -> Ensemble {
+        let first = RiskModel {
+            layers: self.layers,
+            edge_layers: self.edge_layers,
+            node_mlp: self.node_mlp,
+            pool: self.pool,
+            temporal: self.temporal,
+            head: self.head,
+            out: self.out,
+            dropout: Dropout::new(config.network.dropout),
+            config: config.network.clone(),
+        };
+        Ensemble {
+            members: std::iter::once(first).chain(self.members).collect(),
+            trees: self.trees,
+            calibration: config.calibration,
+        }
+    }
+}
+
 /// Serialises `model` with `header` into the bytes of a model file.
-pub fn to_bytes(model: &RiskModel, header: &ModelHeader) -> Result<Vec<u8>, ModelFileError> {
+pub fn to_bytes(model: &Ensemble, header: &ModelHeader) -> Result<Vec<u8>, ModelFileError> {
     let json = serde_json::to_vec(header).map_err(|e| ModelFileError::Corrupt(e.to_string()))?;
-    let record = model
-        .clone()
+    let record = StoredParams::from(model.clone())
         .map(&mut NumberParams(0))
         .into_record()
         .into_bytes()
@@ -173,7 +237,7 @@ impl burn::module::ModuleMapper for NumberParams {
 }
 
 /// Reads a model file's bytes onto `device`: the model (in inference mode) and its header.
-pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<(RiskModel, ModelHeader), ModelFileError> {
+pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<(Ensemble, ModelHeader), ModelFileError> {
     let rest = bytes.strip_prefix(MAGIC).ok_or(ModelFileError::Magic)?;
     let corrupt = |e: &dyn std::fmt::Display| ModelFileError::Corrupt(e.to_string());
     let (len, rest) = rest
@@ -197,10 +261,14 @@ pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<(RiskModel, ModelHead
         ModuleRecord::from_bytes(burn::tensor::Bytes::from_bytes_vec(record.to_vec())).map_err(|e| corrupt(&e))?;
     // The file's weights replace the initial ones; holding the RNG keeps their draws out of the
     // stream of a training on another thread.
-    let model = header
-        .model
-        .init(&device::held(device.clone()))
+    let params = StoredParams::from(header.model.init(&device::held(device.clone())))
         .try_load_record(record)
         .map_err(|e| corrupt(&e))?;
-    Ok((model.with_all_relations().valid(), header))
+    let model = params.into_ensemble(&header.model);
+    let model = Ensemble {
+        members: model.members.into_iter().map(|m| m.with_all_relations().valid()).collect(),
+        trees: model.trees.map(|t| t.valid()),
+        ..model
+    };
+    Ok((model, header))
 }

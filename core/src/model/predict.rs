@@ -1,10 +1,12 @@
 //! The one prediction path: a model file's model and header, and a clip in, a [`Prediction`] out
 //! (clip → scene graphs → tensors → forward pass → attention by node id). The CLI, the web app
-//! and its WebGPU module all predict through a [`Predictor`].
+//! and its WebGPU module all predict through a [`Predictor`]: `predict`, `predict_batch` and
+//! `predict_async` give [`Prediction`]s, `explanations` the graphs and attention by node index
+//! that `scenerisk explain` draws.
 
 use burn::prelude::Device;
 
-use super::RiskModel;
+use super::Ensemble;
 use super::explain::Explanation;
 use super::file::{ModelFileError, ModelHeader, from_bytes};
 use crate::clip::Clip;
@@ -32,14 +34,14 @@ pub struct Explained {
 
 /// A loaded model with the header it was stored with, on the device it runs on.
 pub struct Predictor {
-    model: RiskModel,
+    model: Ensemble,
     header: ModelHeader,
     device: Device,
 }
 
 impl Predictor {
     /// A predictor for `model` (with its file `header`) on `device`.
-    pub fn new(model: RiskModel, header: ModelHeader, device: Device) -> Self {
+    pub fn new(model: Ensemble, header: ModelHeader, device: Device) -> Self {
         Self { model, header, device }
     }
 
@@ -55,19 +57,19 @@ impl Predictor {
     }
 
     /// The model.
-    pub fn model(&self) -> &RiskModel {
+    pub fn model(&self) -> &Ensemble {
         &self.model
     }
 
-    /// The graphs and raw outputs of `clips`, in one forward pass.
-    pub fn explain(&self, clips: &[Clip]) -> Result<Vec<Explained>, GraphError> {
+    /// The graphs and attention by node index of `clips`, in one forward pass.
+    pub fn explanations(&self, clips: &[Clip]) -> Result<Vec<Explained>, GraphError> {
         let graphs: Vec<Vec<SceneGraph>> = clips
             .iter()
             .map(|c| SceneGraph::of_clip(c, &self.header.graph))
             .collect::<Result<_, _>>()?;
         let tensors: Vec<Vec<GraphTensors>> = graphs.iter().map(|g| frame_tensors(g)).collect();
         let refs: Vec<&[GraphTensors]> = tensors.iter().map(Vec::as_slice).collect();
-        let explanations = self.model.explain(&refs, &self.device);
+        let explanations = self.model.explanations(&refs, &self.device);
         Ok(graphs
             .into_iter()
             .zip(explanations)
@@ -79,7 +81,7 @@ impl Predictor {
     pub fn predict_batch(&self, clips: &[Clip]) -> Result<Vec<Prediction>, GraphError> {
         Ok(clips
             .iter()
-            .zip(self.explain(clips)?)
+            .zip(self.explanations(clips)?)
             .map(|(clip, e)| e.explanation.prediction(clip, &e.graphs))
             .collect())
     }
@@ -95,7 +97,7 @@ impl Predictor {
         let graphs = SceneGraph::of_clip(clip, &self.header.graph)?;
         let mut one = self
             .model
-            .explain_async(&[frame_tensors(&graphs).as_slice()], &self.device)
+            .explanations_async(&[frame_tensors(&graphs).as_slice()], &self.device)
             .await
             .map_err(PredictError::ReadBack)?;
         let explanation = one.pop().expect("one explanation per clip");

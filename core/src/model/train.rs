@@ -51,10 +51,9 @@ pub struct TrainConfig {
     /// paper does; without, every clip counts the same.
     #[config(default = true)]
     pub balance_classes: bool,
-    /// Train this many models one after the other (seeds `seed`, `seed + 1`, …, each selected on
-    /// a validation split of its own) and average their outputs in one model
-    /// ([`RiskModel::ensemble`]; unlike [`ModelConfig::members`], trained together). Not in the
-    /// paper.
+    /// Train this many networks one after the other (seeds `seed`, `seed + 1`, …, each selected
+    /// on a validation split of its own) and average their outputs in one model
+    /// ([`super::Ensemble`]). Not in the paper.
     #[config(default = 1)]
     pub independent_members: usize,
     /// Share of the training clips set aside (stratified, before anything is trained) to
@@ -155,11 +154,12 @@ pub struct EpochStats {
     pub selected: bool,
 }
 
-/// A trained model and how it got there.
+/// A trained model (a [`RiskModel`] from [`train`]; an ensemble of such runs) and how it got
+/// there.
 #[derive(Debug, Clone)]
-pub struct Trained {
+pub struct Trained<M = RiskModel> {
     /// The selected model, in inference mode on the inference device.
-    pub model: RiskModel,
+    pub model: M,
     /// The epoch it was selected at.
     pub best_epoch: usize,
     /// Every epoch's losses.
@@ -257,11 +257,6 @@ impl Batches {
     }
 }
 
-/// Mean weighted loss of `model` (inference mode) over `data`'s labels, in batches of `batch_size`.
-pub fn dataset_loss(model: &RiskModel, data: &Dataset, weights: [f32; 2], batch_size: usize) -> f64 {
-    Batches::new(data, batch_size, false).loss(model, weights)
-}
-
 /// One optimiser over one model: what a training run steps. It holds the seeded training device
 /// (see [`device::HeldDevice`]) for its lifetime, so trainings in one process run one at a time.
 pub struct Trainer {
@@ -275,18 +270,12 @@ pub struct Trainer {
 }
 
 impl Trainer {
-    /// A fresh model of `model` on the training device, seeded with `train.seed`: its network
-    /// alone, since its summary trees are fitted once the network is trained
-    /// ([`super::trees::SummaryTrees::fit`]).
+    /// A fresh network of `model` on the training device, seeded with `train.seed`.
     pub fn new(model: &ModelConfig, train: &TrainConfig, weights: [f32; 2]) -> Self {
         let device = device::seeded(device::training_device(), train.seed);
         let decay = WeightDecayConfig::new(train.weight_decay);
-        let network = ModelConfig {
-            summary_trees: 0,
-            ..model.clone()
-        };
         Self {
-            model: network.init(&device),
+            model: model.init(&device),
             device,
             optim: AdamConfig::new().with_weight_decay(Some(decay)).init(),
             lr: train.lr,
@@ -329,16 +318,10 @@ impl Trainer {
         total: f32,
     ) -> (f32, GradientsParams) {
         let batch = GraphBatch::new(clips, &self.device);
-        let out = model.forward(&batch);
-        // Every member fits its own loss (one member: the model's loss as it always was).
-        let k = out.member_logits.len();
-        let losses = out
-            .member_logits
-            .into_iter()
-            .map(|logits| weighted_cross_entropy_over(logits, targets, self.weights, total));
-        let loss = losses.reduce(|a, b| a + b).expect("a model has a member");
+        let logits = model.forward(&batch).logits;
+        let loss = weighted_cross_entropy_over(logits, targets, self.weights, total);
         let grads = loss.backward();
-        let value = loss.into_scalar::<f32>() / k as f32;
+        let value = loss.into_scalar::<f32>();
         (value, GradientsParams::from_grads(grads, model))
     }
 

@@ -1,8 +1,8 @@
-//! Gradient-boosted trees on the clip summary as part of the model (not in the paper): every tree
-//! of depth 2 as tensors, so that every backend (WebGPU included) scores them in the forward pass
-//! beside the graph network. The trees are fitted after the network, on its training clips'
-//! summaries (`baseline::boosted`, with the `train` feature); a model file stores them as
-//! parameters, and inference needs no tree library.
+//! Gradient-boosted trees on the clip's kinematic statistics as part of the model (not in the
+//! paper): every tree of depth 2 as tensors, so that every backend (WebGPU included) scores them
+//! in the forward pass beside the networks. The trees are fitted after the networks, on their
+//! training clips (`baseline::boosted::kinematic_trees`, with the `train` feature); a model file
+//! stores them as parameters, and inference needs no tree library.
 
 use burn::module::Param;
 use burn::prelude::*;
@@ -16,7 +16,7 @@ pub const LEAVES: usize = 4;
 /// leaves all hold its value.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tree {
-    /// The summary value each split reads (root, left child, right child).
+    /// The statistic each split reads (root, left child, right child).
     pub features: [usize; SPLITS],
     /// A value below a split's threshold goes left, any other right.
     pub thresholds: [f32; SPLITS],
@@ -35,10 +35,10 @@ impl Tree {
     }
 }
 
-/// The trees' risk margin (logit of "risky") of every clip summary.
+/// The trees' risk margin (logit of "risky") of every clip's kinematic statistics.
 #[derive(Module, Debug)]
-pub struct SummaryTrees {
-    /// `[summary length, trees * SPLITS]`: column `s` is the one-hot of the value split `s` reads.
+pub struct KinematicTrees {
+    /// `[statistics, trees * SPLITS]`: column `s` is the one-hot of the statistic split `s` reads.
     pub select: Param<Tensor<2>>,
     /// `[1, trees * SPLITS]`: every split's threshold.
     pub thresholds: Param<Tensor<2>>,
@@ -48,21 +48,21 @@ pub struct SummaryTrees {
     pub bias: Param<Tensor<1>>,
 }
 
-impl SummaryTrees {
-    /// `trees` trees that add nothing to a margin of 0, over summaries of `summary_len` values
-    /// (the shape a model file's parameters load into).
-    pub fn zeros(trees: usize, summary_len: usize, device: &Device) -> Self {
+impl KinematicTrees {
+    /// `trees` trees that add nothing to a margin of 0, over `statistics` values per clip (the
+    /// shape a model file's parameters load into).
+    pub fn zeros(trees: usize, statistics: usize, device: &Device) -> Self {
         Self {
-            select: Param::from_tensor(Tensor::zeros([summary_len, trees * SPLITS], device)),
+            select: Param::from_tensor(Tensor::zeros([statistics, trees * SPLITS], device)),
             thresholds: Param::from_tensor(Tensor::zeros([1, trees * SPLITS], device)),
             leaves: Param::from_tensor(Tensor::zeros([trees, LEAVES], device)),
             bias: Param::from_tensor(Tensor::zeros([1], device)),
         }
     }
 
-    /// The tensors of `trees` over summaries of `summary_len` values, after margin `bias`.
-    pub fn new(trees: &[Tree], bias: f32, summary_len: usize, device: &Device) -> Self {
-        let mut select = vec![0.0f32; summary_len * trees.len() * SPLITS];
+    /// The tensors of `trees` over `statistics` values per clip, after margin `bias`.
+    pub fn new(trees: &[Tree], bias: f32, statistics: usize, device: &Device) -> Self {
+        let mut select = vec![0.0f32; statistics * trees.len() * SPLITS];
         let columns = trees.len() * SPLITS;
         for (t, tree) in trees.iter().enumerate() {
             for (s, &feature) in tree.features.iter().enumerate() {
@@ -73,32 +73,18 @@ impl SummaryTrees {
         let leaves: Vec<f32> = trees.iter().flat_map(|t| t.leaves).collect();
         let tensor = |values: Vec<f32>, shape: [usize; 2]| Tensor::from_data(TensorData::new(values, shape), device);
         Self {
-            select: Param::from_tensor(tensor(select, [summary_len, columns])),
+            select: Param::from_tensor(tensor(select, [statistics, columns])),
             thresholds: Param::from_tensor(tensor(thresholds, [1, columns])),
             leaves: Param::from_tensor(tensor(leaves, [trees.len(), LEAVES])),
             bias: Param::from_tensor(Tensor::from_data(TensorData::new(vec![bias], [1]), device)),
         }
     }
 
-    /// `rounds` trees fitted to the scaled clip summaries ([`super::batch::clip_summary`]) and
-    /// labels of `data`, both classes weighing the same (`baseline::boosted`).
-    #[cfg(feature = "train")]
-    pub fn fit(data: &super::train::Dataset, rounds: usize, device: &Device) -> Self {
-        let rows: Vec<Vec<f64>> = data
-            .clips
-            .iter()
-            .map(|c| super::batch::clip_summary(c).into_iter().map(f64::from).collect())
-            .collect();
-        let fitted = crate::baseline::boosted::BoostedTrees::fit_rounds(&rows, &data.labels, rounds);
-        let (trees, bias) = fitted.tables();
-        Self::new(&trees, bias, crate::baseline::kinematic::KINEMATIC_SUMMARY_LEN, device)
-    }
-
-    /// The margin `[B]` of summaries `[B, summary length]`: the bias plus every tree's leaf.
-    pub fn forward(&self, summary: Tensor<2>) -> Tensor<1> {
-        let [b, _] = summary.dims();
+    /// The margin `[B]` of statistics `[B, statistics]`: the bias plus every tree's leaf.
+    pub fn forward(&self, statistics: Tensor<2>) -> Tensor<1> {
+        let [b, _] = statistics.dims();
         let [trees, _] = self.leaves.dims();
-        let values = summary.matmul(self.select.val());
+        let values = statistics.matmul(self.select.val());
         let right = values
             .greater_equal(self.thresholds.val())
             .float()
@@ -136,16 +122,16 @@ mod tests {
             thresholds: [0.5, 0.0, 1.0],
             leaves: [1.0, 2.0, 3.0, 4.0],
         };
-        let trees = SummaryTrees::new(&[tree.clone(), tree], 0.25, 3, &device());
+        let trees = KinematicTrees::new(&[tree.clone(), tree], 0.25, 3, &device());
         let rows = [[0.0, -1.0, 9.0], [0.4, 0.0, 9.0], [0.5, 9.0, 0.9], [2.0, -9.0, 1.0]];
-        let summary = Tensor::from_data(TensorData::new(rows.concat(), [4, 3]), &device());
-        let margins = trees.forward(summary).into_data().try_to_vec::<f32>().unwrap();
+        let statistics = Tensor::from_data(TensorData::new(rows.concat(), [4, 3]), &device());
+        let margins = trees.forward(statistics).into_data().try_to_vec::<f32>().unwrap();
         assert_eq!(margins, vec![2.25, 4.25, 6.25, 8.25]);
     }
 
     #[test]
     fn zero_trees_give_a_zero_margin() {
-        let trees = SummaryTrees::zeros(5, 3, &device());
+        let trees = KinematicTrees::zeros(5, 3, &device());
         let margins = trees.forward(Tensor::ones([2, 3], &device()));
         assert_eq!(margins.into_data().try_to_vec::<f32>().unwrap(), vec![0.0, 0.0]);
     }

@@ -1,7 +1,8 @@
-//! A fixed-length summary of a clip's scene graphs, for the learned baseline: how close the
-//! vehicles related to the ego came, split by whether they share one of its lanes and whether
-//! they are ahead, behind or beyond `near` (no direction), over the clip and over six stretches
-//! of it; how often each distance relation occurred; how often the ego straddled two lanes.
+//! A fixed-length profile of the distance relations in a clip's scene graphs, for the learned
+//! graph baseline: how close the vehicles related to the ego came, split by whether they share
+//! one of its lanes and whether they are ahead, behind or beyond `near` (no direction), over the
+//! clip and over six stretches of it; how often each distance relation occurred; how often the
+//! ego straddled two lanes.
 //!
 //! Only what the graphs state (node types, relations, lane membership), never positions.
 
@@ -13,11 +14,11 @@ use crate::vocab::Relation;
 pub const STRETCHES: usize = 6;
 /// Where a related vehicle is: ahead of the ego, behind it, or beyond `near` (no direction).
 const PLACES: usize = 3;
-/// Number of values in a [`graph_summary`].
-pub const SUMMARY_LEN: usize = 2 * PLACES * (STRETCHES + 2) + 2 * Relation::DISTANCE.len() + STRETCHES + 2;
+/// Number of values in a [`relation_profile`].
+pub const RELATION_PROFILE_LEN: usize = 2 * PLACES * (STRETCHES + 2) + 2 * Relation::DISTANCE.len() + STRETCHES + 2;
 
-/// One frame as the summary reads it.
-struct FrameSummary {
+/// One frame as the profile reads it.
+struct FrameRelations {
     /// Closest `closeness` per (shares a lane, place): 5 for `near_collision` … 1 for
     /// `visible`, 0 when no such vehicle.
     closest: [[f64; PLACES]; 2],
@@ -29,7 +30,7 @@ struct FrameSummary {
     vehicles: usize,
 }
 
-/// The summary of `graphs` (the frames of one clip, node 0 the ego): [`SUMMARY_LEN`] values,
+/// The relation profile of `graphs` (the frames of one clip, node 0 the ego): [`RELATION_PROFILE_LEN`] values,
 /// zero for a clip without frames.
 ///
 /// Layout: for shares-a-lane in (no, yes), for place in (ahead, behind, beyond `near`): the
@@ -38,12 +39,12 @@ struct FrameSummary {
 /// (no, yes) the fraction of frames with such a vehicle; then the fraction of frames in which the
 /// ego straddles two lanes, per stretch and over the clip; last the mean number of related
 /// vehicles.
-pub fn graph_summary(graphs: &[GraphTensors]) -> Vec<f64> {
-    let frames: Vec<FrameSummary> = graphs.iter().map(frame_summary).collect();
+pub fn relation_profile(graphs: &[GraphTensors]) -> Vec<f64> {
+    let frames: Vec<FrameRelations> = graphs.iter().map(frame_relations).collect();
     let n = frames.len().max(1) as f64;
     let stretch = |t: usize| t * STRETCHES / frames.len();
-    let fraction = |pick: &dyn Fn(&FrameSummary) -> bool| frames.iter().filter(|f| pick(f)).count() as f64 / n;
-    let mut out = Vec::with_capacity(SUMMARY_LEN);
+    let fraction = |pick: &dyn Fn(&FrameRelations) -> bool| frames.iter().filter(|f| pick(f)).count() as f64 / n;
+    let mut out = Vec::with_capacity(RELATION_PROFILE_LEN);
     for shares in 0..2 {
         for place in 0..PLACES {
             let mut per_stretch = [0.0f64; STRETCHES];
@@ -69,14 +70,14 @@ pub fn graph_summary(graphs: &[GraphTensors]) -> Vec<f64> {
     out.extend((0..STRETCHES).map(|s| straddling[s] as f64 / frames_in[s].max(1) as f64));
     out.push(fraction(&|f| f.straddles));
     out.push(frames.iter().map(|f| f.vehicles as f64).sum::<f64>() / n);
-    debug_assert_eq!(out.len(), SUMMARY_LEN);
+    debug_assert_eq!(out.len(), RELATION_PROFILE_LEN);
     out
 }
 
-/// What [`graph_summary`] reads off one frame.
-fn frame_summary(graph: &GraphTensors) -> FrameSummary {
+/// What [`relation_profile`] reads off one frame.
+fn frame_relations(graph: &GraphTensors) -> FrameRelations {
     let lanes = ego_lanes(graph);
-    let mut frame = FrameSummary {
+    let mut frame = FrameRelations {
         closest: [[0.0; PLACES]; 2],
         relations: [[false; 2]; Relation::DISTANCE.len()],
         straddles: lanes.len() > 1,
@@ -109,18 +110,18 @@ mod tests {
     use super::*;
     use crate::baseline::tests::two_lane_graph;
 
-    /// Index of the clip-wide closeness of (shares, place) in the summary.
+    /// Index of the clip-wide closeness of (shares, place) in the profile.
     fn clip_closest(shares: usize, place: usize) -> usize {
         (shares * PLACES + place) * (STRETCHES + 2) + STRETCHES
     }
 
     #[test]
-    fn the_summary_separates_lane_sharers_from_other_vehicles() {
+    fn the_profile_separates_lane_sharers_from_other_vehicles() {
         // Car 1 `near` (closeness 2) shares the ego's lane, car 2 `super_near` (4) is beside it;
         // neither has a direction, so both are beyond-near in place.
         let frames = vec![two_lane_graph(4); 12];
-        let s = graph_summary(&frames);
-        assert_eq!(s.len(), SUMMARY_LEN);
+        let s = relation_profile(&frames);
+        assert_eq!(s.len(), RELATION_PROFILE_LEN);
         assert_eq!(s[clip_closest(1, 2)], 2.0, "the lane sharer");
         assert_eq!(s[clip_closest(0, 2)], 4.0, "the car in the next lane");
         assert_eq!(s[clip_closest(1, 0)], 0.0, "nothing ahead");
@@ -129,8 +130,8 @@ mod tests {
         assert_eq!(s[relations + 2], 1.0);
         assert_eq!(s[relations + 7], 1.0);
         assert_eq!(s[relations], 0.0);
-        assert_eq!(s[SUMMARY_LEN - 1], 2.0, "two related vehicles per frame");
-        assert_eq!(s[SUMMARY_LEN - 2], 0.0, "the ego never straddles");
+        assert_eq!(s[RELATION_PROFILE_LEN - 1], 2.0, "two related vehicles per frame");
+        assert_eq!(s[RELATION_PROFILE_LEN - 2], 0.0, "the ego never straddles");
     }
 
     #[test]
@@ -141,14 +142,14 @@ mod tests {
             frame.edges[Relation::IsIn.id()] = vec![(0, 3), (1, 3), (2, 3)];
             frame.edges[Relation::FrontLeft.id()] = vec![(2, 0)];
         }
-        let s = graph_summary(&frames);
+        let s = relation_profile(&frames);
         let ahead = clip_closest(1, 0) - STRETCHES;
         assert_eq!(&s[ahead..ahead + STRETCHES], &[0.0, 0.0, 0.0, 0.0, 0.0, 4.0]);
         assert_eq!(s[ahead + STRETCHES + 1], 2.0 / 12.0, "in 2 of 12 frames");
     }
 
     #[test]
-    fn an_empty_clip_summarises_to_zeros() {
-        assert_eq!(graph_summary(&[]), vec![0.0; SUMMARY_LEN]);
+    fn an_empty_clip_profiles_to_zeros() {
+        assert_eq!(relation_profile(&[]), vec![0.0; RELATION_PROFILE_LEN]);
     }
 }

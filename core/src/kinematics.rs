@@ -1,19 +1,23 @@
-//! A fixed-length summary of a clip's raw frames, for the learned kinematic baseline: how the ego
-//! and the vehicles around it moved — bumper gaps ahead and behind in the ego's lane corridor,
-//! closing speeds, time-to-collision, time headway (and their inverses, which grow with the
-//! danger instead of flattening at a cap), the ego's speed and acceleration, how many vehicles
-//! came within 10 and 25 m — each as its minimum, maximum and mean over the clip and its
-//! mean over the first and the last third; then the largest deceleration rate to avoid a crash,
-//! the largest deceleration of the ego and of its followers, and the smallest footprint gap.
+//! What a clip's raw frames say about the ego's motion and its surroundings, read by the scene
+//! graphs of the `kinematic` encoding, by the model's hybrid readout and by the kinematic
+//! baselines: per frame ([`FrameKinematics`]) bumper gaps ahead and behind in the ego's lane
+//! corridor, closing speeds, time-to-collision, time headway (and their inverses, which grow with
+//! the danger instead of flattening at a cap), the ego's speed and acceleration, how many vehicles
+//! came within 10 and 25 m; per clip ([`clip_statistics`]) each of them as its minimum, maximum
+//! and mean over the clip and its mean over the first and the last third, then the largest
+//! deceleration rate to avoid a crash, the largest deceleration of the ego and of its followers,
+//! and the smallest footprint gap.
 //!
-//! Positions and speeds straight from the clip, none of the scene graph: a yardstick for what a
-//! simple learner gets from the same frames the graphs are built from.
+//! Positions and speeds straight from the clip, none of the scene graph.
 
-use super::CORRIDOR_LANE_WIDTHS;
 use serde::Serialize;
 
 use crate::clip::{Clip, Object};
 
+/// Half-width of the ego's lane corridor, in lane widths: a vehicle whose centre is laterally
+/// closer than this counts as ahead of or behind the ego (so target-lane vehicles count during the
+/// change). Picked once, from three tried (0.9 lane widths, touching widths, touching + 0.5 m).
+pub const CORRIDOR_LANE_WIDTHS: f64 = 0.9;
 /// Gaps are capped at this (m): no vehicle in the corridor reads as this far.
 const GAP_CAP_M: f64 = 60.0;
 /// Time-to-collision and headway are capped at this (s): not closing reads as this long.
@@ -23,11 +27,11 @@ const INVERSE_CAP_PER_S: f64 = 10.0;
 /// Per-frame quantities summarised.
 const QUANTITIES: usize = 15;
 /// Statistics of each quantity: minimum, maximum, mean, mean of the first and of the last third.
-const STATISTICS: usize = 5;
-/// Number of values in a [`kinematic_summary`].
-pub const KINEMATIC_SUMMARY_LEN: usize = QUANTITIES * STATISTICS + 4;
+const PER_QUANTITY: usize = 5;
+/// Number of values in a [`clip_statistics`].
+pub const STATISTICS_LEN: usize = QUANTITIES * PER_QUANTITY + 4;
 
-/// Fixed scales of the summary's values as the model reads them ([`scaled_summary`]): one per
+/// Fixed scales of the statistics as the model reads them ([`scaled_statistics`]): one per
 /// quantity (gaps and the footprint gap 60 m, closing speeds 10 m/s, times 10 s, the ego's speed
 /// 30 m/s, vehicles within 10 / 25 m 5 / 10, inverse times 1/s, decelerations 5 m/s², DRAC
 /// 10 m/s²).
@@ -41,7 +45,7 @@ const EXTRA_SCALES: [f64; 4] = [10.0, 5.0, 5.0, 60.0];
 const SCALED_CLIP: f64 = 5.0;
 
 /// What one frame says about the ego and its surroundings (the scene graphs of the `kinematic`
-/// encoding carry it, so a model can read the clip's summary).
+/// encoding carry it, so a model can read the clip's statistics).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct FrameKinematics {
     /// [`QUANTITIES`] values: gap ahead, gap behind, closing speed ahead, closing speed behind,
@@ -58,23 +62,23 @@ pub struct FrameKinematics {
     follower_decel: f64,
 }
 
-/// The summary of `clip`: [`KINEMATIC_SUMMARY_LEN`] finite values (zeros for a clip whose ego
+/// The kinematic statistics of `clip`: [`STATISTICS_LEN`] finite values (zeros for a clip whose ego
 /// is in no frame).
-pub fn kinematic_summary(clip: &Clip) -> Vec<f64> {
+pub fn clip_statistics(clip: &Clip) -> Vec<f64> {
     let frames: Vec<FrameKinematics> = (0..clip.frames.len())
         .filter_map(|i| frame_kinematics(clip, i))
         .collect();
-    summarise(&frames)
+    statistics(&frames)
 }
 
-/// The summary of a clip's frames (as [`kinematic_summary`]): each quantity's minimum, maximum,
+/// The statistics of a clip's frames (as [`clip_statistics`]): each quantity's minimum, maximum,
 /// mean and means over the first and last third, then the largest DRAC, ego and follower
 /// decelerations and the smallest footprint gap.
-pub fn summarise(frames: &[FrameKinematics]) -> Vec<f64> {
+pub fn statistics(frames: &[FrameKinematics]) -> Vec<f64> {
     if frames.is_empty() {
-        return vec![0.0; KINEMATIC_SUMMARY_LEN];
+        return vec![0.0; STATISTICS_LEN];
     }
-    let mut out = Vec::with_capacity(KINEMATIC_SUMMARY_LEN);
+    let mut out = Vec::with_capacity(STATISTICS_LEN);
     let n = frames.len();
     let third = n.div_ceil(3);
     let mean = |values: &[f64]| values.iter().sum::<f64>() / values.len().max(1) as f64;
@@ -94,14 +98,14 @@ pub fn summarise(frames: &[FrameKinematics]) -> Vec<f64> {
     out
 }
 
-/// [`summarise`] with every value divided by its fixed scale and clipped to ±5: the clip summary
-/// a model with `clip_summary` reads (no statistics of the training data, so nothing to store).
-pub fn scaled_summary(frames: &[FrameKinematics]) -> Vec<f32> {
+/// [`statistics`] with every value divided by its fixed scale and clipped to ±5: what a model
+/// with `clip_summary` reads (nothing fitted to the training data, so nothing to store).
+pub fn scaled_statistics(frames: &[FrameKinematics]) -> Vec<f32> {
     let scales = QUANTITY_SCALES
         .iter()
-        .flat_map(|&s| [s; STATISTICS])
+        .flat_map(|&s| [s; PER_QUANTITY])
         .chain(EXTRA_SCALES);
-    summarise(frames)
+    statistics(frames)
         .iter()
         .zip(scales)
         .map(|(v, s)| (v / s).clamp(-SCALED_CLIP, SCALED_CLIP) as f32)
@@ -215,29 +219,29 @@ mod tests {
                 {"id":"lead","class":"car","x":15.5,"y":0,"heading":0,"speed":15,"length":4,"width":2}]}]}"#
             .replace('\n', "");
         let clip = crate::parse_clip_line("test", 1, &line).unwrap();
-        let summary = kinematic_summary(&clip);
-        assert_eq!(summary.len(), KINEMATIC_SUMMARY_LEN);
-        assert!(summary.iter().all(|v| v.is_finite()));
+        let stats = clip_statistics(&clip);
+        assert_eq!(stats.len(), STATISTICS_LEN);
+        assert!(stats.iter().all(|v| v.is_finite()));
         // Gap ahead: min over the frames is 9.5 m (frame 1), max 10 m (frame 0).
-        assert!((summary[0] - 9.5).abs() < 1e-9 && (summary[1] - 10.0).abs() < 1e-9);
+        assert!((stats[0] - 9.5).abs() < 1e-9 && (stats[1] - 10.0).abs() < 1e-9);
         // Closing speed ahead 5 m/s throughout; TTC ahead min 9.5 / 5 = 1.9 s.
-        assert!((summary[2 * STATISTICS + 2] - 5.0).abs() < 1e-9);
-        assert!((summary[4 * STATISTICS] - 1.9).abs() < 1e-9);
+        assert!((stats[2 * PER_QUANTITY + 2] - 5.0).abs() < 1e-9);
+        assert!((stats[4 * PER_QUANTITY] - 1.9).abs() < 1e-9);
         // Inverse TTC ahead at most 5 / 9.5 per second; the ego's inverse headway at least 20 / 10.
-        assert!((summary[11 * STATISTICS + 1] - 5.0 / 9.5).abs() < 1e-9);
-        assert!((summary[13 * STATISTICS] - 2.0).abs() < 1e-9);
+        assert!((stats[11 * PER_QUANTITY + 1] - 5.0 / 9.5).abs() < 1e-9);
+        assert!((stats[13 * PER_QUANTITY] - 2.0).abs() < 1e-9);
         // No one behind: the gap reads as the cap, its inverse TTC as 0.
-        assert_eq!(summary[STATISTICS], GAP_CAP_M);
-        assert_eq!(summary[12 * STATISTICS + 1], 0.0);
+        assert_eq!(stats[PER_QUANTITY], GAP_CAP_M);
+        assert_eq!(stats[12 * PER_QUANTITY + 1], 0.0);
         // DRAC: 25 / (2 · 9.5).
-        assert!((summary[QUANTITIES * STATISTICS] - 25.0 / 19.0).abs() < 1e-9);
+        assert!((stats[QUANTITIES * PER_QUANTITY] - 25.0 / 19.0).abs() < 1e-9);
     }
 
     /// The ego brakes from 20 to 19 m/s in 0.1 s while a follower 8 m behind brakes by 3 m/s:
-    /// frame 0 holds both decelerations, the summary their largest, and the scaled summary
+    /// frame 0 holds both decelerations, the statistics their largest, and the scaled statistics
     /// divides by the fixed scales and clips.
     #[test]
-    fn decelerations_belong_to_the_frame_before_and_the_scaled_summary_clips() {
+    fn decelerations_belong_to_the_frame_before_and_the_scaled_statistics_clips() {
         let line = r#"{"clip_id":"c","source":"test","fps":10,"lane_width_m":3.5,"lanes":[{"id":0,"y_center_m":0}],"ego_id":"ego","frames":[
             {"t":0,"objects":[
                 {"id":"ego","class":"car","x":0,"y":0,"heading":0,"speed":20,"length":4,"width":2},
@@ -254,15 +258,15 @@ mod tests {
         let last = frame_kinematics(&clip, 1).unwrap();
         assert_eq!((last.ego_decel, last.follower_decel), (0.0, 0.0));
         let frames = [first, last];
-        let summary = summarise(&frames);
-        assert_eq!(summary, kinematic_summary(&clip));
-        let extras = QUANTITIES * STATISTICS;
-        assert!((summary[extras + 1] - 10.0).abs() < 1e-9 && (summary[extras + 2] - 30.0).abs() < 1e-9);
-        let scaled = scaled_summary(&frames);
-        assert_eq!(scaled.len(), KINEMATIC_SUMMARY_LEN);
+        let stats = statistics(&frames);
+        assert_eq!(stats, clip_statistics(&clip));
+        let extras = QUANTITIES * PER_QUANTITY;
+        assert!((stats[extras + 1] - 10.0).abs() < 1e-9 && (stats[extras + 2] - 30.0).abs() < 1e-9);
+        let scaled = scaled_statistics(&frames);
+        assert_eq!(scaled.len(), STATISTICS_LEN);
         // Ego speed (quantity 8) at most 20 m/s over a 30 m/s scale; the follower's 30 m/s² over
         // 5 m/s² clipped to 5; DRAC (hundreds of m/s², the gap all but closed) clipped to 5.
-        assert!((scaled[8 * STATISTICS + 1] - 20.0 / 30.0).abs() < 1e-6);
+        assert!((scaled[8 * PER_QUANTITY + 1] - 20.0 / 30.0).abs() < 1e-6);
         assert_eq!((scaled[extras], scaled[extras + 2]), (5.0, 5.0));
         assert!((scaled[extras + 1] - 2.0).abs() < 1e-6);
     }
