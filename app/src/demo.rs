@@ -141,7 +141,7 @@ pub fn Demo() -> impl IntoView {
             let result = async {
                 let engine = infer::engine().await?;
                 let t0 = infer::now_ms();
-                let r = engine.explain(&c)?;
+                let r = engine.predict(&c)?;
                 Ok::<_, String>((r, infer::now_ms() - t0))
             };
             match result.await {

@@ -65,8 +65,8 @@ impl Engine {
         self.0.header()
     }
 
-    /// Risk and attention of one clip.
-    pub fn explain(&self, clip: &Clip) -> Result<Prediction, String> {
+    /// The prediction (risk and attention) of one clip.
+    pub fn predict(&self, clip: &Clip) -> Result<Prediction, String> {
         self.0.predict(clip).map_err(|e| e.to_string())
     }
 }

@@ -126,7 +126,7 @@ async fn reveal_of(
     };
     let engine = infer::engine_at(&model_url).await?;
     let t0 = infer::now_ms();
-    let r = engine.explain(&a.clip)?;
+    let r = engine.predict(&a.clip)?;
     Ok((
         r,
         format!(

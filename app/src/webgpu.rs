@@ -35,7 +35,7 @@ extern "C" {
     #[wasm_bindgen(method, catch)]
     async fn load_model(this: &Module, bytes: &[u8]) -> Result<JsValue, JsValue>;
     #[wasm_bindgen(method, catch)]
-    async fn explain(this: &Module, clip: &str) -> Result<JsValue, JsValue>;
+    async fn predict(this: &Module, clip: &str) -> Result<JsValue, JsValue>;
 }
 
 thread_local! {
@@ -75,7 +75,7 @@ pub async fn run(clip: &Clip) -> Result<(Prediction, f64), String> {
     let m = module().await?;
     let json = serde_json::to_string(clip).map_err(|e| e.to_string())?;
     let t0 = infer::now_ms();
-    let answer = m.explain(&json).await.map_err(|e| message(&e))?;
+    let answer = m.predict(&json).await.map_err(|e| message(&e))?;
     let ms = infer::now_ms() - t0;
     let text = answer.as_string().ok_or("the WebGPU module returned no text")?;
     let reveal = serde_json::from_str(&text).map_err(|e| format!("bad answer from the WebGPU module: {e}"))?;
@@ -137,7 +137,7 @@ pub fn WebGpuPanel(clip: Signal<Option<Arc<Clip>>>, on_run: Callback<(Arc<Predic
         status.set("Running on WebGPU (the first run loads the module and compiles shaders)…".into());
         spawn_local(async move {
             let compared = async {
-                let cpu = infer::engine().await?.explain(&c)?;
+                let cpu = infer::engine().await?.predict(&c)?;
                 let (gpu, ms) = run(&c).await?;
                 let differences = largest_differences(&gpu, &cpu);
                 let risk = gpu.risk_f32();

@@ -77,7 +77,7 @@ async fn the_player_shows_the_frame_image_with_boxes_coloured_like_the_bev() {
         boxes: boxes.iter().cloned().collect(),
     });
     assert!(scenerisk_core::validate::validate_clip(&clip).is_empty());
-    let reveal = Arc::new(Engine::from_bytes(MODEL).unwrap().explain(&clip).unwrap());
+    let reveal = Arc::new(Engine::from_bytes(MODEL).unwrap().predict(&clip).unwrap());
     let clip = Arc::new(clip);
     let shown = RwSignal::new(None::<Arc<scenerisk_app::infer::Prediction>>);
     let frame = RwSignal::new(0_usize);

@@ -36,7 +36,7 @@ fn the_bundled_model_explains_every_sample_clip() {
     let mut highlighted = 0;
     for clip in samples() {
         let t0 = scenerisk_app::infer::now_ms();
-        let r = engine.explain(&clip).expect("explains");
+        let r = engine.predict(&clip).expect("predicts");
         console_log!(
             "{}: risk {:.3} in {:.1} ms",
             clip.clip_id,
@@ -110,7 +110,7 @@ fn dragging_a_vehicle_moves_it_and_the_model_rescores() {
         .unwrap()
         .id
         .clone();
-    let before = engine.explain(&clip).unwrap().risk;
+    let before = engine.predict(&clip).unwrap().risk;
     let later = clip.frames[5].object(&id).unwrap().clone();
     demo::move_object(&mut clip, 0, &id, ego.x + 3.0, ego.y, false);
     let moved = clip.frames[0].object(&id).unwrap();
@@ -121,7 +121,7 @@ fn dragging_a_vehicle_moves_it_and_the_model_rescores() {
         (clip.frames[5].object(&id).unwrap().x - (later.x + 1.0)).abs() < 1e-9,
         "whole trajectory shifted"
     );
-    let after = engine.explain(&clip).unwrap().risk;
+    let after = engine.predict(&clip).unwrap().risk;
     console_log!("what-if: risk {before:.3} -> {after:.3}");
     assert!(after.is_finite());
 }
@@ -155,7 +155,7 @@ fn rgb_of(colour: &str) -> [f64; 3] {
 #[wasm_bindgen_test]
 fn the_reveal_colours_the_asked_vehicle_reddest_where_it_matters_and_the_ego_apart() {
     let clip = samples().into_iter().find(|c| c.clip_id == "sim7-00001").unwrap();
-    let r = Engine::from_bytes(MODEL).unwrap().explain(&clip).unwrap();
+    let r = Engine::from_bytes(MODEL).unwrap().predict(&clip).unwrap();
     let top = r.top_vehicle(&clip).expect("a vehicle is asked about");
     // The frame where the asked vehicle weighs most: it leads that frame and tops the colour scale.
     let best = (0..clip.frames.len())
@@ -333,7 +333,7 @@ fn a_ringed_vehicle_beyond_the_view_gets_a_marker_at_that_end() {
 #[wasm_bindgen_test]
 fn the_whole_clip_shading_keeps_the_attended_vehicle_marked_in_every_frame() {
     let clip = samples().remove(0);
-    let r = Engine::from_bytes(MODEL).unwrap().explain(&clip).unwrap();
+    let r = Engine::from_bytes(MODEL).unwrap().predict(&clip).unwrap();
     let top = r.top_vehicle(&clip).expect("a vehicle is asked about");
     let scale = Scale::new(&r, &clip, Shading::WholeClip).unwrap();
     for (f, frame) in clip.frames.iter().enumerate() {
@@ -394,7 +394,7 @@ fn the_canvas_keeps_the_ego_purple_and_colours_vehicles_by_attention_after_the_r
     let (ox, oy) = view.to_px(&clip, 0, other.x - other.length / 4.0, other.y + other.width / 4.0);
     assert_eq!(&pixel(&canvas, ox, oy)[..3], &[0x1f, 0x77, 0xb4], "class colour blind");
     let engine = Engine::from_bytes(MODEL).unwrap();
-    let r = engine.explain(&clip).unwrap();
+    let r = engine.predict(&clip).unwrap();
     draw::draw(&canvas, &view, &clip, 0, Some(&r), Shading::PerFrame);
     assert_eq!(
         &pixel(&canvas, px, py)[..3],
@@ -470,7 +470,7 @@ async fn the_keyboard_selects_a_vehicle_moves_it_and_rescores() {
     let on_drag = Callback::new(move |d: player::Drag| {
         let mut edited = (*clip.get_untracked().unwrap()).clone();
         demo::move_object(&mut edited, 0, &d.id, d.x, d.y, false);
-        let risk = engine.explain(&edited).unwrap().risk_f32();
+        let risk = engine.predict(&edited).unwrap().risk_f32();
         risks.update(|r| r.push(risk));
         clip.set(Some(Arc::new(edited)));
     });
@@ -607,8 +607,8 @@ fn a_speed_edit_changes_one_frame_or_the_whole_trajectory_and_the_change_reads_i
     }
     let engine = Engine::from_bytes(MODEL).unwrap();
     let (before, after) = (
-        engine.explain(&start).unwrap().risk,
-        engine.explain(&whole).unwrap().risk,
+        engine.predict(&start).unwrap().risk,
+        engine.predict(&whole).unwrap().risk,
     );
     console_log!("speed what-if: {before:.4} -> {after:.4}");
     assert_ne!(before, after, "the model reads speeds");

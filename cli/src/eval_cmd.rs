@@ -4,8 +4,8 @@ use crate::output::outln;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use scenerisk_core::baseline::kinematic::kinematic_summary;
-use scenerisk_core::baseline::summary::graph_summary;
+use scenerisk_core::baseline::relation_profile::relation_profile;
+use scenerisk_core::kinematics::clip_statistics;
 use scenerisk_core::baseline::{Vehicles, closest_relation_m, min_corridor_gap_m};
 use scenerisk_core::metrics::{Metrics, ReliabilityBin, expected_calibration_error, mean_sd, reliability};
 use scenerisk_core::model::faithfulness::{Faithfulness, RemovalDrop};
@@ -175,8 +175,8 @@ impl Labelled {
             None => purpose.to_owned(),
         };
         require_both_classes(path, &data.labels, min, &purpose)?;
-        let graphs = data.clips.iter().map(|g| graph_summary(g)).collect();
-        let kinematics = clips.iter().map(kinematic_summary).collect();
+        let graphs = data.clips.iter().map(|g| relation_profile(g)).collect();
+        let kinematics = clips.iter().map(clip_statistics).collect();
         Ok(Self {
             clips,
             data,
@@ -295,7 +295,7 @@ impl Report<'_> {
 /// Trains on `train` and predicts `test` (whose clips are `test_clips`, for `--faithfulness`); a
 /// worker process reports the run on stderr as it ends.
 fn train_and_predict(
-    (config, graph): (&ModelConfig, &GraphConfig),
+    (config, trees, graph): (&ModelConfig, usize, &GraphConfig),
     args: &Args,
     train_config: &TrainConfig,
     (train, test): (&Dataset, &Dataset),
@@ -303,11 +303,11 @@ fn train_and_predict(
     label: &str,
 ) -> Result<RunResult, CliError> {
     let show_bar = args.worker.is_none();
-    let (trained, _, _) = fit(config, train_config, &args.train, train, Some(test), label, show_bar);
+    let (trained, _, _) = fit((config, trees), train_config, &args.train, train, Some(test), label, show_bar);
     let clips: Vec<&[GraphTensors]> = test.clips.iter().map(Vec::as_slice).collect();
     let risk = trained
         .model
-        .predict(&clips, train_config.batch_size, &device::inference_device());
+        .risks(&clips, train_config.batch_size, &device::inference_device());
     if !show_bar {
         let m = Metrics::of(&test.labels, &risk);
         let line = format!(
@@ -342,7 +342,7 @@ fn train_and_predict(
 /// Runs the baseline and every requested configuration and prints per-split lines and the summary.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let configs = args.graph.configs(&args.model, &args.train)?;
-    let (graph, best, train_config) = (configs.graph, configs.model, configs.train);
+    let (graph, best, train_config, trees) = (configs.graph, configs.model, configs.train, configs.trees);
     let loading = (&graph, train_config.mirror);
     let rows = if args.ablation {
         best.ablation()
@@ -405,7 +405,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
             ..train_config.clone()
         };
         let sets = (&data.subset(train), &test_data.subset(test));
-        train_and_predict((config, &graph), args, &seeded, sets, &test_clips, &label)
+        train_and_predict((config, trees, &graph), args, &seeded, sets, &test_clips, &label)
     };
     let jobs = args.jobs as usize;
     if let (Some(worker), Some(out)) = (args.worker, &args.worker_out) {

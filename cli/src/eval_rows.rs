@@ -6,7 +6,7 @@ use crate::output::outln;
 use scenerisk_core::baseline::boosted::{BoostedTrees, DEPTH, ROUNDS};
 use scenerisk_core::baseline::logistic::Logistic;
 use scenerisk_core::baseline::pixel::PixelConfig;
-use scenerisk_core::baseline::{GapThreshold, SUMMARY_L2};
+use scenerisk_core::baseline::{GapThreshold, LOGISTIC_L2};
 use scenerisk_core::metrics::{Metrics, ReliabilityBin, mean_sd};
 use scenerisk_core::model::ModelConfig;
 use scenerisk_core::model::faithfulness::Faithfulness;
@@ -111,7 +111,7 @@ pub(crate) fn learned_baseline_row(
 ) -> RowResult {
     let name = LEARNED_BASELINES[b];
     let mut row = RowResult {
-        l2: Some(SUMMARY_L2),
+        l2: Some(LOGISTIC_L2),
         ..empty_row(name, None)
     };
     for (split, (train, test)) in splits.iter().enumerate() {
@@ -119,10 +119,10 @@ pub(crate) fn learned_baseline_row(
             train_set.pick(|s| &s.summaries[b], train),
             test_set.pick(|s| &s.summaries[b], test),
         );
-        let model = Logistic::fit(&train_rows, &train_labels, SUMMARY_L2);
+        let model = Logistic::fit(&train_rows, &train_labels, LOGISTIC_L2);
         let risk: Vec<f32> = test_rows.iter().map(|r| model.risk(r)).collect();
         let m = Metrics::of(&test_labels, &risk);
-        print_split(name, split, &m, &format!("l2 {SUMMARY_L2}"));
+        print_split(name, split, &m, &format!("l2 {LOGISTIC_L2}"));
         row.splits.push(m);
     }
     row

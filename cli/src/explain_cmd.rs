@@ -48,7 +48,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let predictor = load_model(&args.model)?;
     let clip = args.chosen.load()?;
     let explained = predictor
-        .explain(std::slice::from_ref(&clip))
+        .explanations(std::slice::from_ref(&clip))
         .map_err(|e| e.to_string())?
         .pop()
         .ok_or("no explanation")?;

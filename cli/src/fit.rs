@@ -5,33 +5,34 @@ use indicatif::{ProgressBar, ProgressStyle};
 use scenerisk_core::GraphTensors;
 use scenerisk_core::metrics::{expected_calibration_error, reliability};
 use scenerisk_core::model::calibration::{Calibration, CalibrationKind, log_loss};
+use scenerisk_core::baseline::boosted::kinematic_trees;
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trained, train};
-use scenerisk_core::model::trees::SummaryTrees;
-use scenerisk_core::model::{ModelConfig, RiskModel, device};
+use scenerisk_core::model::{Ensemble, ModelConfig, device};
 use scenerisk_core::split::{Rng, stratified_split};
 use serde::Serialize;
 
 use crate::opts::TrainArgs;
 
-/// Trains on `data` with `config`, selecting on a stratified validation split of it, or on `test`
-/// with `--paper-selection`; with [`TrainConfig::independent_members`] N, N such runs (seeds
-/// `seed`, `seed + 1`, …, each with a validation split of its own) averaged in one model, whose
-/// selected epoch and history are the first run's; with [`ModelConfig::summary_trees`], the trees
-/// fitted on all of `data` once the network is trained. With `args.calibration` (not `none`) and
+/// Trains networks of `model` on `data` with `config`, selecting on a stratified validation split
+/// of it, or on `test` with `--paper-selection`; with [`TrainConfig::independent_members`] N, N
+/// such runs (seeds `seed`, `seed + 1`, …, each with a validation split of its own) averaged in
+/// one [`Ensemble`], whose selected epoch and history are the first run's; with `trees` above 0,
+/// that many trees on the kinematic statistics fitted on all of `data` once the networks are
+/// trained. With `args.calibration` (not `none`) and
 /// [`TrainConfig::calibration_frac`] above 0, that stratified share of `data` is first set aside
 /// from all of this (no network trains or selects on it, no tree is fitted on it), and the
 /// finished model's risk margin is calibrated on it ([`Calibrated`]). Also returns every run's [`Run`] and the
 /// calibration. With `show_bar`, progress shows as a bar prefixed by `label`; without, not at all
 /// (for worker processes, whose bars would garble one another).
 pub fn fit(
-    model: &ModelConfig,
+    (model, trees): (&ModelConfig, usize),
     config: &TrainConfig,
     args: &TrainArgs,
     data: &Dataset,
     test: Option<&Dataset>,
     label: &str,
     show_bar: bool,
-) -> (Trained, Vec<Run>, Option<Calibrated>) {
+) -> (Trained<Ensemble>, Vec<Run>, Option<Calibrated>) {
     let calibrating = args.calibration != CalibrationKind::None && config.calibration_frac > 0.0;
     let Some((rest, held_out)) = calibrating.then(|| {
         stratified_split(
@@ -40,10 +41,10 @@ pub fn fit(
             &mut Rng::new(config.seed ^ 0xCA11),
         )
     }) else {
-        let (trained, runs) = fit_uncalibrated(model, config, args, data, test, label, show_bar);
+        let (trained, runs) = fit_uncalibrated((model, trees), config, args, data, test, label, show_bar);
         return (trained, runs, None);
     };
-    let (trained, runs) = fit_uncalibrated(model, config, args, &data.subset(&rest), test, label, show_bar);
+    let (trained, runs) = fit_uncalibrated((model, trees), config, args, &data.subset(&rest), test, label, show_bar);
     let calibrated = Calibrated::fit(args.calibration, &trained.model, &data.subset(&held_out));
     let trained = Trained {
         model: trained.model.with_calibration(calibrated.calibration),
@@ -54,14 +55,14 @@ pub fn fit(
 
 /// What [`fit`] does before the calibration, on all of `data`.
 fn fit_uncalibrated(
-    model: &ModelConfig,
+    (model, trees): (&ModelConfig, usize),
     config: &TrainConfig,
     args: &TrainArgs,
     data: &Dataset,
     test: Option<&Dataset>,
     label: &str,
     show_bar: bool,
-) -> (Trained, Vec<Run>) {
+) -> (Trained<Ensemble>, Vec<Run>) {
     let trained: Vec<Trained> = (0..config.independent_members.max(1))
         .map(|k| {
             let config = TrainConfig {
@@ -79,14 +80,16 @@ fn fit_uncalibrated(
     let runs = trained.iter().map(Run::of).collect();
     let mut trained = trained.into_iter();
     let first = trained.next().expect("at least one run");
-    let mut ensemble = RiskModel::ensemble(first.model, trained.map(|t| t.model).collect());
-    if model.summary_trees > 0 {
-        let device = ensemble.out.weight.val().device();
-        ensemble = ensemble.with_summary_trees(SummaryTrees::fit(data, model.summary_trees, &device));
+    let mut ensemble = Ensemble::new(std::iter::once(first.model).chain(trained.map(|t| t.model)).collect());
+    if trees > 0 {
+        let device = ensemble.device();
+        ensemble = ensemble.with_trees(kinematic_trees(data, trees, &device));
     }
     let trained = Trained {
         model: ensemble,
-        ..first
+        best_epoch: first.best_epoch,
+        history: first.history,
+        class_weights: first.class_weights,
     };
     (trained, runs)
 }
@@ -111,7 +114,7 @@ pub struct Calibrated {
 
 impl Calibrated {
     /// The `kind` map fitted on the risk margins `model` gives the clips of `held_out`.
-    fn fit(kind: CalibrationKind, model: &RiskModel, held_out: &Dataset) -> Self {
+    fn fit(kind: CalibrationKind, model: &Ensemble, held_out: &Dataset) -> Self {
         let clips: Vec<&[GraphTensors]> = held_out.clips.iter().map(Vec::as_slice).collect();
         let margins: Vec<f64> = model
             .margins(&clips, 64, &device::inference_device())

@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 use scenerisk_core::import::OnError;
 use scenerisk_core::model::calibration::CalibrationKind;
 use scenerisk_core::model::train::TrainConfig;
-use scenerisk_core::model::{Aggregation, Conv, ModelConfig, Pooling, Readout, Temporal};
+use scenerisk_core::model::calibration::Calibration;
+use scenerisk_core::model::ensemble::KINEMATIC_TREES;
+use scenerisk_core::model::{Aggregation, Conv, EnsembleConfig, ModelConfig, Pooling, Readout, Temporal};
 use scenerisk_core::{Clip, GraphConfig};
 
 use crate::input::{CliError, find, read_text};
@@ -63,6 +65,7 @@ impl GraphArgs {
     pub fn configs(&self, model: &ModelArgs, train: &TrainArgs) -> Result<Configs, CliError> {
         let graph = self.config()?;
         let (model_base, train_base) = Self::defaults(&graph);
+        let trees = summary_trees(model, &graph);
         let model = model.config(&model_base)?;
         if model.attributes && graph.attributes.is_none() {
             return Err(
@@ -71,16 +74,18 @@ impl GraphArgs {
             );
         }
         let train_config = train.config(&train_base);
-        if train_config.independent_members > 1 && model.members > 1 {
-            return Err(
-                "--independent-members averages models of one member each: with --members, add --independent-members 1"
-                    .into(),
-            );
-        }
+        let shape = EnsembleConfig {
+            network: model.clone(),
+            members: train_config.independent_members,
+            trees,
+            calibration: Calibration::IDENTITY,
+        };
+        shape.validate()?;
         Ok(Configs {
             graph,
             model,
             train: train_config,
+            trees,
         })
     }
 }
@@ -94,6 +99,16 @@ pub struct Configs {
     pub model: ModelConfig,
     /// The optimisation settings (the seed is `--seed`).
     pub train: TrainConfig,
+    /// The gradient-boosted trees on the kinematic statistics fitted once the networks are
+    /// trained (`--summary-trees`; 0: none).
+    pub trees: usize,
+}
+
+/// `--summary-trees`, or the preset's: [`KINEMATIC_TREES`] for graphs with attributes, none for the
+/// others.
+fn summary_trees(model: &ModelArgs, graph: &GraphConfig) -> usize {
+    let preset = if graph.attributes.is_some() { KINEMATIC_TREES } else { 0 };
+    model.summary_trees.unwrap_or(preset)
 }
 
 /// The graph configuration of the TOML file `path`, or else of the preset named `preset`.
@@ -176,15 +191,6 @@ pub struct ModelArgs {
     /// 0, kinematic: 0.5].
     #[arg(long)]
     pub summary_dropout: Option<f64>,
-    /// With `--summary-dropout`: scale a shown summary by 1 / (1 - p) in training, as inverted
-    /// dropout does; false trains on the summary at the scale inference shows it [true].
-    #[arg(long)]
-    pub rescale_shown_summary: Option<bool>,
-    /// Ensemble size: models trained side by side from one seed stream (one validation split,
-    /// one early stop), stored in one file, their outputs averaged (1..=8; not with
-    /// `--independent-members` above 1) [1].
-    #[arg(long)]
-    pub members: Option<usize>,
     /// With `--clip-summary`: gradient-boosted trees of depth 2 on the clip summary, this many,
     /// fitted on the training clips once the network is trained; the risk margin is the mean of
     /// theirs and the network's (0: none) [paper: 0, kinematic: 100].
@@ -242,8 +248,8 @@ pub struct TrainArgs {
     #[arg(long, num_args = 0..=1, default_missing_value = "true")]
     pub balance_classes: Option<bool>,
     /// Train this many models one after the other (seeds `--seed`, `--seed` + 1, …, each with a
-    /// validation split of its own) and average their outputs in one model file (unlike
-    /// `--members`, trained together; not in the paper) [paper: 1, kinematic: 3].
+    /// validation split of its own) and average their outputs in one model file (not in the
+    /// paper) [paper: 1, kinematic: 3].
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=8))]
     pub independent_members: Option<u64>,
     /// How to calibrate the trained model's risk on the clips `--calibration-frac` sets aside
@@ -371,13 +377,7 @@ impl ModelArgs {
             attributes: self.attributes.unwrap_or(base.attributes),
             conv: self.conv.unwrap_or(base.conv),
             clip_summary: self.clip_summary.unwrap_or(base.clip_summary),
-            members: self.members.unwrap_or(base.members),
             summary_dropout: self.summary_dropout.unwrap_or(base.summary_dropout),
-            rescale_shown_summary: self.rescale_shown_summary.unwrap_or(base.rescale_shown_summary),
-            summary_trees: self.summary_trees.unwrap_or(base.summary_trees),
-            // Fitted after training (`fit`), never chosen on the command line.
-            calibration_scale: base.calibration_scale,
-            calibration_shift: base.calibration_shift,
         };
         config.validate()?;
         Ok(config)

@@ -38,7 +38,7 @@ pub struct Args {
 /// Trains, writes the model file and the summary.
 pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let configs = args.graph.configs(&args.model, &args.train)?;
-    let (graph, model, train) = (configs.graph, configs.model, configs.train);
+    let (graph, model, train, trees) = (configs.graph, configs.model, configs.train, configs.trees);
     let (_, data) = labelled(&args.data, &graph, train.mirror)?;
     require_both_classes(&args.data, &data.labels, 1, "training")?;
     let test = match (&args.test, args.train.paper_selection) {
@@ -47,7 +47,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         (None, false) => None,
     };
     let started = std::time::Instant::now();
-    let (trained, runs, calibrated) = fit(&model, &train, &args.train, &data, test.as_ref(), "train", true);
+    let (trained, runs, calibrated) = fit((&model, trees), &train, &args.train, &data, test.as_ref(), "train", true);
     let seconds = started.elapsed().as_secs_f64();
     for s in &trained.history {
         let select = s.select_loss.map_or(String::new(), |l| format!(" select_loss {l:.5}"));
@@ -71,7 +71,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         "data": args.data,
         "clips": data.len(),
         "risky": data.labels.iter().filter(|&&y| y == 1).count(),
-        "model": trained.model.config,
+        "model": trained.model.config(),
         "train": train,
         "val_frac": args.train.val_frac,
         "selection": if args.train.paper_selection { "test-loss (paper)" } else { "validation-loss" },
@@ -86,8 +86,7 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
     let epochs_run = runs.iter().map(|r| r.epochs).sum::<usize>().max(1);
     let trained_on = data.len() - calibrated.as_ref().map_or(0, |c| c.clips);
     summary["clips_per_second"] = ((trained_on * epochs_run) as f64 / seconds).into();
-    // The trained model's own config: with independent members it holds them all.
-    let header = ModelHeader::new(trained.model.config.clone(), graph, metadata);
+    let header = ModelHeader::new(trained.model.config(), graph, metadata);
     let bytes = to_bytes(&trained.model, &header).map_err(|e| e.to_string())?;
     std::fs::write(&args.out, bytes).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let summary_path = args.summary.clone().unwrap_or_else(|| {

@@ -454,23 +454,6 @@ fn the_kinematic_preset_is_recorded_and_predict_follows_it() {
 }
 
 #[test]
-fn members_trained_together_and_apart_do_not_mix() {
-    let args = [
-        "train",
-        "--data",
-        SAMPLES,
-        "--out",
-        &scratch("never-mixed.srm"),
-        "--preset",
-        "kinematic",
-    ];
-    let out = run(&[&args[..], &["--members", "2"][..]].concat());
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--independent-members 1"), "{err}");
-}
-
-#[test]
 fn summary_trees_need_the_clip_summary() {
     let model = scratch("no-summary-trees.srm");
     let args = [

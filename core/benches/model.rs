@@ -36,7 +36,9 @@ use burn::tensor::activation::sigmoid;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scenerisk_core::baseline::pixel::{PixelConfig, PixelData, PixelTrainer};
 use scenerisk_core::model::train::{TrainConfig, Trainer};
-use scenerisk_core::model::{GraphBatch, ModelConfig, device, pool};
+use scenerisk_core::model::calibration::Calibration;
+use scenerisk_core::model::ensemble::KINEMATIC_TREES;
+use scenerisk_core::model::{Ensemble, EnsembleConfig, GraphBatch, ModelConfig, device, pool};
 use scenerisk_core::raster::clip_codes;
 use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
 
@@ -59,16 +61,17 @@ fn kinematic(c: &mut Criterion) {
     keep_freed_memory();
     let device = device::inference_device();
     let config = ModelConfig::kinematic();
-    let model = config.init(&device::seeded(device.clone(), 0)).valid();
     let graph = GraphConfig::kinematic();
     let graphs = graphs_with(1, true, &graph);
-    // As shipped: the average of the preset's independently trained members.
-    let members = TrainConfig::kinematic().independent_members;
-    let shipped = config
-        .clone()
-        .with_members(members)
-        .init(&device::seeded(device.clone(), 0))
-        .valid();
+    // As shipped: the average of the preset's independently trained members, with its trees.
+    let shape = |members| EnsembleConfig {
+        network: config.clone(),
+        members,
+        trees: KINEMATIC_TREES,
+        calibration: Calibration::IDENTITY,
+    };
+    let shipped = shape(TrainConfig::kinematic().independent_members).init(&device::seeded(device.clone(), 0));
+    let model = shape(1).init(&device::seeded(device.clone(), 0));
     let mut group = c.benchmark_group("kinematic");
     group.throughput(Throughput::Elements(1));
     for (name, model) in [
@@ -97,7 +100,7 @@ fn kinematic(c: &mut Criterion) {
 fn forward(c: &mut Criterion) {
     keep_freed_memory();
     let device = device::inference_device();
-    let model = ModelConfig::new().init(&device::seeded(device.clone(), 0)).valid();
+    let model = Ensemble::new(vec![ModelConfig::new().init(&device::seeded(device.clone(), 0)).valid()]);
     let graphs = clip_graphs(1, true);
     let nodes: usize = graphs.iter().map(|g| g.node_types.len()).sum();
     assert_eq!(nodes, 36 * 10, "10 nodes per frame");
@@ -216,7 +219,7 @@ fn stages(c: &mut Criterion) {
     group.bench_function("temporal (lstm_attn)", |b| {
         b.iter(|| first(model.temporal.forward(frames.clone(), &batch).0))
     });
-    let shared = model.batch(&[graphs.as_slice()], &device);
+    let shared = GraphBatch::sharing_repeats(&[graphs.as_slice()], false, &device);
     let shared_pooled = model.pool.forward(model.embed(&shared), &shared);
     let shared_frames = pool::readout(model.config.readout, &shared_pooled, &shared);
     group.bench_function("temporal (lstm_attn), repeats shared", |b| {

@@ -39,9 +39,12 @@ fn a_model_from_before_same_lane_loads_with_zero_matrices_for_it_and_keeps_its_r
     use scenerisk_core::model::{device, file};
     let (model, header) = file::from_bytes(MODEL_14_RELATIONS, &device::inference_device()).unwrap();
     assert_eq!(header.relations.len(), 14);
-    assert_eq!(header.model.relations, 14);
-    assert_eq!(model.config.relations, Relation::COUNT);
-    for layer in model.layers.iter().chain(&model.pool.sag) {
+    assert_eq!(header.model.network.relations, 14);
+    let [network] = model.members.as_slice() else {
+        panic!("one member")
+    };
+    assert_eq!(network.config.relations, Relation::COUNT);
+    for layer in network.layers.iter().chain(&network.pool.sag) {
         let weights = layer.relations.val();
         assert_eq!(weights.dims()[0], Relation::COUNT);
         let appended = weights.slice(burn::prelude::s![14.., .., ..]);
@@ -62,13 +65,13 @@ fn a_model_from_before_same_lane_loads_with_zero_matrices_for_it_and_keeps_its_r
 const MODEL_KINEMATIC_ONE_MEMBER: &[u8] = include_bytes!("fixtures/model-kinematic-one-member.srm");
 
 /// A `kinematic` file from before the hybrid readout and ensembles loads as one member without
-/// the clip summary and gives the sample clip the risk it gave when it was shipped.
+/// the kinematic statistics and gives the sample clip the risk it gave when it was shipped.
 #[test]
 fn a_kinematic_model_from_before_the_clip_summary_loads_and_keeps_its_risk() {
     use scenerisk_core::model::{device, file};
     let (model, header) = file::from_bytes(MODEL_KINEMATIC_ONE_MEMBER, &device::inference_device()).unwrap();
-    assert!(!header.model.clip_summary && header.model.members == 1);
-    assert!(model.members.is_empty());
+    assert!(!header.model.network.clip_summary && header.model.members == 1);
+    assert_eq!(model.members.len(), 1);
     let risk = common::sample_risks_of(MODEL_KINEMATIC_ONE_MEMBER);
     assert_eq!(risk.len(), 1, "the sample holds one clip");
     assert!(

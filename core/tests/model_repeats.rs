@@ -6,7 +6,7 @@
 mod synthetic;
 
 use burn::prelude::*;
-use scenerisk_core::model::{GraphBatch, ModelConfig, Pooling, Readout, RiskOutput, Temporal, device};
+use scenerisk_core::model::{Ensemble, GraphBatch, ModelConfig, Pooling, Readout, RiskOutput, Temporal, device};
 use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
 
 /// The frame graphs of a synthetic clip.
@@ -75,9 +75,11 @@ fn kinematics_keep_frames_apart_only_where_the_model_reads_them() {
     assert_eq!(GraphBatch::sharing_repeats(&[&frames], false, &device).num_graphs(), 1);
     assert_eq!(GraphBatch::sharing_repeats(&[&frames], true, &device).num_graphs(), 2);
     for kinematic in [false, true] {
-        let model = ModelConfig::new()
-            .with_kinematic(kinematic)
-            .init(&device::seeded(device.clone(), 3));
+        let model = Ensemble::new(vec![
+            ModelConfig::new()
+                .with_kinematic(kinematic)
+                .init(&device::seeded(device.clone(), 3)),
+        ]);
         let risk = |batch: GraphBatch| -> f32 { model.forward(&batch).risk.into_scalar() };
         let shared = risk(model.batch(&[&frames], &device));
         let every = risk(GraphBatch::new(&[&frames], &device));

@@ -10,7 +10,9 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 use scenerisk_core::model::file::{self, ModelFileError, ModelHeader};
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trainer, class_weights, train};
-use scenerisk_core::model::{Aggregation, GraphBatch, ModelConfig, Pooling, Readout, RiskModel, Temporal, device};
+use scenerisk_core::model::{
+    Aggregation, Ensemble, GraphBatch, ModelConfig, Pooling, Readout, RiskModel, Temporal, device,
+};
 use scenerisk_core::{Clip, GraphConfig, GraphTensors, SceneGraph};
 
 /// `count` clips, alternating safe and risky, of 8..=11 frames and 2..=5 other cars, with their
@@ -245,18 +247,10 @@ fn an_ensemble_averages_the_logits_of_its_members() {
         l.try_to_vec::<f32>().unwrap()
     };
     let each: Vec<Vec<f32>> = models.iter().map(logits).collect();
-    let mut models = models.into_iter();
-    let first = models.next().unwrap();
-    let ensemble = RiskModel::ensemble(first, models.collect());
-    assert_eq!(ensemble.config.members, 3);
-    let together = ModelConfig::new().with_members(2).init(&device).valid();
-    let alone = RiskModel::ensemble(together, Vec::new());
-    assert_eq!(
-        (alone.config.members, alone.members.len()),
-        (2, 1),
-        "members trained together stay"
-    );
-    for (k, mean) in logits(&ensemble).iter().enumerate() {
+    let ensemble = Ensemble::new(models);
+    assert_eq!(ensemble.config().members, 3);
+    let averaged = ensemble.forward(&batch).logits.into_data().convert::<f32>();
+    for (k, mean) in averaged.try_to_vec::<f32>().unwrap().iter().enumerate() {
         let expected = each.iter().map(|l| l[k]).sum::<f32>() / 3.0;
         assert!((mean - expected).abs() < 1e-5, "logit {k}: {mean} against {expected}");
     }
@@ -314,8 +308,8 @@ fn model_files_round_trip_and_reject_mismatches() {
     let data = dataset(3, 5);
     let device = device::seeded(device::inference_device(), 1);
     let config = ModelConfig::new().with_layers(1);
-    let model = config.init(&device).valid();
-    let header = ModelHeader::new(config, GraphConfig::paper(), serde_json::json!({"seed": 1}));
+    let model = Ensemble::new(vec![config.init(&device).valid()]);
+    let header = ModelHeader::new(model.config(), GraphConfig::paper(), serde_json::json!({"seed": 1}));
     let bytes = file::to_bytes(&model, &header).unwrap();
     let (loaded, back) = file::from_bytes(&bytes, &device).unwrap();
     assert_eq!(back.model, header.model);
@@ -334,7 +328,7 @@ fn model_files_round_trip_and_reject_mismatches() {
     let err = file::from_bytes(&bytes2, &device).unwrap_err();
     assert!(matches!(err, ModelFileError::Vocabulary { .. }), "{err}");
     let mut wrong = header.clone();
-    wrong.model.hidden = 7;
+    wrong.model.network.hidden = 7;
     let err = file::from_bytes(&file::to_bytes(&model, &wrong).unwrap(), &device).unwrap_err();
     assert!(matches!(err, ModelFileError::Corrupt(_)), "{err}");
     let mut newer = header;

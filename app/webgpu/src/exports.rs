@@ -1,5 +1,4 @@
-//! What the web app calls: load the model on the WebGPU device once, then score and explain clips
-//! there.
+//! What the web app calls: load the model on the WebGPU device once, then predict clips there.
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -23,10 +22,10 @@ pub async fn load_model(bytes: Vec<u8>) -> Result<(), JsError> {
     Ok(())
 }
 
-/// The risk and attention of one clip (one line of the clip format) on WebGPU, after
-/// [`load_model`], as the JSON line `scenerisk predict` writes (core's `Prediction`).
+/// The prediction (risk and attention) of one clip (one line of the clip format) on WebGPU,
+/// after [`load_model`], as the JSON line `scenerisk predict` writes (core's `Prediction`).
 #[wasm_bindgen]
-pub async fn explain(clip_json: String) -> Result<String, JsError> {
+pub async fn predict(clip_json: String) -> Result<String, JsError> {
     let predictor = PREDICTOR
         .with(|p| p.borrow().clone())
         .ok_or_else(|| JsError::new("no model loaded on WebGPU"))?;

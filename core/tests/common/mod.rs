@@ -90,7 +90,7 @@ pub fn sample_risks_of(bytes: &[u8]) -> Vec<f32> {
     let (model, header) = file::from_bytes(bytes, &device).expect("model loads");
     let graphs = sample_graphs(&header.graph);
     let refs: Vec<&[scenerisk_core::GraphTensors]> = graphs.iter().map(Vec::as_slice).collect();
-    model.predict(&refs, 16, &device)
+    model.risks(&refs, 16, &device)
 }
 
 /// The graph tensors of every frame of every sample clip, built with `config`.
