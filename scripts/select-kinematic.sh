@@ -44,7 +44,9 @@ graphs visible-25 adjacent true 25.0
 # of then (64 units, no clip summary); rows of rounds 3-5 ran with the 59-value clip summary of
 # commit 64fd94b (rerun them there for their figures), round 7 with today's 79 values.
 # Rows before round 11 trained one model (`--independent-members 1`, `$single`); rows before
-# round 14 had no summary trees (`--summary-trees 0`, `$notrees`).
+# round 14 had no summary trees (`--summary-trees 0`, `$notrees`). The rows of `--members` and
+# `--rescale-shown-summary`, options removed after commit a8cecdc, run only on a build of that
+# commit, so the default run leaves them out (`removed`).
 notrees="--summary-trees 0"
 single="--independent-members 1 $notrees"
 then="--hidden 64 --lstm-hidden 64 --clip-summary false --summary-dropout 0 $single"
@@ -119,8 +121,13 @@ round9=(val-frac-0.1 val-frac-0.25 preset-lr-5e-4 preset-patience-40)
 round1112=(preset-independent-2 preset-independent-3 preset-independent-5 preset-independent-3-soft-labels)
 round13=(preset-unscaled-summary preset-unscaled-summary-0.3)
 round14=(preset-summary-trees)
+removed=(summary-hidden-32-members-3 preset-members-3 "${round13[@]}")
 names=("$@")
-[ ${#names[@]} -gt 0 ] || names=("${round12[@]}" "${round34[@]}" "${round67[@]}" "${round8[@]}" "${round9[@]}" "${round1112[@]}" "${round13[@]}" "${round14[@]}")
+if [ ${#names[@]} -eq 0 ]; then
+  for name in "${round12[@]}" "${round34[@]}" "${round67[@]}" "${round8[@]}" "${round9[@]}" "${round1112[@]}" "${round14[@]}"; do
+    [[ " ${removed[*]} " == *" $name "* ]] || names+=("$name")
+  done
+fi
 echo "| candidate | graphs, options | accuracy | ROC AUC | faithfulness | best epochs | seconds |"
 echo "|---|---|---|---|---|---|---|"
 for name in "${names[@]}"; do

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use scenerisk_core::baseline::relation_profile::relation_profile;
-use scenerisk_core::kinematics::clip_statistics;
 use scenerisk_core::baseline::{Vehicles, closest_relation_m, min_corridor_gap_m};
+use scenerisk_core::kinematics::clip_statistics;
 use scenerisk_core::metrics::{Metrics, ReliabilityBin, expected_calibration_error, mean_sd, reliability};
 use scenerisk_core::model::faithfulness::{Faithfulness, RemovalDrop};
 use scenerisk_core::model::train::{Dataset, TrainConfig};
@@ -303,7 +303,15 @@ fn train_and_predict(
     label: &str,
 ) -> Result<RunResult, CliError> {
     let show_bar = args.worker.is_none();
-    let (trained, _, _) = fit((config, trees), train_config, &args.train, train, Some(test), label, show_bar);
+    let (trained, _, _) = fit(
+        (config, trees),
+        train_config,
+        &args.train,
+        train,
+        Some(test),
+        label,
+        show_bar,
+    );
     let clips: Vec<&[GraphTensors]> = test.clips.iter().map(Vec::as_slice).collect();
     let risk = trained
         .model

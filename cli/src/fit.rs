@@ -3,9 +3,9 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 use scenerisk_core::GraphTensors;
+use scenerisk_core::baseline::boosted::kinematic_trees;
 use scenerisk_core::metrics::{expected_calibration_error, reliability};
 use scenerisk_core::model::calibration::{Calibration, CalibrationKind, log_loss};
-use scenerisk_core::baseline::boosted::kinematic_trees;
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trained, train};
 use scenerisk_core::model::{Ensemble, ModelConfig, device};
 use scenerisk_core::split::{Rng, stratified_split};

@@ -4,10 +4,10 @@
 use std::path::{Path, PathBuf};
 
 use scenerisk_core::import::OnError;
-use scenerisk_core::model::calibration::CalibrationKind;
-use scenerisk_core::model::train::TrainConfig;
 use scenerisk_core::model::calibration::Calibration;
+use scenerisk_core::model::calibration::CalibrationKind;
 use scenerisk_core::model::ensemble::KINEMATIC_TREES;
+use scenerisk_core::model::train::TrainConfig;
 use scenerisk_core::model::{Aggregation, Conv, EnsembleConfig, ModelConfig, Pooling, Readout, Temporal};
 use scenerisk_core::{Clip, GraphConfig};
 

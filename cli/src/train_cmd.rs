@@ -47,7 +47,15 @@ pub fn run(args: &Args) -> Result<ExitCode, CliError> {
         (None, false) => None,
     };
     let started = std::time::Instant::now();
-    let (trained, runs, calibrated) = fit((&model, trees), &train, &args.train, &data, test.as_ref(), "train", true);
+    let (trained, runs, calibrated) = fit(
+        (&model, trees),
+        &train,
+        &args.train,
+        &data,
+        test.as_ref(),
+        "train",
+        true,
+    );
     let seconds = started.elapsed().as_secs_f64();
     for s in &trained.history {
         let select = s.select_loss.map_or(String::new(), |l| format!(" select_loss {l:.5}"));

@@ -35,9 +35,9 @@ use burn::prelude::*;
 use burn::tensor::activation::sigmoid;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use scenerisk_core::baseline::pixel::{PixelConfig, PixelData, PixelTrainer};
-use scenerisk_core::model::train::{TrainConfig, Trainer};
 use scenerisk_core::model::calibration::Calibration;
 use scenerisk_core::model::ensemble::KINEMATIC_TREES;
+use scenerisk_core::model::train::{TrainConfig, Trainer};
 use scenerisk_core::model::{Ensemble, EnsembleConfig, GraphBatch, ModelConfig, device, pool};
 use scenerisk_core::raster::clip_codes;
 use scenerisk_core::{GraphConfig, GraphTensors, SceneGraph};
@@ -100,7 +100,9 @@ fn kinematic(c: &mut Criterion) {
 fn forward(c: &mut Criterion) {
     keep_freed_memory();
     let device = device::inference_device();
-    let model = Ensemble::new(vec![ModelConfig::new().init(&device::seeded(device.clone(), 0)).valid()]);
+    let model = Ensemble::new(vec![
+        ModelConfig::new().init(&device::seeded(device.clone(), 0)).valid(),
+    ]);
     let graphs = clip_graphs(1, true);
     let nodes: usize = graphs.iter().map(|g| g.node_types.len()).sum();
     assert_eq!(nodes, 36 * 10, "10 nodes per frame");

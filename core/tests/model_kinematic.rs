@@ -7,9 +7,9 @@ mod synthetic;
 
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
+use scenerisk_core::baseline::boosted::kinematic_trees;
 use scenerisk_core::model::file::{self, ModelHeader};
 use scenerisk_core::model::train::{Dataset, TrainConfig, Trainer, class_weights};
-use scenerisk_core::baseline::boosted::kinematic_trees;
 use scenerisk_core::model::{Conv, Ensemble, EnsembleConfig, GraphBatch, ModelConfig, Pooling, RiskModel, device};
 use scenerisk_core::{Clip, GraphConfig, GraphTensors, SceneGraph};
 
@@ -288,7 +288,13 @@ fn kinematic_trees_average_their_margin_with_the_network_and_travel_in_the_file(
     let batch = GraphBatch::new(&refs, &device);
     let margin = |logits: Tensor<2>| -> Vec<f32> { floats(logits).chunks(2).map(|l| l[1] - l[0]).collect() };
     let from_network = margin(network.forward(&batch).logits);
-    let from_trees = floats(model.trees.as_ref().unwrap().forward(batch.kinematic_statistics.clone()));
+    let from_trees = floats(
+        model
+            .trees
+            .as_ref()
+            .unwrap()
+            .forward(batch.kinematic_statistics.clone()),
+    );
     assert!(
         from_trees.iter().any(|&m| (m - from_trees[0]).abs() > 1e-3),
         "the trees tell clips apart"

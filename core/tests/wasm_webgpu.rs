@@ -47,7 +47,10 @@ async fn webgpu_attention_matches_the_cpu_attention() {
     let (on_cpu, _) = file::from_bytes(common::DEFAULT_MODEL, &cpu).expect("default model loads on CPU");
     let graphs = common::sample_graphs(&header.graph);
     let refs: Vec<&[scenerisk_core::GraphTensors]> = graphs.iter().map(Vec::as_slice).collect();
-    let gpu_explained = on_gpu.explanations_async(&refs, &gpu).await.expect("reads back from WebGPU");
+    let gpu_explained = on_gpu
+        .explanations_async(&refs, &gpu)
+        .await
+        .expect("reads back from WebGPU");
     let cpu_explained = on_cpu.explanations(&refs, &cpu);
     assert_eq!(gpu_explained.len(), cpu_explained.len());
     for (clip, (g, c)) in gpu_explained.iter().zip(&cpu_explained).enumerate() {

@@ -162,7 +162,7 @@ impl Ensemble {
         EnsembleConfig {
             network: self.network().clone(),
             members: self.members.len(),
-            trees: self.trees.as_ref().map_or(0, |t| t.leaves.dims()[0]),
+            trees: self.trees.as_ref().map_or(0, KinematicTrees::count),
             calibration: self.calibration,
         }
     }
@@ -237,4 +237,23 @@ impl Ensemble {
 fn mean_of<const D: usize>(tensors: impl ExactSizeIterator<Item = Tensor<D>>) -> Tensor<D> {
     let k = tensors.len() as f32;
     tensors.reduce(|a, b| a + b).expect("at least one tensor") / k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The header of a paper-preset file written before the ensemble had a type of its own.
+    const FORMAT_1_PAPER: &str = r#"{"layers":2,"hidden":100,"pooling":"SagPool","pool_ratio":0.5,"readout":"Sum","temporal":"LstmAttn","lstm_hidden":100,"dropout":0.1,"kinematic":false,"aggregation":"Mean","relations":15,"attributes":false,"conv":"MrGcn","clip_summary":false,"summary_dropout":0.0,"rescale_shown_summary":true,"members":1,"summary_trees":0,"calibration_scale":1.0,"calibration_shift":0.0}"#;
+
+    #[test]
+    fn the_config_is_spelled_as_format_version_1_spells_it() {
+        let config = EnsembleConfig::single(ModelConfig::new());
+        assert_eq!(serde_json::to_string(&config).unwrap(), FORMAT_1_PAPER);
+        let read: EnsembleConfig = serde_json::from_str(FORMAT_1_PAPER).unwrap();
+        assert_eq!(read, config);
+        let unscaled = FORMAT_1_PAPER.replace("\"rescale_shown_summary\":true", "\"rescale_shown_summary\":false");
+        let read: EnsembleConfig = serde_json::from_str(&unscaled).unwrap();
+        assert_eq!(read, config, "a training option inference never read");
+    }
 }

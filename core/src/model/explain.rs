@@ -5,8 +5,8 @@ use std::collections::BTreeMap;
 use burn::prelude::*;
 use serde::Serialize;
 
-use super::batch::BatchLayout;
 use super::Ensemble;
+use super::batch::BatchLayout;
 use crate::clip::Clip;
 use crate::graph::{GraphTensors, SceneGraph};
 use crate::wire::{FrameAttention, Prediction};
@@ -154,7 +154,11 @@ impl Ensemble {
 
     /// [`Self::explanations`] reading the results back without blocking, as WebGPU in a browser
     /// needs.
-    pub async fn explanations_async(&self, clips: &[&[GraphTensors]], device: &Device) -> Result<Vec<Explanation>, String> {
+    pub async fn explanations_async(
+        &self,
+        clips: &[&[GraphTensors]],
+        device: &Device,
+    ) -> Result<Vec<Explanation>, String> {
         let batch = self.batch(clips, device);
         let out = self.forward(&batch);
         let scores = match out.node_scores {

@@ -266,7 +266,11 @@ pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<(Ensemble, ModelHeade
         .map_err(|e| corrupt(&e))?;
     let model = params.into_ensemble(&header.model);
     let model = Ensemble {
-        members: model.members.into_iter().map(|m| m.with_all_relations().valid()).collect(),
+        members: model
+            .members
+            .into_iter()
+            .map(|m| m.with_all_relations().valid())
+            .collect(),
         trees: model.trees.map(|t| t.valid()),
         ..model
     };

@@ -80,6 +80,11 @@ impl KinematicTrees {
         }
     }
 
+    /// The number of trees.
+    pub fn count(&self) -> usize {
+        self.leaves.dims()[0]
+    }
+
     /// The margin `[B]` of statistics `[B, statistics]`: the bias plus every tree's leaf.
     pub fn forward(&self, statistics: Tensor<2>) -> Tensor<1> {
         let [b, _] = statistics.dims();
