@@ -48,7 +48,7 @@ pub fn run(args: &Args) -> anyhow::Result<ExitCode> {
     let predictor = load_model(&args.model)?;
     let clip = args.chosen.load()?;
     let explained = predictor
-        .explain(std::slice::from_ref(&clip))?
+        .explanations(std::slice::from_ref(&clip))?
         .pop()
         .context("no explanation")?;
     std::fs::write(&args.out, figure(&clip, &explained.graphs, &explained.explanation))
