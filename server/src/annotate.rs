@@ -7,9 +7,9 @@ use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use serde_json::value::RawValue;
-use serde_json::{Value, json};
+use serde_json::Value;
 use sqlx::Row;
 
 use crate::auth::Caller;
@@ -18,7 +18,7 @@ use crate::clips::MAX_CLIP_ID_CHARS;
 use crate::error::{ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
 use crate::wire::{Answer, Rating, StoredAnswer, Submission};
 use crate::{AppState, commit, ratings};
-use scenerisk_core::wire::Phase;
+use scenerisk_core::wire::{Next, NextClip, NothingLeft, Phase};
 
 /// Query of `GET next`: clip ids the client already has (comma-separated).
 #[derive(Deserialize, Default)]
@@ -44,30 +44,25 @@ pub async fn next(
     let Some((clip_id, expires_at)) = commit::next(&state, annotator, campaign_id, skip).await? else {
         let (study, message) = crate::participant::nothing_left(&state, annotator, campaign_id).await?;
         let message = message.unwrap_or_else(|| "no clip needs your rating right now; thank you".into());
-        return Ok(Json(json!({"done": true, "state": study, "message": message})).into_response());
+        let nothing = NothingLeft {
+            done: true,
+            state: study,
+            message,
+        };
+        return Ok(Json(Next::<&RawValue>::Done(nothing)).into_response());
     };
     let view = clip_view(&state, campaign_id, clip_id).await?;
-    let body = NextClip {
+    // The stored annotator view goes out as `Clip::to_json_line` wrote it at import (checked as
+    // JSON once, when it entered the cache).
+    let body = Next::Clip(NextClip {
         done: false,
-        clip_id: &view.clip_id,
-        media_url: view.media_url.as_deref(),
+        clip_id: view.clip_id.to_string(),
+        media_url: view.media_url.as_deref().map(str::to_owned),
         has_prediction: view.has_prediction,
         lease_expires_at: expires_at,
-        clip: &view.public_json,
-    };
+        clip: &*view.public_json,
+    });
     Ok(Json(body).into_response())
-}
-
-/// `next`'s answer with a clip: the stored annotator view goes out as it was written by
-/// `Clip::to_json_line` at import (checked as JSON once, when it entered the cache).
-#[derive(Serialize)]
-struct NextClip<'a> {
-    done: bool,
-    clip_id: &'a str,
-    media_url: Option<&'a str>,
-    has_prediction: bool,
-    lease_expires_at: i64,
-    clip: &'a RawValue,
 }
 
 /// What `next` sends of a clip: the annotator view stored at import, the media URL and whether

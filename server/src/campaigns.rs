@@ -4,10 +4,12 @@ use axum::Json;
 use axum::extract::State;
 
 use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
 use scenerisk_core::consensus::DynamicOverlap;
 use scenerisk_core::labels::LabelRule;
-use serde::{Deserialize, Serialize};
-use serde_json::{Value, json};
+pub use scenerisk_core::wire::Campaign;
+use scenerisk_core::wire::{AdminMe, CreatedInvite};
+use serde::Deserialize;
 use sqlx::Row;
 use sqlx::any::AnyRow;
 
@@ -209,103 +211,49 @@ impl NewCampaign {
 /// Most blind ratings a campaign may ask per clip.
 const MAX_OVERLAP: i64 = 50;
 
-/// A campaign as stored.
-#[derive(Debug, Clone, Serialize)]
-pub struct Campaign {
-    /// Campaign id.
-    pub id: i64,
-    /// Display name.
-    pub name: String,
-    /// Instructions shown to annotators.
-    pub instructions: String,
-    /// Completed blind ratings wanted per (non-gold) clip: k (under dynamic overlap its `max`).
-    pub overlap: i64,
-    /// Fewer ratings where the label is settled early: `{min, max, confidence}` (`max` = `overlap`).
-    pub dynamic_overlap: Option<DynamicOverlap>,
-    /// Whether clips whose stored model risk is nearest 0.5 are handed out first.
-    pub model_aware_order: bool,
-    /// Fraction of assignments after the first three that are gold clips.
-    pub gold_rate: f64,
-    /// Pause annotators whose gold score falls below this (after 3 gold ratings).
-    pub gold_pause_below: Option<f64>,
-    /// The binarisation rule, e.g. `gt0`.
-    pub label_rule: String,
-    /// Lease length in seconds.
-    pub lease_seconds: i64,
-    /// Model file used for predictions, if any.
-    pub model_file: Option<String>,
-    /// Whether the web app unlocks the blind rating only after the clip played through once.
-    pub require_full_play: bool,
-    /// Blind ratings (gold clips included) after which a participant is done.
-    pub quota: Option<i64>,
-    /// Minutes after joining after which no more clips are handed out.
-    pub time_limit_minutes: Option<i64>,
-    /// The code a participant who finished is shown (`GET /me`; never before).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub completion_code: Option<String>,
-    /// The platform's completion URL the finished participant's button leads to.
-    pub completion_url: Option<String>,
-    /// What a participant paused for a low gold score is told.
-    pub screened_out_message: Option<String>,
-    /// The consent a participant must accept before the instructions, if any.
-    pub consent_text: Option<String>,
-    /// Where a participant who declines (or is screened out) is sent back to the platform.
-    pub returned_url: Option<String>,
-    /// Failed attention checks that pause a participant.
-    pub attention_fail_limit: Option<i64>,
-    /// Seconds after showing the code before the page goes to `completion_url` by itself.
-    pub completion_redirect_seconds: Option<i64>,
+/// The campaign as `caller` may see it: an annotator never gets the completion code here
+/// (only `GET /me`, once finished).
+fn seen_by(campaign: Campaign, caller: Caller) -> Campaign {
+    match caller {
+        Caller::Admin => campaign,
+        Caller::Annotator { .. } => campaign.without_completion_code(),
+    }
 }
 
-impl Campaign {
-    /// The parsed label rule (validated on creation).
-    pub fn rule(&self) -> LabelRule {
-        self.label_rule.parse().unwrap_or_default()
-    }
-
-    /// The campaign as `caller` may see it: an annotator never gets the completion code here
-    /// (only `GET /me`, once finished).
-    pub fn seen_by(mut self, caller: Caller) -> Self {
-        if matches!(caller, Caller::Annotator { .. }) {
-            self.completion_code = None;
-        }
-        self
-    }
-
-    fn from_row(row: &AnyRow) -> Result<Self, sqlx::Error> {
-        Ok(Self {
-            id: row.try_get("id")?,
-            name: row.try_get("name")?,
-            instructions: row.try_get("instructions")?,
-            overlap: row.try_get("overlap")?,
-            dynamic_overlap: match row.try_get::<Option<i64>, _>("dynamic_min")? {
-                Some(min) => Some(DynamicOverlap {
-                    min: min as usize,
-                    max: row.try_get::<i64, _>("overlap")? as usize,
-                    confidence: row
-                        .try_get::<Option<f64>, _>("dynamic_confidence")?
-                        .unwrap_or(scenerisk_core::consensus::DEFAULT_CONFIDENCE),
-                }),
-                None => None,
-            },
-            model_aware_order: row.try_get::<i64, _>("model_aware_order")? != 0,
-            gold_rate: row.try_get("gold_rate")?,
-            gold_pause_below: row.try_get("gold_pause_below")?,
-            label_rule: row.try_get("label_rule")?,
-            lease_seconds: row.try_get("lease_seconds")?,
-            model_file: row.try_get("model_file")?,
-            require_full_play: row.try_get::<i64, _>("require_full_play")? != 0,
-            quota: row.try_get("quota")?,
-            time_limit_minutes: row.try_get("time_limit_minutes")?,
-            completion_code: row.try_get("completion_code")?,
-            completion_url: row.try_get("completion_url")?,
-            screened_out_message: row.try_get("screened_out_message")?,
-            consent_text: row.try_get("consent_text")?,
-            returned_url: row.try_get("returned_url")?,
-            attention_fail_limit: row.try_get("attention_fail_limit")?,
-            completion_redirect_seconds: row.try_get("completion_redirect_seconds")?,
-        })
-    }
+/// Decodes a campaign row selected with [`CAMPAIGN_COLUMNS`].
+fn campaign_from_row(row: &AnyRow) -> Result<Campaign, sqlx::Error> {
+    Ok(Campaign {
+        id: row.try_get("id")?,
+        name: row.try_get("name")?,
+        instructions: row.try_get("instructions")?,
+        overlap: row.try_get("overlap")?,
+        dynamic_overlap: match row.try_get::<Option<i64>, _>("dynamic_min")? {
+            Some(min) => Some(DynamicOverlap {
+                min: min as usize,
+                max: row.try_get::<i64, _>("overlap")? as usize,
+                confidence: row
+                    .try_get::<Option<f64>, _>("dynamic_confidence")?
+                    .unwrap_or(scenerisk_core::consensus::DEFAULT_CONFIDENCE),
+            }),
+            None => None,
+        },
+        model_aware_order: row.try_get::<i64, _>("model_aware_order")? != 0,
+        gold_rate: row.try_get("gold_rate")?,
+        gold_pause_below: row.try_get("gold_pause_below")?,
+        label_rule: row.try_get("label_rule")?,
+        lease_seconds: row.try_get("lease_seconds")?,
+        model_file: row.try_get("model_file")?,
+        require_full_play: row.try_get::<i64, _>("require_full_play")? != 0,
+        quota: row.try_get("quota")?,
+        time_limit_minutes: row.try_get("time_limit_minutes")?,
+        completion_code: row.try_get("completion_code")?,
+        completion_url: row.try_get("completion_url")?,
+        screened_out_message: row.try_get("screened_out_message")?,
+        consent_text: row.try_get("consent_text")?,
+        returned_url: row.try_get("returned_url")?,
+        attention_fail_limit: row.try_get("attention_fail_limit")?,
+        completion_redirect_seconds: row.try_get("completion_redirect_seconds")?,
+    })
 }
 
 const CAMPAIGN_COLUMNS: &str = "id, name, instructions, overlap, gold_rate, gold_pause_below, label_rule, lease_seconds, \
@@ -325,7 +273,7 @@ pub async fn load_from(pool: &sqlx::AnyPool, id: i64) -> ApiResult<Campaign> {
         .fetch_optional(pool)
         .await?
         .ok_or_else(|| ApiError::not_found(format!("no campaign {id}")))?;
-    Ok(Campaign::from_row(&row)?)
+    Ok(campaign_from_row(&row)?)
 }
 
 /// Loads campaign `id` if the caller may see it (admin: any; annotator: its own).
@@ -335,7 +283,7 @@ pub async fn load_for(state: &AppState, caller: Caller, id: i64) -> ApiResult<Ca
     {
         return Err(ApiError::forbidden("annotators can only see their own campaign"));
     }
-    Ok(load(state, id).await?.seen_by(caller))
+    Ok(seen_by(load(state, id).await?, caller))
 }
 
 /// A campaign's `model_file` is the URL the annotators' browsers load it from: a path on this
@@ -405,7 +353,7 @@ pub async fn create(
     .bind(i64::from(new.model_aware_order))
     .fetch_one(&state.db().pool)
     .await?;
-    Ok((StatusCode::CREATED, Json(Campaign::from_row(&row)?)))
+    Ok((StatusCode::CREATED, Json(campaign_from_row(&row)?)))
 }
 
 /// `GET /api/v1/campaigns`: all campaigns for the admin, its own for an annotator.
@@ -423,8 +371,8 @@ pub async fn list(State(state): State<AppState>, caller: Caller) -> ApiResult<Js
                 .await?
         }
     };
-    let campaigns: Vec<Campaign> = rows.iter().map(Campaign::from_row).collect::<Result<_, _>>()?;
-    Ok(Json(campaigns.into_iter().map(|c| c.seen_by(caller)).collect()))
+    let campaigns: Vec<Campaign> = rows.iter().map(campaign_from_row).collect::<Result<_, _>>()?;
+    Ok(Json(campaigns.into_iter().map(|c| seen_by(c, caller)).collect()))
 }
 
 /// `GET /api/v1/campaigns/{id}`.
@@ -483,7 +431,7 @@ pub async fn create_invite(
     caller: Caller,
     ApiPath(id): ApiPath<i64>,
     ApiQuery(options): ApiQuery<NewInvite>,
-) -> ApiResult<(StatusCode, Json<Value>)> {
+) -> ApiResult<(StatusCode, Json<CreatedInvite>)> {
     caller.require_admin()?;
     load(&state, id).await?;
     let max_uses = options.max_uses;
@@ -500,10 +448,13 @@ pub async fn create_invite(
         .await?;
     let url = format!("{}/join/{token}", state.public_url());
     let invite_id = crate::invites::invite_id(&hash_token(&token)).to_owned();
-    Ok((
-        StatusCode::CREATED,
-        Json(json!({"invite_token": token, "invite_id": invite_id, "url": url, "max_uses": max_uses})),
-    ))
+    let invite = CreatedInvite {
+        invite_token: token,
+        invite_id,
+        url,
+        max_uses,
+    };
+    Ok((StatusCode::CREATED, Json(invite)))
 }
 
 /// Longest annotator name, in characters.
@@ -522,12 +473,11 @@ pub fn check_text<'a>(field: &str, value: &'a str, max_chars: usize) -> ApiResul
 
 /// `GET /api/v1/me`: who the token belongs to; for an annotator, where it stands in the study
 /// (`scenerisk_core::wire::Me`, see `participant`).
-pub async fn me(State(state): State<AppState>, caller: Caller) -> ApiResult<Json<Value>> {
+pub async fn me(State(state): State<AppState>, caller: Caller) -> ApiResult<Response> {
     match caller {
-        Caller::Admin => Ok(Json(json!({"role": "admin"}))),
+        Caller::Admin => Ok(Json(AdminMe::default()).into_response()),
         Caller::Annotator { id, campaign_id } => {
-            let me = crate::participant::me(&state, id, campaign_id).await?;
-            Ok(Json(serde_json::to_value(me).unwrap_or(Value::Null)))
+            Ok(Json(crate::participant::me(&state, id, campaign_id).await?).into_response())
         }
     }
 }

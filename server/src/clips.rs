@@ -6,9 +6,9 @@ use axum::Json;
 use axum::body::Bytes;
 use axum::extract::State;
 use axum::http::StatusCode;
-use scenerisk_core::wire::Prediction;
+use scenerisk_core::wire::{ImportMode, ImportReport, LineError, Prediction};
 use scenerisk_core::{Clip, parse_clip_line};
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use serde_json::{Value, json};
 use sqlx::Row;
 
@@ -18,31 +18,11 @@ use crate::campaigns::{check_text, load};
 use crate::db::now_ms;
 use crate::error::{ApiBytes, ApiError, ApiJson, ApiPath, ApiQuery, ApiResult};
 
-/// What to do when some lines of an import are bad.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ImportMode {
-    /// Import nothing unless every line is good (default).
-    #[default]
-    Atomic,
-    /// Import the good lines, report the bad ones.
-    Skip,
-}
-
 /// Query of an import.
 #[derive(Deserialize)]
 pub struct ImportQuery {
     #[serde(default)]
     mode: ImportMode,
-}
-
-/// One rejected line.
-#[derive(Debug, Serialize)]
-pub struct LineError {
-    /// 1-based line number in the request body.
-    pub line: usize,
-    /// What is wrong, with the field path.
-    pub message: String,
 }
 
 /// UTF-8 text of a request body, or 400.
@@ -155,7 +135,7 @@ pub async fn import(
     ApiPath(id): ApiPath<i64>,
     ApiQuery(query): ApiQuery<ImportQuery>,
     ApiBytes(body): ApiBytes,
-) -> ApiResult<(StatusCode, Json<Value>)> {
+) -> ApiResult<(StatusCode, Json<ImportReport>)> {
     caller.require_admin()?;
     load(&state, id).await?;
     let (parsed, mut errors) = tokio::task::spawn_blocking(move || body_text(&body).map(clip_rows))
@@ -189,8 +169,14 @@ pub async fn import(
     }
     errors.sort_by_key(|e| e.line);
     if query.mode == ImportMode::Atomic && !errors.is_empty() {
-        let body = json!({"mode": query.mode, "imported": 0, "errors": errors,
-            "message": "nothing was imported because some lines are bad (use ?mode=skip to import the good ones)"});
+        let body = ImportReport {
+            mode: Some(query.mode),
+            imported: 0,
+            errors,
+            message: Some(
+                "nothing was imported because some lines are bad (use ?mode=skip to import the good ones)".into(),
+            ),
+        };
         return Ok((StatusCode::UNPROCESSABLE_ENTITY, Json(body)));
     }
     let mut tx = state.db().pool.begin().await?;
@@ -212,10 +198,13 @@ pub async fn import(
     }
     tx.commit().await?;
     ledger.forget(id);
-    Ok((
-        StatusCode::OK,
-        Json(json!({"mode": query.mode, "imported": good.len(), "errors": errors})),
-    ))
+    let body = ImportReport {
+        mode: Some(query.mode),
+        imported: good.len(),
+        errors,
+        message: None,
+    };
+    Ok((StatusCode::OK, Json(body)))
 }
 
 /// A gold answer for one clip.
@@ -296,7 +285,7 @@ pub async fn import_predictions(
     caller: Caller,
     ApiPath(id): ApiPath<i64>,
     ApiBytes(body): ApiBytes,
-) -> ApiResult<(StatusCode, Json<Value>)> {
+) -> ApiResult<(StatusCode, Json<ImportReport>)> {
     caller.require_admin()?;
     load(&state, id).await?;
     let text = body_text(&body)?;
@@ -348,8 +337,11 @@ pub async fn import_predictions(
     }
     if !errors.is_empty() {
         errors.sort_by_key(|e| e.line);
-        let body =
-            json!({"imported": 0, "errors": errors, "message": "nothing was imported because some lines are bad"});
+        let body = ImportReport {
+            errors,
+            message: Some("nothing was imported because some lines are bad".into()),
+            ..ImportReport::default()
+        };
         return Ok((StatusCode::UNPROCESSABLE_ENTITY, Json(body)));
     }
     tx.commit().await?;
@@ -358,5 +350,9 @@ pub async fn import_predictions(
     // database keeps its own until they leave its cache; its annotators then run the model in
     // the browser, as they would without a stored prediction.)
     state.clip_views().clear();
-    Ok((StatusCode::OK, Json(json!({"imported": parsed.len(), "errors": []}))))
+    let body = ImportReport {
+        imported: parsed.len(),
+        ..ImportReport::default()
+    };
+    Ok((StatusCode::OK, Json(body)))
 }

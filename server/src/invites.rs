@@ -5,6 +5,7 @@
 use axum::Json;
 use axum::extract::State;
 use axum::http::{Extensions, HeaderMap};
+use scenerisk_core::wire::{Invite, InviteCheck};
 use serde::Deserialize;
 use serde_json::{Value, json};
 use sqlx::Row;
@@ -46,7 +47,7 @@ pub async fn check(
     extensions: Extensions,
     headers: HeaderMap,
     ApiJson(check): ApiJson<Check>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<InviteCheck>> {
     // Limited like joins: an unknown token is a failed try, from the same budget.
     let client = request_client(&state, &extensions, &headers);
     state.join_limiter().check(&client)?;
@@ -62,13 +63,18 @@ pub async fn check(
     };
     let (name, uses, max_uses): (String, i64, Option<i64>) = (row.try_get(0)?, row.try_get(1)?, row.try_get(2)?);
     refuse_unusable(uses, max_uses, row.try_get(3)?)?;
-    Ok(Json(
-        json!({"campaign": name, "uses_left": max_uses.map(|max| max - uses)}),
-    ))
+    Ok(Json(InviteCheck {
+        campaign: name,
+        uses_left: max_uses.map(|max| max - uses),
+    }))
 }
 
 /// `GET /api/v1/campaigns/{id}/invites` (admin): every invite of the campaign with its joins.
-pub async fn list(State(state): State<AppState>, caller: Caller, ApiPath(id): ApiPath<i64>) -> ApiResult<Json<Value>> {
+pub async fn list(
+    State(state): State<AppState>,
+    caller: Caller,
+    ApiPath(id): ApiPath<i64>,
+) -> ApiResult<Json<Vec<Invite>>> {
     caller.require_admin()?;
     crate::campaigns::load(&state, id).await?;
     let rows = sqlx::query(
@@ -86,12 +92,15 @@ pub async fn list(State(state): State<AppState>, caller: Caller, ApiPath(id): Ap
             row.try_get(3)?,
             row.try_get(4)?,
         );
-        invites.push(
-            json!({"invite_id": invite_id(&hash), "joins": joins, "max_uses": max_uses,
-            "created_at": created_at, "revoked_at": revoked_at}),
-        );
+        invites.push(Invite {
+            invite_id: invite_id(&hash).to_owned(),
+            joins,
+            max_uses,
+            created_at,
+            revoked_at,
+        });
     }
-    Ok(Json(Value::Array(invites)))
+    Ok(Json(invites))
 }
 
 /// `POST /api/v1/campaigns/{id}/invites/{invite_id}/revoke` (admin): the link admits nobody from

@@ -6,8 +6,7 @@
 use axum::Json;
 use axum::extract::State;
 use axum::http::{Extensions, HeaderMap, StatusCode};
-use scenerisk_core::wire::JoinRequest;
-use serde_json::{Value, json};
+use scenerisk_core::wire::{self, JoinRequest};
 use sqlx::Row;
 
 use crate::AppState;
@@ -66,7 +65,7 @@ pub async fn join(
     extensions: Extensions,
     headers: HeaderMap,
     ApiJson(join): ApiJson<JoinRequest>,
-) -> ApiResult<(StatusCode, Json<Value>)> {
+) -> ApiResult<(StatusCode, Json<wire::Joined>)> {
     let client = request_client(&state, &extensions, &headers);
     // Failed tries have a small budget; successful ones a larger one, so a class behind one
     // address can all join with a good link while a leaked link cannot flood the campaign.
@@ -102,10 +101,14 @@ pub async fn join(
     };
     Ok((
         status,
-        Json(
-            json!({"token": joined.token, "annotator_id": joined.id, "campaign_id": joined.campaign_id,
-            "name": joined.name, "resumed": joined.resumed, "external_id": ids.external_id}),
-        ),
+        Json(wire::Joined {
+            token: joined.token,
+            annotator_id: joined.id,
+            campaign_id: joined.campaign_id,
+            name: joined.name,
+            resumed: joined.resumed,
+            external_id: ids.external_id,
+        }),
     ))
 }
 

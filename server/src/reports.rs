@@ -9,9 +9,9 @@ use axum::response::Response;
 use scenerisk_core::Clip;
 use scenerisk_core::agreement::{Level, Unit, rater_alphas, unit_alpha};
 use scenerisk_core::labels::RatingSummary;
-use scenerisk_core::wire::{Aggregate, Prediction};
+use scenerisk_core::wire::{Aggregate, Agreement, AnnotatorReport, Prediction, RaterAlpha};
 use serde::{Deserialize, Serialize};
-use serde_json::{Value, json};
+use serde_json::json;
 use sqlx::Row;
 
 use crate::AppState;
@@ -318,7 +318,7 @@ pub async fn get_ratings(
 }
 
 /// Krippendorff's α over the non-gold clips, overall and per annotator (against the others).
-fn agreement(by_clip: &BTreeMap<String, Vec<(i64, i8)>>, gold: &BTreeMap<String, bool>) -> Value {
+fn agreement(by_clip: &BTreeMap<String, Vec<(i64, i8)>>, gold: &BTreeMap<String, bool>) -> Agreement {
     let mut annotators: Vec<i64> = by_clip.values().flatten().map(|&(a, _)| a).collect();
     annotators.sort_unstable();
     annotators.dedup();
@@ -332,17 +332,20 @@ fn agreement(by_clip: &BTreeMap<String, Vec<(i64, i8)>>, gold: &BTreeMap<String,
                 .collect()
         })
         .collect();
-    let per_annotator: Vec<Value> = rater_alphas(&units, annotators.len(), Level::Interval)
+    let per_annotator = rater_alphas(&units, annotators.len(), Level::Interval)
         .into_iter()
-        .zip(&annotators)
-        .map(|(alpha, a)| json!({"annotator_id": a, "alpha_interval": alpha}))
+        .zip(annotators)
+        .map(|(alpha_interval, annotator_id)| RaterAlpha {
+            annotator_id,
+            alpha_interval,
+        })
         .collect();
-    json!({
-        "clips": units.len(),
-        "alpha_interval": unit_alpha(&units, Level::Interval),
-        "alpha_ordinal": unit_alpha(&units, Level::Ordinal),
-        "annotators": per_annotator,
-    })
+    Agreement {
+        clips: units.len(),
+        alpha_interval: unit_alpha(&units, Level::Interval),
+        alpha_ordinal: unit_alpha(&units, Level::Ordinal),
+        annotators: per_annotator,
+    }
 }
 
 /// `GET /api/v1/campaigns/{id}/agreement` (admin): Krippendorff's α over the non-gold clips.
@@ -358,7 +361,7 @@ pub async fn get_agreement(
             Ok(Report::new(
                 "application/json",
                 None,
-                agreement(&ratings.by_clip, &ratings.gold).to_string(),
+                serde_json::to_string(&agreement(&ratings.by_clip, &ratings.gold)).expect("an agreement is JSON"),
             ))
         })
         .await
@@ -414,16 +417,22 @@ pub async fn get_annotators(
                 let mut t = by_annotator.remove(&a).unwrap_or_default();
                 t.sort_unstable();
                 let score = gold.get(&a).copied().unwrap_or_default();
-                out.push(json!({
-                    "annotator_id": a, "name": name, "external_id": external_id, "paused": paused != 0,
-                    "revoked": revoked_at.is_some(),
-                    "blind_ratings": t.len(),
-                    "median_time_on_task_ms": t.get(t.len() / 2), "gold_rated": score.rated,
-                    "gold_passed": score.passed, "gold_score": score.fraction(),
-                    "bias": consensus.bias(a),
-                }));
+                out.push(AnnotatorReport {
+                    annotator_id: a,
+                    name,
+                    external_id,
+                    paused: paused != 0,
+                    revoked: revoked_at.is_some(),
+                    blind_ratings: t.len(),
+                    median_time_on_task_ms: t.get(t.len() / 2).copied(),
+                    gold_rated: score.rated,
+                    gold_passed: score.passed,
+                    gold_score: score.fraction(),
+                    bias: consensus.bias(a),
+                });
             }
-            Ok(Report::new("application/json", None, Value::Array(out).to_string()))
+            let body = serde_json::to_string(&out).expect("the annotators report is JSON");
+            Ok(Report::new("application/json", None, body))
         })
         .await
     })

@@ -25,6 +25,24 @@ pub struct JoinRequest {
     pub session_id: Option<String>,
 }
 
+/// The answer of `POST /api/v1/join`: 201 for a new annotator, 200 when the external id joined
+/// before (`resumed`, the same annotator with a fresh token).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Joined {
+    /// The annotator's bearer token.
+    pub token: String,
+    /// Annotator id.
+    pub annotator_id: i64,
+    /// The campaign joined.
+    pub campaign_id: i64,
+    /// Display name.
+    pub name: String,
+    /// Whether this external id had joined before.
+    pub resumed: bool,
+    /// The platform id it joined with.
+    pub external_id: Option<String>,
+}
+
 /// The query parameters each platform's id arrives in, in order of preference, per field.
 pub const EXTERNAL_ID_PARAMS: [&str; 3] = ["PROLIFIC_PID", "workerId", "pid"];
 /// The query parameters of the study id.
@@ -82,6 +100,19 @@ pub enum StudyState {
 pub struct ConsentAnswer {
     /// Accepted (true) or declined (false).
     pub accept: bool,
+}
+
+/// `GET /api/v1/me` for the admin token: `{"role": "admin"}`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AdminMe {
+    /// Always `admin`.
+    pub role: String,
+}
+
+impl Default for AdminMe {
+    fn default() -> Self {
+        Self { role: "admin".into() }
+    }
 }
 
 /// `GET /api/v1/me` for an annotator.
