@@ -94,38 +94,19 @@ pub async fn get<T: DeserializeOwned>(url: &str, token: Option<&str>) -> Result<
     decode(&text)
 }
 
-/// What an annotator's pages need of the campaign it joined.
-#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
-pub struct CampaignInfo {
-    /// The campaign owner's instructions (may be empty).
-    #[serde(default)]
-    pub instructions: String,
-    /// The model file the browser runs when the server has no stored prediction.
-    #[serde(default)]
-    pub model_file: Option<String>,
-    /// Whether the rating unlocks only after the clip played through once.
-    #[serde(default)]
-    pub require_full_play: bool,
-    /// The consent a participant accepts before the instructions (crowd studies).
-    #[serde(default)]
-    pub consent_text: Option<String>,
-}
-
-impl CampaignInfo {
-    /// The model file to load: the campaign's, else the app's default.
-    pub fn model_url(&self) -> &str {
-        self.model_file.as_deref().unwrap_or(crate::infer::DEFAULT_MODEL_URL)
-    }
-}
-
-/// The annotator's campaign.
-pub async fn campaign_info(me: &crate::store::Annotator) -> Result<CampaignInfo, Fail> {
+/// The annotator's campaign (without its completion code, which only `GET /me` gives).
+pub async fn campaign(me: &crate::store::Annotator) -> Result<scenerisk_core::wire::Campaign, Fail> {
     get(&format!("/api/v1/campaigns/{}", me.campaign_id), Some(&me.token)).await
 }
 
 /// `POST url` with a JSON body, decoded as JSON.
-pub async fn post<T: DeserializeOwned>(url: &str, token: Option<&str>, body: &serde_json::Value) -> Result<T, Fail> {
-    let (_, text) = send("POST", url, token, Some(("application/json", body.to_string()))).await?;
+pub async fn post<T: DeserializeOwned>(
+    url: &str,
+    token: Option<&str>,
+    body: &impl serde::Serialize,
+) -> Result<T, Fail> {
+    let body = serde_json::to_string(body).map_err(|e| Fail::new(0, format!("cannot write the request: {e}")))?;
+    let (_, text) = send("POST", url, token, Some(("application/json", body))).await?;
     decode(&text)
 }
 

@@ -3,71 +3,12 @@
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
-use serde::Deserialize;
 use serde_json::{Map, Value, json};
 
 use crate::api;
 use crate::budget::BudgetDraft;
 
-/// A campaign as the server lists it.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct Campaign {
-    /// Id.
-    pub id: i64,
-    /// Name.
-    pub name: String,
-    /// Instructions shown to annotators.
-    #[serde(default)]
-    pub instructions: String,
-    /// Ratings wanted per clip.
-    pub overlap: i64,
-    /// Fraction of assignments (after the first three) that are gold clips.
-    #[serde(default)]
-    pub gold_rate: f64,
-    /// Annotators scoring below this on gold are paused.
-    #[serde(default)]
-    pub gold_pause_below: Option<f64>,
-    /// The crowd label rule (`gt0`, `ge0`, `top:Q`).
-    #[serde(default)]
-    pub label_rule: String,
-    /// Lease length in seconds.
-    #[serde(default)]
-    pub lease_seconds: i64,
-    /// The model file annotators' browsers load.
-    #[serde(default)]
-    pub model_file: Option<String>,
-    /// Whether a clip must be played once in full before it can be rated (absent on servers
-    /// without the setting).
-    #[serde(default)]
-    pub require_full_play: Option<bool>,
-    /// Crowd study: blind ratings per participant.
-    #[serde(default)]
-    pub quota: Option<i64>,
-    /// Crowd study: minutes from joining after which no more clips are handed out.
-    #[serde(default)]
-    pub time_limit_minutes: Option<i64>,
-    /// Crowd study: the completion code (the admin sees it).
-    #[serde(default)]
-    pub completion_code: Option<String>,
-    /// Crowd study: the platform's completion URL.
-    #[serde(default)]
-    pub completion_url: Option<String>,
-    /// Crowd study: the consent text.
-    #[serde(default)]
-    pub consent_text: Option<String>,
-    /// Crowd study: failed attention checks that pause a participant.
-    #[serde(default)]
-    pub attention_fail_limit: Option<i64>,
-    /// Crowd study: seconds before the end page goes to the completion URL by itself.
-    #[serde(default)]
-    pub completion_redirect_seconds: Option<i64>,
-    /// Dynamic overlap, if the campaign uses it (`overlap` is then its max).
-    #[serde(default)]
-    pub dynamic_overlap: Option<scenerisk_core::consensus::DynamicOverlap>,
-    /// Whether the clips the model is least sure of go first.
-    #[serde(default)]
-    pub model_aware_order: bool,
-}
+pub use scenerisk_core::wire::Campaign;
 
 /// Largest overlap the server accepts.
 pub const MAX_OVERLAP: i64 = 50;
@@ -251,12 +192,15 @@ pub fn settings(c: &Campaign) -> Vec<(&'static str, String)> {
         ),
     ];
     rows.extend(crate::budget::settings(c.dynamic_overlap, c.model_aware_order));
-    if let Some(full) = c.require_full_play {
-        rows.push((
-            "full play before rating",
-            if full { "required" } else { "not required" }.into(),
-        ));
-    }
+    rows.push((
+        "full play before rating",
+        if c.require_full_play {
+            "required"
+        } else {
+            "not required"
+        }
+        .into(),
+    ));
     if let Some(quota) = c.quota {
         rows.push(("quota", format!("{quota} blind ratings per participant")));
     }
@@ -569,12 +513,14 @@ mod tests {
             label_rule: "ge0".into(),
             lease_seconds: 90,
             model_file: None,
-            require_full_play: None,
+            require_full_play: false,
             quota: None,
             time_limit_minutes: None,
             completion_code: None,
             completion_url: None,
+            screened_out_message: None,
             consent_text: None,
+            returned_url: None,
             attention_fail_limit: None,
             completion_redirect_seconds: None,
             dynamic_overlap: None,
@@ -584,9 +530,6 @@ mod tests {
         assert!(rows.contains(&("overlap", "3 ratings per clip".into())));
         assert!(rows.contains(&("lease", "90 s".into())));
         assert!(rows.contains(&("pause below gold score", "never".into())));
-        assert!(
-            rows.iter().all(|(k, _)| *k != "full play before rating"),
-            "absent on older servers"
-        );
+        assert!(rows.contains(&("full play before rating", "not required".into())));
     }
 }

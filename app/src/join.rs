@@ -3,13 +3,15 @@
 use std::sync::Arc;
 
 use leptos::prelude::*;
-use leptos::task::spawn_local;
-use scenerisk_core::wire::JoinRequest;
+use scenerisk_core::wire::{InviteCheck, JoinRequest, Joined};
 use scenerisk_core::{Clip, parse_clip_line};
 
 use crate::player::Player;
 use crate::widgets::ANCHORS;
-use crate::{api, navigate, store};
+use leptos_router::NavigateOptions;
+use leptos_router::hooks::use_navigate;
+
+use crate::{api, store};
 
 /// Where the bundled sample clips live.
 pub const SAMPLES_URL: &str = "/clips/samples.jsonl";
@@ -46,8 +48,8 @@ pub enum InviteState {
 /// Asks the server whether `token` is a usable invite (`POST /api/v1/invites/check`).
 pub async fn check_invite(token: &str) -> InviteState {
     let body = serde_json::json!({"invite_token": token});
-    match api::post::<serde_json::Value>("/api/v1/invites/check", None, &body).await {
-        Ok(v) => InviteState::Valid(v["campaign"].as_str().unwrap_or_default().to_owned()),
+    match api::post::<InviteCheck>("/api/v1/invites/check", None, &body).await {
+        Ok(check) => InviteState::Valid(check.campaign),
         Err(e) if e.status == 401 => InviteState::Refused(
             "This invite link is not known to the server: check that you opened the whole link, or ask the campaign owner for a new one.".into(),
         ),
@@ -76,36 +78,40 @@ pub fn Join(token: String) -> impl IntoView {
     let from_platform = platform.with_value(|p| p.external_id.is_some());
     let preview = platform.with_value(|p| p.session_id.as_deref() == Some(crate::study::MTURK_PREVIEW));
     let name = RwSignal::new(String::new());
-    let error = RwSignal::new(String::new());
-    let busy = RwSignal::new(false);
-    let invite = RwSignal::new(InviteState::Checking);
     let checked = token.clone();
-    spawn_local(async move { invite.set(check_invite(&checked).await) });
-    let join = move || {
-        let token = token.clone();
-        busy.set(true);
-        spawn_local(async move {
-            let mut request = platform.get_value();
-            request.invite_token = token;
-            if !from_platform {
-                request.name = Some(name.get_untracked());
-            }
-            let body = serde_json::to_value(&request).unwrap_or_default();
-            match api::post::<store::Annotator>("/api/v1/join", None, &body).await {
-                Ok(me) => {
-                    store::set_json(store::ANNOTATOR_KEY, &me);
-                    let state = crate::study::me(&me.token).await.map(|m| m.state);
-                    navigate(state.map_or("/instructions", crate::study::page_for));
-                }
-                Err(e) => error.set(format!("Could not join: {e}")),
-            }
-            busy.set(false);
-        });
+    let invite = LocalResource::new(move || {
+        let token = checked.clone();
+        async move { check_invite(&token).await }
+    });
+    let navigate = use_navigate();
+    let join = Action::new_local(move |request: &JoinRequest| {
+        let (request, navigate) = (request.clone(), navigate.clone());
+        async move {
+            let me: store::Annotator = api::post::<Joined>("/api/v1/join", None, &request)
+                .await
+                .map_err(|e| format!("Could not join: {e}"))?
+                .into();
+            store::set_json(store::ANNOTATOR_KEY, &me);
+            let state = crate::study::me(&me.token).await.map(|m| m.state);
+            navigate(
+                state.map_or("/instructions", crate::study::page_for),
+                NavigateOptions::default(),
+            );
+            Ok::<(), String>(())
+        }
+    });
+    let busy = join.pending();
+    let submit = move || {
+        let mut request = platform.get_value();
+        request.invite_token = token.clone();
+        if !from_platform {
+            request.name = Some(name.get_untracked());
+        }
+        join.dispatch_local(request);
     };
-    let submit = join.clone();
     view! {
         <h1>"Join the rating campaign"</h1>
-        {move || match invite.get() {
+        {move || match invite.get().unwrap_or(InviteState::Checking) {
             InviteState::Checking => view! { <p class="muted" role="status">"Checking your invite link…"</p> }.into_any(),
             InviteState::Refused(why) => view! { <p class="error" role="alert" data-testid="invite-refused">{why}</p> }.into_any(),
             InviteState::Valid(_) if preview => view! {
@@ -132,7 +138,7 @@ pub fn Join(token: String) -> impl IntoView {
                 }.into_any()
             }
         }}
-        <p class="error" role="alert">{move || error.get()}</p>
+        <p class="error" role="alert">{move || join.value().get().and_then(Result::err)}</p>
     }
 }
 
@@ -142,7 +148,7 @@ pub fn Instructions() -> impl IntoView {
     let examples = LocalResource::new(samples);
     let owner_notes = LocalResource::new(|| async {
         let me = store::annotator()?;
-        api::campaign_info(&me)
+        api::campaign(&me)
             .await
             .ok()
             .map(|c| c.instructions)

@@ -25,32 +25,10 @@ pub mod webgpu;
 pub mod widgets;
 
 use leptos::prelude::*;
+use leptos_router::components::{Route, Router, Routes};
+use leptos_router::hooks::{use_location, use_params_map};
+use leptos_router::path;
 use scenerisk_core::wire::Page;
-
-/// The current path, shared through context (client-side routing over the History API).
-#[derive(Clone, Copy)]
-pub struct Route(pub RwSignal<String>);
-
-fn current_path() -> String {
-    web_sys::window()
-        .and_then(|w| w.location().pathname().ok())
-        .unwrap_or_else(|| "/".into())
-}
-
-thread_local! {
-    /// The app's route, for navigation from async tasks (which have no reactive owner).
-    static ROUTE: std::cell::Cell<Option<Route>> = const { std::cell::Cell::new(None) };
-}
-
-/// Goes to `path` without reloading the page.
-pub fn navigate(path: &str) {
-    if let Some(h) = web_sys::window().and_then(|w| w.history().ok()) {
-        let _ = h.push_state_with_url(&wasm_bindgen::JsValue::NULL, "", Some(path));
-    }
-    if let Some(Route(r)) = ROUTE.with(std::cell::Cell::get) {
-        r.set(path.to_owned());
-    }
-}
 
 /// Mounts the app on the page body.
 pub fn start() {
@@ -82,51 +60,63 @@ fn console_error() {
     }));
 }
 
-/// The root: header, outbox, route table.
+/// The root: header, outbox and the pages (the paths of core's [`Page`], which the server
+/// serves the app at; any other path is the not-found page).
 #[component]
 pub fn App() -> impl IntoView {
-    let route = RwSignal::new(current_path());
-    provide_context(Route(route));
-    ROUTE.with(|r| r.set(Some(Route(route))));
     let outbox = queue::Outbox::start();
     provide_context(outbox);
-    let pop = window_event_listener(leptos::ev::popstate, move |_| route.set(current_path()));
-    on_cleanup(move || pop.remove());
+    view! {
+        <Router>
+            <DocumentTitle />
+            <header class="top">
+                <a href="/" class="brand">"SceneRisk"</a>
+                <nav aria-label="Main">
+                    <a href="/demo">"Demo"</a>
+                    <a href="/rate">"Rate clips"</a>
+                    <a href="/admin">"Dashboard"</a>
+                    <a href="/calibrate">"Calibrate"</a>
+                </nav>
+                <span class="outbox" role="status" aria-live="polite">
+                    {move || match outbox.pending.get() {
+                        0 => String::new(),
+                        n => format!("{n} rating(s) waiting to be saved…"),
+                    }}
+                </span>
+            </header>
+            <main id="main">
+                <Routes fallback=NotFound>
+                    <Route path=path!("/") view=Home />
+                    <Route path=path!("/join/:token") view=JoinPage />
+                    <Route path=path!("/instructions") view=join::Instructions />
+                    <Route path=path!("/rate") view=rate::Rate />
+                    <Route path=path!("/demo") view=demo::Demo />
+                    <Route path=path!("/admin") view=admin::Admin />
+                    <Route path=path!("/calibrate") view=calibrate::Calibrate />
+                    <Route path=path!("/consent") view=study::Consent />
+                    <Route path=path!("/done") view=study::Done />
+                </Routes>
+            </main>
+        </Router>
+    }
+}
+
+/// Keeps the document title on the current page's.
+#[component]
+fn DocumentTitle() -> impl IntoView {
+    let location = use_location();
     Effect::new(move |_| {
         if let Some(doc) = web_sys::window().and_then(|w| w.document()) {
-            doc.set_title(&title(&route.get()));
+            doc.set_title(&title(&location.pathname.get()));
         }
     });
-    let page = move || match Page::of(&route.get()) {
-        Some(Page::Join(token)) => view! { <join::Join token=token /> }.into_any(),
-        Some(Page::Instructions) => view! { <join::Instructions /> }.into_any(),
-        Some(Page::Rate) => view! { <rate::Rate /> }.into_any(),
-        Some(Page::Demo) => view! { <demo::Demo /> }.into_any(),
-        Some(Page::Admin) => view! { <admin::Admin /> }.into_any(),
-        Some(Page::Calibrate) => view! { <calibrate::Calibrate /> }.into_any(),
-        Some(Page::Consent) => view! { <study::Consent /> }.into_any(),
-        Some(Page::Done) => view! { <study::Done /> }.into_any(),
-        Some(Page::Home) => view! { <Home /> }.into_any(),
-        None => view! { <NotFound /> }.into_any(),
-    };
-    view! {
-        <header class="top">
-            <a href="/" class="brand">"SceneRisk"</a>
-            <nav aria-label="Main">
-                <a href="/demo">"Demo"</a>
-                <a href="/rate">"Rate clips"</a>
-                <a href="/admin">"Dashboard"</a>
-                <a href="/calibrate">"Calibrate"</a>
-            </nav>
-            <span class="outbox" role="status" aria-live="polite">
-                {move || match outbox.pending.get() {
-                    0 => String::new(),
-                    n => format!("{n} rating(s) waiting to be saved…"),
-                }}
-            </span>
-        </header>
-        <main id="main">{page}</main>
-    }
+}
+
+/// `/join/{token}`: the join page with the token from the path.
+#[component]
+fn JoinPage() -> impl IntoView {
+    let token = use_params_map().with_untracked(|p| p.get("token").unwrap_or_default());
+    view! { <join::Join token=token /> }
 }
 
 /// The document title of the page at `path` (core's [`Page`], which the server knows too).
@@ -143,7 +133,7 @@ pub fn title(path: &str) -> String {
 fn NotFound() -> impl IntoView {
     view! {
         <h1>"Page not found"</h1>
-        <p>"There is no page at "<code>{current_path()}</code>". "<a href="/">"Go to the start page"</a>"."</p>
+        <p>"There is no page at "<code>{use_location().pathname.get_untracked()}</code>". "<a href="/">"Go to the start page"</a>"."</p>
     }
 }
 

@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
+use leptos_router::hooks::use_navigate;
 use scenerisk_core::Clip;
 
 use crate::draw::Shading;
@@ -74,9 +75,11 @@ async fn learn_model(
     model: StoredValue<Option<String>>,
     full_play: RwSignal<bool>,
 ) -> Result<String, api::Fail> {
-    let info = api::campaign_info(me).await?;
-    full_play.set(info.require_full_play);
-    let url = info.model_url().to_owned();
+    let campaign = api::campaign(me).await?;
+    full_play.set(campaign.require_full_play);
+    let url = campaign
+        .model_file
+        .unwrap_or_else(|| infer::DEFAULT_MODEL_URL.to_owned());
     store::set(store::MODEL_KEY, &url);
     model.set_value(Some(url.clone()));
     Ok(url)
@@ -157,6 +160,7 @@ pub fn Rate() -> impl IntoView {
         .into_any();
     };
     let outbox = expect_context::<Outbox>();
+    let navigate = StoredValue::new_local(use_navigate());
     let current = RwSignal::new(None::<Assigned>);
     let prefetched = RwSignal::new(None::<Assigned>);
     let revealed = RwSignal::new(false);
@@ -219,7 +223,7 @@ pub fn Rate() -> impl IntoView {
                 message.set("No clip needs your rating right now — thank you!".into());
                 // In a crowd study this may be its end: the end page says so, with the code.
                 spawn_local(async move {
-                    crate::study::leave_if_ended(&token.get_value()).await;
+                    crate::study::leave_if_ended(&token.get_value(), navigate.get_value()).await;
                 });
             }
         }
@@ -244,7 +248,12 @@ pub fn Rate() -> impl IntoView {
                         message.set("Waiting for your saved ratings to reach the server…".into());
                         sleep(1500).await;
                     }
-                    Err(f) if f.status == 403 && crate::study::leave_if_ended(&token.get_value()).await => return,
+                    Err(f)
+                        if f.status == 403
+                            && crate::study::leave_if_ended(&token.get_value(), navigate.get_value()).await =>
+                    {
+                        return;
+                    }
                     Err(f) => return message.set(format!("Cannot get a clip: {f}")),
                 }
             }

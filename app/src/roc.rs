@@ -4,7 +4,7 @@
 use leptos::prelude::*;
 use scenerisk_core::metrics::{Metrics, roc_auc, roc_curve};
 
-use crate::reports::Aggregate;
+use scenerisk_core::wire::Aggregate;
 
 /// The model-vs-crowd comparison over the clips that have both a crowd label and a model risk.
 #[derive(Debug, Clone, PartialEq)]

@@ -29,6 +29,17 @@ pub struct Annotator {
     pub name: String,
 }
 
+impl From<scenerisk_core::wire::Joined> for Annotator {
+    fn from(joined: scenerisk_core::wire::Joined) -> Self {
+        Self {
+            token: joined.token,
+            annotator_id: joined.annotator_id,
+            campaign_id: joined.campaign_id,
+            name: joined.name,
+        }
+    }
+}
+
 fn storage() -> Option<web_sys::Storage> {
     web_sys::window()?.local_storage().ok()?
 }

@@ -2,10 +2,12 @@
 //! completion code with a button to the platform's completion URL, or why the study ended).
 
 use leptos::prelude::*;
-use leptos::task::spawn_local;
-use scenerisk_core::wire::{Me, StudyState};
+use scenerisk_core::wire::{ConsentAnswer, Me, StudyState};
 
-use crate::{api, navigate, store};
+use leptos_router::NavigateOptions;
+use leptos_router::hooks::use_navigate;
+
+use crate::{api, store};
 
 /// MTurk's assignment id while a worker only previews the HIT (nothing may be recorded then).
 pub const MTURK_PREVIEW: &str = "ASSIGNMENT_ID_NOT_AVAILABLE";
@@ -27,11 +29,11 @@ pub fn page_for(state: StudyState) -> &'static str {
 /// After `next` gave no clip or refused one: when the study has ended for the annotator (or
 /// needs its consent), goes to that page and says so. While the outbox still holds ratings the
 /// server has not acknowledged, asks again for a while (the last one may finish the quota).
-pub async fn leave_if_ended(token: &str) -> bool {
+pub async fn leave_if_ended(token: &str, navigate: impl Fn(&str, NavigateOptions)) -> bool {
     for _ in 0..20 {
         match me(token).await {
             Ok(me) if me.state != StudyState::Rating => {
-                navigate(page_for(me.state));
+                navigate(page_for(me.state), NavigateOptions::default());
                 return true;
             }
             Ok(_) if !crate::queue::load().is_empty() => crate::sleep(500).await,
@@ -83,21 +85,20 @@ pub fn Consent() -> impl IntoView {
     let token = StoredValue::new(session.token.clone());
     let info = LocalResource::new(move || {
         let session = session.clone();
-        async move { api::campaign_info(&session).await }
+        async move { api::campaign(&session).await }
     });
-    let error = RwSignal::new(String::new());
-    let busy = RwSignal::new(false);
-    let answer = move |accept: bool| {
-        busy.set(true);
-        spawn_local(async move {
-            let body = serde_json::json!({"accept": accept});
-            match api::post::<Me>("/api/v1/consent", Some(&token.get_value()), &body).await {
-                Ok(me) => navigate(page_for(me.state)),
-                Err(e) => error.set(format!("Could not record your answer: {e}")),
-            }
-            busy.set(false);
-        });
-    };
+    let navigate = use_navigate();
+    let answer = Action::new_local(move |&accept: &bool| {
+        let (navigate, token) = (navigate.clone(), token.get_value());
+        async move {
+            let me: Me = api::post("/api/v1/consent", Some(&token), &ConsentAnswer { accept })
+                .await
+                .map_err(|e| format!("Could not record your answer: {e}"))?;
+            navigate(page_for(me.state), NavigateOptions::default());
+            Ok::<(), String>(())
+        }
+    });
+    let busy = answer.pending();
     view! {
         <h1>"Consent"</h1>
         {move || info.get().map(|r| match r {
@@ -107,11 +108,11 @@ pub fn Consent() -> impl IntoView {
             Err(e) => view! { <p class="error">{format!("Cannot load the consent text: {e}")}</p> }.into_any(),
         })}
         <p>
-            <button class="primary" disabled=move || busy.get() on:click=move |_| answer(true) data-testid="consent-accept">"I agree"</button>
+            <button class="primary" disabled=move || busy.get() on:click=move |_| { answer.dispatch_local(true); } data-testid="consent-accept">"I agree"</button>
             " "
-            <button disabled=move || busy.get() on:click=move |_| answer(false) data-testid="consent-decline">"I do not agree"</button>
+            <button disabled=move || busy.get() on:click=move |_| { answer.dispatch_local(false); } data-testid="consent-decline">"I do not agree"</button>
         </p>
-        <p class="error" role="alert">{move || error.get()}</p>
+        <p class="error" role="alert">{move || answer.value().get().and_then(Result::err)}</p>
     }
     .into_any()
 }
