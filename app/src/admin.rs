@@ -7,6 +7,8 @@ pub use crate::campaign::Campaign;
 use crate::campaign::{NewCampaign, Settings};
 use crate::import::ImportClips;
 use crate::reports::Reports;
+use scenerisk_core::wire::{CreatedInvite, Invite};
+
 use crate::{api, store};
 
 /// Whether a failed request means the admin token itself was refused.
@@ -165,53 +167,52 @@ fn Campaigns(token: String, on_rejected: Callback<String>) -> impl IntoView {
 fn Manage(id: i64, token: String, on_imported: Callback<()>, on_rejected: Callback<api::Fail>) -> impl IntoView {
     let token = StoredValue::new(token);
     let invite = RwSignal::new(String::new());
-    let invites = RwSignal::new(Vec::<serde_json::Value>::new());
-    let list_invites = move || {
-        spawn_local(async move {
-            let url = format!("/api/v1/campaigns/{id}/invites");
-            match api::get::<Vec<serde_json::Value>>(&url, Some(&token.get_value())).await {
-                Ok(list) => invites.set(list),
-                Err(e) => invite.set(format!("Cannot list the invites: {e}")),
-            }
-        });
-    };
-    list_invites();
+    let url = format!("/api/v1/campaigns/{id}/invites");
+    let invites = LocalResource::new(move || {
+        let (url, token) = (url.clone(), token.get_value());
+        async move { api::get::<Vec<Invite>>(&url, Some(&token)).await }
+    });
     let new_invite = move |_| {
         spawn_local(async move {
             let url = format!("/api/v1/campaigns/{id}/invites");
-            let r = api::post::<serde_json::Value>(&url, Some(&token.get_value()), &serde_json::json!({})).await;
-            invite.set(match r {
-                Ok(v) => v["url"].as_str().unwrap_or_default().to_owned(),
+            let created = api::post::<CreatedInvite>(&url, Some(&token.get_value()), &serde_json::json!({})).await;
+            invite.set(match created {
+                Ok(created) => created.url,
                 Err(e) => format!("Cannot create an invite: {e}"),
             });
-            list_invites();
+            invites.refetch();
         });
     };
     let revoke = move |invite_id: String| {
         spawn_local(async move {
             let url = format!("/api/v1/campaigns/{id}/invites/{invite_id}/revoke");
-            if let Err(e) = api::post::<serde_json::Value>(&url, Some(&token.get_value()), &serde_json::json!({})).await
+            if let Err(e) =
+                api::post::<serde::de::IgnoredAny>(&url, Some(&token.get_value()), &serde_json::json!({})).await
             {
                 invite.set(format!("Cannot revoke invite {invite_id}: {e}"));
             }
-            list_invites();
+            invites.refetch();
         });
     };
     let invite_rows = move || {
-        invites
-            .get()
-            .into_iter()
+        let list = match invites.get() {
+            Some(Ok(list)) => list,
+            Some(Err(e)) => {
+                return view! { <tr><td colspan="3" class="error">{format!("Cannot list the invites: {e}")}</td></tr> }
+                    .into_any();
+            }
+            None => Vec::new(),
+        };
+        list.into_iter()
             .map(|i| {
-                let invite_id = i["invite_id"].as_str().unwrap_or_default().to_owned();
-                let revoked = !i["revoked_at"].is_null();
-                let limit = i["max_uses"]
-                    .as_i64()
-                    .map_or_else(|| "no limit".to_owned(), |m| format!("of {m}"));
+                let revoked = i.revoked_at.is_some();
+                let limit = i.max_uses.map_or_else(|| "no limit".to_owned(), |m| format!("of {m}"));
+                let invite_id = i.invite_id;
                 let shown = invite_id.clone();
                 view! {
                     <tr>
                         <td><code>{shown}</code></td>
-                        <td>{format!("{} ({limit})", i["joins"])}</td>
+                        <td>{format!("{} ({limit})", i.joins)}</td>
                         <td>{if revoked { "revoked" } else { "open" }}" "<Show when=move || !revoked>
                             <button on:click={let invite_id = invite_id.clone(); move |_| revoke(invite_id.clone())}
                                 aria-label="Revoke this invite link">"Revoke"</button>
@@ -220,6 +221,7 @@ fn Manage(id: i64, token: String, on_imported: Callback<()>, on_rejected: Callba
                 }
             })
             .collect_view()
+            .into_any()
     };
     view! {
         <section class="panel">

@@ -80,12 +80,33 @@ pub async fn send(
     if response.ok() {
         return Ok((status, text));
     }
-    let error = serde_json::from_str::<serde_json::Value>(&text).unwrap_or_default();
-    let message = error["error"]["message"]
-        .as_str()
-        .map_or_else(|| format!("HTTP {status}"), str::to_owned);
-    let code = error["error"]["code"].as_str().unwrap_or_default().to_owned();
-    Err(Fail { status, message, code })
+    Err(fail_of(status, &text))
+}
+
+/// The server's error body: `{"error": {"code", "message"}}` (see `docs/api.md`).
+#[derive(serde::Deserialize)]
+struct ErrorBody {
+    error: ErrorDetail,
+}
+
+#[derive(serde::Deserialize)]
+struct ErrorDetail {
+    #[serde(default)]
+    code: String,
+    message: String,
+}
+
+/// The failure a refused request's `status` and body `text` describe (`HTTP {status}` when the
+/// body is no error body).
+pub fn fail_of(status: u16, text: &str) -> Fail {
+    match serde_json::from_str::<ErrorBody>(text) {
+        Ok(ErrorBody { error }) => Fail {
+            status,
+            message: error.message,
+            code: error.code,
+        },
+        Err(_) => Fail::new(status, format!("HTTP {status}")),
+    }
 }
 
 /// `GET url` decoded as JSON.

@@ -3,7 +3,7 @@
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
-use serde_json::Value;
+use scenerisk_core::wire::ImportReport;
 use wasm_bindgen::{JsCast, JsValue};
 use wasm_bindgen_futures::JsFuture;
 
@@ -12,7 +12,7 @@ use crate::api;
 /// The bad lines of an import as the file's own locations: the server names the body `body`
 /// (`body:LINE (clip ID): field: message`, one problem per text line); each becomes
 /// `FILE:LINE: field: message (clip ID)`.
-pub fn error_lines(file: &str, line: u64, message: &str) -> Vec<String> {
+pub fn error_lines(file: &str, line: usize, message: &str) -> Vec<String> {
     message
         .lines()
         .filter(|m| !m.trim().is_empty())
@@ -49,35 +49,35 @@ pub struct Outcome {
     pub failed: bool,
 }
 
-/// The outcome of importing `file`, from the server's status and body.
-pub fn outcome(file: &str, status: u16, body: &Value) -> Outcome {
-    let errors = body["errors"].as_array().map(Vec::as_slice).unwrap_or_default();
-    let bad: Vec<String> = errors
+/// The server's answer to an import from its status and body text: the report (2xx, or a 422
+/// that lists the bad lines) with the status, or why the request was refused.
+pub fn answer_of(status: u16, text: &str) -> Result<(u16, ImportReport), api::Fail> {
+    match serde_json::from_str::<ImportReport>(text) {
+        Ok(report) if (200..300).contains(&status) || status == 422 => Ok((status, report)),
+        _ => Err(api::fail_of(status, text)),
+    }
+}
+
+/// The outcome of importing `file`, from the server's answer.
+pub fn outcome(file: &str, answer: Result<(u16, ImportReport), api::Fail>) -> Outcome {
+    let (status, report) = match answer {
+        Ok(answer) => answer,
+        Err(e) => {
+            return Outcome {
+                summary: format!("{file}: import failed: {e}"),
+                failed: true,
+                ..Outcome::default()
+            };
+        }
+    };
+    let bad: Vec<String> = report
+        .errors
         .iter()
-        .flat_map(|e| {
-            error_lines(
-                file,
-                e["line"].as_u64().unwrap_or(0),
-                e["message"].as_str().unwrap_or_default(),
-            )
-        })
+        .flat_map(|e| error_lines(file, e.line, &e.message))
         .collect();
-    let n = errors.len();
-    let imported = body["imported"].as_u64().unwrap_or(0);
+    let (n, imported) = (report.errors.len(), report.imported);
     match status {
-        200..=299 if n == 0 => Outcome {
-            summary: format!("{file}: imported {imported} clip(s)."),
-            bad,
-            imported: imported > 0,
-            failed: false,
-        },
-        200..=299 => Outcome {
-            summary: format!("{file}: imported {imported} clip(s); skipped {n} bad line(s):"),
-            bad,
-            imported: imported > 0,
-            failed: false,
-        },
-        422 if body["errors"].is_array() => Outcome {
+        422 => Outcome {
             summary: format!(
                 "{file}: nothing was imported because {n} line(s) are bad (tick \"skip bad lines\" to import the good ones):"
             ),
@@ -85,21 +85,24 @@ pub fn outcome(file: &str, status: u16, body: &Value) -> Outcome {
             imported: false,
             failed: true,
         },
-        _ => Outcome {
-            summary: format!(
-                "{file}: import failed: {} ({status})",
-                body["error"]["message"].as_str().unwrap_or("no answer")
-            ),
+        _ if n == 0 => Outcome {
+            summary: format!("{file}: imported {imported} clip(s)."),
             bad,
-            imported: false,
-            failed: true,
+            imported: imported > 0,
+            failed: false,
+        },
+        _ => Outcome {
+            summary: format!("{file}: imported {imported} clip(s); skipped {n} bad line(s):"),
+            bad,
+            imported: imported > 0,
+            failed: false,
         },
     }
 }
 
-/// Posts `text` as JSON Lines to `url` and returns the status and body whatever the status (a
-/// refused import's body lists its bad lines, which `api::send` does not hand back).
-async fn post_lines(url: &str, token: &str, text: String) -> Result<(u16, Value), api::Fail> {
+/// Posts `text` as JSON Lines to `url`; the report comes back with a 422 too (it lists the bad
+/// lines, which `api::send` does not hand back).
+async fn post_lines(url: &str, token: &str, text: String) -> Result<(u16, ImportReport), api::Fail> {
     let js = |e: JsValue| api::Fail::new(0, e.as_string().unwrap_or_else(|| format!("{e:?}")));
     let init = web_sys::RequestInit::new();
     init.set_method("POST");
@@ -117,8 +120,7 @@ async fn post_lines(url: &str, token: &str, text: String) -> Result<(u16, Value)
         .map_err(js)?
         .unchecked_into();
     let body = JsFuture::from(response.text().map_err(js)?).await.map_err(js)?;
-    let body = serde_json::from_str(&body.as_string().unwrap_or_default()).unwrap_or_default();
-    Ok((response.status(), body))
+    answer_of(response.status(), &body.as_string().unwrap_or_default())
 }
 
 /// The file picker with its "skip bad lines" choice and the last import's outcome; calls
@@ -142,19 +144,13 @@ pub fn ImportClips(
         spawn_local(async move {
             if let Some((name, text)) = crate::read_file(&input).await {
                 let url = format!("/api/v1/campaigns/{id}/clips?mode={mode}");
-                let shown = match post_lines(&url, &token.get_value(), text).await {
-                    Ok((status @ (401 | 403), body)) => {
-                        let message = body["error"]["message"].as_str().unwrap_or("refused");
-                        on_rejected.run(api::Fail::new(status, message));
-                        outcome(&name, status, &body)
-                    }
-                    Ok((status, body)) => outcome(&name, status, &body),
-                    Err(e) => Outcome {
-                        summary: format!("{name}: import failed: {e}"),
-                        failed: true,
-                        ..Outcome::default()
-                    },
-                };
+                let answer = post_lines(&url, &token.get_value(), text).await;
+                if let Err(e) = &answer
+                    && (e.status == 401 || e.status == 403)
+                {
+                    on_rejected.run(e.clone());
+                }
+                let shown = outcome(&name, answer);
                 if shown.imported {
                     on_imported.run(());
                 }
@@ -231,7 +227,7 @@ mod tests {
             {"line": 2, "message": "body:2 (clip b): lanes: missing field `lanes`"},
             {"line": 4, "message": "body:4: invalid JSON: expected value"},
         ]});
-        let o = outcome("f.jsonl", 422, &body);
+        let o = outcome("f.jsonl", answer_of(422, &body.to_string()));
         assert!(o.failed && !o.imported);
         assert!(
             o.summary.contains("nothing was imported because 2 line(s) are bad"),
@@ -250,14 +246,11 @@ mod tests {
     #[wasm_bindgen_test]
     fn a_skipping_import_says_how_many_were_stored() {
         let body = json!({"mode": "skip", "imported": 3, "errors": [{"line": 1, "message": "body:1: x"}]});
-        let o = outcome("f.jsonl", 200, &body);
+        let o = outcome("f.jsonl", answer_of(200, &body.to_string()));
         assert!(o.imported && !o.failed);
         assert_eq!(o.summary, "f.jsonl: imported 3 clip(s); skipped 1 bad line(s):");
-        let refused = outcome(
-            "f.jsonl",
-            413,
-            &json!({"error": {"code": "too_large", "message": "too big"}}),
-        );
+        let too_big = json!({"error": {"code": "too_large", "message": "too big"}});
+        let refused = outcome("f.jsonl", answer_of(413, &too_big.to_string()));
         assert_eq!(refused.summary, "f.jsonl: import failed: too big (413)");
     }
 }

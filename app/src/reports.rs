@@ -3,8 +3,7 @@
 
 use leptos::prelude::*;
 use leptos::task::spawn_local;
-pub use scenerisk_core::wire::Aggregate;
-use serde_json::Value;
+use scenerisk_core::wire::{Aggregate, Agreement, AnnotatorReport, PaymentRow, Rating};
 
 use crate::api;
 use crate::payments::PaymentTable;
@@ -90,9 +89,9 @@ pub const EXPORTS: [(&str, &str, &str, &str); 7] = [
 pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64>) -> impl IntoView {
     let token = StoredValue::new(token);
     let aggregates = RwSignal::new(Vec::<Aggregate>::new());
-    let agreement = RwSignal::new(Value::Null);
-    let annotators = RwSignal::new(Vec::<Value>::new());
-    let participants = RwSignal::new(Vec::<scenerisk_core::wire::PaymentRow>::new());
+    let agreement = RwSignal::new(Agreement::default());
+    let annotators = RwSignal::new(Vec::<AnnotatorReport>::new());
+    let participants = RwSignal::new(Vec::<PaymentRow>::new());
     let ratings = RwSignal::new(0_usize);
     let error = RwSignal::new(String::new());
     // A load in flight, and whether another was asked for meanwhile (it runs right after).
@@ -115,7 +114,7 @@ pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64
                     annotators.try_set(api::get(&format!("{base}/annotators"), Some(&t)).await?);
                     participants.try_set(api::get(&format!("{base}/participants"), Some(&t)).await?);
                     ratings.try_set(
-                        api::get::<Vec<Value>>(&format!("{base}/ratings"), Some(&t))
+                        api::get::<Vec<Rating>>(&format!("{base}/ratings"), Some(&t))
                             .await?
                             .len(),
                     );
@@ -192,26 +191,20 @@ pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64
     let revoke = move |annotator: i64| {
         spawn_local(async move {
             let url = format!("/api/v1/campaigns/{id}/annotators/{annotator}/revoke");
-            match api::post::<Value>(&url, Some(&token.get_value()), &serde_json::json!({})).await {
+            match api::post::<serde::de::IgnoredAny>(&url, Some(&token.get_value()), &serde_json::json!({})).await {
                 Ok(_) => refresh(),
                 Err(e) => error.set(format!("Cannot revoke annotator {annotator}: {e}")),
             }
         });
     };
     let people = move || {
-        let alphas = agreement.with(|a| {
-            a["annotators"].as_array().map_or_else(Vec::new, |l| {
-                l.iter()
-                    .map(|x| (x["annotator_id"].as_i64(), x["alpha_interval"].as_f64()))
-                    .collect::<Vec<_>>()
-            })
-        });
+        let alphas = agreement.with(|a| a.annotators.clone());
         annotators.get().into_iter().map(|p| {
-            let annotator = p["annotator_id"].as_i64().unwrap_or_default();
-            let label = annotator_label(p["name"].as_str().unwrap_or_default(), annotator);
-            let alpha = alphas.iter().find(|(a, _)| *a == Some(annotator)).and_then(|(_, x)| *x);
-            let revoked = p["revoked"].as_bool().unwrap_or(false);
-            let state = match (revoked, p["paused"].as_bool().unwrap_or(false)) {
+            let annotator = p.annotator_id;
+            let label = annotator_label(&p.name, annotator);
+            let alpha = alphas.iter().find(|a| a.annotator_id == annotator).and_then(|a| a.alpha_interval);
+            let revoked = p.revoked;
+            let state = match (revoked, p.paused) {
                 (true, _) => "revoked",
                 (false, true) => "paused",
                 (false, false) => "active",
@@ -219,11 +212,11 @@ pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64
             view! {
                 <tr>
                     <td>{label.clone()}</td>
-                    <td>{p["blind_ratings"].to_string()}</td>
-                    <td>{format!("{} / {}", p["gold_passed"], p["gold_rated"])}</td>
+                    <td>{p.blind_ratings.to_string()}</td>
+                    <td>{format!("{} / {}", p.gold_passed, p.gold_rated)}</td>
                     <td>{num(alpha)}</td>
-                    <td>{num(p["bias"].as_f64())}</td>
-                    <td>{p["median_time_on_task_ms"].as_f64().map_or("—".into(), |t| format!("{:.1} s", t / 1000.0))}</td>
+                    <td>{num(p.bias)}</td>
+                    <td>{p.median_time_on_task_ms.map_or("—".into(), |t| format!("{:.1} s", t as f64 / 1000.0))}</td>
                     <td>{state}" "<Show when=move || !revoked>
                         <button on:click=move |_| revoke(annotator) aria-label=format!("Revoke annotator {annotator} ({label})")>{format!("Revoke #{annotator}")}</button>
                     </Show></td>
@@ -237,9 +230,8 @@ pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64
             <p class="error" role="alert">{move || error.get()}</p>
             <p data-testid="rating-count">{move || format!("{} ratings stored", ratings.get())}</p>
             <p data-testid="alpha">{move || {
-                let a = agreement.get();
-                format!("Krippendorff's α: interval {} · ordinal {} over {} clips",
-                    num(a["alpha_interval"].as_f64()), num(a["alpha_ordinal"].as_f64()), a["clips"])
+                agreement.with(|a| format!("Krippendorff's α: interval {} · ordinal {} over {} clips",
+                    num(a.alpha_interval), num(a.alpha_ordinal), a.clips))
             }}</p>
             <p data-testid="settling">{move || aggregates.with(|a| settling_line(a))}</p>
             <table data-testid="progress">
@@ -264,6 +256,20 @@ pub fn Reports(id: i64, token: String, overlap: Signal<i64>, changes: Signal<u64
     }
 }
 
+/// Under dynamic overlap: "S settled · U open · about E more ratings expected" (empty otherwise).
+pub fn settling_line(aggregates: &[Aggregate]) -> String {
+    let dynamic: Vec<&Aggregate> = aggregates.iter().filter(|a| a.settled.is_some()).collect();
+    if dynamic.is_empty() {
+        return String::new();
+    }
+    let settled = dynamic.iter().filter(|a| a.settled == Some(true)).count();
+    let more: f64 = dynamic.iter().filter_map(|a| a.expected_more).sum();
+    format!(
+        "Dynamic overlap: {settled} clips settled · {} open · about {more:.0} more ratings expected",
+        dynamic.len() - settled
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -281,18 +287,4 @@ mod tests {
         assert!(note("clips.jsonl").contains("leaves out gold clips"));
         assert!(note("labels.txt").contains("gold clips included"));
     }
-}
-
-/// Under dynamic overlap: "S settled · U open · about E more ratings expected" (empty otherwise).
-pub fn settling_line(aggregates: &[Aggregate]) -> String {
-    let dynamic: Vec<&Aggregate> = aggregates.iter().filter(|a| a.settled.is_some()).collect();
-    if dynamic.is_empty() {
-        return String::new();
-    }
-    let settled = dynamic.iter().filter(|a| a.settled == Some(true)).count();
-    let more: f64 = dynamic.iter().filter_map(|a| a.expected_more).sum();
-    format!(
-        "Dynamic overlap: {settled} clips settled · {} open · about {more:.0} more ratings expected",
-        dynamic.len() - settled
-    )
 }
