@@ -42,3 +42,33 @@ pub struct NothingLeft {
     /// What to tell it.
     pub message: String,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_clip_and_nothing_left_read_back_as_their_variants() {
+        let text = r#"{"done":false,"clip_id":"c1","media_url":null,"has_prediction":true,"lease_expires_at":5,"clip":{"id":"c1"}}"#;
+        let Next::Clip(next) = serde_json::from_str::<Next<serde_json::Value>>(text).unwrap() else {
+            panic!("a clip reads as Next::Clip");
+        };
+        assert_eq!(
+            (next.clip_id.as_str(), next.has_prediction, next.clip["id"].as_str()),
+            ("c1", true, Some("c1"))
+        );
+        let text = r#"{"done":true,"state":"finished","message":"thank you"}"#;
+        let done: Next<serde_json::Value> = serde_json::from_str(text).unwrap();
+        let nothing = NothingLeft {
+            done: true,
+            state: StudyState::Finished,
+            message: "thank you".into(),
+        };
+        assert_eq!(done, Next::Done(nothing));
+        assert_eq!(
+            serde_json::to_string(&done).unwrap(),
+            text,
+            "the server writes the same keys"
+        );
+    }
+}
