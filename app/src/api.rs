@@ -80,12 +80,33 @@ pub async fn send(
     if response.ok() {
         return Ok((status, text));
     }
-    let error = serde_json::from_str::<serde_json::Value>(&text).unwrap_or_default();
-    let message = error["error"]["message"]
-        .as_str()
-        .map_or_else(|| format!("HTTP {status}"), str::to_owned);
-    let code = error["error"]["code"].as_str().unwrap_or_default().to_owned();
-    Err(Fail { status, message, code })
+    Err(fail_of(status, &text))
+}
+
+/// The server's error body: `{"error": {"code", "message"}}` (see `docs/api.md`).
+#[derive(serde::Deserialize)]
+struct ErrorBody {
+    error: ErrorDetail,
+}
+
+#[derive(serde::Deserialize)]
+struct ErrorDetail {
+    #[serde(default)]
+    code: String,
+    message: String,
+}
+
+/// The failure a refused request's `status` and body `text` describe (`HTTP {status}` when the
+/// body is no error body).
+pub fn fail_of(status: u16, text: &str) -> Fail {
+    match serde_json::from_str::<ErrorBody>(text) {
+        Ok(ErrorBody { error }) => Fail {
+            status,
+            message: error.message,
+            code: error.code,
+        },
+        Err(_) => Fail::new(status, format!("HTTP {status}")),
+    }
 }
 
 /// `GET url` decoded as JSON.
@@ -94,38 +115,19 @@ pub async fn get<T: DeserializeOwned>(url: &str, token: Option<&str>) -> Result<
     decode(&text)
 }
 
-/// What an annotator's pages need of the campaign it joined.
-#[derive(Debug, Clone, Default, PartialEq, serde::Deserialize)]
-pub struct CampaignInfo {
-    /// The campaign owner's instructions (may be empty).
-    #[serde(default)]
-    pub instructions: String,
-    /// The model file the browser runs when the server has no stored prediction.
-    #[serde(default)]
-    pub model_file: Option<String>,
-    /// Whether the rating unlocks only after the clip played through once.
-    #[serde(default)]
-    pub require_full_play: bool,
-    /// The consent a participant accepts before the instructions (crowd studies).
-    #[serde(default)]
-    pub consent_text: Option<String>,
-}
-
-impl CampaignInfo {
-    /// The model file to load: the campaign's, else the app's default.
-    pub fn model_url(&self) -> &str {
-        self.model_file.as_deref().unwrap_or(crate::infer::DEFAULT_MODEL_URL)
-    }
-}
-
-/// The annotator's campaign.
-pub async fn campaign_info(me: &crate::store::Annotator) -> Result<CampaignInfo, Fail> {
+/// The annotator's campaign (without its completion code, which only `GET /me` gives).
+pub async fn campaign(me: &crate::store::Annotator) -> Result<scenerisk_core::wire::Campaign, Fail> {
     get(&format!("/api/v1/campaigns/{}", me.campaign_id), Some(&me.token)).await
 }
 
 /// `POST url` with a JSON body, decoded as JSON.
-pub async fn post<T: DeserializeOwned>(url: &str, token: Option<&str>, body: &serde_json::Value) -> Result<T, Fail> {
-    let (_, text) = send("POST", url, token, Some(("application/json", body.to_string()))).await?;
+pub async fn post<T: DeserializeOwned>(
+    url: &str,
+    token: Option<&str>,
+    body: &impl serde::Serialize,
+) -> Result<T, Fail> {
+    let body = serde_json::to_string(body).map_err(|e| Fail::new(0, format!("cannot write the request: {e}")))?;
+    let (_, text) = send("POST", url, token, Some(("application/json", body))).await?;
     decode(&text)
 }
 
