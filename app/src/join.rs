@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use leptos::prelude::*;
-use scenerisk_core::wire::{InviteCheck, JoinRequest, Joined};
+use scenerisk_core::wire::{InviteCheck, InviteCheckRequest, JoinRequest, Joined};
 use scenerisk_core::{Clip, parse_clip_line};
 
 use crate::player::Player;
@@ -47,7 +47,9 @@ pub enum InviteState {
 
 /// Asks the server whether `token` is a usable invite (`POST /api/v1/invites/check`).
 pub async fn check_invite(token: &str) -> InviteState {
-    let body = serde_json::json!({"invite_token": token});
+    let body = InviteCheckRequest {
+        invite_token: token.to_owned(),
+    };
     match api::post::<InviteCheck>("/api/v1/invites/check", None, &body).await {
         Ok(check) => InviteState::Valid(check.campaign),
         Err(e) if e.status == 401 => InviteState::Refused(

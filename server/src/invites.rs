@@ -5,8 +5,7 @@
 use axum::Json;
 use axum::extract::State;
 use axum::http::{Extensions, HeaderMap};
-use scenerisk_core::wire::{Invite, InviteCheck};
-use serde::Deserialize;
+use scenerisk_core::wire::{Invite, InviteCheck, InviteCheckRequest};
 use serde_json::{Value, json};
 
 use crate::AppState;
@@ -32,20 +31,13 @@ pub fn refuse_unusable(uses: i64, max_uses: Option<i64>, revoked_at: Option<i64>
     Ok(())
 }
 
-/// The body of `POST /api/v1/invites/check`.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Check {
-    invite_token: String,
-}
-
 /// `POST /api/v1/invites/check` (no bearer): 200 `{campaign, uses_left}` for a usable invite,
 /// 401 for an unknown one, 403 for one used up. Changes nothing.
 pub async fn check(
     State(state): State<AppState>,
     extensions: Extensions,
     headers: HeaderMap,
-    ApiJson(check): ApiJson<Check>,
+    ApiJson(check): ApiJson<InviteCheckRequest>,
 ) -> ApiResult<Json<InviteCheck>> {
     // Limited like joins: an unknown token is a failed try, from the same budget.
     let client = request_client(&state, &extensions, &headers);

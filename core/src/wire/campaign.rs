@@ -96,6 +96,14 @@ pub struct Invite {
     pub revoked_at: Option<i64>,
 }
 
+/// The body of `POST /invites/check`: the invite link's token, asked about without joining.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InviteCheckRequest {
+    /// The token of the invite link.
+    pub invite_token: String,
+}
+
 /// `POST /invites/check`: the campaign a usable invite leads to.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct InviteCheck {

@@ -12,7 +12,7 @@ mod prediction;
 mod rating;
 mod report;
 
-pub use campaign::{Campaign, CreatedInvite, Invite, InviteCheck};
+pub use campaign::{Campaign, CreatedInvite, Invite, InviteCheck, InviteCheckRequest};
 pub use crowd::{AdminMe, ConsentAnswer, JoinRequest, Joined, Me, PaymentRow, StudyState, Suggestion};
 pub use import::{ImportMode, ImportReport, LineError};
 pub use next::{Next, NextClip, NothingLeft};
