@@ -212,7 +212,7 @@ impl Ensemble {
 
     /// The members' forward pass over `batch`: one member's own, or the mean of their logits, α
     /// and β (a node is kept where a member kept it).
-    pub fn members_forward(&self, batch: &GraphBatch) -> RiskOutput {
+    fn members_forward(&self, batch: &GraphBatch) -> RiskOutput {
         if let [only] = self.members.as_slice() {
             return only.forward(batch);
         }
